@@ -1,0 +1,209 @@
+/* main.c - accumctl: one program, subcommands. Exit status: 0 ok, 1 runtime failure,
+ * 2 bad usage or a bad parameter (the message names the parameter and its limit). */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "params.h"
+#include "sim.h"
+
+#define MAX_SETS 256
+
+static void usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl COMMAND [options]\n"
+            "\n"
+            "Tension and pressure controller for a hydraulic strip accumulator.\n"
+            "\n"
+            "commands:\n"
+            "  sim      run a scenario closed loop against the simulated plant\n"
+            "  params   print every parameter: value, range, live/restart, help\n"
+            "  help     this text; 'accumctl sim --help' for the sim options\n"
+            "\n"
+            "Parameters come from the preset, then --config FILE, then each --set name=value\n"
+            "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
+            "is in the unit 'accumctl params' shows.\n");
+}
+
+static void sim_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
+            "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
+            "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
+            "\n"
+            "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
+            "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
+            "writes the CSV log, the JSON summary and the PNG plot asked for.\n"
+            "\n"
+            "  --scenario S       roll-change (default): the rewind roll change of Fig. 2;\n"
+            "                     hold: constant line speed; step: tension set-point step\n"
+            "                     while the carriage rises steadily\n"
+            "  --preset NAME      start from a preset instead of the defaults:\n");
+    config_list_presets(out);
+    fprintf(out,
+            "  --config FILE      INI file: 'name = value' lines, [section] for dotted names\n"
+            "  --set name=value   override one parameter (repeatable)\n"
+            "  --csv FILE         CSV log (every sim.csv_decimation-th tick)\n"
+            "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
+            "  --summary-json F   summary as JSON\n"
+            "  --realtime         pace the simulation to the wall clock\n"
+            "  --quiet            no printed summary\n");
+}
+
+struct cli {
+    const char *preset;
+    const char *config;
+    const char *sets[MAX_SETS];
+    int n_sets;
+    const char *scenario;
+    struct sim_outputs out;
+    int quiet;
+};
+
+/* Returns 0, or 2 after printing the error. */
+static int build_config(const struct cli *c, struct accum_config *cfg)
+{
+    char err[512];
+    config_defaults(cfg);
+    if (c->preset && config_apply_preset(cfg, c->preset, err, sizeof err) != 0)
+        goto bad;
+    if (c->config && config_load_ini(cfg, c->config, err, sizeof err) != 0)
+        goto bad;
+    if (c->scenario && param_set(cfg, "sim.scenario", c->scenario, err, sizeof err) != 0) {
+        snprintf(err, sizeof err, "--scenario %s: not one of roll-change, hold, step",
+                 c->scenario);
+        goto bad;
+    }
+    for (int i = 0; i < c->n_sets; i++)
+        if (param_set_assignment(cfg, c->sets[i], err, sizeof err) != 0)
+            goto bad;
+    if (config_finalize(cfg, err, sizeof err) != 0)
+        goto bad;
+    return 0;
+bad:
+    fprintf(stderr, "accumctl: %s\n", err);
+    return 2;
+}
+
+static int need_arg(int argc, char **argv, int i)
+{
+    if (i + 1 >= argc) {
+        fprintf(stderr, "accumctl: %s needs a value\n", argv[i]);
+        return 0;
+    }
+    return 1;
+}
+
+static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
+{
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
+            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") ||
+                          !strcmp(a, "--plot") || !strcmp(a, "--summary-json")))) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--preset"))
+                c->preset = v;
+            else if (!strcmp(a, "--config"))
+                c->config = v;
+            else if (!strcmp(a, "--set")) {
+                if (c->n_sets >= MAX_SETS) {
+                    fprintf(stderr, "accumctl: more than %d --set options\n", MAX_SETS);
+                    return 2;
+                }
+                c->sets[c->n_sets++] = v;
+            } else if (!strcmp(a, "--scenario"))
+                c->scenario = v;
+            else if (!strcmp(a, "--csv"))
+                c->out.csv_path = v;
+            else if (!strcmp(a, "--plot"))
+                c->out.plot_path = v;
+            else
+                c->out.json_path = v;
+        } else if (sim_opts && !strcmp(a, "--realtime")) {
+            c->out.realtime = true;
+        } else if (sim_opts && !strcmp(a, "--quiet")) {
+            c->quiet = 1;
+        } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            if (sim_opts)
+                sim_usage(stdout);
+            else
+                usage(stdout);
+            exit(0);
+        } else {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl %s --help)\n", a,
+                    argv[1]);
+            return 2;
+        }
+    }
+    return 0;
+}
+
+static int cmd_sim(int argc, char **argv)
+{
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(argc, argv, &c, 1);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    cfg.hal.realtime = c.out.realtime;
+    struct sim_summary sum;
+    char err[512];
+    rc = sim_run(&cfg, &c.out, &sum, err, sizeof err);
+    if (rc != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return rc;
+    }
+    if (!c.quiet)
+        sim_summary_print(&sum, stdout);
+    if (!c.quiet && c.out.csv_path)
+        printf("  csv log:      %s\n", c.out.csv_path);
+    if (!c.quiet && c.out.json_path)
+        printf("  json summary: %s\n", c.out.json_path);
+    if (!c.quiet && c.out.plot_path)
+        printf("  plot:         %s\n", c.out.plot_path);
+    return 0;
+}
+
+static int cmd_params(int argc, char **argv)
+{
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(argc, argv, &c, 0);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    params_print(&cfg, stdout);
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    const char *cmd = argv[1];
+    if (!strcmp(cmd, "sim"))
+        return cmd_sim(argc, argv);
+    if (!strcmp(cmd, "params"))
+        return cmd_params(argc, argv);
+    if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
+        usage(stdout);
+        return 0;
+    }
+    fprintf(stderr, "accumctl: unknown command '%s'\n\n", cmd);
+    usage(stderr);
+    return 2;
+}

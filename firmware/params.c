@@ -1,0 +1,595 @@
+/* params.c - the parameter table and what is generated from it. */
+#include "params.h"
+
+#include <errno.h>
+#include <ini.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+#define OFF(field) offsetof(struct accum_config, field)
+
+static const char *const strategy_names[] = {"paper", "pid", "model", NULL};
+static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL};
+
+const char *scenario_name(int s)
+{
+    return (s >= 0 && s < SCN_COUNT) ? scenario_names[s] : "?";
+}
+
+#define REAL(n, f, d, lo, hi, qq, u, fl, h) {n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h}
+#define INT(n, f, d, lo, hi, fl, h) {n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h}
+#define BOOL(n, f, d, fl, h) {n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h}
+#define ENUM(n, f, d, names, fl, h) {n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h}
+#define LIVE PF_LIVE
+#define RESTART 0
+
+/* Defaults: the ALCOA exit accumulator of seed 000. Values the paper gives are marked [paper];
+ * the rest are documented assumptions (see README, "The plant preset"). */
+const struct param_def param_table[] = {
+    /* --- control: top level --- */
+    ENUM("strategy", ctl.strategy, CTL_STRATEGY_MODEL, strategy_names, LIVE,
+         "control strategy: paper (780 psi + boost), pid (tension cascade), model (cascade + "
+         "friction/acceleration compensation)"),
+    REAL("t_ref", ctl.t_ref_n, 1165.8, 0, 5000, Q_FORCE, "lbf", LIVE,
+         "span tension set-point [paper: (780*71.5-16134)/34]"),
+    REAL("p_ref", ctl.p_ref_pa, 780, 200, 1200, Q_PRESSURE, "psi", LIVE,
+         "paper strategy: regulated cylinder pressure [paper]"),
+    REAL("boost", ctl.boost_pa, 165, 0, 500, Q_PRESSURE, "psi", LIVE,
+         "paper strategy: pressure boost while the carriage rises [paper, Table I zero row]"),
+    REAL("boost_threshold", ctl.boost_threshold_mps, 25, 0, 1000, Q_SPEED, "ft/min", LIVE,
+         "paper strategy: boost while v_p - v_e >= this [paper]"),
+    REAL("p_ref_min", ctl.p_ref_min_pa, 300, 0, 1200, Q_PRESSURE, "psi", LIVE,
+         "lower limit of the pressure reference"),
+    REAL("p_ref_max", ctl.p_ref_max_pa, 1150, 0, 1200, Q_PRESSURE, "psi", LIVE,
+         "upper limit of the pressure reference"),
+    /* --- tension loop --- */
+    REAL("tension.kp", ctl.tension.kp, 0.05, 0, 10, Q_TGAIN_P, "psi/lbf", LIVE,
+         "tension loop proportional gain (A/N = 2.1 lbf/psi is the plant's static gain)"),
+    REAL("tension.ki", ctl.tension.ki, 1.5, 0, 100, Q_TGAIN_I, "psi/(lbf*s)", LIVE,
+         "tension loop integral gain"),
+    REAL("tension.kd", ctl.tension.kd, 0, 0, 1, Q_TGAIN_D, "psi*s/lbf", LIVE,
+         "tension loop derivative gain (on measurement)"),
+    REAL("tension.d_filter", ctl.tension.d_filter_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
+         "tension loop derivative filter time constant"),
+    REAL("tension.trim_max", tension_trim_max_pa, 250, 0, 1000, Q_PRESSURE, "psi", LIVE,
+         "limit of the tension loop's pressure trim, +/-"),
+    REAL("tension.rate_max", ctl.tension.rate_max, 0, 0, 1e6, Q_PRATE, "psi/s", LIVE,
+         "rate limit of the pressure trim (0 = none)"),
+    REAL("tension.t_track", ctl.tension.t_track_s, 0.2, 0, 100, Q_TIME, "s", LIVE,
+         "tension loop anti-windup tracking time (back-calculation; 0 = conditional "
+         "integration)"),
+    /* --- pressure loop --- */
+    REAL("pid.kp", ctl.pressure.kp, 0.003, 0, 0.1, Q_PGAIN_P, "1/psi", LIVE,
+         "pressure loop proportional gain, spool fraction per psi"),
+    REAL("pid.ki", ctl.pressure.ki, 0.03, 0, 10, Q_PGAIN_I, "1/(psi*s)", LIVE,
+         "pressure loop integral gain"),
+    REAL("pid.kd", ctl.pressure.kd, 0, 0, 0.01, Q_PGAIN_D, "s/psi", LIVE,
+         "pressure loop derivative gain (on measurement)"),
+    REAL("pid.d_filter", ctl.pressure.d_filter_s, 0.005, 0, 1, Q_TIME, "s", LIVE,
+         "pressure loop derivative filter time constant"),
+    REAL("pid.spool_max", spool_max, 1, 0.05, 1, Q_NONE, "", LIVE,
+         "spool command limit, +/- fraction of full stroke"),
+    REAL("pid.rate_max", ctl.pressure.rate_max, 0, 0, 1000, Q_SPOOL_RATE, "1/s", LIVE,
+         "spool command rate limit, full strokes per second (0 = none)"),
+    REAL("pid.t_track", ctl.pressure.t_track_s, 0.05, 0, 10, Q_TIME, "s", LIVE,
+         "pressure loop anti-windup tracking time (back-calculation; 0 = conditional "
+         "integration)"),
+    /* --- compensation (strategy model) --- */
+    BOOL("comp.friction", ctl.comp_friction, 1, LIVE, "model strategy: friction compensation on"),
+    BOOL("comp.accel", ctl.comp_accel, 1, LIVE,
+         "model strategy: carriage acceleration term M_c dv/dt (eq. 9) on"),
+    BOOL("comp.speed_ref", ctl.use_speed_ref, 1, LIVE,
+         "model strategy: predict carriage motion from the exit drive's speed reference"),
+    REAL("comp.coulomb_up", ctl.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", LIVE,
+         "friction estimate: Coulomb friction moving up"),
+    REAL("comp.viscous_up", ctl.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in", LIVE,
+         "friction estimate: viscous friction moving up"),
+    REAL("comp.coulomb_down", ctl.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", LIVE,
+         "friction estimate: Coulomb friction moving down"),
+    REAL("comp.viscous_down", ctl.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
+         LIVE, "friction estimate: viscous friction moving down"),
+    REAL("comp.v_smooth", ctl.fr.v_smooth_mps, 0.02, 0.001, 10, Q_SPEED, "in/s", LIVE,
+         "width of the smooth friction sign, tanh(v/v_smooth)"),
+    REAL("comp.accel_filter", ctl.accel_filter_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
+         "filter time constant of the predicted acceleration"),
+    /* --- plant: carriage and strip --- */
+    INT("plant.n_spans", plant.n_spans, 34, 1, 200, RESTART, "strip spans N [paper]"),
+    REAL("plant.carriage_weight", carriage_weight_n, 16134, 100, 1e6, Q_FORCE, "lbf", RESTART,
+         "carriage weight M_c g [paper]"),
+    REAL("plant.g", plant.g_mps2, 9.80665, 9, 10.5, Q_NONE, "", RESTART, "gravity, m/s^2"),
+    REAL("plant.a_cyl", plant.a_cyl_m2, 71.5, 1, 1000, Q_AREA, "in2", RESTART,
+         "rod-side area of one cylinder [paper]"),
+    REAL("plant.strip_thickness", strip_thickness_m, 0.025, 0.001, 1, Q_LENGTH, "in", RESTART,
+         "strip thickness (assumed: 0.025 in)"),
+    REAL("plant.strip_width", strip_width_m, 50, 1, 200, Q_LENGTH, "in", RESTART,
+         "strip width (assumed: 50 in)"),
+    REAL("plant.strip_modulus", strip_modulus_pa, 10e6, 1e5, 1e8, Q_PRESSURE, "psi", RESTART,
+         "strip modulus of elasticity (aluminium, 10e6 psi)"),
+    REAL("plant.span_min", plant.span_len_min_m, 24, 1, 1000, Q_LENGTH, "in", RESTART,
+         "span length with the carriage on its bottom stop (assumed)"),
+    REAL("plant.travel", plant.travel_m, 400, 1, 2000, Q_LENGTH, "in", RESTART,
+         "carriage travel, bottom to top stop [paper: 2 x 200 in ram stroke]"),
+    REAL("plant.v_in", plant.v_in_m3, 550, 1, 1e5, Q_VOLUME, "in3", RESTART,
+         "oil volume of one cylinder and its pipe with the ram extended (assumed: half the "
+         "894 in3 pipe + 100 in3 dead volume)"),
+    REAL("plant.beta", plant.beta_pa, 159000, 1000, 1e6, Q_PRESSURE, "psi", RESTART,
+         "effective bulk modulus (from the paper's 13.3 rad/s)"),
+    REAL("plant.leakage", plant.c_m_m3ps_pa, 0.005, 0, 1, Q_LEAKAGE, "in3/(s*psi)", RESTART,
+         "internal leakage coefficient C_m (assumed)"),
+    REAL("plant.p_supply", plant.p_s_pa, 1200, 100, 5000, Q_PRESSURE, "psi", RESTART,
+         "supply pressure [paper]"),
+    REAL("plant.p_return", plant.p_r_pa, 200, 0, 1000, Q_PRESSURE, "psi", RESTART,
+         "return pressure [paper]"),
+    REAL("plant.drive_lag", plant.drive_tau_s, 0.05, 0.001, 10, Q_TIME, "s", RESTART,
+         "first-order lag of the line drives behind their speed references (assumed)"),
+    REAL("plant.substep", plant.substep_s, 1e-4, 1e-6, 1e-3, Q_TIME, "s", RESTART,
+         "integrator substep (RK4)"),
+    /* --- plant: valve --- */
+    REAL("valve.q_full", valve_q_full_m3ps, 295, 1, 1e5, Q_FLOW, "in3/s", RESTART,
+         "flow to one cylinder at full spool and valve.q_dp across the valve (2.5 x the "
+         "118 in3/s rated flow)"),
+    REAL("valve.q_dp", valve_q_dp_pa, 420, 1, 5000, Q_PRESSURE, "psi", RESTART,
+         "pressure drop at which valve.q_full is stated"),
+    REAL("valve.fn", plant.valve_fn_hz, 35, 1, 1000, Q_FREQ, "Hz", RESTART,
+         "spool natural frequency [paper]"),
+    REAL("valve.zeta", plant.valve_zeta, 0.7, 0.05, 5, Q_NONE, "", RESTART,
+         "spool damping ratio (assumed)"),
+    /* --- plant: friction --- */
+    REAL("friction.coulomb_up", plant.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", RESTART,
+         "Coulomb friction moving up (Table I: 159 psi x 71.5 in2 with the viscous part)"),
+    REAL("friction.viscous_up", plant.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in",
+         RESTART, "viscous friction moving up"),
+    REAL("friction.static_ratio_up", static_ratio_up, 1.02, 1, 3, Q_NONE, "", RESTART,
+         "breakaway / Coulomb friction moving up (1.2 in the hard-breakaway preset)"),
+    REAL("friction.coulomb_down", plant.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf",
+         RESTART, "Coulomb friction moving down (small: lubricated ram)"),
+    REAL("friction.viscous_down", plant.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS,
+         "lbf*s/in", RESTART, "viscous friction moving down"),
+    REAL("friction.static_ratio_down", static_ratio_down, 1.02, 1, 3, Q_NONE, "", RESTART,
+         "breakaway / Coulomb friction moving down"),
+    /* --- roll-change profile (Fig. 2) --- */
+    REAL("profile.v_process", rc.v_process_mps, 561, 1, 3000, Q_SPEED, "ft/min", RESTART,
+         "process speed v_p [paper]"),
+    REAL("profile.t_start", rc.t_start_s, 2, 0, 3600, Q_TIME, "s", RESTART, "time of point A"),
+    REAL("profile.ab", rc.ab_s, 5, 0.01, 600, Q_TIME, "s", RESTART,
+         "AB: exit decelerates to zero"),
+    REAL("profile.bc", rc.bc_s, 30, 0, 3600, Q_TIME, "s", RESTART,
+         "BC: exit stopped, carriage rises"),
+    REAL("profile.cd", rc.cd_s, 5, 0.01, 600, Q_TIME, "s", RESTART,
+         "CD: exit accelerates to the process speed"),
+    REAL("profile.de", rc.de_s, 3, 0.01, 600, Q_TIME, "s", RESTART,
+         "DE: exit accelerates above the process speed"),
+    REAL("profile.ef", rc.ef_s, 0, 0, 3600, Q_TIME, "s", RESTART,
+         "EF: exit held at overspeed (0 = until the carriage is back at its start)"),
+    REAL("profile.fg", rc.fg_s, 3, 0.01, 600, Q_TIME, "s", RESTART,
+         "FG: exit back to the process speed"),
+    REAL("profile.overspeed", rc.overspeed_mps, 150, 1, 3000, Q_SPEED, "ft/min", RESTART,
+         "exit speed above the process speed during EF"),
+    REAL("profile.t_after", rc.t_after_s, 5, 0, 3600, Q_TIME, "s", RESTART,
+         "settling time after G"),
+    /* --- sensors (sim backend) and the loop's age limits --- */
+    INT("sensor.load_cell.span", hal.load_cell_span, 0, 0, 200, RESTART,
+        "span the load cell reads, 1..N (0 = the exit span N)"),
+    REAL("sensor.load_cell.rate", hal.load_cell.rate_hz, 1000, 0.1, 100000, Q_FREQ, "Hz", RESTART,
+         "load cell sample rate"),
+    REAL("sensor.load_cell.latency", hal.load_cell.latency_s, 0, 0, 1, Q_TIME, "s", RESTART,
+         "load cell latency"),
+    REAL("sensor.load_cell.noise", hal.load_cell.noise_sd, 2, 0, 1000, Q_FORCE, "lbf", RESTART,
+         "load cell noise, standard deviation"),
+    REAL("sensor.load_cell.resolution", hal.load_cell.resolution, 0.5, 0, 100, Q_FORCE, "lbf",
+         RESTART, "load cell resolution"),
+    REAL("sensor.load_cell.max_age", max_age_load_cell_s, 0.1, 0.001, 10, Q_TIME, "s", LIVE,
+         "a load-cell value older than this is stale"),
+    REAL("sensor.pressure.rate", hal.pressure.rate_hz, 1000, 0.1, 100000, Q_FREQ, "Hz", RESTART,
+         "pressure transducer sample rate"),
+    REAL("sensor.pressure.latency", hal.pressure.latency_s, 0, 0, 1, Q_TIME, "s", RESTART,
+         "pressure transducer latency"),
+    REAL("sensor.pressure.noise", hal.pressure.noise_sd, 0.5, 0, 100, Q_PRESSURE, "psi", RESTART,
+         "pressure transducer noise, standard deviation"),
+    REAL("sensor.pressure.resolution", hal.pressure.resolution, 0.1, 0, 100, Q_PRESSURE, "psi",
+         RESTART, "pressure transducer resolution"),
+    REAL("sensor.pressure.max_age", max_age_pressure_s, 0.02, 0.001, 10, Q_TIME, "s", LIVE,
+         "a pressure value older than this is stale"),
+    REAL("sensor.position.rate", hal.position.rate_hz, 100, 0.1, 100000, Q_FREQ, "Hz", RESTART,
+         "carriage position sample rate"),
+    REAL("sensor.position.noise", hal.position.noise_sd, 0.01, 0, 10, Q_LENGTH, "in", RESTART,
+         "carriage position noise, standard deviation"),
+    REAL("sensor.position.resolution", hal.position.resolution, 0.01, 0, 10, Q_LENGTH, "in",
+         RESTART, "carriage position resolution"),
+    REAL("sensor.speed.rate", hal.speed.rate_hz, 1000, 0.1, 100000, Q_FREQ, "Hz", RESTART,
+         "line speed sample rate"),
+    REAL("sensor.speed.latency", hal.speed.latency_s, 0, 0, 1, Q_TIME, "s", RESTART,
+         "line speed latency"),
+    REAL("sensor.speed.noise", hal.speed.noise_sd, 0.2, 0, 100, Q_SPEED, "ft/min", RESTART,
+         "line speed noise, standard deviation"),
+    REAL("sensor.speed.resolution", hal.speed.resolution, 0.1, 0, 100, Q_SPEED, "ft/min",
+         RESTART, "line speed resolution"),
+    REAL("sensor.speed.max_age", max_age_speed_s, 0.1, 0.001, 10, Q_TIME, "s", LIVE,
+         "a line speed older than this is stale"),
+    /* --- simulated run --- */
+    ENUM("sim.scenario", sim.scenario, SCN_ROLL_CHANGE, scenario_names, RESTART,
+         "scenario: roll-change, hold, step (the --scenario option sets it too)"),
+    REAL("sim.tick", hal.tick_s, 0.001, 1e-5, 0.1, Q_TIME, "s", RESTART, "control loop period"),
+    REAL("sim.x_start", sim.x_start_m, 36, 0, 2000, Q_LENGTH, "in", RESTART,
+         "carriage start position above the bottom stop"),
+    REAL("sim.hold_time", sim.hold_s, 20, 0.01, 36000, Q_TIME, "s", RESTART,
+         "hold scenario: duration"),
+    REAL("sim.step_at", sim.step_at_s, 10, 0, 36000, Q_TIME, "s", RESTART,
+         "step scenario: time of the tension set-point step"),
+    REAL("sim.step_size", sim.step_n, 100, -2000, 2000, Q_FORCE, "lbf", RESTART,
+         "step scenario: size of the tension set-point step"),
+    REAL("sim.step_slowdown", sim.step_slowdown_mps, 100, 0, 3000, Q_SPEED, "ft/min", RESTART,
+         "step scenario: exit slower than process by this, so the carriage rises steadily"),
+    REAL("sim.step_duration", sim.step_duration_s, 20, 0.1, 36000, Q_TIME, "s", RESTART,
+         "step scenario: duration"),
+    INT("sim.csv_decimation", sim.csv_decimation, 10, 1, 1000000, RESTART,
+        "write every n-th tick to the CSV log"),
+    INT("sim.seed", sim.seed, 1, 0, 2147483647, RESTART, "sensor noise seed"),
+};
+const size_t param_count = sizeof param_table / sizeof param_table[0];
+
+const struct param_def *param_find(const char *name)
+{
+    for (size_t i = 0; i < param_count; i++)
+        if (strcmp(param_table[i].name, name) == 0)
+            return &param_table[i];
+    return NULL;
+}
+
+static double to_si(const struct param_def *p, double v)
+{
+    if (p->type != PT_REAL)
+        return v;
+    return v * unit_scale(p->q, p->unit);
+}
+
+static void store(struct accum_config *c, const struct param_def *p, double si)
+{
+    char *base = (char *)c + p->offset;
+    switch (p->type) {
+    case PT_REAL:
+        *(double *)base = si;
+        break;
+    case PT_INT:
+    case PT_ENUM:
+        *(int *)base = (int)si;
+        break;
+    case PT_BOOL:
+        *(bool *)base = si != 0.0;
+        break;
+    }
+}
+
+static double load(const struct accum_config *c, const struct param_def *p)
+{
+    const char *base = (const char *)c + p->offset;
+    switch (p->type) {
+    case PT_REAL:
+        return *(const double *)base;
+    case PT_INT:
+    case PT_ENUM:
+        return *(const int *)base;
+    case PT_BOOL:
+        return *(const bool *)base ? 1.0 : 0.0;
+    }
+    return 0.0;
+}
+
+void config_defaults(struct accum_config *c)
+{
+    memset(c, 0, sizeof *c);
+    for (size_t i = 0; i < param_count; i++)
+        store(c, &param_table[i], to_si(&param_table[i], param_table[i].def));
+}
+
+static void fmt_num(char *buf, size_t len, double v)
+{
+    snprintf(buf, len, "%.6g", v);
+}
+
+int param_set(struct accum_config *c, const char *name, const char *value, char *err,
+              size_t errlen)
+{
+    const struct param_def *p = param_find(name);
+    if (!p) {
+        snprintf(err, errlen, "%s: unknown parameter ('accumctl params' lists them)", name);
+        return -1;
+    }
+    char msg[320];
+    double v = 0.0;
+    switch (p->type) {
+    case PT_REAL: {
+        double si;
+        if (unit_parse(p->q, p->unit, value, &si, msg, sizeof msg) != 0) {
+            snprintf(err, errlen, "%s: %s", name, msg);
+            return -1;
+        }
+        v = si / unit_scale(p->q, p->unit); /* back to the table's unit to check the range */
+        if (!(v >= p->min && v <= p->max)) {
+            char a[32], b[32], x[32];
+            fmt_num(a, sizeof a, p->min);
+            fmt_num(b, sizeof b, p->max);
+            fmt_num(x, sizeof x, v);
+            snprintf(err, errlen, "%s: %s %s is out of range: must be %s %s %s (range %s .. %s %s)",
+                     name, x, p->unit, v < p->min ? ">=" : "<=", v < p->min ? a : b, p->unit, a,
+                     b, p->unit);
+            return -1;
+        }
+        store(c, p, si);
+        return 0;
+    }
+    case PT_INT: {
+        char *end;
+        errno = 0;
+        long l = strtol(value, &end, 10);
+        while (*end == ' ' || *end == '\t')
+            end++;
+        if (end == value || *end != '\0' || errno == ERANGE) {
+            snprintf(err, errlen, "%s: '%s' is not a whole number", name, value);
+            return -1;
+        }
+        if (l < (long)p->min || l > (long)p->max) {
+            snprintf(err, errlen, "%s: %ld is out of range: must be %s %.0f (range %.0f .. %.0f)",
+                     name, l, l < (long)p->min ? ">=" : "<=", l < (long)p->min ? p->min : p->max,
+                     p->min, p->max);
+            return -1;
+        }
+        v = (double)l;
+        break;
+    }
+    case PT_BOOL:
+        if (!strcasecmp(value, "1") || !strcasecmp(value, "true") || !strcasecmp(value, "on") ||
+            !strcasecmp(value, "yes"))
+            v = 1.0;
+        else if (!strcasecmp(value, "0") || !strcasecmp(value, "false") ||
+                 !strcasecmp(value, "off") || !strcasecmp(value, "no"))
+            v = 0.0;
+        else {
+            snprintf(err, errlen, "%s: '%s' is not a boolean (use on/off, true/false, 1/0)", name,
+                     value);
+            return -1;
+        }
+        break;
+    case PT_ENUM: {
+        int found = -1;
+        char list[160] = "";
+        for (int i = 0; p->enum_names[i]; i++) {
+            if (strcmp(p->enum_names[i], value) == 0)
+                found = i;
+            strncat(list, i ? ", " : "", sizeof list - strlen(list) - 1);
+            strncat(list, p->enum_names[i], sizeof list - strlen(list) - 1);
+        }
+        if (found < 0) {
+            snprintf(err, errlen, "%s: '%s' is not one of: %s", name, value, list);
+            return -1;
+        }
+        v = found;
+        break;
+    }
+    }
+    store(c, p, v);
+    return 0;
+}
+
+int param_set_assignment(struct accum_config *c, const char *assignment, char *err,
+                         size_t errlen)
+{
+    const char *eq = strchr(assignment, '=');
+    if (!eq || eq == assignment) {
+        snprintf(err, errlen, "'%s': expected name=value", assignment);
+        return -1;
+    }
+    char name[128];
+    size_t n = (size_t)(eq - assignment);
+    if (n >= sizeof name) {
+        snprintf(err, errlen, "'%.40s...': parameter name too long", assignment);
+        return -1;
+    }
+    memcpy(name, assignment, n);
+    name[n] = '\0';
+    return param_set(c, name, eq + 1, err, errlen);
+}
+
+void param_format(const struct accum_config *c, const struct param_def *p, char *buf, size_t len)
+{
+    double v = load(c, p);
+    switch (p->type) {
+    case PT_REAL:
+        snprintf(buf, len, "%.6g%s%s", v / unit_scale(p->q, p->unit), p->unit[0] ? " " : "",
+                 p->unit);
+        break;
+    case PT_INT:
+        snprintf(buf, len, "%d", (int)v);
+        break;
+    case PT_BOOL:
+        snprintf(buf, len, "%s", v != 0.0 ? "on" : "off");
+        break;
+    case PT_ENUM:
+        snprintf(buf, len, "%s", p->enum_names[(int)v]);
+        break;
+    }
+}
+
+struct ini_ctx {
+    struct accum_config *c;
+    char *err;
+    size_t errlen;
+    const char *path;
+    int failed;
+    int line;
+};
+
+static int cfg_ini_handler(void *user, const char *section, const char *name, const char *value
+#if INI_HANDLER_LINENO
+                       ,
+                       int lineno
+#endif
+)
+{
+    struct ini_ctx *x = user;
+#if INI_HANDLER_LINENO
+    x->line = lineno;
+#endif
+    if (x->failed)
+        return 0;
+    char full[160];
+    if (section[0])
+        snprintf(full, sizeof full, "%s.%s", section, name);
+    else
+        snprintf(full, sizeof full, "%s", name);
+    char msg[400];
+    if (param_set(x->c, full, value, msg, sizeof msg) != 0) {
+        snprintf(x->err, x->errlen, "%s: %s", x->path, msg);
+        x->failed = 1;
+        return 0;
+    }
+    return 1;
+}
+
+int config_load_ini(struct accum_config *c, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open config: %s", path, strerror(errno));
+        return -1;
+    }
+    struct ini_ctx x = {c, err, errlen, path, 0, 0};
+    int rc = ini_parse_file(f, cfg_ini_handler, &x);
+    fclose(f);
+    if (x.failed) {
+        /* Prefix the line number when the parser reports it. */
+        if (rc > 0) {
+            char tmp[512];
+            snprintf(tmp, sizeof tmp, "%s:%d: %s", path, rc, err + strlen(path) + 2);
+            snprintf(err, errlen, "%s", tmp);
+        }
+        return -1;
+    }
+    if (rc > 0) {
+        snprintf(err, errlen, "%s:%d: syntax error (expected [section] or name = value)", path,
+                 rc);
+        return -1;
+    }
+    if (rc < 0) {
+        snprintf(err, errlen, "%s: cannot read config", path);
+        return -1;
+    }
+    return 0;
+}
+
+struct preset {
+    const char *name;
+    const char *help;
+    const char *const *sets;
+};
+
+static const char *const preset_alcoa[] = {NULL};
+static const char *const preset_hard[] = {"friction.static_ratio_up=1.2",
+                                          "friction.static_ratio_down=1.2", NULL};
+static const struct preset presets[] = {
+    {"alcoa", "the ALCOA exit accumulator of seed 000 (the defaults)", preset_alcoa},
+    {"alcoa-hard-breakaway", "ALCOA with breakaway friction 20% above Coulomb, up and down",
+     preset_hard},
+};
+
+int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen)
+{
+    for (size_t i = 0; i < sizeof presets / sizeof presets[0]; i++) {
+        if (strcmp(presets[i].name, name) != 0)
+            continue;
+        for (int j = 0; presets[i].sets[j]; j++)
+            if (param_set_assignment(c, presets[i].sets[j], err, errlen) != 0)
+                return -1;
+        return 0;
+    }
+    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway)", name);
+    return -1;
+}
+
+void config_list_presets(FILE *out)
+{
+    for (size_t i = 0; i < sizeof presets / sizeof presets[0]; i++)
+        fprintf(out, "  %-22s %s\n", presets[i].name, presets[i].help);
+}
+
+int config_finalize(struct accum_config *c, char *err, size_t errlen)
+{
+    struct plant_params *p = &c->plant;
+    p->m_c_kg = c->carriage_weight_n / p->g_mps2;
+    p->strip_ae_n = c->strip_thickness_m * c->strip_width_m * c->strip_modulus_pa;
+    p->k_q = c->valve_q_full_m3ps / sqrt(c->valve_q_dp_pa);
+    p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
+    p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
+    if (c->hal.load_cell_span > p->n_spans) {
+        snprintf(err, errlen, "sensor.load_cell.span: %d is out of range: must be <= "
+                              "plant.n_spans = %d",
+                 c->hal.load_cell_span, p->n_spans);
+        return -1;
+    }
+    if (!(p->p_s_pa > p->p_r_pa)) {
+        snprintf(err, errlen, "plant.p_supply: must exceed plant.p_return");
+        return -1;
+    }
+    if (!(c->ctl.p_ref_min_pa < c->ctl.p_ref_max_pa)) {
+        snprintf(err, errlen, "p_ref_min: must be below p_ref_max");
+        return -1;
+    }
+    if (c->sim.x_start_m > p->travel_m) {
+        snprintf(err, errlen, "sim.x_start: %.6g in is out of range: must be <= plant.travel = "
+                              "%.6g in",
+                 c->sim.x_start_m / 0.0254, p->travel_m / 0.0254);
+        return -1;
+    }
+    /* The controller's model of the plant: the nominal geometry (its friction estimate is
+     * separate, comp.*). */
+    c->ctl.dt_s = c->hal.tick_s;
+    c->ctl.model.n_spans = p->n_spans;
+    c->ctl.model.m_c_kg = p->m_c_kg;
+    c->ctl.model.a_cyl_m2 = p->a_cyl_m2;
+    c->ctl.model.g_mps2 = p->g_mps2;
+    c->ctl.tension.out_min = -c->tension_trim_max_pa;
+    c->ctl.tension.out_max = c->tension_trim_max_pa;
+    if (c->tension_trim_max_pa == 0.0) {
+        c->ctl.tension.out_min = -1e-9; /* a zero trim still needs increasing limits */
+        c->ctl.tension.out_max = 1e-9;
+    }
+    c->ctl.pressure.out_min = -c->spool_max;
+    c->ctl.pressure.out_max = c->spool_max;
+    c->hal.seed = (uint64_t)c->sim.seed;
+    char msg[256];
+    if (plant_params_check(p, msg, sizeof msg) != 0) {
+        snprintf(err, errlen, "%s", msg);
+        return -1;
+    }
+    if (ctl_coef_check(&c->ctl, msg, sizeof msg) != 0) {
+        snprintf(err, errlen, "%s", msg);
+        return -1;
+    }
+    return 0;
+}
+
+void params_print(const struct accum_config *c, FILE *out)
+{
+    fprintf(out, "%-30s %-18s %-28s %-7s %s\n", "name", "value", "range", "set", "help");
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        char val[64], range[64];
+        param_format(c, p, val, sizeof val);
+        if (p->type == PT_ENUM) {
+            range[0] = '\0';
+            for (int j = 0; p->enum_names[j]; j++) {
+                strncat(range, j ? "|" : "", sizeof range - strlen(range) - 1);
+                strncat(range, p->enum_names[j], sizeof range - strlen(range) - 1);
+            }
+        } else if (p->type == PT_BOOL) {
+            snprintf(range, sizeof range, "on|off");
+        } else {
+            snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max,
+                     p->unit[0] ? " " : "", p->unit);
+        }
+        fprintf(out, "%-30s %-18s %-28s %-7s %s\n", p->name, val, range,
+                (p->flags & PF_LIVE) ? "live" : "restart", p->help);
+    }
+}

@@ -1,0 +1,106 @@
+/* params.h - the parameter table: the single source of every setting. The INI config file, the
+ * --set overrides, `accumctl params` and (later) live set/get are all generated from it.
+ * Values are stored in SI in struct accum_config; the table states each one in the unit a person
+ * on the line reads (psi, lbf, in, ft/min), and a bare number is taken in that unit. */
+#ifndef PARAMS_H
+#define PARAMS_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "ctl.h"
+#include "hal_sim.h"
+#include "plant.h"
+#include "profile.h"
+#include "units.h"
+
+enum scenario { SCN_ROLL_CHANGE, SCN_HOLD, SCN_STEP, SCN_COUNT };
+
+/* Settings of the simulated run (scenario, start state, logging) */
+struct sim_settings {
+    int scenario;               /* enum scenario */
+    double x_start_m;           /* carriage start position above the bottom stop */
+    double hold_s;              /* hold: duration */
+    double step_at_s;           /* step: time of the tension set-point step */
+    double step_n;              /* step: size of the step */
+    double step_slowdown_mps;   /* step: exit slower than process by this (carriage moving up) */
+    double step_duration_s;     /* step: run length */
+    int csv_decimation;         /* write every n-th tick */
+    int seed;                   /* sensor noise seed */
+};
+
+/* Everything the user can set. */
+struct accum_config {
+    struct plant_params plant;
+    double carriage_weight_n;   /* M_c g; the mass is derived */
+    double strip_thickness_m, strip_width_m, strip_modulus_pa;
+    double valve_q_full_m3ps;   /* flow per cylinder at full spool at valve_q_dp_pa */
+    double valve_q_dp_pa;
+    double static_ratio_up, static_ratio_down; /* breakaway / Coulomb */
+    struct ctl_coef ctl;
+    double tension_trim_max_pa;
+    double spool_max;
+    struct roll_change_params rc;
+    struct hal_sim_config hal;
+    double max_age_load_cell_s;
+    double max_age_pressure_s;
+    double max_age_speed_s;
+    struct sim_settings sim;
+};
+
+enum param_type { PT_REAL, PT_INT, PT_BOOL, PT_ENUM };
+enum param_flags { PF_LIVE = 1 }; /* may change while running; else restart-only */
+
+struct param_def {
+    const char *name;
+    int type;
+    size_t offset;                  /* into struct accum_config */
+    double def, min, max;           /* in unit */
+    const struct quantity *q;       /* PT_REAL */
+    const char *unit;               /* display unit, one of q's */
+    unsigned flags;
+    const char *const *enum_names;  /* PT_ENUM, NULL terminated */
+    const char *help;
+};
+
+extern const struct param_def param_table[];
+extern const size_t param_count;
+
+const struct param_def *param_find(const char *name);
+
+/* Every parameter to its default (the ALCOA preset). */
+void config_defaults(struct accum_config *c);
+
+/* Sets one parameter from text. Returns 0, or -1 with a message that names the parameter and
+ * the limit (unknown name, malformed number, wrong unit, out of range, unknown choice). */
+int param_set(struct accum_config *c, const char *name, const char *value, char *err,
+              size_t errlen);
+
+/* "name=value" form of param_set. */
+int param_set_assignment(struct accum_config *c, const char *assignment, char *err,
+                         size_t errlen);
+
+/* Formats the current value in the parameter's display unit, e.g. "780 psi". */
+void param_format(const struct accum_config *c, const struct param_def *p, char *buf,
+                  size_t len);
+
+/* Reads an INI file: keys before any section are top-level names; keys in [sec] are "sec.key".
+ * Returns 0, or -1 with "FILE:LINE: message". */
+int config_load_ini(struct accum_config *c, const char *path, char *err, size_t errlen);
+
+/* Applies a named preset (alcoa, alcoa-hard-breakaway). */
+int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen);
+void config_list_presets(FILE *out);
+
+/* Derives what follows from the settings (mass, A*E, valve gain, breakaway forces, the
+ * controller's model and step) and checks the cross-parameter limits. */
+int config_finalize(struct accum_config *c, char *err, size_t errlen);
+
+/* Prints every parameter with value, unit, range, live/restart and help. */
+void params_print(const struct accum_config *c, FILE *out);
+
+const char *scenario_name(int s);
+
+#endif

@@ -1,0 +1,74 @@
+/* runner.c - see runner.h. */
+#include "runner.h"
+
+#include <math.h>
+
+void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
+                 const struct runner_limits *lim, runner_hook_fn hook, void *user)
+{
+    r->hal = h;
+    r->coef = coef;
+    ctl_init(&r->st);
+    r->lim = *lim;
+    r->period_ns = (uint64_t)llround(coef->dt_s * 1e9);
+    r->next_ns = 0;
+    r->ticks = 0;
+    r->enabled = true;
+    r->hook = hook;
+    r->user = user;
+    r->write_errors = 0;
+}
+
+static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
+{
+    if (s->status != HAL_OK || !isfinite(s->value))
+        return false;
+    if (s->t_ns > now_ns)
+        return true; /* a clock step in the device's favour is not staleness */
+    return (double)(now_ns - s->t_ns) * 1e-9 <= max_age_s;
+}
+
+int runner_tick(struct runner *r)
+{
+    struct hal *h = r->hal;
+    if (r->ticks == 0)
+        r->next_ns = h->clock.ops->now_ns(h->clock.be);
+    else
+        r->next_ns += r->period_ns;
+    if (h->clock.ops->wait_until(h->clock.be, r->next_ns) != 0)
+        return -1;
+    uint64_t now = h->clock.ops->now_ns(h->clock.be);
+
+    struct hal_sample tc, pc, xc, spool;
+    struct hal_line_speeds sp;
+    h->load_cell.ops->read(h->load_cell.be, &tc);
+    h->pressure.ops->read(h->pressure.be, &pc);
+    h->position.ops->read(h->position.be, &xc);
+    h->speeds.ops->read(h->speeds.be, &sp);
+    h->valve.ops->read_actual(h->valve.be, &spool);
+
+    struct runner_record rec;
+    rec.tick = r->ticks;
+    rec.t_ns = now;
+    rec.in.t_meas_n = tc.value;
+    rec.in.t_ok = fresh(&tc, now, r->lim.max_age_load_cell_s);
+    rec.in.p_meas_pa = pc.value;
+    rec.in.p_ok = fresh(&pc, now, r->lim.max_age_pressure_s);
+    rec.in.v_p_mps = sp.v_p.value;
+    rec.in.v_e_mps = sp.v_e.value;
+    rec.in.v_e_ref_mps = sp.v_e_ref.value;
+    rec.in.v_ref_ok = fresh(&sp.v_e_ref, now, r->lim.max_age_speed_s);
+    rec.in.enable = r->enabled && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
+                    fresh(&sp.v_e, now, r->lim.max_age_speed_s);
+    rec.in.spool_track = spool.status == HAL_OK ? spool.value : 0.0;
+    rec.x_c_meas_m = xc.value;
+    rec.x_c_ok = fresh(&xc, now, 1.0);
+
+    ctl_step(r->coef, &r->st, &rec.in, &rec.out);
+    if (h->valve.ops->write(h->valve.be, rec.out.spool_cmd) != 0)
+        r->write_errors++;
+    if (r->hook)
+        r->hook(r->user, &rec);
+    r->ticks++;
+    return 0;
+}

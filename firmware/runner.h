@@ -1,0 +1,52 @@
+/* runner.h - the fixed-step control loop: HAL read -> control step -> HAL write -> log.
+ * It knows nothing of simulation: bound to the sim backend it runs in lock-step on the synthetic
+ * clock; bound to real backends (issues 5, 6) it is the real-time loop. No allocation, no
+ * blocking call other than the clock's wait_until(). */
+#ifndef RUNNER_H
+#define RUNNER_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "ctl.h"
+#include "hal.h"
+
+struct runner_limits {
+    double max_age_load_cell_s; /* older readings are stale */
+    double max_age_pressure_s;
+    double max_age_speed_s;
+};
+
+/* What one cycle saw and did; handed to the hook (logging, metrics). */
+struct runner_record {
+    uint64_t tick;
+    uint64_t t_ns;
+    struct ctl_in in;
+    struct ctl_out out;
+    double x_c_meas_m;
+    bool x_c_ok;
+};
+
+typedef void (*runner_hook_fn)(void *user, const struct runner_record *rec);
+
+struct runner {
+    struct hal *hal;
+    const struct ctl_coef *coef; /* may be replaced between ticks (live tuning) */
+    struct ctl_state st;
+    struct runner_limits lim;
+    uint64_t period_ns;
+    uint64_t next_ns;
+    uint64_t ticks;
+    bool enabled;
+    runner_hook_fn hook;
+    void *user;
+    unsigned long write_errors;
+};
+
+void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
+                 const struct runner_limits *lim, runner_hook_fn hook, void *user);
+
+/* One cycle. Returns 0, or -1 if the clock failed. */
+int runner_tick(struct runner *r);
+
+#endif

@@ -1,0 +1,332 @@
+/* sim.c - see sim.h. */
+#include "sim.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <time.h>
+
+#include "hal_sim.h"
+#include "runner.h"
+
+#define PSI 6894.757293168
+#define LBF 4.4482216152605
+#define INCH 0.0254
+#define FTMIN (0.3048 / 60.0)
+
+struct sim_ctx {
+    struct hal_sim *hs;
+    FILE *csv;
+    int decimation;
+    double t_ref_n;
+    double spool_max;
+    double window_start_s;
+    /* metrics */
+    double peak, sum_sq, peak_meas;
+    unsigned long n;
+    double t_min, t_max, p_max, p_min;
+    unsigned long sat_ticks;
+    double dt;
+    double x_max;
+};
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    struct sim_ctx *x = user;
+    struct hal_sim_truth tr;
+    hal_sim_truth(x->hs, &tr);
+    double t = (double)rec->t_ns * 1e-9;
+    if (tr.p_c_pa > x->p_max)
+        x->p_max = tr.p_c_pa;
+    if (tr.p_c_pa < x->p_min)
+        x->p_min = tr.p_c_pa;
+    if (tr.x_c_m > x->x_max)
+        x->x_max = tr.x_c_m;
+    if (t >= x->window_start_s) {
+        double d = tr.t_loadcell_n - x->t_ref_n;
+        double dm = rec->in.t_meas_n - x->t_ref_n;
+        if (fabs(d) > x->peak)
+            x->peak = fabs(d);
+        if (fabs(dm) > x->peak_meas)
+            x->peak_meas = fabs(dm);
+        x->sum_sq += d * d;
+        x->n++;
+        if (tr.t_loadcell_n < x->t_min)
+            x->t_min = tr.t_loadcell_n;
+        if (tr.t_loadcell_n > x->t_max)
+            x->t_max = tr.t_loadcell_n;
+    }
+    if (fabs(rec->out.spool_cmd) >= x->spool_max)
+        x->sat_ticks++;
+    if (x->csv && rec->tick % (uint64_t)x->decimation == 0) {
+        fprintf(x->csv,
+                "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s\n", t,
+                rec->in.v_p_mps / FTMIN, rec->in.v_e_mps / FTMIN, tr.v_e_ref_mps / FTMIN,
+                tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.p_c_pa / PSI, rec->out.p_ref_pa / PSI,
+                rec->out.spool_cmd, rec->in.t_meas_n / LBF, tr.t_loadcell_n / LBF,
+                tr.t_avg_n / LBF, tr.friction_n / LBF, ctl_mode_name(rec->out.mode));
+    }
+}
+
+static int build_profile(const struct accum_config *cfg, struct profile *pr, char *err,
+                         size_t errlen)
+{
+    const struct sim_settings *s = &cfg->sim;
+    switch (s->scenario) {
+    case SCN_ROLL_CHANGE:
+        if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, pr, err, (unsigned)errlen) != 0)
+            return -1;
+        break;
+    case SCN_HOLD:
+        profile_hold(cfg->rc.v_process_mps, s->hold_s, pr);
+        break;
+    case SCN_STEP:
+        if (profile_slow_exit(cfg->rc.v_process_mps, s->step_slowdown_mps, 1.0, 2.0,
+                              s->step_duration_s, pr, err, (unsigned)errlen) != 0)
+            return -1;
+        break;
+    default:
+        snprintf(err, errlen, "sim.scenario: %d unknown", s->scenario);
+        return -1;
+    }
+    double top = cfg->sim.x_start_m + profile_max_rise(pr, cfg->plant.n_spans);
+    if (top > cfg->plant.travel_m) {
+        snprintf(err, errlen,
+                 "profile: the carriage would rise to %.1f in, above plant.travel = %.1f in; "
+                 "lower sim.x_start or shorten profile.bc",
+                 top / INCH, cfg->plant.travel_m / INCH);
+        return -1;
+    }
+    return 0;
+}
+
+int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
+            char *err, size_t errlen)
+{
+    struct profile pr;
+    if (build_profile(cfg, &pr, err, errlen) != 0)
+        return 2;
+    /* Start at the pressure that holds the set-point tension. */
+    double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
+                cfg->plant.a_cyl_m2;
+    if (cfg->ctl.strategy == CTL_STRATEGY_PAPER)
+        p0 = cfg->ctl.p_ref_pa;
+    char msg[256];
+    struct hal_sim *hs =
+        hal_sim_create(&cfg->plant, &pr, &cfg->hal, cfg->sim.x_start_m, p0, msg, sizeof msg);
+    if (!hs) {
+        snprintf(err, errlen, "%s", msg);
+        return 2;
+    }
+    struct hal h;
+    hal_sim_bind(hs, &h);
+
+    struct sim_ctx x;
+    memset(&x, 0, sizeof x);
+    x.hs = hs;
+    x.decimation = cfg->sim.csv_decimation;
+    x.t_ref_n = cfg->ctl.t_ref_n;
+    x.spool_max = cfg->spool_max;
+    x.window_start_s = pr.t_motion_s;
+    x.t_min = INFINITY;
+    x.t_max = -INFINITY;
+    x.p_min = INFINITY;
+    x.p_max = -INFINITY;
+    x.dt = cfg->hal.tick_s;
+
+    const char *csv_path = o->csv_path;
+    char tmp_csv[4096];
+    if (!csv_path && o->plot_path) {
+        snprintf(tmp_csv, sizeof tmp_csv, "%s.csv", o->plot_path);
+        csv_path = tmp_csv;
+    }
+    if (csv_path) {
+        x.csv = fopen(csv_path, "w");
+        if (!x.csv) {
+            snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
+            hal_sim_destroy(hs);
+            return 1;
+        }
+        fprintf(x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
+                       "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode\n");
+    }
+
+    struct ctl_coef coef = cfg->ctl;
+    struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
+                                cfg->max_age_speed_s};
+    struct runner r;
+    struct hal_sim_config hc = cfg->hal;
+    (void)hc;
+    runner_init(&r, &h, &coef, &lim, hook, &x);
+
+    struct timespec w0, w1;
+    clock_gettime(CLOCK_MONOTONIC, &w0);
+    uint64_t n_ticks = (uint64_t)llround(pr.t_end_s / cfg->hal.tick_s);
+    bool stepped = false;
+    (void)o->realtime;
+    for (uint64_t k = 0; k <= n_ticks; k++) {
+        /* Set-point step of the step scenario, applied at a tick boundary. */
+        if (cfg->sim.scenario == SCN_STEP && !stepped &&
+            (double)k * cfg->hal.tick_s >= cfg->sim.step_at_s) {
+            coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
+            x.t_ref_n = coef.t_ref_n;
+            stepped = true;
+        }
+        if (runner_tick(&r) != 0) {
+            snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
+            if (x.csv)
+                fclose(x.csv);
+            hal_sim_destroy(hs);
+            return 1;
+        }
+    }
+    clock_gettime(CLOCK_MONOTONIC, &w1);
+    int rc = 0;
+    if (x.csv && fclose(x.csv) != 0) {
+        snprintf(err, errlen, "%s: write failed: %s", csv_path, strerror(errno));
+        rc = 1;
+    }
+
+    const struct plant_state *ps = hal_sim_plant(hs);
+    memset(sum, 0, sizeof *sum);
+    sum->scenario = scenario_name(cfg->sim.scenario);
+    sum->strategy = ctl_strategy_name(cfg->ctl.strategy);
+    sum->t_ref_lbf = cfg->ctl.t_ref_n / LBF;
+    sum->peak_dev_lbf = x.peak / LBF;
+    sum->rms_dev_lbf = x.n ? sqrt(x.sum_sq / (double)x.n) / LBF : 0.0;
+    sum->peak_dev_pct = 100.0 * x.peak / cfg->ctl.t_ref_n;
+    sum->rms_dev_pct = 100.0 * (x.n ? sqrt(x.sum_sq / (double)x.n) : 0.0) / cfg->ctl.t_ref_n;
+    sum->peak_dev_meas_lbf = x.peak_meas / LBF;
+    sum->min_tension_lbf = x.t_min / LBF;
+    sum->max_tension_lbf = x.t_max / LBF;
+    sum->max_pressure_psi = x.p_max / PSI;
+    sum->min_pressure_psi = x.p_min / PSI;
+    sum->valve_saturated_s = (double)x.sat_ticks * cfg->hal.tick_s;
+    sum->carriage_return_error_in = (ps->x_c_m - cfg->sim.x_start_m) / INCH;
+    sum->carriage_max_rise_in = (x.x_max - cfg->sim.x_start_m) / INCH;
+    sum->window_start_s = pr.t_motion_s;
+    sum->sim_seconds = (double)n_ticks * cfg->hal.tick_s;
+    sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
+    sum->ticks = (unsigned long)r.ticks;
+    sum->plant_events = ps->events;
+    hal_sim_destroy(hs);
+    if (rc != 0)
+        return rc;
+
+    if (o->json_path && sim_summary_write_json(sum, o->json_path, err, errlen) != 0)
+        return 1;
+    if (o->plot_path) {
+        char title[128];
+        snprintf(title, sizeof title, "%s, strategy %s", sum->scenario, sum->strategy);
+        if (sim_plot(csv_path, o->plot_path, title, err, errlen) != 0)
+            return 1;
+    }
+    return 0;
+}
+
+void sim_summary_print(const struct sim_summary *s, FILE *out)
+{
+    fprintf(out, "%s, strategy %s: %.1f s simulated in %.2f s wall (%.0fx real time)\n",
+            s->scenario, s->strategy, s->sim_seconds, s->wall_seconds,
+            s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
+    fprintf(out, "  tension set-point        %9.1f lbf  (%.0f N)\n", s->t_ref_lbf,
+            s->t_ref_lbf * LBF);
+    fprintf(out, "  peak deviation           %9.1f lbf  (%.2f %% of set-point)\n",
+            s->peak_dev_lbf, s->peak_dev_pct);
+    fprintf(out, "  RMS deviation            %9.2f lbf  (%.3f %%)\n", s->rms_dev_lbf,
+            s->rms_dev_pct);
+    fprintf(out, "  peak deviation, measured %9.1f lbf  (load-cell reading, with its noise)\n",
+            s->peak_dev_meas_lbf);
+    fprintf(out, "  tension range            %9.1f .. %.1f lbf\n", s->min_tension_lbf,
+            s->max_tension_lbf);
+    fprintf(out, "  pressure range           %9.1f .. %.1f psi  (max %.2f MPa)\n",
+            s->min_pressure_psi, s->max_pressure_psi, s->max_pressure_psi * PSI * 1e-6);
+    fprintf(out, "  valve saturated          %9.3f s\n", s->valve_saturated_s);
+    fprintf(out, "  carriage rise, max       %9.2f in\n", s->carriage_max_rise_in);
+    fprintf(out, "  carriage return error    %9.3f in\n", s->carriage_return_error_in);
+    fprintf(out, "  (deviations of the true load-cell span tension from t=%.1f s to the end)\n",
+            s->window_start_s);
+}
+
+int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err,
+                           size_t errlen)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot write JSON summary: %s", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f,
+            "{\n  \"scenario\": \"%s\",\n  \"strategy\": \"%s\",\n  \"t_ref_lbf\": %.3f,\n"
+            "  \"peak_dev_lbf\": %.3f,\n  \"rms_dev_lbf\": %.4f,\n  \"peak_dev_pct\": %.4f,\n"
+            "  \"rms_dev_pct\": %.5f,\n  \"peak_dev_meas_lbf\": %.3f,\n"
+            "  \"min_tension_lbf\": %.3f,\n  \"max_tension_lbf\": %.3f,\n"
+            "  \"max_pressure_psi\": %.3f,\n  \"min_pressure_psi\": %.3f,\n"
+            "  \"valve_saturated_s\": %.4f,\n  \"carriage_return_error_in\": %.4f,\n"
+            "  \"carriage_max_rise_in\": %.3f,\n  \"window_start_s\": %.3f,\n"
+            "  \"sim_seconds\": %.3f,\n  \"wall_seconds\": %.3f,\n  \"ticks\": %lu,\n"
+            "  \"plant_events\": %lu\n}\n",
+            s->scenario, s->strategy, s->t_ref_lbf, s->peak_dev_lbf, s->rms_dev_lbf,
+            s->peak_dev_pct, s->rms_dev_pct, s->peak_dev_meas_lbf, s->min_tension_lbf,
+            s->max_tension_lbf, s->max_pressure_psi, s->min_pressure_psi, s->valve_saturated_s,
+            s->carriage_return_error_in, s->carriage_max_rise_in, s->window_start_s,
+            s->sim_seconds, s->wall_seconds, s->ticks, s->plant_events);
+    if (fclose(f) != 0) {
+        snprintf(err, errlen, "%s: write failed: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int sim_plot(const char *csv_path, const char *png_path, const char *title, char *err,
+             size_t errlen)
+{
+    char gp[4096];
+    snprintf(gp, sizeof gp, "%s.gp", png_path);
+    FILE *f = fopen(gp, "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot write plot script: %s", gp, strerror(errno));
+        return -1;
+    }
+    fprintf(f,
+            "set terminal pngcairo size 1200,1400 font 'Sans,10'\n"
+            "set output '%s'\n"
+            "set datafile separator ','\n"
+            "set key autotitle columnhead outside right top\n"
+            "set grid\n"
+            "set multiplot layout 4,1 title '%s'\n"
+            "set lmargin 12\nset rmargin 28\n"
+            "set ylabel 'tension (lbf)'\n"
+            "plot '%s' using 1:10 with lines lc rgb '#b0b0b0' title 'measured', "
+            "'' using 1:11 with lines lw 2 lc rgb '#1f77b4' title 'true (load-cell span)'\n"
+            "set ylabel 'pressure (psi)'\n"
+            "plot '%s' using 1:7 with lines lw 2 lc rgb '#d62728' title 'P_c', "
+            "'' using 1:8 with lines lc rgb '#ff9896' title 'P_{ref}'\n"
+            "set ylabel 'carriage (in)'\n"
+            "set y2label 'velocity (in/s)'\nset y2tics\nset ytics nomirror\n"
+            "plot '%s' using 1:5 with lines lw 2 lc rgb '#2ca02c' title 'x_c', "
+            "'' using 1:6 axes x1y2 with lines lc rgb '#98df8a' title 'v_c'\n"
+            "unset y2label\nunset y2tics\nset ytics mirror\n"
+            "set ylabel 'line speed (ft/min)'\nset xlabel 'time (s)'\n"
+            "plot '%s' using 1:2 with lines lw 2 lc rgb '#9467bd' title 'v_p', "
+            "'' using 1:3 with lines lw 2 lc rgb '#8c564b' title 'v_e', "
+            "'' using 1:4 with lines dt 2 lc rgb '#e377c2' title 'v_e reference'\n"
+            "unset multiplot\n",
+            png_path, title, csv_path, csv_path, csv_path, csv_path);
+    if (fclose(f) != 0) {
+        snprintf(err, errlen, "%s: write failed", gp);
+        return -1;
+    }
+    char cmd[8400];
+    snprintf(cmd, sizeof cmd, "gnuplot '%s'", gp);
+    int st = system(cmd);
+    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
+        snprintf(err, errlen,
+                 "gnuplot failed on %s (exit %d); is gnuplot installed (Debian: gnuplot-nox)?", gp,
+                 WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+        return -1;
+    }
+    return 0;
+}

@@ -1,0 +1,322 @@
+/* hal_sim.c - see hal_sim.h. */
+#include "hal_sim.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "rng.h"
+
+#define MAX_LATENCY_TICKS 100000
+
+enum { CH_LOADCELL, CH_PRESSURE, CH_POSITION, CH_VP, CH_VE, CH_COUNT };
+
+struct channel {
+    struct sensor_model m;
+    struct rng rng;
+    double *ring;          /* true values of the last latency_ticks + 1 ticks */
+    uint64_t *ring_t;
+    int ring_len;
+    int head;              /* index of the newest value */
+    int latency_ticks;
+    int period_ticks;      /* ticks between samples */
+    struct hal_sample held;
+};
+
+struct hal_sim {
+    struct plant_params pp;
+    struct plant_state ps;
+    struct profile prof;
+    struct hal_sim_config cfg;
+    struct channel ch[CH_COUNT];
+    double spool_cmd;
+    uint64_t tick;
+    uint64_t tick_ns;
+    uint64_t now_ns;
+    struct timespec wall0;
+    double v_e_ref_now;
+};
+
+const char *hal_status_name(int status)
+{
+    switch (status) {
+    case HAL_OK:
+        return "ok";
+    case HAL_NO_DATA:
+        return "no-data";
+    case HAL_BAD:
+        return "bad";
+    case HAL_FAULT:
+        return "fault";
+    }
+    return "?";
+}
+
+static int channel_init(struct channel *c, const struct sensor_model *m, double tick_s,
+                        uint64_t seed, const char *name, char *err, unsigned errlen)
+{
+    c->m = *m;
+    if (!(m->rate_hz > 0.0) || !(m->latency_s >= 0.0) || !(m->noise_sd >= 0.0) ||
+        !(m->resolution >= 0.0)) {
+        snprintf(err, errlen,
+                 "sim: %s sensor: rate %g Hz must be > 0; latency %g s, noise %g and "
+                 "resolution %g must be >= 0",
+                 name, m->rate_hz, m->latency_s, m->noise_sd, m->resolution);
+        return -1;
+    }
+    double lt = floor(m->latency_s / tick_s + 0.5);
+    if (lt > MAX_LATENCY_TICKS) {
+        snprintf(err, errlen, "sim: %s sensor latency %g s exceeds %d ticks", name, m->latency_s,
+                 MAX_LATENCY_TICKS);
+        return -1;
+    }
+    c->latency_ticks = (int)lt;
+    double pt = floor(1.0 / (m->rate_hz * tick_s) + 0.5);
+    c->period_ticks = pt < 1.0 ? 1 : (int)pt;
+    c->ring_len = c->latency_ticks + 1;
+    c->ring = calloc((size_t)c->ring_len, sizeof *c->ring);
+    c->ring_t = calloc((size_t)c->ring_len, sizeof *c->ring_t);
+    if (!c->ring || !c->ring_t) {
+        snprintf(err, errlen, "sim: out of memory");
+        return -1;
+    }
+    c->head = 0;
+    rng_seed(&c->rng, seed);
+    c->held.value = 0.0;
+    c->held.t_ns = 0;
+    c->held.status = HAL_NO_DATA;
+    return 0;
+}
+
+static void channel_fill(struct channel *c, double v, uint64_t t_ns)
+{
+    for (int i = 0; i < c->ring_len; i++) {
+        c->ring[i] = v;
+        c->ring_t[i] = t_ns;
+    }
+}
+
+/* Pushes this tick's true value; on a sample tick, the delayed value becomes the reading. */
+static void channel_tick(struct channel *c, uint64_t tick, double v, uint64_t t_ns)
+{
+    c->head = (c->head + 1) % c->ring_len;
+    c->ring[c->head] = v;
+    c->ring_t[c->head] = t_ns;
+    if (tick % (uint64_t)c->period_ticks != 0 && c->held.status == HAL_OK)
+        return;
+    int oldest = (c->head + 1) % c->ring_len; /* latency_ticks ago */
+    double x = c->ring[oldest];
+    if (c->m.noise_sd > 0.0)
+        x += c->m.noise_sd * rng_gauss(&c->rng);
+    if (c->m.resolution > 0.0)
+        x = c->m.resolution * floor(x / c->m.resolution + 0.5);
+    c->held.value = x;
+    c->held.t_ns = c->ring_t[oldest];
+    c->held.status = HAL_OK;
+}
+
+static double loadcell_truth(const struct hal_sim *s)
+{
+    /* The averaged model has one tension for every span; the span choice matters once the
+     * N-span model exists. */
+    return s->ps.t_c_n;
+}
+
+static void sample_all(struct hal_sim *s)
+{
+    uint64_t t = s->now_ns;
+    channel_tick(&s->ch[CH_LOADCELL], s->tick, loadcell_truth(s), t);
+    channel_tick(&s->ch[CH_PRESSURE], s->tick, s->ps.p_c_pa, t);
+    channel_tick(&s->ch[CH_POSITION], s->tick, s->ps.x_c_m, t);
+    channel_tick(&s->ch[CH_VP], s->tick, s->ps.v_p_mps, t);
+    channel_tick(&s->ch[CH_VE], s->tick, s->ps.v_e_mps, t);
+}
+
+struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
+                               const struct hal_sim_config *cfg, double x_c0_m, double p_c0_pa,
+                               char *err, unsigned errlen)
+{
+    if (plant_params_check(pp, err, errlen) != 0)
+        return NULL;
+    if (!(cfg->tick_s > 0.0)) {
+        snprintf(err, errlen, "sim: tick %g s must be > 0", cfg->tick_s);
+        return NULL;
+    }
+    if (cfg->load_cell_span < 0 || cfg->load_cell_span > pp->n_spans) {
+        snprintf(err, errlen, "sim: load-cell span %d must be 0 (exit span) or 1..%d",
+                 cfg->load_cell_span, pp->n_spans);
+        return NULL;
+    }
+    if (!(x_c0_m >= 0.0 && x_c0_m <= pp->travel_m)) {
+        snprintf(err, errlen, "sim: start position %g m must lie in the travel 0..%g m", x_c0_m,
+                 pp->travel_m);
+        return NULL;
+    }
+    struct hal_sim *s = calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, errlen, "sim: out of memory");
+        return NULL;
+    }
+    s->pp = *pp;
+    s->prof = *prof;
+    s->cfg = *cfg;
+    s->tick_ns = (uint64_t)llround(cfg->tick_s * 1e9);
+    const struct sensor_model *models[CH_COUNT] = {&cfg->load_cell, &cfg->pressure,
+                                                   &cfg->position, &cfg->speed, &cfg->speed};
+    static const char *const names[CH_COUNT] = {"load-cell", "pressure", "position",
+                                                "process-speed", "exit-speed"};
+    for (int i = 0; i < CH_COUNT; i++) {
+        if (channel_init(&s->ch[i], models[i], cfg->tick_s, cfg->seed * 16 + (uint64_t)i + 1,
+                         names[i], err, errlen) != 0) {
+            hal_sim_destroy(s);
+            return NULL;
+        }
+    }
+    plant_init_equilibrium(&s->pp, &s->ps, x_c0_m, p_c0_pa, profile_exit_ref(prof, 0.0));
+    s->ps.v_p_mps = prof->v_p_mps;
+    s->spool_cmd = s->ps.x_v;
+    s->v_e_ref_now = profile_exit_ref(prof, 0.0);
+    channel_fill(&s->ch[CH_LOADCELL], loadcell_truth(s), 0);
+    channel_fill(&s->ch[CH_PRESSURE], s->ps.p_c_pa, 0);
+    channel_fill(&s->ch[CH_POSITION], s->ps.x_c_m, 0);
+    channel_fill(&s->ch[CH_VP], s->ps.v_p_mps, 0);
+    channel_fill(&s->ch[CH_VE], s->ps.v_e_mps, 0);
+    sample_all(s);
+    clock_gettime(CLOCK_MONOTONIC, &s->wall0);
+    return s;
+}
+
+void hal_sim_destroy(struct hal_sim *s)
+{
+    if (!s)
+        return;
+    for (int i = 0; i < CH_COUNT; i++) {
+        free(s->ch[i].ring);
+        free(s->ch[i].ring_t);
+    }
+    free(s);
+}
+
+/* --- clock --- */
+static uint64_t sim_now(void *be)
+{
+    return ((struct hal_sim *)be)->now_ns;
+}
+
+static int sim_wait_until(void *be, uint64_t deadline_ns)
+{
+    struct hal_sim *s = be;
+    while (s->now_ns + s->tick_ns <= deadline_ns) {
+        /* Zero-order hold of the command and the line references over the tick. */
+        double t = (double)s->now_ns * 1e-9;
+        struct plant_input in = {
+            .spool_cmd = s->spool_cmd,
+            .v_p_ref_mps = s->prof.v_p_mps,
+            .v_e_ref_mps = profile_exit_ref(&s->prof, t),
+        };
+        plant_advance(&s->pp, &s->ps, &in, s->cfg.tick_s);
+        s->tick++;
+        s->now_ns = s->tick * s->tick_ns;
+        s->v_e_ref_now = profile_exit_ref(&s->prof, (double)s->now_ns * 1e-9);
+        sample_all(s);
+    }
+    if (s->cfg.realtime) {
+        struct timespec ts = s->wall0;
+        uint64_t ns = (uint64_t)ts.tv_nsec + s->now_ns;
+        ts.tv_sec += (time_t)(ns / 1000000000ULL);
+        ts.tv_nsec = (long)(ns % 1000000000ULL);
+        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) != 0) {
+        }
+    }
+    return 0;
+}
+
+static const struct hal_clock_ops sim_clock_ops = {.now_ns = sim_now, .wait_until = sim_wait_until};
+
+/* --- valve --- */
+static int sim_valve_write(void *be, double cmd)
+{
+    struct hal_sim *s = be;
+    if (!isfinite(cmd))
+        return -1;
+    s->spool_cmd = cmd < -1.0 ? -1.0 : (cmd > 1.0 ? 1.0 : cmd);
+    return 0;
+}
+
+static int sim_valve_read(void *be, struct hal_sample *out)
+{
+    struct hal_sim *s = be;
+    out->value = s->ps.x_v;
+    out->t_ns = s->now_ns;
+    out->status = HAL_OK;
+    return 0;
+}
+
+static const struct hal_valve_ops sim_valve_ops = {.write = sim_valve_write,
+                                                   .read_actual = sim_valve_read};
+
+/* --- sensors: the backend data of each is its channel; the sim is reached through it --- */
+
+static int sim_loadcell_read(void *be, struct hal_sample *out)
+{
+    *out = ((struct hal_sim *)be)->ch[CH_LOADCELL].held;
+    return 0;
+}
+static int sim_pressure_read(void *be, struct hal_sample *out)
+{
+    *out = ((struct hal_sim *)be)->ch[CH_PRESSURE].held;
+    return 0;
+}
+static int sim_position_read(void *be, struct hal_sample *out)
+{
+    *out = ((struct hal_sim *)be)->ch[CH_POSITION].held;
+    return 0;
+}
+static int sim_speeds_read(void *be, struct hal_line_speeds *out)
+{
+    struct hal_sim *s = be;
+    out->v_p = s->ch[CH_VP].held;
+    out->v_e = s->ch[CH_VE].held;
+    /* The line PLC's reference is digital and current. */
+    out->v_e_ref.value = s->v_e_ref_now;
+    out->v_e_ref.t_ns = s->now_ns;
+    out->v_e_ref.status = HAL_OK;
+    return 0;
+}
+
+static const struct hal_sensor_ops sim_loadcell_ops = {.read = sim_loadcell_read};
+static const struct hal_sensor_ops sim_pressure_ops = {.read = sim_pressure_read};
+static const struct hal_sensor_ops sim_position_ops = {.read = sim_position_read};
+static const struct hal_speeds_ops sim_speeds_ops = {.read = sim_speeds_read};
+
+void hal_sim_bind(struct hal_sim *s, struct hal *h)
+{
+    h->clock = (struct hal_clock){&sim_clock_ops, s};
+    h->valve = (struct hal_valve){&sim_valve_ops, s};
+    h->load_cell = (struct hal_sensor){&sim_loadcell_ops, s};
+    h->pressure = (struct hal_sensor){&sim_pressure_ops, s};
+    h->position = (struct hal_sensor){&sim_position_ops, s};
+    h->speeds = (struct hal_speeds){&sim_speeds_ops, s};
+}
+
+void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out)
+{
+    out->time_s = (double)s->now_ns * 1e-9;
+    out->x_c_m = s->ps.x_c_m;
+    out->v_c_mps = s->ps.v_c_mps;
+    out->t_loadcell_n = loadcell_truth(s);
+    out->t_avg_n = s->ps.t_c_n;
+    out->p_c_pa = s->ps.p_c_pa;
+    out->spool = s->ps.x_v;
+    out->friction_n = s->ps.friction_n;
+    out->v_p_mps = s->ps.v_p_mps;
+    out->v_e_mps = s->ps.v_e_mps;
+    out->v_e_ref_mps = s->v_e_ref_now;
+    out->stuck = s->ps.stuck;
+}
+
+const struct plant_state *hal_sim_plant(const struct hal_sim *s)
+{
+    return &s->ps;
+}

@@ -1,0 +1,63 @@
+/* hal_sim.h - the sim backend: binds every HAL device to the in-process plant, in lock-step on a
+ * synthetic clock. Each tick: the loop's valve command is held, the clock's wait_until() advances
+ * the plant to the deadline, then every sensor samples the plant through its model (sample rate,
+ * latency, seeded Gaussian noise, quantisation). The same inputs give bit-identical outputs.
+ */
+#ifndef HAL_SIM_H
+#define HAL_SIM_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "hal.h"
+#include "plant.h"
+#include "profile.h"
+
+struct sensor_model {
+    double rate_hz;      /* sampling rate; held between samples */
+    double latency_s;    /* transport delay, rounded to whole ticks */
+    double noise_sd;     /* standard deviation of the noise, SI units of the signal */
+    double resolution;   /* quantisation step, SI; 0 = none */
+};
+
+struct hal_sim_config {
+    double tick_s;                 /* the loop period the clock advances by */
+    struct sensor_model load_cell; /* N */
+    struct sensor_model pressure;  /* Pa */
+    struct sensor_model position;  /* m */
+    struct sensor_model speed;     /* m/s, process and exit speed encoders */
+    int load_cell_span;            /* 1..N, the span the load cell reads; 0 = the exit span */
+    uint64_t seed;                 /* noise seed */
+    bool realtime;                 /* also pace to the wall clock */
+};
+
+/* Ground truth for logs and tests (not visible to the controller). */
+struct hal_sim_truth {
+    double time_s;
+    double x_c_m, v_c_mps;
+    double t_loadcell_n;   /* true tension of the load-cell span */
+    double t_avg_n;        /* average span tension */
+    double p_c_pa;
+    double spool;          /* actual spool position */
+    double friction_n;
+    double v_p_mps, v_e_mps, v_e_ref_mps;
+    bool stuck;
+};
+
+struct hal_sim;
+
+/* Validates the configuration and allocates everything the run needs (the only allocation).
+ * Returns NULL with a message naming the bad value. The plant starts in equilibrium at x_c0_m and
+ * p_c0_pa with the line at the profile's speed. */
+struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
+                               const struct hal_sim_config *cfg, double x_c0_m, double p_c0_pa,
+                               char *err, unsigned errlen);
+void hal_sim_destroy(struct hal_sim *s);
+
+/* Binds the HAL's devices to this simulation. */
+void hal_sim_bind(struct hal_sim *s, struct hal *h);
+
+void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out);
+const struct plant_state *hal_sim_plant(const struct hal_sim *s);
+
+#endif

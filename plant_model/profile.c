@@ -1,0 +1,130 @@
+/* profile.c - piecewise-linear line-speed references. */
+#include "profile.h"
+
+#include <stdio.h>
+
+static void add(struct profile *p, double t, double v)
+{
+    p->t_s[p->n] = t;
+    p->v_e_mps[p->n] = v;
+    p->n++;
+}
+
+int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct profile *out,
+                        char *err, unsigned errlen)
+{
+    const double vp = rc->v_process_mps;
+    if (!(vp > 0.0)) {
+        snprintf(err, errlen, "profile: process speed %g m/s must be > 0", vp);
+        return -1;
+    }
+    if (!(rc->ab_s > 0.0 && rc->cd_s > 0.0 && rc->de_s > 0.0 && rc->fg_s > 0.0)) {
+        snprintf(err, errlen, "profile: ramp durations AB %g, CD %g, DE %g, FG %g s must be > 0",
+                 rc->ab_s, rc->cd_s, rc->de_s, rc->fg_s);
+        return -1;
+    }
+    if (!(rc->overspeed_mps > 0.0)) {
+        snprintf(err, errlen, "profile: overspeed %g m/s must be > 0", rc->overspeed_mps);
+        return -1;
+    }
+    /* Strip stored while the exit is slow, to be paid back at the overspeed (eq. 4 integrated). */
+    double stored = vp * (0.5 * rc->ab_s + rc->bc_s + 0.5 * rc->cd_s);
+    double ef = rc->ef_s;
+    if (ef <= 0.0) {
+        ef = stored / rc->overspeed_mps - 0.5 * rc->de_s - 0.5 * rc->fg_s;
+        if (ef < 0.0) {
+            snprintf(err, errlen,
+                     "profile: DE + FG ramps (%g s) pay back more strip than was stored; "
+                     "lower the overspeed (%g m/s) or shorten DE/FG",
+                     rc->de_s + rc->fg_s, rc->overspeed_mps);
+            return -1;
+        }
+    }
+    (void)n_spans;
+    out->n = 0;
+    out->v_p_mps = vp;
+    double t = 0.0;
+    add(out, t, vp);
+    t = rc->t_start_s;
+    add(out, t, vp); /* A */
+    out->t_motion_s = t;
+    t += rc->ab_s;
+    add(out, t, 0.0); /* B */
+    t += rc->bc_s;
+    add(out, t, 0.0); /* C */
+    t += rc->cd_s;
+    add(out, t, vp); /* D */
+    t += rc->de_s;
+    add(out, t, vp + rc->overspeed_mps); /* E */
+    t += ef;
+    add(out, t, vp + rc->overspeed_mps); /* F */
+    t += rc->fg_s;
+    add(out, t, vp); /* G */
+    out->ef_s = ef;
+    out->t_end_s = t + rc->t_after_s;
+    return 0;
+}
+
+void profile_hold(double v_process_mps, double duration_s, struct profile *out)
+{
+    out->n = 0;
+    out->v_p_mps = v_process_mps;
+    add(out, 0.0, v_process_mps);
+    out->t_end_s = duration_s;
+    out->t_motion_s = 0.0;
+    out->ef_s = 0.0;
+}
+
+int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, double ramp_s,
+                      double duration_s, struct profile *out, char *err, unsigned errlen)
+{
+    if (!(ramp_s > 0.0) || !(t_start_s + ramp_s < duration_s)) {
+        snprintf(err, errlen, "profile: ramp %g s from %g s must end before %g s", ramp_s,
+                 t_start_s, duration_s);
+        return -1;
+    }
+    out->n = 0;
+    out->v_p_mps = v_process_mps;
+    add(out, 0.0, v_process_mps);
+    add(out, t_start_s, v_process_mps);
+    add(out, t_start_s + ramp_s, v_process_mps - dv_mps);
+    out->t_end_s = duration_s;
+    out->t_motion_s = t_start_s;
+    out->ef_s = 0.0;
+    return 0;
+}
+
+double profile_exit_ref(const struct profile *pr, double t_s)
+{
+    if (t_s <= pr->t_s[0])
+        return pr->v_e_mps[0];
+    for (int i = 1; i < pr->n; i++) {
+        if (t_s < pr->t_s[i]) {
+            double f = (t_s - pr->t_s[i - 1]) / (pr->t_s[i] - pr->t_s[i - 1]);
+            return pr->v_e_mps[i - 1] + f * (pr->v_e_mps[i] - pr->v_e_mps[i - 1]);
+        }
+    }
+    return pr->v_e_mps[pr->n - 1];
+}
+
+double profile_travel(const struct profile *pr, int n_spans)
+{
+    double area = 0.0;
+    for (int i = 1; i < pr->n; i++) {
+        double dt = pr->t_s[i] - pr->t_s[i - 1];
+        area += dt * (pr->v_p_mps - 0.5 * (pr->v_e_mps[i] + pr->v_e_mps[i - 1]));
+    }
+    return area / n_spans;
+}
+
+double profile_max_rise(const struct profile *pr, int n_spans)
+{
+    double area = 0.0, best = 0.0;
+    for (int i = 1; i < pr->n; i++) {
+        double dt = pr->t_s[i] - pr->t_s[i - 1];
+        area += dt * (pr->v_p_mps - 0.5 * (pr->v_e_mps[i] + pr->v_e_mps[i - 1]));
+        if (area > best)
+            best = area;
+    }
+    return best / n_spans;
+}

@@ -1,0 +1,55 @@
+/* profile.h - line-speed references for the simulated scenarios: the rewind roll change of
+ * Fig. 2 (AB ... FG) and simpler ones, as a piecewise-linear exit speed reference against a
+ * constant process speed. SI units. */
+#ifndef PROFILE_H
+#define PROFILE_H
+
+#define PROFILE_MAX_POINTS 16
+
+struct roll_change_params {
+    double v_process_mps;  /* process speed v_p, held constant */
+    double t_start_s;      /* time of point A */
+    double ab_s;           /* AB: exit decelerates from v_p to zero */
+    double bc_s;           /* BC: exit stopped, carriage rises at v_p / N */
+    double cd_s;           /* CD: exit accelerates back to v_p */
+    double de_s;           /* DE: exit accelerates above v_p by the overspeed */
+    double ef_s;           /* EF: exit held at v_p + overspeed; 0 = as long as it takes for the
+                              carriage to return to its start */
+    double fg_s;           /* FG: exit back to v_p */
+    double overspeed_mps;  /* exit speed above v_p during EF */
+    double t_after_s;      /* settling time after G */
+};
+
+struct profile {
+    int n;                                /* breakpoints */
+    double t_s[PROFILE_MAX_POINTS];       /* strictly increasing */
+    double v_e_mps[PROFILE_MAX_POINTS];   /* exit speed reference at t_s[i] */
+    double v_p_mps;                       /* process speed */
+    double t_end_s;                       /* end of the scenario */
+    double t_motion_s;                    /* first change of the exit reference (point A) */
+    double ef_s;                          /* EF duration actually used */
+};
+
+/* Builds the roll change. Returns 0, or -1 with a message naming the offending value. */
+int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct profile *out,
+                        char *err, unsigned errlen);
+
+/* Constant speed for duration_s. */
+void profile_hold(double v_process_mps, double duration_s, struct profile *out);
+
+/* Exit slows by dv_mps over ramp_s starting at t_start_s and stays there (steady upward carriage
+ * motion) until duration_s. */
+int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, double ramp_s,
+                      double duration_s, struct profile *out, char *err, unsigned errlen);
+
+/* Exit speed reference at time t (held before the first and after the last breakpoint). */
+double profile_exit_ref(const struct profile *pr, double t_s);
+
+/* Net carriage travel (m) the reference profile asks for, by eq. (4): integral of
+ * (v_p - v_e)/N dt. */
+double profile_travel(const struct profile *pr, int n_spans);
+
+/* Highest carriage rise above the start (m) along the profile. */
+double profile_max_rise(const struct profile *pr, int n_spans);
+
+#endif
