@@ -41,6 +41,9 @@ void ctl_init(struct ctl_state *s)
     pid_reset(&s->pressure);
     s->v_hat_prev = 0.0;
     s->a_hat = 0.0;
+    s->v_p_filt = 0.0;
+    s->v_e_filt = 0.0;
+    s->v_e_pred = 0.0;
     s->primed = false;
 }
 
@@ -76,10 +79,12 @@ int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
                  c->pressure.out_min, c->pressure.out_max);
         return -1;
     }
-    if (!(c->fr.v_smooth_mps > 0.0) || !(c->accel_filter_s >= 0.0)) {
-        snprintf(err, errlen, "control: smooth-sign width %g m/s must be > 0 and the "
-                              "acceleration filter %g s >= 0",
-                 c->fr.v_smooth_mps, c->accel_filter_s);
+    if (!(c->fr.v_smooth_mps > 0.0) || !(c->accel_filter_s >= 0.0) || !(c->drive_lag_s >= 0.0) ||
+        !(c->lead_s >= 0.0) || !(c->speed_filter_s >= 0.0)) {
+        snprintf(err, errlen, "control: smooth-sign width %g m/s must be > 0; filters and "
+                              "lags (%g, %g, %g, %g s) >= 0",
+                 c->fr.v_smooth_mps, c->accel_filter_s, c->drive_lag_s, c->lead_s,
+                 c->speed_filter_s);
         return -1;
     }
     return 0;
@@ -111,9 +116,30 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     const double n = (double)m->n_spans;
     const double dt = c->dt_s;
 
-    /* Carriage motion predicted from the line speeds, eq. (4). */
-    double v_e = (c->use_speed_ref && in->v_ref_ok) ? in->v_e_ref_mps : in->v_e_mps;
-    double v_hat = (in->v_p_mps - v_e) / n;
+    /* Carriage motion predicted from the line speeds, eq. (4). The measured speeds are
+     * filtered (encoder noise through the smooth friction sign would shake the pressure). The
+     * exit drive's reference leads its actual speed by the drive's lag: a first-order model of
+     * that lag, shortened by lead_s, predicts the actual speed lead_s ahead. */
+    if (!s->primed) {
+        s->v_p_filt = in->v_p_mps;
+        s->v_e_filt = in->v_e_mps;
+        s->v_e_pred = in->v_ref_ok ? in->v_e_ref_mps : in->v_e_mps;
+    }
+    double kf = dt / (c->speed_filter_s + dt);
+    s->v_p_filt += kf * (in->v_p_mps - s->v_p_filt);
+    s->v_e_filt += kf * (in->v_e_mps - s->v_e_filt);
+    double v_e;
+    if (c->use_speed_ref && in->v_ref_ok) {
+        double tau = c->drive_lag_s - c->lead_s;
+        if (tau < 0.0)
+            tau = 0.0;
+        s->v_e_pred += dt / (tau + dt) * (in->v_e_ref_mps - s->v_e_pred);
+        v_e = s->v_e_pred;
+    } else {
+        s->v_e_pred = s->v_e_filt;
+        v_e = s->v_e_filt;
+    }
+    double v_hat = (s->v_p_filt - v_e) / n;
     if (!s->primed) {
         s->v_hat_prev = v_hat;
         s->a_hat = 0.0;

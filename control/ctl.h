@@ -12,7 +12,8 @@
  *    compensation: P_ref = P_ff + tension trim, P_ff = (M_c g + N t_ref) / A_cyl.
  *  - CTL_STRATEGY_MODEL: the cascade plus model-based compensation: the carriage velocity
  *    predicted from the line speeds by eq. (4), v^ = (v_p - v_e)/N (v_e from the exit drive's
- *    speed reference when it is valid, which leads the actual speed), drives a
+ *    speed reference when it is valid: a model of the drive's lag, run lead_s ahead of the
+ *    actual speed so the pressure is there when the motion is), drives a
  *    direction-dependent Coulomb + viscous friction term with a smooth sign through zero, and
  *    its filtered derivative the acceleration term M_c dv^/dt of eq. (9); both are added to the
  *    pressure reference as force / A_cyl.
@@ -69,6 +70,10 @@ struct ctl_coef {
     bool comp_accel;              /* model: acceleration term on */
     bool use_speed_ref;           /* model: predict from the exit drive's reference */
     double accel_filter_s;        /* filter of the predicted acceleration */
+    double drive_lag_s;           /* model: the exit drive's lag behind its reference (estimate) */
+    double lead_s;                /* model: how far the prediction runs ahead of the actual
+                                     speed, to cover the pressure loop's response */
+    double speed_filter_s;        /* filter of the measured line speeds */
     double p_ref_min_pa;          /* limits of the pressure reference */
     double p_ref_max_pa;
     struct pid_coef tension;      /* tension loop: output is a pressure trim, Pa */
@@ -108,6 +113,9 @@ struct ctl_state {
     struct pid_state pressure;
     double v_hat_prev;
     double a_hat;
+    double v_p_filt;      /* filtered measured process speed */
+    double v_e_filt;      /* filtered measured exit speed */
+    double v_e_pred;      /* exit speed predicted from the drive's reference */
     bool primed;
 };
 

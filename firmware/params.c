@@ -94,6 +94,12 @@ const struct param_def param_table[] = {
          "width of the smooth friction sign, tanh(v/v_smooth)"),
     REAL("comp.accel_filter", ctl.accel_filter_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
          "filter time constant of the predicted acceleration"),
+    REAL("comp.drive_lag", ctl.drive_lag_s, 0.05, 0, 10, Q_TIME, "s", LIVE,
+         "model strategy: the exit drive's lag behind its speed reference (estimate)"),
+    REAL("comp.lead", ctl.lead_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
+         "model strategy: the predicted motion runs this far ahead of the actual motion"),
+    REAL("comp.speed_filter", ctl.speed_filter_s, 0.1, 0, 10, Q_TIME, "s", LIVE,
+         "filter time constant of the measured line speeds"),
     /* --- plant: carriage and strip --- */
     INT("plant.n_spans", plant.n_spans, 34, 1, 200, RESTART, "strip spans N [paper]"),
     REAL("plant.carriage_weight", carriage_weight_n, 16134, 100, 1e6, Q_FORCE, "lbf", RESTART,

@@ -191,6 +191,17 @@ static double locate(const struct plant_params *p, const struct plant_input *in,
     return b;
 }
 
+static void load_y(const struct plant_state *s, double *y);
+
+double plant_tension_rate(const struct plant_params *p, const struct plant_state *s)
+{
+    double y[NY], dy[NY];
+    struct plant_input in = {0.0, s->v_p_mps, s->v_e_mps};
+    load_y(s, y);
+    deriv(p, &in, s->stuck ? 0 : (s->v_c_mps >= 0.0 ? 1 : -1), y, dy);
+    return dy[IT];
+}
+
 static void load_y(const struct plant_state *s, double *y)
 {
     y[IX] = s->x_c_m;

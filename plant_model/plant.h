@@ -87,6 +87,9 @@ void plant_advance(const struct plant_params *p, struct plant_state *s,
 /* Net force on the carriage apart from friction: P_c A - M g - N t_c (N). */
 double plant_applied_force(const struct plant_params *p, const struct plant_state *s);
 
+/* Rate of change of the average tension (N/s) in state s, eq. (14) corrected. */
+double plant_tension_rate(const struct plant_params *p, const struct plant_state *s);
+
 /* Span length (m) at carriage position x_c. */
 double plant_span_length(const struct plant_params *p, double x_c_m);
 

@@ -1,0 +1,22 @@
+# cmocka unit and closed-loop tests, run by ctest.
+function(accum_test name)
+  add_executable(${name} ${name}.c ${ARGN})
+  target_link_libraries(${name} PRIVATE accumfw PkgConfig::CMOCKA)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
+endfunction()
+
+accum_test(test_pid)
+accum_test(test_plant)
+accum_test(test_ctl)
+accum_test(test_params)
+accum_test(test_closed_loop)
+set_tests_properties(test_closed_loop PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# The control step and the loop must not allocate: every malloc-family call is counted.
+accum_test(test_alloc)
+target_link_options(test_alloc PRIVATE
+  -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
+
+# The command line: bad parameters exit 2 with a message naming the parameter and the limit.
+add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# accumctl refuses bad parameters with exit status 2 and a message that names the parameter and
+# the limit; good ones run.
+set -u
+bin=$1
+fails=0
+pass=0
+expect() { # expect STATUS "FRAGMENT..." -- ARGS...
+    local want=$1; shift
+    local frags=()
+    while [ "$1" != "--" ]; do frags+=("$1"); shift; done
+    shift
+    local out rc
+    out=$("$bin" "$@" 2>&1); rc=$?
+    local ok=1
+    [ "$rc" -eq "$want" ] || ok=0
+    for f in "${frags[@]}"; do
+        grep -qF -- "$f" <<<"$out" || ok=0
+    done
+    if [ $ok -eq 1 ]; then
+        pass=$((pass + 1))
+    else
+        fails=$((fails + 1))
+        echo "FAIL: accumctl $* -> status $rc (want $want), output:"
+        echo "$out" | sed 's/^/    /'
+    fi
+}
+expect 2 "no.such" "unknown parameter" -- sim --set no.such=1
+expect 2 "pid.kp" "out of range" ">= 0" -- sim --set pid.kp=-1
+expect 2 "p_ref" "<= 1200 psi" -- sim --set p_ref=2000
+expect 2 "p_ref" "parsec" "psi" -- sim --set p_ref=780parsec
+expect 2 "p_ref" "not a number" -- sim --set p_ref=lots
+expect 2 "name=value" -- sim --set p_ref
+expect 2 "needs a value" -- sim --set
+expect 2 "unknown option" -- sim --frobnicate
+expect 2 "unknown command" -- launch
+expect 2 "roll-change, hold, step" -- sim --scenario sideways
+expect 2 "cannot open config" "/nonexistent.ini" -- sim --config /nonexistent.ini
+expect 2 "unknown preset" -- sim --preset mars
+expect 0 "usage: accumctl sim" -- sim --help
+expect 0 "commands:" -- --help
+expect 0 "pid.kp" "t_ref" "1165.8 lbf" -- params
+expect 0 "peak deviation" -- sim --scenario hold --set sim.hold_time=1
+echo "$pass passed, $fails failed"
+[ $fails -eq 0 ]

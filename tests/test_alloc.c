@@ -1,0 +1,134 @@
+/* The control step and the whole loop tick allocate nothing: malloc, calloc, realloc and free
+ * are wrapped at link time and counted. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "ctl.h"
+#include "hal_sim.h"
+#include "params.h"
+#include "runner.h"
+
+static volatile unsigned long n_alloc;
+static volatile int counting;
+
+void *__real_malloc(size_t n);
+void *__real_calloc(size_t a, size_t b);
+void *__real_realloc(void *p, size_t n);
+void __real_free(void *p);
+void *__wrap_malloc(size_t n);
+void *__wrap_calloc(size_t a, size_t b);
+void *__wrap_realloc(void *p, size_t n);
+void __wrap_free(void *p);
+
+void *__wrap_malloc(size_t n)
+{
+    if (counting)
+        n_alloc++;
+    return __real_malloc(n);
+}
+void *__wrap_calloc(size_t a, size_t b)
+{
+    if (counting)
+        n_alloc++;
+    return __real_calloc(a, b);
+}
+void *__wrap_realloc(void *p, size_t n)
+{
+    if (counting)
+        n_alloc++;
+    return __real_realloc(p, n);
+}
+void __wrap_free(void *p)
+{
+    if (counting)
+        n_alloc++;
+    __real_free(p);
+}
+
+static struct accum_config cfg;
+
+static void test_wrap_counts(void **st)
+{
+    (void)st;
+    /* The counter sees an allocation when there is one, so a zero below means something. */
+    counting = 1;
+    void *p = malloc(16);
+    free(p);
+    counting = 0;
+    assert_true(n_alloc == 2);
+    n_alloc = 0;
+}
+
+static void test_ctl_step_allocates_nothing(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    for (int strat = 0; strat < CTL_STRATEGY_COUNT; strat++) {
+        struct ctl_coef c = cfg.ctl;
+        c.strategy = strat;
+        struct ctl_state s;
+        ctl_init(&s);
+        struct ctl_out out;
+        n_alloc = 0;
+        counting = 1;
+        for (int i = 0; i < 20000; i++) {
+            struct ctl_in in = {.t_meas_n = 5000 + (i % 7), .t_ok = (i % 100) != 0,
+                                .p_meas_pa = 5.3e6 + (i % 13) * 100, .p_ok = true,
+                                .v_p_mps = 2.85, .v_e_mps = 2.85 - (i % 1000) * 1e-3,
+                                .v_e_ref_mps = 2.8, .v_ref_ok = true, .enable = i > 10,
+                                .spool_track = 0.0};
+            ctl_step(&c, &s, &in, &out);
+        }
+        counting = 0;
+        assert_true(n_alloc == 0);
+    }
+}
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    (void)user;
+    (void)rec;
+}
+
+static void test_loop_tick_allocates_nothing(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 5.378e6, err, sizeof err);
+    assert_non_null(hs);
+    struct hal h;
+    hal_sim_bind(hs, &h);
+    struct runner r;
+    struct runner_limits lim = {0.1, 0.02, 0.1};
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
+    n_alloc = 0;
+    counting = 1;
+    for (int i = 0; i < 10000; i++) /* through the start of the roll change */
+        assert_int_equal(runner_tick(&r), 0);
+    counting = 0;
+    assert_true(n_alloc == 0);
+    hal_sim_destroy(hs);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_wrap_counts),
+        cmocka_unit_test(test_ctl_step_allocates_nothing),
+        cmocka_unit_test(test_loop_tick_allocates_nothing),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,184 @@
+/* Closed loop through the sim HAL and the runner: the roll change completes and the carriage
+ * returns; the model-based strategy beats the paper's practice; runs are bit-identical. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "params.h"
+#include "sim.h"
+
+static int run(const char *const *sets, const char *csv, const char *json,
+               struct sim_summary *sum)
+{
+    static struct accum_config cfg;
+    char err[512];
+    config_defaults(&cfg);
+    for (int i = 0; sets && sets[i]; i++)
+        if (param_set_assignment(&cfg, sets[i], err, sizeof err) != 0) {
+            fprintf(stderr, "%s\n", err);
+            return -1;
+        }
+    if (config_finalize(&cfg, err, sizeof err) != 0) {
+        fprintf(stderr, "%s\n", err);
+        return -1;
+    }
+    struct sim_outputs o = {.csv_path = csv, .json_path = json};
+    int rc = sim_run(&cfg, &o, sum, err, sizeof err);
+    if (rc != 0)
+        fprintf(stderr, "%s\n", err);
+    return rc;
+}
+
+static struct sim_summary model_sum, paper_sum;
+
+static void test_roll_change_completes_and_returns(void **st)
+{
+    (void)st;
+    assert_int_equal(run((const char *[]){"strategy=model", NULL}, NULL, "model.json",
+                         &model_sum),
+                     0);
+    assert_true(model_sum.carriage_max_rise_in > 100.0);
+    assert_true(fabs(model_sum.carriage_return_error_in) < 1.0);
+    assert_true(model_sum.sim_seconds > 150.0);
+    /* The JSON summary carries the keys the README promises. */
+    FILE *f = fopen("model.json", "r");
+    assert_non_null(f);
+    char buf[4096];
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    buf[n] = '\0';
+    fclose(f);
+    const char *keys[] = {"peak_dev_lbf", "rms_dev_lbf", "peak_dev_pct", "rms_dev_pct",
+                          "max_pressure_psi", "valve_saturated_s", "carriage_return_error_in",
+                          "sim_seconds", "wall_seconds"};
+    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
+        if (!strstr(buf, keys[i]))
+            fail_msg("JSON summary lacks %s", keys[i]);
+}
+
+static void test_model_beats_paper(void **st)
+{
+    (void)st;
+    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, NULL, "paper.json",
+                         &paper_sum),
+                     0);
+    assert_true(fabs(paper_sum.carriage_return_error_in) < 1.0);
+    /* The paper's practice drops hundreds of lbf (Table I: 319 lbs with no boost). */
+    assert_true(paper_sum.peak_dev_lbf > 200.0);
+    assert_true(model_sum.peak_dev_lbf < paper_sum.peak_dev_lbf);
+    assert_true(model_sum.rms_dev_lbf < paper_sum.rms_dev_lbf);
+    printf("# peak_dev_lbf: model %.1f, paper %.1f\n", model_sum.peak_dev_lbf,
+           paper_sum.peak_dev_lbf);
+}
+
+static int files_equal(const char *a, const char *b, long *size)
+{
+    FILE *fa = fopen(a, "rb"), *fb = fopen(b, "rb");
+    if (!fa || !fb)
+        return -1;
+    int eq = 1, ca, cb;
+    *size = 0;
+    do {
+        ca = fgetc(fa);
+        cb = fgetc(fb);
+        if (ca != cb)
+            eq = 0;
+        (*size)++;
+    } while (ca != EOF && cb != EOF && eq);
+    fclose(fa);
+    fclose(fb);
+    return eq;
+}
+
+static void test_bit_identical(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    const char *sets[] = {"sim.csv_decimation=1", NULL};
+    assert_int_equal(run(sets, "run_a.csv", NULL, &s), 0);
+    assert_int_equal(run(sets, "run_b.csv", NULL, &s), 0);
+    long size = 0;
+    assert_int_equal(files_equal("run_a.csv", "run_b.csv", &size), 1);
+    assert_true(size > 1000000);
+    /* A different noise seed changes the log: the comparison can fail. */
+    const char *sets_c[] = {"sim.csv_decimation=1", "sim.seed=2", NULL};
+    assert_int_equal(run(sets_c, "run_c.csv", NULL, &s), 0);
+    assert_int_equal(files_equal("run_a.csv", "run_c.csv", &size), 0);
+    remove("run_a.csv");
+    remove("run_b.csv");
+    remove("run_c.csv");
+}
+
+static void test_hold_at_780psi(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    assert_int_equal(run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL,
+                         NULL, &s),
+                     0);
+    assert_true(fabs(s.min_tension_lbf - 1165.8) <= 0.5);
+    assert_true(fabs(s.max_tension_lbf - 1165.8) <= 0.5);
+    assert_true(fabs(s.carriage_return_error_in) < 0.01);
+}
+
+/* The tension loop follows a set-point step while the carriage rises steadily. */
+static void test_step_tracks(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    assert_int_equal(run((const char *[]){"sim.scenario=step", "sim.csv_decimation=1", NULL},
+                         "step.csv", NULL, &s),
+                     0);
+    FILE *f = fopen("step.csv", "r");
+    assert_non_null(f);
+    char line[512], last[512] = "";
+    double sum = 0.0;
+    int n = 0;
+    while (fgets(line, sizeof line, f)) {
+        double t, tt;
+        if (sscanf(line, "%lf,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%lf", &t, &tt) == 2 &&
+            t > 18.0) {
+            sum += tt;
+            n++;
+        }
+        strcpy(last, line);
+    }
+    fclose(f);
+    remove("step.csv");
+    assert_true(n > 100);
+    double mean = sum / n;
+    assert_true(fabs(mean - (1165.8 + 100.0)) < 5.0);
+}
+
+static void test_slow_noisy_load_cell(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    /* A 50 Hz load cell with 10 ms latency and more noise: the run still completes, returns,
+     * and the model-based strategy still beats the paper's practice. */
+    assert_int_equal(run((const char *[]){"sensor.load_cell.rate=50", "sensor.load_cell.latency=0.01",
+                                          "sensor.load_cell.noise=5", NULL},
+                         NULL, NULL, &s),
+                     0);
+    assert_true(fabs(s.carriage_return_error_in) < 1.0);
+    assert_true(s.peak_dev_lbf < paper_sum.peak_dev_lbf);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_roll_change_completes_and_returns),
+        cmocka_unit_test(test_model_beats_paper),
+        cmocka_unit_test(test_bit_identical),
+        cmocka_unit_test(test_hold_at_780psi),
+        cmocka_unit_test(test_step_tracks),
+        cmocka_unit_test(test_slow_noisy_load_cell),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

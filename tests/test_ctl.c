@@ -1,0 +1,279 @@
+/* The control law: feedforward, the paper's boost, model-based compensation, the degraded mode,
+ * bumpless enable and the coefficient check. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <string.h>
+
+#include "ctl.h"
+#include "params.h"
+
+#define LBF 4.4482216152605
+#define PSI 6894.757293168
+#define FTMIN 0.00508
+#define INCH 0.0254
+
+static struct accum_config cfg;
+
+static int setup(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    return config_finalize(&cfg, err, sizeof err);
+}
+
+static struct ctl_in steady_in(const struct ctl_coef *c, double v_p, double v_e)
+{
+    struct ctl_in in = {.t_meas_n = c->t_ref_n, .t_ok = true,
+                        .p_meas_pa = 780 * PSI, .p_ok = true,
+                        .v_p_mps = v_p, .v_e_mps = v_e, .v_e_ref_mps = v_e, .v_ref_ok = true,
+                        .enable = true, .spool_track = 0.0};
+    return in;
+}
+
+static void test_feedforward(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_PID;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    struct ctl_out out;
+    ctl_step(&c, &s, &in, &out);
+    double expect = (c.model.m_c_kg * c.model.g_mps2 + c.model.n_spans * c.t_ref_n) /
+                    c.model.a_cyl_m2;
+    assert_true(fabs(out.p_ff_pa - expect) < 1e-6);
+    /* At the default set-point, the feedforward is the paper's 780 psi. */
+    assert_true(fabs(out.p_ff_pa / PSI - 780.0) < 0.1);
+    assert_true(fabs(out.p_ref_pa - out.p_ff_pa) < 1e-6);
+    assert_int_equal(out.mode, CTL_MODE_CASCADE);
+}
+
+static void test_paper_boost(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_PAPER;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_out out;
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN - 24 * FTMIN);
+    ctl_step(&c, &s, &in, &out);
+    assert_int_equal(out.mode, CTL_MODE_PRESSURE);
+    assert_true(fabs(out.p_ref_pa / PSI - 780.0) < 1e-9);
+    in = steady_in(&c, 561 * FTMIN, 561 * FTMIN - 26 * FTMIN);
+    ctl_step(&c, &s, &in, &out);
+    assert_int_equal(out.mode, CTL_MODE_BOOST);
+    assert_true(fabs(out.p_ref_pa / PSI - 945.0) < 1e-9);
+    /* Moving down: no boost. */
+    in = steady_in(&c, 561 * FTMIN, 700 * FTMIN);
+    ctl_step(&c, &s, &in, &out);
+    assert_int_equal(out.mode, CTL_MODE_PRESSURE);
+}
+
+/* Runs the controller with constant speeds until its filters settle. */
+static void settle(const struct ctl_coef *c, struct ctl_state *s, double v_p, double v_e,
+                   struct ctl_out *out)
+{
+    for (int i = 0; i < 3000; i++) {
+        struct ctl_in in = steady_in(c, v_p, v_e);
+        ctl_step(c, s, &in, out);
+    }
+}
+
+static void test_model_compensation_direction(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_MODEL;
+    c.comp_accel = false;
+    struct ctl_state s;
+    struct ctl_out out;
+    double vp = 561 * FTMIN;
+    /* Exit stopped: carriage rises at v_p/N; compensation = (Fc_up + b_up v)/A. */
+    ctl_init(&s);
+    settle(&c, &s, vp, 0.0, &out);
+    double v = vp / c.model.n_spans;
+    assert_true(fabs(out.v_hat_mps - v) < 1e-9);
+    double f_up = c.fr.coulomb_up_n * tanh(v / c.fr.v_smooth_mps) + c.fr.viscous_up_nspm * v;
+    assert_true(fabs(out.p_comp_pa - f_up / c.model.a_cyl_m2) < 1e-6);
+    assert_true(out.p_comp_pa / PSI > 150.0);
+    /* Exit faster: carriage descends; compensation is negative and smaller. */
+    ctl_init(&s);
+    settle(&c, &s, vp, vp + 150 * FTMIN, &out);
+    assert_true(out.v_hat_mps < 0.0);
+    assert_true(out.p_comp_pa < 0.0);
+    assert_true(-out.p_comp_pa / PSI < 20.0);
+    /* Other strategies add none. */
+    c.strategy = CTL_STRATEGY_PID;
+    ctl_init(&s);
+    settle(&c, &s, vp, 0.0, &out);
+    assert_true(out.p_comp_pa == 0.0);
+}
+
+static void test_smooth_sign(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.comp_accel = false;
+    /* The friction term is continuous through zero velocity: no step in the reference. */
+    double prev = ctl_comp_force(&c, -0.01 * INCH, 0.0, NULL);
+    double max_jump = 0.0;
+    for (int i = -999; i <= 1000; i++) {
+        double f = ctl_comp_force(&c, i * 1e-5 * INCH, 0.0, NULL);
+        if (fabs(f - prev) > max_jump)
+            max_jump = fabs(f - prev);
+        prev = f;
+    }
+    assert_true(ctl_comp_force(&c, 0.0, 0.0, NULL) == 0.0);
+    /* 2000 steps across +-0.01 in/s: no single step carries more than 1% of the Coulomb force. */
+    assert_true(max_jump < 0.01 * c.fr.coulomb_up_n);
+    /* Far from zero it is the full direction-dependent Coulomb + viscous force. */
+    double v = 3.3 * INCH;
+    assert_true(fabs(ctl_comp_force(&c, v, 0.0, NULL) -
+                     (c.fr.coulomb_up_n + c.fr.viscous_up_nspm * v)) < 1.0);
+    assert_true(fabs(ctl_comp_force(&c, -v, 0.0, NULL) +
+                     (c.fr.coulomb_down_n + c.fr.viscous_down_nspm * v)) < 1.0);
+}
+
+static void test_acceleration_term(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_MODEL;
+    c.comp_friction = false;
+    c.use_speed_ref = false;
+    c.speed_filter_s = 0.0;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_out out;
+    double vp = 561 * FTMIN, ve = vp;
+    /* Exit decelerating at 1 m/s^2: the carriage accelerates up at 1/N m/s^2 (eq. 9). */
+    for (int i = 0; i < 500; i++) {
+        ve -= 1.0 * c.dt_s;
+        struct ctl_in in = steady_in(&c, vp, ve);
+        ctl_step(&c, &s, &in, &out);
+    }
+    double a = 1.0 / c.model.n_spans;
+    assert_true(fabs(out.a_hat_mps2 - a) < 1e-3 * a);
+    assert_true(fabs(out.p_comp_pa - c.model.m_c_kg * a / c.model.a_cyl_m2) < 1e-3 * out.p_comp_pa);
+}
+
+/* The prediction from the exit drive's reference leads the measured speed. */
+static void test_reference_preview(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_MODEL;
+    struct ctl_state a, b;
+    ctl_init(&a);
+    ctl_init(&b);
+    struct ctl_out oa, ob;
+    double vp = 561 * FTMIN;
+    settle(&c, &a, vp, vp, &oa);
+    settle(&c, &b, vp, vp, &ob);
+    struct ctl_coef c_noref = c;
+    c_noref.use_speed_ref = false;
+    /* The reference steps down; the measured speed has not moved yet. */
+    for (int i = 0; i < 10; i++) {
+        struct ctl_in in = steady_in(&c, vp, vp);
+        in.v_e_ref_mps = vp - 100 * FTMIN;
+        ctl_step(&c, &a, &in, &oa);
+        ctl_step(&c_noref, &b, &in, &ob);
+    }
+    assert_true(oa.v_hat_mps > 0.0);
+    assert_true(oa.p_comp_pa > 10 * PSI);
+    assert_true(fabs(ob.v_hat_mps) < 1e-12);
+}
+
+static void test_load_cell_lost(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_MODEL;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_out out;
+    double vp = 561 * FTMIN;
+    struct ctl_in in = steady_in(&c, vp, 0.0);
+    in.t_meas_n = c.t_ref_n - 50 * LBF; /* build a trim */
+    for (int i = 0; i < 500; i++)
+        ctl_step(&c, &s, &in, &out);
+    double trim = out.p_trim_pa;
+    assert_true(trim > 0.0);
+    in.t_ok = false;
+    in.t_meas_n = 0.0; /* garbage from a dead load cell is ignored */
+    for (int i = 0; i < 500; i++) {
+        ctl_step(&c, &s, &in, &out);
+        assert_int_equal(out.mode, CTL_MODE_PRESSURE_ONLY);
+        assert_true(out.p_trim_pa == trim);
+    }
+    /* The compensation stays on. */
+    assert_true(out.p_comp_pa / PSI > 150.0);
+}
+
+static void test_bumpless_cascade_enable(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    c.strategy = CTL_STRATEGY_MODEL;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_out out;
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    in.enable = false;
+    in.spool_track = 0.123;
+    in.p_meas_pa = 800 * PSI;
+    in.t_meas_n = c.t_ref_n + 30 * LBF;
+    for (int i = 0; i < 100; i++) {
+        ctl_step(&c, &s, &in, &out);
+        assert_true(out.spool_cmd == 0.123);
+        assert_int_equal(out.mode, CTL_MODE_OFF);
+    }
+    in.enable = true;
+    ctl_step(&c, &s, &in, &out);
+    /* No step in the spool command, and the pressure reference starts at the pressure now. */
+    assert_true(fabs(out.spool_cmd - 0.123) < 0.002);
+    assert_true(fabs(out.p_ref_pa / PSI - 800.0) < 1.0);
+}
+
+static void test_coef_check(void **st)
+{
+    (void)st;
+    char err[256];
+    struct ctl_coef c = cfg.ctl;
+    assert_int_equal(ctl_coef_check(&c, err, sizeof err), 0);
+    c.strategy = 7;
+    assert_int_equal(ctl_coef_check(&c, err, sizeof err), -1);
+    assert_non_null(strstr(err, "strategy"));
+    c = cfg.ctl;
+    c.pressure.kp = -1.0;
+    assert_int_equal(ctl_coef_check(&c, err, sizeof err), -1);
+    assert_non_null(strstr(err, "pressure loop"));
+    c = cfg.ctl;
+    c.p_ref_min_pa = c.p_ref_max_pa + 1.0;
+    assert_int_equal(ctl_coef_check(&c, err, sizeof err), -1);
+    assert_true(strcmp(ctl_strategy_name(CTL_STRATEGY_MODEL), "model") == 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_feedforward),
+        cmocka_unit_test(test_paper_boost),
+        cmocka_unit_test(test_model_compensation_direction),
+        cmocka_unit_test(test_smooth_sign),
+        cmocka_unit_test(test_acceleration_term),
+        cmocka_unit_test(test_reference_preview),
+        cmocka_unit_test(test_load_cell_lost),
+        cmocka_unit_test(test_bumpless_cascade_enable),
+        cmocka_unit_test(test_coef_check),
+    };
+    return cmocka_run_group_tests(tests, setup, NULL);
+}

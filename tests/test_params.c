@@ -1,0 +1,241 @@
+/* The parameter table: defaults in range, units converted, bad values refused with messages
+ * that name the parameter and the limit, the INI file, presets and the printed list. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "params.h"
+
+static void test_defaults_in_range(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    config_defaults(&c);
+    char err[512], buf[128];
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (p->type == PT_REAL || p->type == PT_INT) {
+            if (!(p->def >= p->min && p->def <= p->max))
+                fail_msg("%s: default %g outside %g..%g", p->name, p->def, p->min, p->max);
+        }
+        if (p->type == PT_REAL)
+            assert_true(unit_scale(p->q, p->unit) > 0.0);
+        assert_non_null(p->help);
+        assert_true(strlen(p->help) > 5);
+        /* Each formatted value reads back to the same setting. */
+        param_format(&c, p, buf, sizeof buf);
+        static struct accum_config d;
+        d = c;
+        if (param_set(&d, p->name, buf, err, sizeof err) != 0)
+            fail_msg("%s: '%s' does not read back: %s", p->name, buf, err);
+        /* Names are unique. */
+        assert_ptr_equal(param_find(p->name), p);
+    }
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+}
+
+static double get(const struct accum_config *c, const char *name)
+{
+    const struct param_def *p = param_find(name);
+    assert_non_null(p);
+    return *(const double *)((const char *)c + p->offset);
+}
+
+static void test_units_convert(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    config_defaults(&c);
+    char err[512];
+    assert_int_equal(param_set(&c, "p_ref", "780psi", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "p_ref") - 5.37791e6) < 10.0);
+    assert_int_equal(param_set(&c, "p_ref", "5.4MPa", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "p_ref") - 5.4e6) < 1e-3);
+    assert_int_equal(param_set(&c, "p_ref", "53.8 bar", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "p_ref") - 5.38e6) < 1e-3);
+    assert_int_equal(param_set(&c, "p_ref", "800", err, sizeof err), 0); /* bare: psi */
+    assert_true(fabs(get(&c, "p_ref") - 800 * 6894.757293168) < 1e-6);
+    assert_int_equal(param_set(&c, "profile.v_process", "561ft/min", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "profile.v_process") - 2.84988) < 1e-5);
+    assert_int_equal(param_set(&c, "profile.v_process", "2.5m/s", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "profile.v_process") - 2.5) < 1e-12);
+    assert_int_equal(param_set(&c, "plant.carriage_weight", "16134lbf", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "plant.carriage_weight") - 71767.6) < 0.1);
+    assert_int_equal(param_set(&c, "t_ref", "5186 N", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "t_ref") - 5186.0) < 1e-9);
+    assert_int_equal(param_set(&c, "sim.x_start", "1m", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "sim.x_start") - 1.0) < 1e-12);
+    assert_int_equal(param_set(&c, "pid.kp", "0.04 1/bar", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "pid.kp") - 0.04e-5) < 1e-15);
+    assert_int_equal(param_set(&c, "profile.ab", "500ms", err, sizeof err), 0);
+    assert_true(fabs(get(&c, "profile.ab") - 0.5) < 1e-12);
+}
+
+/* Each bad value is refused with a message holding every fragment, and changes nothing. */
+static void refuse(const char *name, const char *value, const char *const *frags)
+{
+    static struct accum_config c, before;
+    config_defaults(&c);
+    before = c;
+    char err[512] = "";
+    if (param_set(&c, name, value, err, sizeof err) == 0)
+        fail_msg("%s=%s was accepted", name, value);
+    for (int i = 0; frags[i]; i++)
+        if (!strstr(err, frags[i]))
+            fail_msg("%s=%s: message '%s' lacks '%s'", name, value, err, frags[i]);
+    assert_memory_equal(&c, &before, sizeof c);
+}
+
+static void test_bad_values_refused(void **st)
+{
+    (void)st;
+    refuse("no.such", "1", (const char *[]){"no.such", "unknown parameter", NULL});
+    refuse("pid.kp", "-1", (const char *[]){"pid.kp", "out of range", ">= 0", NULL});
+    refuse("pid.kp", "1", (const char *[]){"pid.kp", "<= 0.1", NULL});
+    refuse("p_ref", "780parsec", (const char *[]){"p_ref", "parsec", "pressure", "psi", NULL});
+    refuse("p_ref", "780lbf", (const char *[]){"p_ref", "lbf", "not a pressure unit", NULL});
+    refuse("p_ref", "1300psi", (const char *[]){"p_ref", "<= 1200 psi", NULL});
+    refuse("p_ref", "9MPa", (const char *[]){"p_ref", "out of range", NULL});
+    refuse("p_ref", "abc", (const char *[]){"p_ref", "not a number", NULL});
+    refuse("p_ref", "", (const char *[]){"p_ref", "empty", NULL});
+    refuse("p_ref", "nan", (const char *[]){"p_ref", "not a", NULL});
+    refuse("p_ref", "inf", (const char *[]){"p_ref", NULL});
+    refuse("p_ref", "1e999", (const char *[]){"p_ref", "finite", NULL});
+    refuse("p_ref", "0x300", (const char *[]){"p_ref", "decimal", NULL});
+    refuse("p_ref", "7 80", (const char *[]){"p_ref", "unit '80'", NULL});
+    refuse("strategy", "best", (const char *[]){"strategy", "paper, pid, model", NULL});
+    refuse("comp.friction", "maybe", (const char *[]){"comp.friction", "boolean", NULL});
+    refuse("plant.n_spans", "3.5", (const char *[]){"plant.n_spans", "whole number", NULL});
+    refuse("plant.n_spans", "0", (const char *[]){"plant.n_spans", ">= 1", NULL});
+    refuse("sim.seed", "99999999999999999999", (const char *[]){"sim.seed", NULL});
+}
+
+static void test_assignment(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    config_defaults(&c);
+    char err[512];
+    assert_int_equal(param_set_assignment(&c, "strategy=paper", err, sizeof err), 0);
+    assert_int_equal(c.ctl.strategy, CTL_STRATEGY_PAPER);
+    assert_int_equal(param_set_assignment(&c, "strategy", err, sizeof err), -1);
+    assert_non_null(strstr(err, "name=value"));
+    assert_int_equal(param_set_assignment(&c, "=3", err, sizeof err), -1);
+}
+
+static char *write_tmp(const char *text)
+{
+    static char path[64];
+    strcpy(path, "/tmp/accum-test-XXXXXX");
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *f = fdopen(fd, "w");
+    fputs(text, f);
+    fclose(f);
+    return path;
+}
+
+static void test_ini(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    config_defaults(&c);
+    char err[512];
+    char *path = write_tmp("; a comment\np_ref = 800psi\nstrategy = pid\n\n[pid]\nkp = 0.002\n"
+                           "[friction]\ncoulomb_up = 9000 lbf\n");
+    assert_int_equal(config_load_ini(&c, path, err, sizeof err), 0);
+    assert_true(fabs(c.ctl.p_ref_pa - 800 * 6894.757293168) < 1e-6);
+    assert_int_equal(c.ctl.strategy, CTL_STRATEGY_PID);
+    assert_true(fabs(c.ctl.pressure.kp - 0.002 / 6894.757293168) < 1e-15);
+    assert_true(fabs(c.plant.fr.coulomb_up_n - 9000 * 4.4482216152605) < 1e-6);
+    unlink(path);
+    /* A bad line: the file, the line and the parameter are named. */
+    path = write_tmp("p_ref = 800\n[pid]\nkp = -3\n");
+    assert_int_equal(config_load_ini(&c, path, err, sizeof err), -1);
+    assert_non_null(strstr(err, path));
+    assert_non_null(strstr(err, ":3:"));
+    assert_non_null(strstr(err, "pid.kp"));
+    unlink(path);
+    path = write_tmp("[pid\nkp = 1\n");
+    assert_int_equal(config_load_ini(&c, path, err, sizeof err), -1);
+    assert_non_null(strstr(err, ":1:"));
+    unlink(path);
+    assert_int_equal(config_load_ini(&c, "/nonexistent/accum.ini", err, sizeof err), -1);
+    assert_non_null(strstr(err, "/nonexistent/accum.ini"));
+}
+
+static void test_finalize_cross_checks(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(param_set(&c, "plant.n_spans", "10", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "sensor.load_cell.span", "20", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), -1);
+    assert_non_null(strstr(err, "sensor.load_cell.span"));
+    config_defaults(&c);
+    assert_int_equal(param_set(&c, "p_ref_min", "1100", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "p_ref_max", "1000", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), -1);
+    assert_non_null(strstr(err, "p_ref_min"));
+    /* Derived values follow the settings. */
+    config_defaults(&c);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    assert_true(fabs(c.plant.m_c_kg * c.plant.g_mps2 / 4.4482216152605 - 16134) < 1e-6);
+    assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.02) < 1e-12);
+    /* Full spool passes at least twice the rated 118 in3/s per cylinder at 420 psi. */
+    double q = c.plant.k_q * sqrt(420 * 6894.757293168) / 1.6387064e-5;
+    assert_true(q >= 2 * 118.0);
+}
+
+static void test_presets(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(config_apply_preset(&c, "alcoa-hard-breakaway", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.2) < 1e-12);
+    assert_int_equal(config_apply_preset(&c, "nope", err, sizeof err), -1);
+    assert_non_null(strstr(err, "nope"));
+}
+
+static void test_params_print(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    config_defaults(&c);
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    params_print(&c, f);
+    fclose(f);
+    for (size_t i = 0; i < param_count; i++)
+        if (!strstr(buf, param_table[i].name))
+            fail_msg("%s missing from the list", param_table[i].name);
+    assert_non_null(strstr(buf, "780 psi"));
+    assert_non_null(strstr(buf, "restart"));
+    assert_non_null(strstr(buf, "live"));
+    free(buf);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_defaults_in_range), cmocka_unit_test(test_units_convert),
+        cmocka_unit_test(test_bad_values_refused), cmocka_unit_test(test_assignment),
+        cmocka_unit_test(test_ini),               cmocka_unit_test(test_finalize_cross_checks),
+        cmocka_unit_test(test_presets),           cmocka_unit_test(test_params_print),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
