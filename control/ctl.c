@@ -44,6 +44,7 @@ void ctl_init(struct ctl_state *s)
     s->v_p_filt = 0.0;
     s->v_e_filt = 0.0;
     s->v_e_pred = 0.0;
+    s->v_p_pred = 0.0;
     s->primed = false;
 }
 
@@ -68,21 +69,24 @@ int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
         return -1;
     }
     if (pid_coef_check(&c->tension) != 0) {
-        snprintf(err, errlen, "control: tension loop gains must be >= 0 and its trim limits "
-                              "%g..%g increasing",
+        snprintf(err, errlen,
+                 "control: tension loop gains must be >= 0 and its trim limits "
+                 "%g..%g increasing",
                  c->tension.out_min, c->tension.out_max);
         return -1;
     }
     if (pid_coef_check(&c->pressure) != 0) {
-        snprintf(err, errlen, "control: pressure loop gains must be >= 0 and its output limits "
-                              "%g..%g increasing",
+        snprintf(err, errlen,
+                 "control: pressure loop gains must be >= 0 and its output limits "
+                 "%g..%g increasing",
                  c->pressure.out_min, c->pressure.out_max);
         return -1;
     }
     if (!(c->fr.v_smooth_mps > 0.0) || !(c->accel_filter_s >= 0.0) || !(c->drive_lag_s >= 0.0) ||
         !(c->lead_s >= 0.0) || !(c->speed_filter_s >= 0.0)) {
-        snprintf(err, errlen, "control: smooth-sign width %g m/s must be > 0; filters and "
-                              "lags (%g, %g, %g, %g s) >= 0",
+        snprintf(err, errlen,
+                 "control: smooth-sign width %g m/s must be > 0; filters and "
+                 "lags (%g, %g, %g, %g s) >= 0",
                  c->fr.v_smooth_mps, c->accel_filter_s, c->drive_lag_s, c->lead_s,
                  c->speed_filter_s);
         return -1;
@@ -124,22 +128,30 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         s->v_p_filt = in->v_p_mps;
         s->v_e_filt = in->v_e_mps;
         s->v_e_pred = in->v_ref_ok ? in->v_e_ref_mps : in->v_e_mps;
+        s->v_p_pred = in->v_ref_ok ? in->v_p_ref_mps : in->v_p_mps;
     }
     double kf = dt / (c->speed_filter_s + dt);
     s->v_p_filt += kf * (in->v_p_mps - s->v_p_filt);
     s->v_e_filt += kf * (in->v_e_mps - s->v_e_filt);
-    double v_e;
+    double v_e, v_p;
     if (c->use_speed_ref && in->v_ref_ok) {
+        /* Both from the references: no offset between two encoders biases the difference,
+         * which is all eq. (4) uses. */
         double tau = c->drive_lag_s - c->lead_s;
         if (tau < 0.0)
             tau = 0.0;
-        s->v_e_pred += dt / (tau + dt) * (in->v_e_ref_mps - s->v_e_pred);
+        double kr = dt / (tau + dt);
+        s->v_e_pred += kr * (in->v_e_ref_mps - s->v_e_pred);
+        s->v_p_pred += kr * (in->v_p_ref_mps - s->v_p_pred);
         v_e = s->v_e_pred;
+        v_p = s->v_p_pred;
     } else {
         s->v_e_pred = s->v_e_filt;
+        s->v_p_pred = s->v_p_filt;
         v_e = s->v_e_filt;
+        v_p = s->v_p_filt;
     }
-    double v_hat = (s->v_p_filt - v_e) / n;
+    double v_hat = (v_p - v_e) / n;
     if (!s->primed) {
         s->v_hat_prev = v_hat;
         s->a_hat = 0.0;

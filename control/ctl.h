@@ -58,54 +58,55 @@ struct ctl_friction_est {
 };
 
 struct ctl_coef {
-    int strategy;                 /* enum ctl_strategy */
-    double dt_s;                  /* fixed step */
+    int strategy; /* enum ctl_strategy */
+    double dt_s;  /* fixed step */
     struct ctl_model model;
-    double t_ref_n;               /* tension set-point (one span) */
-    double p_ref_pa;              /* paper: regulated pressure */
-    double boost_pa;              /* paper: pressure boost */
-    double boost_threshold_mps;   /* paper: boost while v_p - v_e >= this */
+    double t_ref_n;             /* tension set-point (one span) */
+    double p_ref_pa;            /* paper: regulated pressure */
+    double boost_pa;            /* paper: pressure boost */
+    double boost_threshold_mps; /* paper: boost while v_p - v_e >= this */
     struct ctl_friction_est fr;
-    bool comp_friction;           /* model: friction term on */
-    bool comp_accel;              /* model: acceleration term on */
-    bool use_speed_ref;           /* model: predict from the exit drive's reference */
-    double accel_filter_s;        /* filter of the predicted acceleration */
-    double drive_lag_s;           /* model: the exit drive's lag behind its reference (estimate) */
-    double lead_s;                /* model: how far the prediction runs ahead of the actual
-                                     speed, to cover the pressure loop's response */
-    double speed_filter_s;        /* filter of the measured line speeds */
-    double p_ref_min_pa;          /* limits of the pressure reference */
+    bool comp_friction;    /* model: friction term on */
+    bool comp_accel;       /* model: acceleration term on */
+    bool use_speed_ref;    /* model: predict from the exit drive's reference */
+    double accel_filter_s; /* filter of the predicted acceleration */
+    double drive_lag_s;    /* model: the exit drive's lag behind its reference (estimate) */
+    double lead_s;         /* model: how far the prediction runs ahead of the actual
+                              speed, to cover the pressure loop's response */
+    double speed_filter_s; /* filter of the measured line speeds */
+    double p_ref_min_pa;   /* limits of the pressure reference */
     double p_ref_max_pa;
-    struct pid_coef tension;      /* tension loop: output is a pressure trim, Pa */
-    struct pid_coef pressure;     /* pressure loop: output is the spool command, -1..1 */
+    struct pid_coef tension;  /* tension loop: output is a pressure trim, Pa */
+    struct pid_coef pressure; /* pressure loop: output is the spool command, -1..1 */
 };
 
 struct ctl_in {
-    double t_meas_n;       /* load-cell tension */
-    bool t_ok;             /* tension valid (fresh, plausible) */
-    double p_meas_pa;      /* cylinder pressure */
+    double t_meas_n;  /* load-cell tension */
+    bool t_ok;        /* tension valid (fresh, plausible) */
+    double p_meas_pa; /* cylinder pressure */
     bool p_ok;
-    double v_p_mps;        /* measured process speed */
-    double v_e_mps;        /* measured exit speed */
-    double v_e_ref_mps;    /* exit drive speed reference */
-    bool v_ref_ok;         /* reference available */
-    bool enable;           /* false: output follows spool_track, loops track bumplessly */
-    double spool_track;    /* spool command to follow while disabled */
+    double v_p_mps;     /* measured process speed */
+    double v_e_mps;     /* measured exit speed */
+    double v_p_ref_mps; /* process drive speed reference */
+    double v_e_ref_mps; /* exit drive speed reference */
+    bool v_ref_ok;      /* both references available */
+    bool enable;        /* false: output follows spool_track, loops track bumplessly */
+    double spool_track; /* spool command to follow while disabled */
 };
 
 struct ctl_out {
-    double spool_cmd;      /* -1..1 */
-    double p_ref_pa;       /* pressure reference after limits */
-    double p_ff_pa;        /* static feedforward (M g + N t_ref)/A */
-    double p_comp_pa;      /* friction + acceleration compensation, or the boost */
-    double p_trim_pa;      /* tension loop output */
-    double v_hat_mps;      /* predicted carriage velocity */
-    double a_hat_mps2;     /* predicted carriage acceleration */
-    double f_fric_hat_n;   /* friction the controller compensates */
-    int mode;              /* enum ctl_mode */
-    bool sat_pressure;     /* pressure loop output or rate limited */
-    bool sat_tension;      /* tension trim limited */
-    bool p_ref_limited;    /* pressure reference clamped */
+    double spool_cmd;    /* -1..1 */
+    double p_ref_pa;     /* pressure reference after limits */
+    double p_ff_pa;      /* static feedforward (M g + N t_ref)/A */
+    double p_comp_pa;    /* friction + acceleration compensation, or the boost */
+    double p_trim_pa;    /* tension loop output */
+    double v_hat_mps;    /* predicted carriage velocity */
+    double a_hat_mps2;   /* predicted carriage acceleration */
+    double f_fric_hat_n; /* friction the controller compensates */
+    int mode;            /* enum ctl_mode */
+    bool sat_pressure;   /* pressure loop output or rate limited */
+    bool sat_tension;    /* tension trim limited */
+    bool p_ref_limited;  /* pressure reference clamped */
 };
 
 struct ctl_state {
@@ -113,9 +114,10 @@ struct ctl_state {
     struct pid_state pressure;
     double v_hat_prev;
     double a_hat;
-    double v_p_filt;      /* filtered measured process speed */
-    double v_e_filt;      /* filtered measured exit speed */
-    double v_e_pred;      /* exit speed predicted from the drive's reference */
+    double v_p_filt; /* filtered measured process speed */
+    double v_e_filt; /* filtered measured exit speed */
+    double v_e_pred; /* exit speed predicted from the drive's reference */
+    double v_p_pred; /* process speed predicted from the drive\'s reference */
     bool primed;
 };
 

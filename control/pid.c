@@ -28,8 +28,8 @@ int pid_coef_check(const struct pid_coef *c)
     return 0;
 }
 
-double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp,
-                double meas, double ff, bool enabled, double track)
+double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp, double meas,
+                double ff, bool enabled, double track)
 {
     if (!s->primed) {
         s->prev_meas = meas;

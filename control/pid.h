@@ -18,31 +18,31 @@
 #include <stdbool.h>
 
 struct pid_coef {
-    double kp;          /* output per unit error */
-    double ki;          /* output per unit error per second */
-    double kd;          /* output per unit error rate (units x s) */
-    double d_filter_s;  /* derivative filter time constant, s (0 = unfiltered) */
+    double kp;         /* output per unit error */
+    double ki;         /* output per unit error per second */
+    double kd;         /* output per unit error rate (units x s) */
+    double d_filter_s; /* derivative filter time constant, s (0 = unfiltered) */
     double out_min;
     double out_max;
-    double rate_max;    /* max |du/dt| in output units per second; 0 = no rate limit */
-    double t_track_s;   /* back-calculation tracking time constant, s; 0 = conditional integration */
+    double rate_max;  /* max |du/dt| in output units per second; 0 = no rate limit */
+    double t_track_s; /* back-calculation tracking time constant, s; 0 = conditional integration */
 };
 
 struct pid_state {
-    double integ;       /* integrator, output units */
-    double d_filt;      /* filtered derivative term, output units */
+    double integ;  /* integrator, output units */
+    double d_filt; /* filtered derivative term, output units */
     double prev_meas;
     double prev_out;
-    bool primed;        /* prev_meas / prev_out valid */
-    bool saturated;     /* limited on the last step */
+    bool primed;    /* prev_meas / prev_out valid */
+    bool saturated; /* limited on the last step */
 };
 
 void pid_reset(struct pid_state *s);
 
 /* One step of dt_s. ff is a feedforward added to the output before the limits. When enabled is
  * false, the output is track (limited) and the state follows it bumplessly. */
-double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp,
-                double meas, double ff, bool enabled, double track);
+double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp, double meas,
+                double ff, bool enabled, double track);
 
 /* 0 if the coefficients are usable, else -1 (limits crossed, negative gains or times). */
 int pid_coef_check(const struct pid_coef *c);

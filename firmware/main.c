@@ -11,19 +11,18 @@
 
 static void usage(FILE *out)
 {
-    fprintf(out,
-            "usage: accumctl COMMAND [options]\n"
-            "\n"
-            "Tension and pressure controller for a hydraulic strip accumulator.\n"
-            "\n"
-            "commands:\n"
-            "  sim      run a scenario closed loop against the simulated plant\n"
-            "  params   print every parameter: value, range, live/restart, help\n"
-            "  help     this text; 'accumctl sim --help' for the sim options\n"
-            "\n"
-            "Parameters come from the preset, then --config FILE, then each --set name=value\n"
-            "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
-            "is in the unit 'accumctl params' shows.\n");
+    fprintf(out, "usage: accumctl COMMAND [options]\n"
+                 "\n"
+                 "Tension and pressure controller for a hydraulic strip accumulator.\n"
+                 "\n"
+                 "commands:\n"
+                 "  sim      run a scenario closed loop against the simulated plant\n"
+                 "  params   print every parameter: value, range, live/restart, help\n"
+                 "  help     this text; 'accumctl sim --help' for the sim options\n"
+                 "\n"
+                 "Parameters come from the preset, then --config FILE, then each --set name=value\n"
+                 "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
+                 "is in the unit 'accumctl params' shows.\n");
 }
 
 static void sim_usage(FILE *out)
@@ -42,14 +41,13 @@ static void sim_usage(FILE *out)
             "                     while the carriage rises steadily\n"
             "  --preset NAME      start from a preset instead of the defaults:\n");
     config_list_presets(out);
-    fprintf(out,
-            "  --config FILE      INI file: 'name = value' lines, [section] for dotted names\n"
-            "  --set name=value   override one parameter (repeatable)\n"
-            "  --csv FILE         CSV log (every sim.csv_decimation-th tick)\n"
-            "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
-            "  --summary-json F   summary as JSON\n"
-            "  --realtime         pace the simulation to the wall clock\n"
-            "  --quiet            no printed summary\n");
+    fprintf(out, "  --config FILE      INI file: 'name = value' lines, [section] for dotted names\n"
+                 "  --set name=value   override one parameter (repeatable)\n"
+                 "  --csv FILE         CSV log (every sim.csv_decimation-th tick)\n"
+                 "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
+                 "  --summary-json F   summary as JSON\n"
+                 "  --realtime         pace the simulation to the wall clock\n"
+                 "  --quiet            no printed summary\n");
 }
 
 struct cli {
@@ -72,8 +70,7 @@ static int build_config(const struct cli *c, struct accum_config *cfg)
     if (c->config && config_load_ini(cfg, c->config, err, sizeof err) != 0)
         goto bad;
     if (c->scenario && param_set(cfg, "sim.scenario", c->scenario, err, sizeof err) != 0) {
-        snprintf(err, sizeof err, "--scenario %s: not one of roll-change, hold, step",
-                 c->scenario);
+        snprintf(err, sizeof err, "--scenario %s: not one of roll-change, hold, step", c->scenario);
         goto bad;
     }
     for (int i = 0; i < c->n_sets; i++)
@@ -101,8 +98,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
-            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") ||
-                          !strcmp(a, "--plot") || !strcmp(a, "--summary-json")))) {
+            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
+                          !strcmp(a, "--summary-json")))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
@@ -135,8 +132,7 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 usage(stdout);
             exit(0);
         } else {
-            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl %s --help)\n", a,
-                    argv[1]);
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl %s --help)\n", a, argv[1]);
             return 2;
         }
     }

@@ -18,11 +18,23 @@ const char *scenario_name(int s)
     return (s >= 0 && s < SCN_COUNT) ? scenario_names[s] : "?";
 }
 
-#define REAL(n, f, d, lo, hi, qq, u, fl, h) {n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h}
-#define INT(n, f, d, lo, hi, fl, h) {n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h}
-#define BOOL(n, f, d, fl, h) {n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h}
-#define ENUM(n, f, d, names, fl, h) {n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h}
-#define LIVE PF_LIVE
+#define REAL(n, f, d, lo, hi, qq, u, fl, h)                                                        \
+    {                                                                                              \
+        n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h                                         \
+    }
+#define INT(n, f, d, lo, hi, fl, h)                                                                \
+    {                                                                                              \
+        n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h                                        \
+    }
+#define BOOL(n, f, d, fl, h)                                                                       \
+    {                                                                                              \
+        n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h                                         \
+    }
+#define ENUM(n, f, d, names, fl, h)                                                                \
+    {                                                                                              \
+        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h                                        \
+    }
+#define LIVE    PF_LIVE
 #define RESTART 0
 
 /* Defaults: the ALCOA exit accumulator of seed 000. Values the paper gives are marked [paper];
@@ -81,16 +93,16 @@ const struct param_def param_table[] = {
     BOOL("comp.accel", ctl.comp_accel, 1, LIVE,
          "model strategy: carriage acceleration term M_c dv/dt (eq. 9) on"),
     BOOL("comp.speed_ref", ctl.use_speed_ref, 1, LIVE,
-         "model strategy: predict carriage motion from the exit drive's speed reference"),
+         "model strategy: predict carriage motion from the line drives' speed references"),
     REAL("comp.coulomb_up", ctl.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", LIVE,
          "friction estimate: Coulomb friction moving up"),
     REAL("comp.viscous_up", ctl.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in", LIVE,
          "friction estimate: viscous friction moving up"),
     REAL("comp.coulomb_down", ctl.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", LIVE,
          "friction estimate: Coulomb friction moving down"),
-    REAL("comp.viscous_down", ctl.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
-         LIVE, "friction estimate: viscous friction moving down"),
-    REAL("comp.v_smooth", ctl.fr.v_smooth_mps, 0.02, 0.001, 10, Q_SPEED, "in/s", LIVE,
+    REAL("comp.viscous_down", ctl.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in", LIVE,
+         "friction estimate: viscous friction moving down"),
+    REAL("comp.v_smooth", ctl.fr.v_smooth_mps, 0.01, 0.001, 10, Q_SPEED, "in/s", LIVE,
          "width of the smooth friction sign, tanh(v/v_smooth)"),
     REAL("comp.accel_filter", ctl.accel_filter_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
          "filter time constant of the predicted acceleration"),
@@ -149,18 +161,17 @@ const struct param_def param_table[] = {
          RESTART, "viscous friction moving up"),
     REAL("friction.static_ratio_up", static_ratio_up, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving up (1.2 in the hard-breakaway preset)"),
-    REAL("friction.coulomb_down", plant.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf",
-         RESTART, "Coulomb friction moving down (small: lubricated ram)"),
-    REAL("friction.viscous_down", plant.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS,
-         "lbf*s/in", RESTART, "viscous friction moving down"),
+    REAL("friction.coulomb_down", plant.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", RESTART,
+         "Coulomb friction moving down (small: lubricated ram)"),
+    REAL("friction.viscous_down", plant.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
+         RESTART, "viscous friction moving down"),
     REAL("friction.static_ratio_down", static_ratio_down, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving down"),
     /* --- roll-change profile (Fig. 2) --- */
     REAL("profile.v_process", rc.v_process_mps, 561, 1, 3000, Q_SPEED, "ft/min", RESTART,
          "process speed v_p [paper]"),
     REAL("profile.t_start", rc.t_start_s, 2, 0, 3600, Q_TIME, "s", RESTART, "time of point A"),
-    REAL("profile.ab", rc.ab_s, 5, 0.01, 600, Q_TIME, "s", RESTART,
-         "AB: exit decelerates to zero"),
+    REAL("profile.ab", rc.ab_s, 5, 0.01, 600, Q_TIME, "s", RESTART, "AB: exit decelerates to zero"),
     REAL("profile.bc", rc.bc_s, 30, 0, 3600, Q_TIME, "s", RESTART,
          "BC: exit stopped, carriage rises"),
     REAL("profile.cd", rc.cd_s, 5, 0.01, 600, Q_TIME, "s", RESTART,
@@ -210,8 +221,8 @@ const struct param_def param_table[] = {
          "line speed latency"),
     REAL("sensor.speed.noise", hal.speed.noise_sd, 0.2, 0, 100, Q_SPEED, "ft/min", RESTART,
          "line speed noise, standard deviation"),
-    REAL("sensor.speed.resolution", hal.speed.resolution, 0.1, 0, 100, Q_SPEED, "ft/min",
-         RESTART, "line speed resolution"),
+    REAL("sensor.speed.resolution", hal.speed.resolution, 0.1, 0, 100, Q_SPEED, "ft/min", RESTART,
+         "line speed resolution"),
     REAL("sensor.speed.max_age", max_age_speed_s, 0.1, 0.001, 10, Q_TIME, "s", LIVE,
          "a line speed older than this is stale"),
     /* --- simulated run --- */
@@ -295,8 +306,7 @@ static void fmt_num(char *buf, size_t len, double v)
     snprintf(buf, len, "%.6g", v);
 }
 
-int param_set(struct accum_config *c, const char *name, const char *value, char *err,
-              size_t errlen)
+int param_set(struct accum_config *c, const char *name, const char *value, char *err, size_t errlen)
 {
     const struct param_def *p = param_find(name);
     if (!p) {
@@ -319,8 +329,8 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
             fmt_num(b, sizeof b, p->max);
             fmt_num(x, sizeof x, v);
             snprintf(err, errlen, "%s: %s %s is out of range: must be %s %s %s (range %s .. %s %s)",
-                     name, x, p->unit, v < p->min ? ">=" : "<=", v < p->min ? a : b, p->unit, a,
-                     b, p->unit);
+                     name, x, p->unit, v < p->min ? ">=" : "<=", v < p->min ? a : b, p->unit, a, b,
+                     p->unit);
             return -1;
         }
         store(c, p, si);
@@ -379,8 +389,7 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
     return 0;
 }
 
-int param_set_assignment(struct accum_config *c, const char *assignment, char *err,
-                         size_t errlen)
+int param_set_assignment(struct accum_config *c, const char *assignment, char *err, size_t errlen)
 {
     const char *eq = strchr(assignment, '=');
     if (!eq || eq == assignment) {
@@ -429,8 +438,8 @@ struct ini_ctx {
 
 static int cfg_ini_handler(void *user, const char *section, const char *name, const char *value
 #if INI_HANDLER_LINENO
-                       ,
-                       int lineno
+                           ,
+                           int lineno
 #endif
 )
 {
@@ -474,8 +483,7 @@ int config_load_ini(struct accum_config *c, const char *path, char *err, size_t 
         return -1;
     }
     if (rc > 0) {
-        snprintf(err, errlen, "%s:%d: syntax error (expected [section] or name = value)", path,
-                 rc);
+        snprintf(err, errlen, "%s:%d: syntax error (expected [section] or name = value)", path, rc);
         return -1;
     }
     if (rc < 0) {
@@ -529,8 +537,9 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
     p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
     if (c->hal.load_cell_span > p->n_spans) {
-        snprintf(err, errlen, "sensor.load_cell.span: %d is out of range: must be <= "
-                              "plant.n_spans = %d",
+        snprintf(err, errlen,
+                 "sensor.load_cell.span: %d is out of range: must be <= "
+                 "plant.n_spans = %d",
                  c->hal.load_cell_span, p->n_spans);
         return -1;
     }
@@ -543,8 +552,9 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         return -1;
     }
     if (c->sim.x_start_m > p->travel_m) {
-        snprintf(err, errlen, "sim.x_start: %.6g in is out of range: must be <= plant.travel = "
-                              "%.6g in",
+        snprintf(err, errlen,
+                 "sim.x_start: %.6g in is out of range: must be <= plant.travel = "
+                 "%.6g in",
                  c->sim.x_start_m / 0.0254, p->travel_m / 0.0254);
         return -1;
     }
@@ -592,8 +602,8 @@ void params_print(const struct accum_config *c, FILE *out)
         } else if (p->type == PT_BOOL) {
             snprintf(range, sizeof range, "on|off");
         } else {
-            snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max,
-                     p->unit[0] ? " " : "", p->unit);
+            snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
+                     p->unit);
         }
         fprintf(out, "%-30s %-18s %-28s %-7s %s\n", p->name, val, range,
                 (p->flags & PF_LIVE) ? "live" : "restart", p->help);

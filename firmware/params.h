@@ -20,23 +20,23 @@ enum scenario { SCN_ROLL_CHANGE, SCN_HOLD, SCN_STEP, SCN_COUNT };
 
 /* Settings of the simulated run (scenario, start state, logging) */
 struct sim_settings {
-    int scenario;               /* enum scenario */
-    double x_start_m;           /* carriage start position above the bottom stop */
-    double hold_s;              /* hold: duration */
-    double step_at_s;           /* step: time of the tension set-point step */
-    double step_n;              /* step: size of the step */
-    double step_slowdown_mps;   /* step: exit slower than process by this (carriage moving up) */
-    double step_duration_s;     /* step: run length */
-    int csv_decimation;         /* write every n-th tick */
-    int seed;                   /* sensor noise seed */
+    int scenario;             /* enum scenario */
+    double x_start_m;         /* carriage start position above the bottom stop */
+    double hold_s;            /* hold: duration */
+    double step_at_s;         /* step: time of the tension set-point step */
+    double step_n;            /* step: size of the step */
+    double step_slowdown_mps; /* step: exit slower than process by this (carriage moving up) */
+    double step_duration_s;   /* step: run length */
+    int csv_decimation;       /* write every n-th tick */
+    int seed;                 /* sensor noise seed */
 };
 
 /* Everything the user can set. */
 struct accum_config {
     struct plant_params plant;
-    double carriage_weight_n;   /* M_c g; the mass is derived */
+    double carriage_weight_n; /* M_c g; the mass is derived */
     double strip_thickness_m, strip_width_m, strip_modulus_pa;
-    double valve_q_full_m3ps;   /* flow per cylinder at full spool at valve_q_dp_pa */
+    double valve_q_full_m3ps; /* flow per cylinder at full spool at valve_q_dp_pa */
     double valve_q_dp_pa;
     double static_ratio_up, static_ratio_down; /* breakaway / Coulomb */
     struct ctl_coef ctl;
@@ -56,12 +56,12 @@ enum param_flags { PF_LIVE = 1 }; /* may change while running; else restart-only
 struct param_def {
     const char *name;
     int type;
-    size_t offset;                  /* into struct accum_config */
-    double def, min, max;           /* in unit */
-    const struct quantity *q;       /* PT_REAL */
-    const char *unit;               /* display unit, one of q's */
+    size_t offset;            /* into struct accum_config */
+    double def, min, max;     /* in unit */
+    const struct quantity *q; /* PT_REAL */
+    const char *unit;         /* display unit, one of q's */
     unsigned flags;
-    const char *const *enum_names;  /* PT_ENUM, NULL terminated */
+    const char *const *enum_names; /* PT_ENUM, NULL terminated */
     const char *help;
 };
 
@@ -79,12 +79,10 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
               size_t errlen);
 
 /* "name=value" form of param_set. */
-int param_set_assignment(struct accum_config *c, const char *assignment, char *err,
-                         size_t errlen);
+int param_set_assignment(struct accum_config *c, const char *assignment, char *err, size_t errlen);
 
 /* Formats the current value in the parameter's display unit, e.g. "780 psi". */
-void param_format(const struct accum_config *c, const struct param_def *p, char *buf,
-                  size_t len);
+void param_format(const struct accum_config *c, const struct param_def *p, char *buf, size_t len);
 
 /* Reads an INI file: keys before any section are top-level names; keys in [sec] are "sec.key".
  * Returns 0, or -1 with "FILE:LINE: message". */

@@ -56,8 +56,10 @@ int runner_tick(struct runner *r)
     rec.in.p_ok = fresh(&pc, now, r->lim.max_age_pressure_s);
     rec.in.v_p_mps = sp.v_p.value;
     rec.in.v_e_mps = sp.v_e.value;
+    rec.in.v_p_ref_mps = sp.v_p_ref.value;
     rec.in.v_e_ref_mps = sp.v_e_ref.value;
-    rec.in.v_ref_ok = fresh(&sp.v_e_ref, now, r->lim.max_age_speed_s);
+    rec.in.v_ref_ok = fresh(&sp.v_e_ref, now, r->lim.max_age_speed_s) &&
+                      fresh(&sp.v_p_ref, now, r->lim.max_age_speed_s);
     rec.in.enable = r->enabled && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
                     fresh(&sp.v_e, now, r->lim.max_age_speed_s);
     rec.in.spool_track = spool.status == HAL_OK ? spool.value : 0.0;

@@ -11,9 +11,9 @@
 #include "hal_sim.h"
 #include "runner.h"
 
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
-#define INCH 0.0254
+#define PSI   6894.757293168
+#define LBF   4.4482216152605
+#define INCH  0.0254
 #define FTMIN (0.3048 / 60.0)
 
 struct sim_ctx {
@@ -61,12 +61,11 @@ static void hook(void *user, const struct runner_record *rec)
     if (fabs(rec->out.spool_cmd) >= x->spool_max)
         x->sat_ticks++;
     if (x->csv && rec->tick % (uint64_t)x->decimation == 0) {
-        fprintf(x->csv,
-                "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s\n", t,
+        fprintf(x->csv, "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s\n", t,
                 rec->in.v_p_mps / FTMIN, rec->in.v_e_mps / FTMIN, tr.v_e_ref_mps / FTMIN,
                 tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.p_c_pa / PSI, rec->out.p_ref_pa / PSI,
-                rec->out.spool_cmd, rec->in.t_meas_n / LBF, tr.t_loadcell_n / LBF,
-                tr.t_avg_n / LBF, tr.friction_n / LBF, ctl_mode_name(rec->out.mode));
+                rec->out.spool_cmd, rec->in.t_meas_n / LBF, tr.t_loadcell_n / LBF, tr.t_avg_n / LBF,
+                tr.friction_n / LBF, ctl_mode_name(rec->out.mode));
     }
 }
 
@@ -233,8 +232,8 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
     fprintf(out, "  tension set-point        %9.1f lbf  (%.0f N)\n", s->t_ref_lbf,
             s->t_ref_lbf * LBF);
-    fprintf(out, "  peak deviation           %9.1f lbf  (%.2f %% of set-point)\n",
-            s->peak_dev_lbf, s->peak_dev_pct);
+    fprintf(out, "  peak deviation           %9.1f lbf  (%.2f %% of set-point)\n", s->peak_dev_lbf,
+            s->peak_dev_pct);
     fprintf(out, "  RMS deviation            %9.2f lbf  (%.3f %%)\n", s->rms_dev_lbf,
             s->rms_dev_pct);
     fprintf(out, "  peak deviation, measured %9.1f lbf  (load-cell reading, with its noise)\n",
@@ -250,8 +249,7 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
             s->window_start_s);
 }
 
-int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err,
-                           size_t errlen)
+int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err, size_t errlen)
 {
     FILE *f = fopen(path, "w");
     if (!f) {
@@ -271,8 +269,8 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             s->scenario, s->strategy, s->t_ref_lbf, s->peak_dev_lbf, s->rms_dev_lbf,
             s->peak_dev_pct, s->rms_dev_pct, s->peak_dev_meas_lbf, s->min_tension_lbf,
             s->max_tension_lbf, s->max_pressure_psi, s->min_pressure_psi, s->valve_saturated_s,
-            s->carriage_return_error_in, s->carriage_max_rise_in, s->window_start_s,
-            s->sim_seconds, s->wall_seconds, s->ticks, s->plant_events);
+            s->carriage_return_error_in, s->carriage_max_rise_in, s->window_start_s, s->sim_seconds,
+            s->wall_seconds, s->ticks, s->plant_events);
     if (fclose(f) != 0) {
         snprintf(err, errlen, "%s: write failed: %s", path, strerror(errno));
         return -1;

@@ -9,7 +9,7 @@
 #include "params.h"
 
 struct sim_outputs {
-    const char *csv_path;     /* NULL: none */
+    const char *csv_path; /* NULL: none */
     const char *json_path;
     const char *plot_path;
     bool realtime;
@@ -20,13 +20,13 @@ struct sim_summary {
     const char *strategy;
     double t_ref_lbf;
     double peak_dev_lbf, rms_dev_lbf, peak_dev_pct, rms_dev_pct;
-    double peak_dev_meas_lbf;       /* the same against the load cell's (noisy) reading */
+    double peak_dev_meas_lbf; /* the same against the load cell's (noisy) reading */
     double min_tension_lbf, max_tension_lbf;
     double max_pressure_psi, min_pressure_psi;
     double valve_saturated_s;
     double carriage_return_error_in;
     double carriage_max_rise_in;
-    double window_start_s;          /* metrics from here (point A) to the end */
+    double window_start_s; /* metrics from here (point A) to the end */
     double sim_seconds, wall_seconds;
     unsigned long ticks, plant_events;
 };
@@ -37,8 +37,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             char *err, size_t errlen);
 
 void sim_summary_print(const struct sim_summary *s, FILE *out);
-int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err,
-                           size_t errlen);
+int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err, size_t errlen);
 
 /* Writes a gnuplot script for the CSV and runs gnuplot to make the PNG. */
 int sim_plot(const char *csv_path, const char *png_path, const char *title, char *err,

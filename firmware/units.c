@@ -8,10 +8,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
+#define PSI  6894.757293168
+#define LBF  4.4482216152605
 #define INCH 0.0254
-#define IN3 (INCH * INCH * INCH)
+#define IN3  (INCH * INCH * INCH)
 
 #define Q(var, label, ...)                                                                         \
     static const struct unit var##_u[] = {__VA_ARGS__};                                            \
@@ -26,7 +26,7 @@ Q(Q_SPEED, "speed", {"m/s", 1.0}, {"mm/s", 1e-3}, {"m/min", 1.0 / 60}, {"in/s", 
   {"ft/min", 12 * INCH / 60});
 Q(Q_TIME, "time", {"s", 1.0}, {"ms", 1e-3}, {"us", 1e-6}, {"min", 60.0});
 Q(Q_FREQ, "frequency", {"Hz", 1.0}, {"kHz", 1e3});
-Q(Q_AREA, "area", {"m2", 1.0}, {"cm2", 1e-4}, {"in2", INCH * INCH});
+Q(Q_AREA, "area", {"m2", 1.0}, {"cm2", 1e-4}, {"in2", INCH *INCH});
 Q(Q_VOLUME, "volume", {"m3", 1.0}, {"L", 1e-3}, {"cm3", 1e-6}, {"in3", IN3});
 Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3},
   {"gpm", 3.785411784e-3 / 60});

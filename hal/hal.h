@@ -22,15 +22,16 @@ enum hal_status {
 };
 
 struct hal_sample {
-    double value;   /* SI */
-    uint64_t t_ns;  /* when it was measured, HAL clock */
-    int status;     /* enum hal_status */
+    double value;  /* SI */
+    uint64_t t_ns; /* when it was measured, HAL clock */
+    int status;    /* enum hal_status */
 };
 
 struct hal_line_speeds {
-    struct hal_sample v_p;      /* actual process speed, m/s */
-    struct hal_sample v_e;      /* actual exit speed, m/s */
-    struct hal_sample v_e_ref;  /* exit drive speed reference from the line PLC, m/s */
+    struct hal_sample v_p;     /* actual process speed, m/s */
+    struct hal_sample v_e;     /* actual exit speed, m/s */
+    struct hal_sample v_p_ref; /* process drive speed reference from the line PLC, m/s */
+    struct hal_sample v_e_ref; /* exit drive speed reference from the line PLC, m/s */
 };
 
 struct hal_clock_ops {
@@ -38,7 +39,7 @@ struct hal_clock_ops {
     int (*wait_until)(void *be, uint64_t deadline_ns); /* 0, or -1 on failure */
 };
 struct hal_valve_ops {
-    int (*write)(void *be, double spool_cmd);          /* -1..1 of full spool */
+    int (*write)(void *be, double spool_cmd); /* -1..1 of full spool */
     int (*read_actual)(void *be, struct hal_sample *spool);
 };
 struct hal_sensor_ops {
@@ -69,9 +70,9 @@ struct hal_speeds {
 struct hal {
     struct hal_clock clock;
     struct hal_valve valve;
-    struct hal_sensor load_cell;  /* span tension, N */
-    struct hal_sensor pressure;   /* cylinder pressure, Pa */
-    struct hal_sensor position;   /* carriage position, m */
+    struct hal_sensor load_cell; /* span tension, N */
+    struct hal_sensor pressure;  /* cylinder pressure, Pa */
+    struct hal_sensor position;  /* carriage position, m */
     struct hal_speeds speeds;
 };
 

@@ -15,12 +15,12 @@ enum { CH_LOADCELL, CH_PRESSURE, CH_POSITION, CH_VP, CH_VE, CH_COUNT };
 struct channel {
     struct sensor_model m;
     struct rng rng;
-    double *ring;          /* true values of the last latency_ticks + 1 ticks */
+    double *ring; /* true values of the last latency_ticks + 1 ticks */
     uint64_t *ring_t;
     int ring_len;
-    int head;              /* index of the newest value */
+    int head; /* index of the newest value */
     int latency_ticks;
-    int period_ticks;      /* ticks between samples */
+    int period_ticks; /* ticks between samples */
     struct hal_sample held;
 };
 
@@ -162,8 +162,8 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
     s->prof = *prof;
     s->cfg = *cfg;
     s->tick_ns = (uint64_t)llround(cfg->tick_s * 1e9);
-    const struct sensor_model *models[CH_COUNT] = {&cfg->load_cell, &cfg->pressure,
-                                                   &cfg->position, &cfg->speed, &cfg->speed};
+    const struct sensor_model *models[CH_COUNT] = {&cfg->load_cell, &cfg->pressure, &cfg->position,
+                                                   &cfg->speed, &cfg->speed};
     static const char *const names[CH_COUNT] = {"load-cell", "pressure", "position",
                                                 "process-speed", "exit-speed"};
     for (int i = 0; i < CH_COUNT; i++) {
@@ -278,7 +278,10 @@ static int sim_speeds_read(void *be, struct hal_line_speeds *out)
     struct hal_sim *s = be;
     out->v_p = s->ch[CH_VP].held;
     out->v_e = s->ch[CH_VE].held;
-    /* The line PLC's reference is digital and current. */
+    /* The line PLC's references are digital and current. */
+    out->v_p_ref.value = s->prof.v_p_mps;
+    out->v_p_ref.t_ns = s->now_ns;
+    out->v_p_ref.status = HAL_OK;
     out->v_e_ref.value = s->v_e_ref_now;
     out->v_e_ref.t_ns = s->now_ns;
     out->v_e_ref.status = HAL_OK;

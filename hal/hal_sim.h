@@ -14,10 +14,10 @@
 #include "profile.h"
 
 struct sensor_model {
-    double rate_hz;      /* sampling rate; held between samples */
-    double latency_s;    /* transport delay, rounded to whole ticks */
-    double noise_sd;     /* standard deviation of the noise, SI units of the signal */
-    double resolution;   /* quantisation step, SI; 0 = none */
+    double rate_hz;    /* sampling rate; held between samples */
+    double latency_s;  /* transport delay, rounded to whole ticks */
+    double noise_sd;   /* standard deviation of the noise, SI units of the signal */
+    double resolution; /* quantisation step, SI; 0 = none */
 };
 
 struct hal_sim_config {
@@ -35,10 +35,10 @@ struct hal_sim_config {
 struct hal_sim_truth {
     double time_s;
     double x_c_m, v_c_mps;
-    double t_loadcell_n;   /* true tension of the load-cell span */
-    double t_avg_n;        /* average span tension */
+    double t_loadcell_n; /* true tension of the load-cell span */
+    double t_avg_n;      /* average span tension */
     double p_c_pa;
-    double spool;          /* actual spool position */
+    double spool; /* actual spool position */
     double friction_n;
     double v_p_mps, v_e_mps, v_e_ref_mps;
     bool stuck;

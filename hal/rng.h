@@ -13,7 +13,7 @@ struct rng {
 
 void rng_seed(struct rng *r, uint64_t seed);
 uint64_t rng_next(struct rng *r);
-double rng_uniform(struct rng *r);  /* [0, 1) */
-double rng_gauss(struct rng *r);    /* standard normal */
+double rng_uniform(struct rng *r); /* [0, 1) */
+double rng_gauss(struct rng *r);   /* standard normal */
 
 #endif

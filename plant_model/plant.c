@@ -29,7 +29,7 @@
 enum { IX, IV, IT, IP, IXV, IXVR, IVP, IVE, NY };
 
 #define MAX_EVENTS_PER_SUBSTEP 8
-#define LOCATE_ITERS 6
+#define LOCATE_ITERS           6
 
 static double clampd(double v, double lo, double hi)
 {
@@ -391,7 +391,8 @@ int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
           "plant: substep %g s too long for the carriage-on-strip mode at %g Hz (need < %g s)",
           p->substep_s, w_strip / (2.0 * M_PI), 1.0 / w_strip);
     const struct plant_friction *f = &p->fr;
-    CHECK(f->coulomb_up_n >= 0.0 && f->coulomb_down_n >= 0.0, "plant: Coulomb friction must be >= 0");
+    CHECK(f->coulomb_up_n >= 0.0 && f->coulomb_down_n >= 0.0,
+          "plant: Coulomb friction must be >= 0");
     CHECK(f->viscous_up_nspm >= 0.0 && f->viscous_down_nspm >= 0.0,
           "plant: viscous friction must be >= 0");
     CHECK(f->static_up_n >= f->coulomb_up_n,

@@ -22,33 +22,33 @@
 
 /* Friction referred to the carriage (N), separately for motion up and down. */
 struct plant_friction {
-    double coulomb_up_n;        /* kinetic (Coulomb) friction moving up */
-    double viscous_up_nspm;     /* viscous coefficient moving up, N per m/s */
-    double static_up_n;         /* breakaway force to start moving up (>= coulomb_up_n) */
-    double coulomb_down_n;      /* kinetic friction moving down */
-    double viscous_down_nspm;   /* viscous coefficient moving down */
-    double static_down_n;       /* breakaway force to start moving down */
+    double coulomb_up_n;      /* kinetic (Coulomb) friction moving up */
+    double viscous_up_nspm;   /* viscous coefficient moving up, N per m/s */
+    double static_up_n;       /* breakaway force to start moving up (>= coulomb_up_n) */
+    double coulomb_down_n;    /* kinetic friction moving down */
+    double viscous_down_nspm; /* viscous coefficient moving down */
+    double static_down_n;     /* breakaway force to start moving down */
 };
 
 struct plant_params {
-    int n_spans;                /* N, strip spans in the accumulator */
-    double m_c_kg;              /* carriage mass M_c */
-    double g_mps2;              /* gravity */
-    double a_cyl_m2;            /* rod-side area of one cylinder */
-    double strip_ae_n;          /* strip section times modulus, A*E */
-    double span_len_min_m;      /* span length with the carriage on its bottom stop */
-    double travel_m;            /* carriage travel, bottom stop (x_c = 0) to top stop */
-    double v_in_m3;             /* oil volume of one cylinder and its pipe at x_r = 0 */
-    double beta_pa;             /* effective bulk modulus (oil + hose) */
-    double c_m_m3ps_pa;         /* internal leakage coefficient C_m, m^3/s per Pa */
-    double p_s_pa;              /* supply pressure */
-    double p_r_pa;              /* return pressure */
-    double k_q;                 /* valve flow gain per cylinder: m^3/s per unit spool per sqrt(Pa) */
-    double valve_fn_hz;         /* spool natural frequency */
-    double valve_zeta;          /* spool damping ratio */
-    double drive_tau_s;         /* first-order lag of the line drives behind their references */
+    int n_spans;           /* N, strip spans in the accumulator */
+    double m_c_kg;         /* carriage mass M_c */
+    double g_mps2;         /* gravity */
+    double a_cyl_m2;       /* rod-side area of one cylinder */
+    double strip_ae_n;     /* strip section times modulus, A*E */
+    double span_len_min_m; /* span length with the carriage on its bottom stop */
+    double travel_m;       /* carriage travel, bottom stop (x_c = 0) to top stop */
+    double v_in_m3;        /* oil volume of one cylinder and its pipe at x_r = 0 */
+    double beta_pa;        /* effective bulk modulus (oil + hose) */
+    double c_m_m3ps_pa;    /* internal leakage coefficient C_m, m^3/s per Pa */
+    double p_s_pa;         /* supply pressure */
+    double p_r_pa;         /* return pressure */
+    double k_q;            /* valve flow gain per cylinder: m^3/s per unit spool per sqrt(Pa) */
+    double valve_fn_hz;    /* spool natural frequency */
+    double valve_zeta;     /* spool damping ratio */
+    double drive_tau_s;    /* first-order lag of the line drives behind their references */
     struct plant_friction fr;
-    double substep_s;           /* integrator substep; plant_advance() splits its interval */
+    double substep_s; /* integrator substep; plant_advance() splits its interval */
 };
 
 struct plant_state {
@@ -56,20 +56,20 @@ struct plant_state {
     double v_c_mps;
     double t_c_n;
     double p_c_pa;
-    double x_v;                 /* spool position, fraction */
-    double x_v_rate;            /* spool rate, 1/s */
-    double v_p_mps;             /* actual process speed */
-    double v_e_mps;             /* actual exit speed */
-    bool stuck;                 /* carriage held by static friction or an end stop */
+    double x_v;      /* spool position, fraction */
+    double x_v_rate; /* spool rate, 1/s */
+    double v_p_mps;  /* actual process speed */
+    double v_e_mps;  /* actual exit speed */
+    bool stuck;      /* carriage held by static friction or an end stop */
     double time_s;
-    double friction_n;          /* last friction force on the carriage, + opposes upward motion */
-    unsigned long events;       /* stick / breakaway / stop events so far */
+    double friction_n;    /* last friction force on the carriage, + opposes upward motion */
+    unsigned long events; /* stick / breakaway / stop events so far */
 };
 
 struct plant_input {
-    double spool_cmd;           /* valve command, fraction of full spool, clamped to [-1, 1] */
-    double v_p_ref_mps;         /* process drive speed reference */
-    double v_e_ref_mps;         /* exit drive speed reference */
+    double spool_cmd;   /* valve command, fraction of full spool, clamped to [-1, 1] */
+    double v_p_ref_mps; /* process drive speed reference */
+    double v_e_ref_mps; /* exit drive speed reference */
 };
 
 /* Checks every parameter; returns 0, or -1 and writes a message naming the value and limit. */

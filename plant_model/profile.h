@@ -7,27 +7,27 @@
 #define PROFILE_MAX_POINTS 16
 
 struct roll_change_params {
-    double v_process_mps;  /* process speed v_p, held constant */
-    double t_start_s;      /* time of point A */
-    double ab_s;           /* AB: exit decelerates from v_p to zero */
-    double bc_s;           /* BC: exit stopped, carriage rises at v_p / N */
-    double cd_s;           /* CD: exit accelerates back to v_p */
-    double de_s;           /* DE: exit accelerates above v_p by the overspeed */
-    double ef_s;           /* EF: exit held at v_p + overspeed; 0 = as long as it takes for the
-                              carriage to return to its start */
-    double fg_s;           /* FG: exit back to v_p */
-    double overspeed_mps;  /* exit speed above v_p during EF */
-    double t_after_s;      /* settling time after G */
+    double v_process_mps; /* process speed v_p, held constant */
+    double t_start_s;     /* time of point A */
+    double ab_s;          /* AB: exit decelerates from v_p to zero */
+    double bc_s;          /* BC: exit stopped, carriage rises at v_p / N */
+    double cd_s;          /* CD: exit accelerates back to v_p */
+    double de_s;          /* DE: exit accelerates above v_p by the overspeed */
+    double ef_s;          /* EF: exit held at v_p + overspeed; 0 = as long as it takes for the
+                             carriage to return to its start */
+    double fg_s;          /* FG: exit back to v_p */
+    double overspeed_mps; /* exit speed above v_p during EF */
+    double t_after_s;     /* settling time after G */
 };
 
 struct profile {
-    int n;                                /* breakpoints */
-    double t_s[PROFILE_MAX_POINTS];       /* strictly increasing */
-    double v_e_mps[PROFILE_MAX_POINTS];   /* exit speed reference at t_s[i] */
-    double v_p_mps;                       /* process speed */
-    double t_end_s;                       /* end of the scenario */
-    double t_motion_s;                    /* first change of the exit reference (point A) */
-    double ef_s;                          /* EF duration actually used */
+    int n;                              /* breakpoints */
+    double t_s[PROFILE_MAX_POINTS];     /* strictly increasing */
+    double v_e_mps[PROFILE_MAX_POINTS]; /* exit speed reference at t_s[i] */
+    double v_p_mps;                     /* process speed */
+    double t_end_s;                     /* end of the scenario */
+    double t_motion_s;                  /* first change of the exit reference (point A) */
+    double ef_s;                        /* EF duration actually used */
 };
 
 /* Builds the roll change. Returns 0, or -1 with a message naming the offending value. */

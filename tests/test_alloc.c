@@ -80,10 +80,16 @@ static void test_ctl_step_allocates_nothing(void **st)
         n_alloc = 0;
         counting = 1;
         for (int i = 0; i < 20000; i++) {
-            struct ctl_in in = {.t_meas_n = 5000 + (i % 7), .t_ok = (i % 100) != 0,
-                                .p_meas_pa = 5.3e6 + (i % 13) * 100, .p_ok = true,
-                                .v_p_mps = 2.85, .v_e_mps = 2.85 - (i % 1000) * 1e-3,
-                                .v_e_ref_mps = 2.8, .v_ref_ok = true, .enable = i > 10,
+            struct ctl_in in = {.t_meas_n = 5000 + (i % 7),
+                                .t_ok = (i % 100) != 0,
+                                .p_meas_pa = 5.3e6 + (i % 13) * 100,
+                                .p_ok = true,
+                                .v_p_mps = 2.85,
+                                .v_e_mps = 2.85 - (i % 1000) * 1e-3,
+                                .v_p_ref_mps = 2.85,
+                                .v_e_ref_mps = 2.8,
+                                .v_ref_ok = true,
+                                .enable = i > 10,
                                 .spool_track = 0.0};
             ctl_step(&c, &s, &in, &out);
         }

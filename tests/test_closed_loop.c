@@ -14,8 +14,7 @@
 #include "params.h"
 #include "sim.h"
 
-static int run(const char *const *sets, const char *csv, const char *json,
-               struct sim_summary *sum)
+static int run(const char *const *sets, const char *csv, const char *json, struct sim_summary *sum)
 {
     static struct accum_config cfg;
     char err[512];
@@ -41,8 +40,7 @@ static struct sim_summary model_sum, paper_sum;
 static void test_roll_change_completes_and_returns(void **st)
 {
     (void)st;
-    assert_int_equal(run((const char *[]){"strategy=model", NULL}, NULL, "model.json",
-                         &model_sum),
+    assert_int_equal(run((const char *[]){"strategy=model", NULL}, NULL, "model.json", &model_sum),
                      0);
     assert_true(model_sum.carriage_max_rise_in > 100.0);
     assert_true(fabs(model_sum.carriage_return_error_in) < 1.0);
@@ -54,9 +52,15 @@ static void test_roll_change_completes_and_returns(void **st)
     size_t n = fread(buf, 1, sizeof buf - 1, f);
     buf[n] = '\0';
     fclose(f);
-    const char *keys[] = {"peak_dev_lbf", "rms_dev_lbf", "peak_dev_pct", "rms_dev_pct",
-                          "max_pressure_psi", "valve_saturated_s", "carriage_return_error_in",
-                          "sim_seconds", "wall_seconds"};
+    const char *keys[] = {"peak_dev_lbf",
+                          "rms_dev_lbf",
+                          "peak_dev_pct",
+                          "rms_dev_pct",
+                          "max_pressure_psi",
+                          "valve_saturated_s",
+                          "carriage_return_error_in",
+                          "sim_seconds",
+                          "wall_seconds"};
     for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++)
         if (!strstr(buf, keys[i]))
             fail_msg("JSON summary lacks %s", keys[i]);
@@ -65,8 +69,7 @@ static void test_roll_change_completes_and_returns(void **st)
 static void test_model_beats_paper(void **st)
 {
     (void)st;
-    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, NULL, "paper.json",
-                         &paper_sum),
+    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, NULL, "paper.json", &paper_sum),
                      0);
     assert_true(fabs(paper_sum.carriage_return_error_in) < 1.0);
     /* The paper's practice drops hundreds of lbf (Table I: 319 lbs with no boost). */
@@ -119,9 +122,8 @@ static void test_hold_at_780psi(void **st)
 {
     (void)st;
     struct sim_summary s;
-    assert_int_equal(run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL,
-                         NULL, &s),
-                     0);
+    assert_int_equal(
+        run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL, NULL, &s), 0);
     assert_true(fabs(s.min_tension_lbf - 1165.8) <= 0.5);
     assert_true(fabs(s.max_tension_lbf - 1165.8) <= 0.5);
     assert_true(fabs(s.carriage_return_error_in) < 0.01);
@@ -142,8 +144,7 @@ static void test_step_tracks(void **st)
     int n = 0;
     while (fgets(line, sizeof line, f)) {
         double t, tt;
-        if (sscanf(line, "%lf,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%lf", &t, &tt) == 2 &&
-            t > 18.0) {
+        if (sscanf(line, "%lf,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%*f,%lf", &t, &tt) == 2 && t > 18.0) {
             sum += tt;
             n++;
         }
@@ -162,10 +163,11 @@ static void test_slow_noisy_load_cell(void **st)
     struct sim_summary s;
     /* A 50 Hz load cell with 10 ms latency and more noise: the run still completes, returns,
      * and the model-based strategy still beats the paper's practice. */
-    assert_int_equal(run((const char *[]){"sensor.load_cell.rate=50", "sensor.load_cell.latency=0.01",
-                                          "sensor.load_cell.noise=5", NULL},
-                         NULL, NULL, &s),
-                     0);
+    assert_int_equal(
+        run((const char *[]){"sensor.load_cell.rate=50", "sensor.load_cell.latency=0.01",
+                             "sensor.load_cell.noise=5", NULL},
+            NULL, NULL, &s),
+        0);
     assert_true(fabs(s.carriage_return_error_in) < 1.0);
     assert_true(s.peak_dev_lbf < paper_sum.peak_dev_lbf);
 }

@@ -12,10 +12,10 @@
 #include "ctl.h"
 #include "params.h"
 
-#define LBF 4.4482216152605
-#define PSI 6894.757293168
+#define LBF   4.4482216152605
+#define PSI   6894.757293168
 #define FTMIN 0.00508
-#define INCH 0.0254
+#define INCH  0.0254
 
 static struct accum_config cfg;
 
@@ -29,10 +29,17 @@ static int setup(void **st)
 
 static struct ctl_in steady_in(const struct ctl_coef *c, double v_p, double v_e)
 {
-    struct ctl_in in = {.t_meas_n = c->t_ref_n, .t_ok = true,
-                        .p_meas_pa = 780 * PSI, .p_ok = true,
-                        .v_p_mps = v_p, .v_e_mps = v_e, .v_e_ref_mps = v_e, .v_ref_ok = true,
-                        .enable = true, .spool_track = 0.0};
+    struct ctl_in in = {.t_meas_n = c->t_ref_n,
+                        .t_ok = true,
+                        .p_meas_pa = 780 * PSI,
+                        .p_ok = true,
+                        .v_p_mps = v_p,
+                        .v_e_mps = v_e,
+                        .v_p_ref_mps = v_p,
+                        .v_e_ref_mps = v_e,
+                        .v_ref_ok = true,
+                        .enable = true,
+                        .spool_track = 0.0};
     return in;
 }
 
@@ -46,8 +53,8 @@ static void test_feedforward(void **st)
     struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
     struct ctl_out out;
     ctl_step(&c, &s, &in, &out);
-    double expect = (c.model.m_c_kg * c.model.g_mps2 + c.model.n_spans * c.t_ref_n) /
-                    c.model.a_cyl_m2;
+    double expect =
+        (c.model.m_c_kg * c.model.g_mps2 + c.model.n_spans * c.t_ref_n) / c.model.a_cyl_m2;
     assert_true(fabs(out.p_ff_pa - expect) < 1e-6);
     /* At the default set-point, the feedforward is the paper's 780 psi. */
     assert_true(fabs(out.p_ff_pa / PSI - 780.0) < 0.1);

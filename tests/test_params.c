@@ -232,10 +232,14 @@ static void test_params_print(void **st)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_defaults_in_range), cmocka_unit_test(test_units_convert),
-        cmocka_unit_test(test_bad_values_refused), cmocka_unit_test(test_assignment),
-        cmocka_unit_test(test_ini),               cmocka_unit_test(test_finalize_cross_checks),
-        cmocka_unit_test(test_presets),           cmocka_unit_test(test_params_print),
+        cmocka_unit_test(test_defaults_in_range),
+        cmocka_unit_test(test_units_convert),
+        cmocka_unit_test(test_bad_values_refused),
+        cmocka_unit_test(test_assignment),
+        cmocka_unit_test(test_ini),
+        cmocka_unit_test(test_finalize_cross_checks),
+        cmocka_unit_test(test_presets),
+        cmocka_unit_test(test_params_print),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

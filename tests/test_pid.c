@@ -11,8 +11,14 @@
 
 static struct pid_coef base(void)
 {
-    struct pid_coef c = {.kp = 1.0, .ki = 10.0, .kd = 0.0, .d_filter_s = 0.0, .out_min = -1.0,
-                         .out_max = 1.0, .rate_max = 0.0, .t_track_s = 0.01};
+    struct pid_coef c = {.kp = 1.0,
+                         .ki = 10.0,
+                         .kd = 0.0,
+                         .d_filter_s = 0.0,
+                         .out_min = -1.0,
+                         .out_max = 1.0,
+                         .rate_max = 0.0,
+                         .t_track_s = 0.01};
     return c;
 }
 

@@ -14,8 +14,8 @@
 #include "plant.h"
 #include "profile.h"
 
-#define LBF 4.4482216152605
-#define PSI 6894.757293168
+#define LBF  4.4482216152605
+#define PSI  6894.757293168
 #define INCH 0.0254
 
 static struct accum_config cfg;
@@ -52,10 +52,17 @@ static void closed_loop(const struct plant_params *p, const struct ctl_coef *c,
     int n = (int)llround(duration_s / dt);
     for (int k = 0; k < n; k++) {
         double t = k * dt;
-        struct ctl_in in = {.t_meas_n = s->t_c_n, .t_ok = true, .p_meas_pa = s->p_c_pa,
-                            .p_ok = true, .v_p_mps = s->v_p_mps, .v_e_mps = s->v_e_mps,
-                            .v_e_ref_mps = profile_exit_ref(pr, t), .v_ref_ok = true,
-                            .enable = true, .spool_track = s->x_v};
+        struct ctl_in in = {.t_meas_n = s->t_c_n,
+                            .t_ok = true,
+                            .p_meas_pa = s->p_c_pa,
+                            .p_ok = true,
+                            .v_p_mps = s->v_p_mps,
+                            .v_e_mps = s->v_e_mps,
+                            .v_p_ref_mps = pr->v_p_mps,
+                            .v_e_ref_mps = profile_exit_ref(pr, t),
+                            .v_ref_ok = true,
+                            .enable = true,
+                            .spool_track = s->x_v};
         struct ctl_out out;
         ctl_step(c, &cs, &in, &out);
         struct plant_input pi = {out.spool_cmd, pr->v_p_mps, profile_exit_ref(pr, t)};

@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# run.sh - set up, build and run accumctl on Debian 12.
+#
+#   ./run.sh demo    install what is missing, build, run the closed-loop roll change against the
+#                    simulated plant (model-based strategy, then the paper's practice), print the
+#                    summaries, write out/roll-change*.{csv,json,png}
+#   ./run.sh test    install what is missing, build (warnings as errors) and run every test, in
+#                    the normal build and in the AddressSanitizer + UBSan build; check formatting
+#   ./run.sh deps    only install the Debian packages
+#   ./run.sh build   only build (build/)
+set -euo pipefail
+cd "$(dirname "$0")"
+
+PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev gnuplot-nox)
+PKGS_TEST=(libcmocka-dev clang-format)
+
+install_missing() {
+    local missing=()
+    for p in "$@"; do
+        dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
+            missing+=("$p")
+    done
+    [ ${#missing[@]} -eq 0 ] && return 0
+    echo "run.sh: installing ${missing[*]}"
+    local sudo=()
+    if [ "$(id -u)" -ne 0 ]; then
+        if command -v sudo >/dev/null; then
+            sudo=(sudo)
+        else
+            echo "run.sh: need root (or sudo) to run: apt-get install -y ${missing[*]}" >&2
+            exit 1
+        fi
+    fi
+    "${sudo[@]}" apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive "${sudo[@]}" apt-get install -y -qq --no-install-recommends \
+        "${missing[@]}" >/dev/null
+}
+
+build() { # build DIR [cmake options...]
+    local dir=$1; shift
+    cmake -S . -B "$dir" -DACCUM_WERROR=ON "$@" >/dev/null
+    cmake --build "$dir" -j"$(nproc)" >/dev/null
+}
+
+cmd=${1:-demo}
+case "$cmd" in
+deps)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    ;;
+build)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    ;;
+demo)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    mkdir -p out
+    echo "== roll change, model-based compensation (strategy model) =="
+    ./build/firmware/accumctl sim --scenario roll-change --set strategy=model \
+        --csv out/roll-change.csv --summary-json out/roll-change.json --plot out/roll-change.png
+    echo
+    echo "== the same roll change, the paper's practice (780 psi + 165 psi boost) =="
+    ./build/firmware/accumctl sim --scenario roll-change --set strategy=paper \
+        --csv out/roll-change-paper.csv --summary-json out/roll-change-paper.json \
+        --plot out/roll-change-paper.png
+    echo
+    m=$(sed -n 's/.*"peak_dev_lbf": \([0-9.]*\).*/\1/p' out/roll-change.json)
+    p=$(sed -n 's/.*"peak_dev_lbf": \([0-9.]*\).*/\1/p' out/roll-change-paper.json)
+    awk -v m="$m" -v p="$p" 'BEGIN { printf "peak tension deviation: model %.1f lbf, paper %.1f lbf (%.1fx lower)\n", m, p, p / m }'
+    ;;
+test)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    echo "== format check (clang-format) =="
+    clang-format --dry-run --Werror $(git ls-files '*.c' '*.h' 2>/dev/null || find . -name '*.[ch]' -not -path './build*')
+    echo "== normal build =="
+    build build
+    (cd build && ctest --output-on-failure)
+    echo "== AddressSanitizer + UndefinedBehaviorSanitizer build =="
+    build build-asan -DACCUM_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
+    (cd build-asan && ctest --output-on-failure)
+    ;;
+*)
+    echo "usage: ./run.sh demo|test|deps|build" >&2
+    exit 2
+    ;;
+esac
