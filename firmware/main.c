@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "params.h"
+#include "paper.h"
 #include "sim.h"
 
 #define MAX_SETS 256
@@ -18,6 +19,8 @@ static void usage(FILE *out)
                  "commands:\n"
                  "  sim      run a scenario closed loop against the simulated plant\n"
                  "  params   print every parameter: value, range, live/restart, help\n"
+                 "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
+                 "           own; Table I by simulation; plots into --out DIR (default out/paper)\n"
                  "  help     this text; 'accumctl sim --help' for the sim options\n"
                  "\n"
                  "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -184,6 +187,39 @@ static int cmd_params(int argc, char **argv)
     return 0;
 }
 
+static int cmd_paper(int argc, char **argv)
+{
+    const char *dir = "out/paper";
+    /* --out DIR is this command's own; the rest are the common options. */
+    char *rest[MAX_SETS * 2 + 4];
+    int n = 0;
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        if (i >= 2 && !strcmp(argv[i], "--out")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            dir = argv[++i];
+            continue;
+        }
+        rest[n++] = argv[i];
+    }
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(n, rest, &c, 0);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    char err[512];
+    rc = paper_run(&cfg, dir, stdout, err, sizeof err);
+    if (rc != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return rc;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -195,6 +231,8 @@ int main(int argc, char **argv)
         return cmd_sim(argc, argv);
     if (!strcmp(cmd, "params"))
         return cmd_params(argc, argv);
+    if (!strcmp(cmd, "paper"))
+        return cmd_paper(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -12,6 +12,7 @@
 
 static const char *const strategy_names[] = {"paper", "pid", "model", NULL};
 static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL};
+static const char *const tap_names[] = {"cylinder", "valve", NULL};
 
 const char *scenario_name(int s)
 {
@@ -132,8 +133,9 @@ const struct param_def param_table[] = {
     REAL("plant.v_in", plant.v_in_m3, 550, 1, 1e5, Q_VOLUME, "in3", RESTART,
          "oil volume of one cylinder and its pipe with the ram extended (assumed: half the "
          "894 in3 pipe + 100 in3 dead volume)"),
-    REAL("plant.beta", plant.beta_pa, 159000, 1000, 1e6, Q_PRESSURE, "psi", RESTART,
-         "effective bulk modulus (from the paper's 13.3 rad/s)"),
+    REAL("plant.beta", plant.beta_pa, 150000, 1000, 1e6, Q_PRESSURE, "psi", RESTART,
+         "effective bulk modulus (oil + hose): gives the paper's 13.3 rad/s with the preset's pipe "
+         "and cylinder volumes"),
     REAL("plant.leakage", plant.c_m_m3ps_pa, 0.005, 0, 1, Q_LEAKAGE, "in3/(s*psi)", RESTART,
          "internal leakage coefficient C_m (assumed)"),
     REAL("plant.p_supply", plant.p_s_pa, 1200, 100, 5000, Q_PRESSURE, "psi", RESTART,
@@ -142,8 +144,33 @@ const struct param_def param_table[] = {
          "return pressure [paper]"),
     REAL("plant.drive_lag", plant.drive_tau_s, 0.05, 0.001, 10, Q_TIME, "s", RESTART,
          "first-order lag of the line drives behind their speed references (assumed)"),
-    REAL("plant.substep", plant.substep_s, 1e-4, 1e-6, 1e-3, Q_TIME, "s", RESTART,
+    REAL("plant.substep", plant.substep_s, 5e-4, 1e-6, 1e-3, Q_TIME, "s", RESTART,
          "integrator substep (RK4)"),
+    /* --- plant: pipe between valve and cylinders (sec. III.A) --- */
+    BOOL("pipe.enabled", plant.pipe.enabled, 1, RESTART,
+         "pipe losses between valve and cylinders in the dynamics"),
+    REAL("pipe.diameter", plant.pipe.diameter_m, 1.5, 0.1, 20, Q_LENGTH, "in", RESTART,
+         "pipe inner diameter [paper]"),
+    REAL("pipe.density", plant.pipe.rho_kgpm3, 8.05e-5, 1e-6, 1e-3, Q_DENSITY, "lbf*s2/in4",
+         RESTART, "oil density [paper]"),
+    REAL("pipe.viscosity", plant.pipe.mu_pas, 8.5e-6, 1e-8, 1e-3, Q_VISCOSITY, "lbf*s/in2", RESTART,
+         "oil absolute viscosity [paper]"),
+    REAL("pipe.common_length", plant.pipe.common.length_m, 232, 0, 10000, Q_LENGTH, "in", RESTART,
+         "valve-to-tee (A-X) straight length, both cylinders' flow [paper: 385.92 in total less "
+         "its 153.92 in of elbows]"),
+    REAL("pipe.common_k", plant.pipe.common.k_fittings, 3.36, 0, 100, Q_NONE, "", RESTART,
+         "A-X fittings: three 90 deg elbows, K = 1.12 each [paper]"),
+    REAL("pipe.branch_length", plant.pipe.branch.length_m, 274, 0, 10000, Q_LENGTH, "in", RESTART,
+         "tee-to-cylinder (X-P_c) straight length [paper: 506 in valve to cylinder]"),
+    REAL("pipe.branch_k", plant.pipe.branch.k_fittings, 4.56, 0, 100, Q_NONE, "", RESTART,
+         "X-P_c fittings: three elbows and a tee, K = 3.36 + 1.2 [paper]"),
+    REAL("pipe.rated_flow", pipe_rated_flow_m3ps, 243.2, 1, 1e5, Q_FLOW, "in3/s", RESTART,
+         "both cylinders' flow at which the paper works its pipe figures: its L_e = 153.92 in "
+         "implies Re = 1954, i.e. 243 in3/s (a 1.70 in/s ram; the text states 1.65 in/s)"),
+    REAL("pump.sag", plant.pump.sag_pa_per_m3ps, 0, 0, 100, Q_HYD_RES, "psi*s/in3", RESTART,
+         "supply pressure lost per unit pump flow above pump.q_knee (0 = ideal compensator)"),
+    REAL("pump.q_knee", plant.pump.q_knee_m3ps, 236, 0, 1e5, Q_FLOW, "in3/s", RESTART,
+         "total pump flow up to which the compensator holds the supply pressure"),
     /* --- plant: valve --- */
     REAL("valve.q_full", valve_q_full_m3ps, 295, 1, 1e5, Q_FLOW, "in3/s", RESTART,
          "flow to one cylinder at full spool and valve.q_dp across the valve (2.5 x the "
@@ -199,6 +226,8 @@ const struct param_def param_table[] = {
          RESTART, "load cell resolution"),
     REAL("sensor.load_cell.max_age", max_age_load_cell_s, 0.1, 0.001, 10, Q_TIME, "s", LIVE,
          "a load-cell value older than this is stale"),
+    ENUM("sensor.pressure.at", hal.pressure_at, 0, tap_names, RESTART,
+         "where the pressure transducer sits: cylinder, or valve (port, upstream of the pipe)"),
     REAL("sensor.pressure.rate", hal.pressure.rate_hz, 1000, 0.1, 100000, Q_FREQ, "Hz", RESTART,
          "pressure transducer sample rate"),
     REAL("sensor.pressure.latency", hal.pressure.latency_s, 0, 0, 1, Q_TIME, "s", RESTART,
@@ -536,6 +565,7 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     p->k_q = c->valve_q_full_m3ps / sqrt(c->valve_q_dp_pa);
     p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
     p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
+    pipe_prepare(&p->pipe);
     if (c->hal.load_cell_span > p->n_spans) {
         snprintf(err, errlen,
                  "sensor.load_cell.span: %d is out of range: must be <= "

@@ -38,6 +38,7 @@ struct accum_config {
     double strip_thickness_m, strip_width_m, strip_modulus_pa;
     double valve_q_full_m3ps; /* flow per cylinder at full spool at valve_q_dp_pa */
     double valve_q_dp_pa;
+    double pipe_rated_flow_m3ps;               /* both cylinders, for the paper's pipe figures */
     double static_ratio_up, static_ratio_down; /* breakaway / Coulomb */
     struct ctl_coef ctl;
     double tension_trim_max_pa;

@@ -30,6 +30,9 @@ struct sim_ctx {
     unsigned long sat_ticks;
     double dt;
     double x_max;
+    double win[2], pre[2];
+    double win_meas, win_true, pre_meas, pre_true;
+    unsigned long n_win, n_pre;
 };
 
 static void hook(void *user, const struct runner_record *rec)
@@ -57,6 +60,16 @@ static void hook(void *user, const struct runner_record *rec)
             x->t_min = tr.t_loadcell_n;
         if (tr.t_loadcell_n > x->t_max)
             x->t_max = tr.t_loadcell_n;
+    }
+    if (t >= x->win[0] && t < x->win[1]) {
+        x->win_meas += rec->in.t_meas_n;
+        x->win_true += tr.t_loadcell_n;
+        x->n_win++;
+    }
+    if (t >= x->pre[0] && t < x->pre[1]) {
+        x->pre_meas += rec->in.t_meas_n;
+        x->pre_true += tr.t_loadcell_n;
+        x->n_pre++;
     }
     if (fabs(rec->out.spool_cmd) >= x->spool_max)
         x->sat_ticks++;
@@ -134,6 +147,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     x.p_min = INFINITY;
     x.p_max = -INFINITY;
     x.dt = cfg->hal.tick_s;
+    x.win[0] = o->win_t0_s;
+    x.win[1] = o->win_t1_s;
+    x.pre[0] = o->pre_t0_s;
+    x.pre[1] = o->pre_t1_s;
 
     const char *csv_path = o->csv_path;
     char tmp_csv[4096];
@@ -210,6 +227,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
     sum->ticks = (unsigned long)r.ticks;
     sum->plant_events = ps->events;
+    sum->win_mean_meas_lbf = x.n_win ? x.win_meas / (double)x.n_win / LBF : NAN;
+    sum->win_mean_true_lbf = x.n_win ? x.win_true / (double)x.n_win / LBF : NAN;
+    sum->pre_mean_meas_lbf = x.n_pre ? x.pre_meas / (double)x.n_pre / LBF : NAN;
+    sum->pre_mean_true_lbf = x.n_pre ? x.pre_true / (double)x.n_pre / LBF : NAN;
     hal_sim_destroy(hs);
     if (rc != 0)
         return rc;

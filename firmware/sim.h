@@ -13,6 +13,8 @@ struct sim_outputs {
     const char *json_path;
     const char *plot_path;
     bool realtime;
+    double win_t0_s, win_t1_s; /* if win_t1_s > win_t0_s: mean tensions over this window */
+    double pre_t0_s, pre_t1_s; /* and over this one (a reference before it) */
 };
 
 struct sim_summary {
@@ -29,6 +31,8 @@ struct sim_summary {
     double window_start_s; /* metrics from here (point A) to the end */
     double sim_seconds, wall_seconds;
     unsigned long ticks, plant_events;
+    double win_mean_meas_lbf, win_mean_true_lbf; /* means over the window asked for */
+    double pre_mean_meas_lbf, pre_mean_true_lbf;
 };
 
 /* Runs the configured scenario. cfg must be finalized. Returns 0, 1 on a runtime failure

@@ -27,6 +27,9 @@ Q(Q_SPEED, "speed", {"m/s", 1.0}, {"mm/s", 1e-3}, {"m/min", 1.0 / 60}, {"in/s", 
 Q(Q_TIME, "time", {"s", 1.0}, {"ms", 1e-3}, {"us", 1e-6}, {"min", 60.0});
 Q(Q_FREQ, "frequency", {"Hz", 1.0}, {"kHz", 1e3});
 Q(Q_AREA, "area", {"m2", 1.0}, {"cm2", 1e-4}, {"in2", INCH *INCH});
+Q(Q_DENSITY, "density", {"kg/m3", 1.0}, {"lbf*s2/in4", LBF / (INCH * INCH * INCH * INCH)});
+Q(Q_VISCOSITY, "viscosity", {"Pa*s", 1.0}, {"cP", 1e-3}, {"lbf*s/in2", PSI});
+Q(Q_HYD_RES, "flow resistance", {"Pa*s/m3", 1.0}, {"psi*s/in3", PSI / IN3});
 Q(Q_VOLUME, "volume", {"m3", 1.0}, {"L", 1e-3}, {"cm3", 1e-6}, {"in3", IN3});
 Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3},
   {"gpm", 3.785411784e-3 / 60});

@@ -123,11 +123,16 @@ static double loadcell_truth(const struct hal_sim *s)
     return s->ps.t_c_n;
 }
 
+static double pressure_truth(const struct hal_sim *s)
+{
+    return s->cfg.pressure_at == 1 ? s->ps.p_port_pa : s->ps.p_c_pa;
+}
+
 static void sample_all(struct hal_sim *s)
 {
     uint64_t t = s->now_ns;
     channel_tick(&s->ch[CH_LOADCELL], s->tick, loadcell_truth(s), t);
-    channel_tick(&s->ch[CH_PRESSURE], s->tick, s->ps.p_c_pa, t);
+    channel_tick(&s->ch[CH_PRESSURE], s->tick, pressure_truth(s), t);
     channel_tick(&s->ch[CH_POSITION], s->tick, s->ps.x_c_m, t);
     channel_tick(&s->ch[CH_VP], s->tick, s->ps.v_p_mps, t);
     channel_tick(&s->ch[CH_VE], s->tick, s->ps.v_e_mps, t);
@@ -178,7 +183,7 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
     s->spool_cmd = s->ps.x_v;
     s->v_e_ref_now = profile_exit_ref(prof, 0.0);
     channel_fill(&s->ch[CH_LOADCELL], loadcell_truth(s), 0);
-    channel_fill(&s->ch[CH_PRESSURE], s->ps.p_c_pa, 0);
+    channel_fill(&s->ch[CH_PRESSURE], pressure_truth(s), 0);
     channel_fill(&s->ch[CH_POSITION], s->ps.x_c_m, 0);
     channel_fill(&s->ch[CH_VP], s->ps.v_p_mps, 0);
     channel_fill(&s->ch[CH_VE], s->ps.v_e_mps, 0);

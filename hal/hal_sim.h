@@ -27,6 +27,7 @@ struct hal_sim_config {
     struct sensor_model position;  /* m */
     struct sensor_model speed;     /* m/s, process and exit speed encoders */
     int load_cell_span;            /* 1..N, the span the load cell reads; 0 = the exit span */
+    int pressure_at;               /* where the transducer sits: 0 cylinder, 1 valve port */
     uint64_t seed;                 /* noise seed */
     bool realtime;                 /* also pace to the wall clock */
 };

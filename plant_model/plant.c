@@ -41,14 +41,35 @@ double plant_span_length(const struct plant_params *p, double x_c_m)
     return p->span_len_min_m + x_c_m;
 }
 
-double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa)
+static double orifice(const struct plant_params *p, double xv, double p_port_pa, double p_s_pa)
 {
-    double xv = clampd(x_v, -1.0, 1.0);
     /* Orifice flow (22)-(23); a signed square root keeps the law defined (reverse flow) if the
-     * cylinder pressure ever passes the supply or falls below the return pressure. */
-    double dp = xv >= 0.0 ? p->p_s_pa - p_c_pa : p_c_pa - p->p_r_pa;
+     * port pressure ever passes the supply or falls below the return pressure. */
+    double dp = xv >= 0.0 ? p_s_pa - p_port_pa : p_port_pa - p->p_r_pa;
     double root = dp >= 0.0 ? sqrt(dp) : -sqrt(-dp);
     return p->k_q * xv * root;
+}
+
+double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa, double *p_port_pa)
+{
+    double xv = clampd(x_v, -1.0, 1.0);
+    double p_s = p->p_s_pa;
+    double q = orifice(p, xv, p_c_pa, p_s);
+    double port = p_c_pa;
+    if (p->pipe.enabled || p->pump.sag_pa_per_m3ps > 0.0) {
+        /* The port pressure depends on the flow through the pipe, and the flow on the port
+         * pressure: two fixed-point passes. The loop gain is d(pipe drop)/dq times dq/dP of the
+         * valve, about 0.01 at rated flow, so two passes leave ~1e-4 of the pipe drop. */
+        for (int it = 0; it < 2; it++) {
+            port = p_c_pa + pipe_drop_to_cylinder(&p->pipe, q);
+            p_s = pump_supply(&p->pump, p->p_s_pa, xv > 0.0 ? 2.0 * q : 0.0);
+            q = orifice(p, xv, port, p_s);
+        }
+        port = p_c_pa + pipe_drop_to_cylinder(&p->pipe, q);
+    }
+    if (p_port_pa)
+        *p_port_pa = port;
+    return q;
 }
 
 double plant_kinetic_friction(const struct plant_friction *f, int dir, double v_mps)
@@ -93,7 +114,7 @@ static void deriv(const struct plant_params *p, const struct plant_input *in, in
 
     /* Pressure: the oil volume follows the ram, x_r = x_c / 2. */
     double vol = p->v_in_m3 + p->a_cyl_m2 * 0.5 * x;
-    double q = plant_valve_flow(p, y[IXV], y[IP]);
+    double q = plant_valve_flow(p, y[IXV], y[IP], NULL);
     dy[IP] = p->beta_pa / vol * (q - p->c_m_m3ps_pa * (y[IP] - p->p_r_pa) - p->a_cyl_m2 * 0.5 * v);
 
     /* Spool: second-order lag at valve_fn_hz. */
@@ -318,6 +339,7 @@ static void substep(const struct plant_params *p, struct plant_state *s,
     } else {
         s->friction_n = plant_kinetic_friction(&p->fr, mode, y[IV]);
     }
+    s->q_valve_m3ps = plant_valve_flow(p, y[IXV], y[IP], &s->p_port_pa);
     s->time_s += h;
 }
 
@@ -353,6 +375,7 @@ void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s,
     s->time_s = 0.0;
     s->friction_n = 0.0;
     s->events = 0;
+    s->q_valve_m3ps = plant_valve_flow(p, s->x_v, p_c_pa, &s->p_port_pa);
 }
 
 #define CHECK(cond, ...)                                                                           \
@@ -381,6 +404,13 @@ int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
     CHECK(p->valve_fn_hz > 0.0, "plant: valve frequency %g Hz must be > 0", p->valve_fn_hz);
     CHECK(p->drive_tau_s > 0.0, "plant: drive lag %g s must be > 0", p->drive_tau_s);
     CHECK(p->substep_s > 0.0, "plant: substep %g s must be > 0", p->substep_s);
+    CHECK(!p->pipe.enabled ||
+              (p->pipe.diameter_m > 0.0 && p->pipe.rho_kgpm3 > 0.0 && p->pipe.mu_pas > 0.0 &&
+               p->pipe.common.length_m >= 0.0 && p->pipe.branch.length_m >= 0.0 &&
+               p->pipe.common.k_fittings >= 0.0 && p->pipe.branch.k_fittings >= 0.0),
+          "plant: pipe diameter, density and viscosity must be > 0, lengths and K >= 0");
+    CHECK(!p->pipe.enabled || p->pipe.prepared,
+          "plant: pipe coefficients not prepared (call pipe_prepare after setting them)");
     /* RK4's stability on the spool and the carriage-on-strip mode needs omega*h below ~2.8. */
     CHECK(2.0 * M_PI * p->valve_fn_hz * p->substep_s < 1.0,
           "plant: substep %g s too long for a %g Hz valve (need < %g s)", p->substep_s,

@@ -20,6 +20,8 @@
 
 #include <stdbool.h>
 
+#include "hydraulics.h"
+
 /* Friction referred to the carriage (N), separately for motion up and down. */
 struct plant_friction {
     double coulomb_up_n;      /* kinetic (Coulomb) friction moving up */
@@ -48,7 +50,9 @@ struct plant_params {
     double valve_zeta;     /* spool damping ratio */
     double drive_tau_s;    /* first-order lag of the line drives behind their references */
     struct plant_friction fr;
-    double substep_s; /* integrator substep; plant_advance() splits its interval */
+    struct pipe_params pipe; /* valve-to-cylinder pipe losses */
+    struct pump_params pump; /* supply pressure sag at high flow */
+    double substep_s;        /* integrator substep; plant_advance() splits its interval */
 };
 
 struct plant_state {
@@ -63,6 +67,8 @@ struct plant_state {
     bool stuck;      /* carriage held by static friction or an end stop */
     double time_s;
     double friction_n;    /* last friction force on the carriage, + opposes upward motion */
+    double p_port_pa;     /* pressure at the valve port (cylinder pressure + pipe drop) */
+    double q_valve_m3ps;  /* flow through the valve to one cylinder */
     unsigned long events; /* stick / breakaway / stop events so far */
 };
 
@@ -93,8 +99,10 @@ double plant_tension_rate(const struct plant_params *p, const struct plant_state
 /* Span length (m) at carriage position x_c. */
 double plant_span_length(const struct plant_params *p, double x_c_m);
 
-/* Flow into one cylinder through the valve (m^3/s) at spool x_v and pressure p_c. */
-double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa);
+/* Flow into one cylinder through the valve (m^3/s) at spool x_v and cylinder pressure p_c, with
+ * the pipe drop between valve port and cylinder and the pump's supply sag. *p_port_pa (if not
+ * NULL) receives the valve port pressure. */
+double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa, double *p_port_pa);
 
 /* Kinetic friction (N, opposing motion: positive for upward motion) at velocity v in the
  * direction dir (+1 up, -1 down). */

@@ -10,6 +10,7 @@ accum_test(test_pid)
 accum_test(test_plant)
 accum_test(test_ctl)
 accum_test(test_params)
+accum_test(test_paper)
 accum_test(test_closed_loop)
 set_tests_properties(test_closed_loop PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
