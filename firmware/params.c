@@ -13,6 +13,8 @@
 static const char *const strategy_names[] = {"paper", "pid", "model", NULL};
 static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL};
 static const char *const tap_names[] = {"cylinder", "valve", NULL};
+static const char *const model_names[] = {"average", "spans", NULL};
+static const char *const friction_names[] = {"coulomb", "stribeck", "lugre", NULL};
 
 const char *scenario_name(int s)
 {
@@ -114,7 +116,17 @@ const struct param_def param_table[] = {
     REAL("comp.speed_filter", ctl.speed_filter_s, 0.1, 0, 10, Q_TIME, "s", LIVE,
          "filter time constant of the measured line speeds"),
     /* --- plant: carriage and strip --- */
-    INT("plant.n_spans", plant.n_spans, 34, 1, 200, RESTART, "strip spans N [paper]"),
+    ENUM("plant.model", plant.model, PLANT_AVERAGE, model_names, RESTART,
+         "plant: average (one average span tension, eq. 14) or spans (every span tension and "
+         "idler speed, eq. 2-3)"),
+    INT("plant.n_spans", plant.n_spans, 34, 1, 64, RESTART, "strip spans N [paper]"),
+    REAL("plant.roll_radius", plant.roll_radius_m, 9, 0.5, 100, Q_LENGTH, "in", RESTART,
+         "roll radius R (spans model; assumed: 18 in rolls)"),
+    REAL("plant.roll_inertia", plant.roll_inertia_kgm2, 5, 0.001, 10000, Q_INERTIA, "kg*m2",
+         RESTART, "inertia J of one idler roll (spans model; assumed)"),
+    REAL("plant.bearing", plant.bearing_nms, 0.1, 0, 1000, Q_ROT_VISC, "N*m*s", RESTART,
+         "bearing friction B_j of one idler roll (spans model; assumed: ~1.2 lbf tension loss "
+         "per roll at process speed)"),
     REAL("plant.carriage_weight", carriage_weight_n, 16134, 100, 1e6, Q_FORCE, "lbf", RESTART,
          "carriage weight M_c g [paper]"),
     REAL("plant.g", plant.g_mps2, 9.80665, 9, 10.5, Q_NONE, "", RESTART, "gravity, m/s^2"),
@@ -182,6 +194,9 @@ const struct param_def param_table[] = {
     REAL("valve.zeta", plant.valve_zeta, 0.7, 0.05, 5, Q_NONE, "", RESTART,
          "spool damping ratio (assumed)"),
     /* --- plant: friction --- */
+    ENUM("friction.model", plant.fr.model, FRICTION_COULOMB, friction_names, RESTART,
+         "friction model: coulomb (+ viscous + breakaway), stribeck, lugre (Canudas de Wit "
+         "1995)"),
     REAL("friction.coulomb_up", plant.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", RESTART,
          "Coulomb friction moving up (Table I: 159 psi x 71.5 in2 with the viscous part)"),
     REAL("friction.viscous_up", plant.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in",
@@ -194,6 +209,33 @@ const struct param_def param_table[] = {
          RESTART, "viscous friction moving down"),
     REAL("friction.static_ratio_down", static_ratio_down, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving down"),
+    REAL("friction.stribeck_up", plant.fr.stribeck_up_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
+         RESTART,
+         "Stribeck speed moving up (stribeck, lugre): friction falls from breakaway to "
+         "Coulomb over it"),
+    REAL("friction.stribeck_down", plant.fr.stribeck_down_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
+         RESTART, "Stribeck speed moving down"),
+    REAL("friction.stribeck_exp", plant.fr.stribeck_exp, 2, 0.5, 4, Q_NONE, "", RESTART,
+         "exponent of the Stribeck curve"),
+    REAL("friction.lugre_sigma0", plant.fr.lugre_sigma0_npm, 5.7e5, 1, 1e9, Q_STIFFNESS, "lbf/in",
+         RESTART,
+         "LuGre bristle stiffness (default: 0.02 in of pre-sliding at Coulomb friction up)"),
+    REAL("friction.lugre_sigma1", plant.fr.lugre_sigma1_nspm, 2500, 0, 1e8, Q_VISCOUS, "lbf*s/in",
+         RESTART, "LuGre bristle damping"),
+    /* --- gas-charged accumulator on the cylinder line (seed 001) --- */
+    BOOL("gas.enabled", plant.gas.enabled, 0, RESTART,
+         "a gas-charged accumulator on the cylinder line (an air spring)"),
+    REAL("gas.precharge", plant.gas.precharge_pa, 600, 1, 5000, Q_PRESSURE, "psi", RESTART,
+         "accumulator precharge pressure p_0"),
+    REAL("gas.volume", plant.gas.v0_m3, 600, 0.01, 1e5, Q_VOLUME, "in3", RESTART,
+         "gas volume at the precharge (the accumulator's size)"),
+    REAL("gas.n", plant.gas.n, 1.35, 1, 1.7, Q_NONE, "", RESTART,
+         "polytropic index (seed 001 takes 1.35)"),
+    REAL("gas.throttle_in", plant.gas.k_in, 0, 0, 1, Q_ORIFICE, "in3/s/sqrt(psi)", RESTART,
+         "throttle conductance into the accumulator (0 with gas.throttle_out = 0: connected "
+         "directly)"),
+    REAL("gas.throttle_out", plant.gas.k_out, 0, 0, 1, Q_ORIFICE, "in3/s/sqrt(psi)", RESTART,
+         "throttle conductance out of the accumulator"),
     /* --- roll-change profile (Fig. 2) --- */
     REAL("profile.v_process", rc.v_process_mps, 561, 1, 3000, Q_SPEED, "ft/min", RESTART,
          "process speed v_p [paper]"),

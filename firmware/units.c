@@ -30,6 +30,10 @@ Q(Q_AREA, "area", {"m2", 1.0}, {"cm2", 1e-4}, {"in2", INCH *INCH});
 Q(Q_DENSITY, "density", {"kg/m3", 1.0}, {"lbf*s2/in4", LBF / (INCH * INCH * INCH * INCH)});
 Q(Q_VISCOSITY, "viscosity", {"Pa*s", 1.0}, {"cP", 1e-3}, {"lbf*s/in2", PSI});
 Q(Q_HYD_RES, "flow resistance", {"Pa*s/m3", 1.0}, {"psi*s/in3", PSI / IN3});
+Q(Q_INERTIA, "moment of inertia", {"kg*m2", 1.0}, {"lb*ft2", 0.0421401});
+Q(Q_ROT_VISC, "rotary viscous coefficient", {"N*m*s", 1.0});
+Q(Q_STIFFNESS, "stiffness", {"N/m", 1.0}, {"kN/m", 1e3}, {"lbf/in", LBF / INCH});
+Q(Q_ORIFICE, "orifice conductance", {"m3/s/sqrt(Pa)", 1.0}, {"in3/s/sqrt(psi)", IN3 / 83.03467});
 Q(Q_VOLUME, "volume", {"m3", 1.0}, {"L", 1e-3}, {"cm3", 1e-6}, {"in3", IN3});
 Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3},
   {"gpm", 3.785411784e-3 / 60});

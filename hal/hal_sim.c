@@ -118,9 +118,10 @@ static void channel_tick(struct channel *c, uint64_t tick, double v, uint64_t t_
 
 static double loadcell_truth(const struct hal_sim *s)
 {
-    /* The averaged model has one tension for every span; the span choice matters once the
-     * N-span model exists. */
-    return s->ps.t_c_n;
+    /* In the averaged model every span carries t_c; in the span model the load cell reads its
+     * own span. */
+    int j = s->cfg.load_cell_span == 0 ? s->pp.n_spans : s->cfg.load_cell_span;
+    return plant_span_tension(&s->pp, &s->ps, j);
 }
 
 static double pressure_truth(const struct hal_sim *s)

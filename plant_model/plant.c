@@ -1,35 +1,49 @@
-/* plant.c - averaged accumulator plant and its hybrid fixed-step integrator.
+/* plant.c - the accumulator plant and its hybrid fixed-step integrator.
  *
  * How sticking is handled in a fixed-step integrator
  * ---------------------------------------------------
  * Coulomb friction with breakaway is discontinuous at v_c = 0, and an RK4 step that straddles a
- * velocity reversal or a breakaway integrates the wrong force for part of the step. The plant
- * therefore runs as a hybrid system with two modes:
+ * velocity reversal or a breakaway integrates the wrong force for part of the step. With the
+ * static friction models (COULOMB, STRIBECK) the plant therefore runs as a hybrid system with
+ * two modes:
  *   - STUCK: x_c and v_c are frozen; tension, pressure, spool and drives still evolve. Static
  *     friction supplies whatever force holds the carriage, up to the breakaway limit in the
  *     direction the applied force pushes (static_up_n when pushing up, static_down_n down). An
  *     end stop is a static friction that never lets go in the direction of the stop.
- *   - SLIP in a direction dir (+1 up, -1 down): kinetic Coulomb + viscous friction of that
- *     direction opposes the motion. The sign of friction is fixed by the mode, not by the sign of
- *     the stage velocity inside RK4, so each RK4 step integrates a smooth right-hand side.
+ *   - SLIP in a direction dir (+1 up, -1 down): the sliding friction of that direction opposes
+ *     the motion. Its sign is fixed by the mode, not by the sign of the stage velocity inside
+ *     RK4, so each RK4 step integrates a smooth right-hand side.
  * Each substep is integrated in the current mode. If the result crosses a switching surface
  * (the breakaway margin turns positive while stuck; v_c changes sign or x_c passes a stop while
- * slipping), the crossing instant is located inside the substep by secant iteration on the
+ * slipping), the crossing instant is located inside the substep by regula falsi on the
  * switching function (a fixed number of iterations, so the arithmetic is the same on every run),
  * the state is integrated exactly to that instant, the mode switched (v_c = 0 on sticking, the
  * carriage placed on the stop), and the rest of the substep integrated in the new mode. Locating
  * the instant matters: while stuck, the strip loses about 10 lbf per 0.1 ms at roll-change speeds,
  * so a switch rounded to the step would move the tension peak by several lbf.
+ * LuGre is a smooth dynamic model (its bristle state carries the stiction), so with it the
+ * carriage is only ever held by the end stops.
  */
 #include "plant.h"
 
 #include <math.h>
 #include <stdio.h>
 
-enum { IX, IV, IT, IP, IXV, IXVR, IVP, IVE, NY };
+enum { IX, IV, IP, IXV, IXVR, IVP, IVE, IZ, IG, IT0 };
+#define NY_MAX (IT0 + 2 * PLANT_MAX_SPANS)
 
 #define MAX_EVENTS_PER_SUBSTEP 8
 #define LOCATE_ITERS           6
+
+/* What the right-hand side needs besides the state. */
+struct ctx {
+    const struct plant_params *p;
+    const struct plant_input *in;
+    double t_up; /* SPANS: tension entering span 1 */
+    int nt;      /* tension states */
+    int ny;      /* all states */
+    bool lugre;
+};
 
 static double clampd(double v, double lo, double hi)
 {
@@ -74,48 +88,130 @@ double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa,
 
 double plant_kinetic_friction(const struct plant_friction *f, int dir, double v_mps)
 {
-    if (dir > 0)
-        return f->coulomb_up_n + f->viscous_up_nspm * v_mps;
-    return -(f->coulomb_down_n - f->viscous_down_nspm * v_mps);
+    double fc = dir > 0 ? f->coulomb_up_n : f->coulomb_down_n;
+    double fv = dir > 0 ? f->viscous_up_nspm : f->viscous_down_nspm;
+    double av = fabs(v_mps);
+    double mag = fc + fv * av;
+    if (f->model == FRICTION_STRIBECK) {
+        double fs = dir > 0 ? f->static_up_n : f->static_down_n;
+        double vs = dir > 0 ? f->stribeck_up_mps : f->stribeck_down_mps;
+        mag += (fs - fc) * exp(-pow(av / vs, f->stribeck_exp));
+    }
+    /* The sign of the mode, not of v: a stage velocity slightly past zero inside RK4 must not
+     * flip the friction (the zero crossing is an event). */
+    return dir > 0 ? mag : -mag;
 }
 
-static double applied_force_y(const struct plant_params *p, const double *y)
+void plant_lugre(const struct plant_friction *f, double z_m, double v_mps, double *zdot,
+                 double *force_n)
 {
-    return y[IP] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - (double)p->n_spans * y[IT];
+    bool up = v_mps >= 0.0;
+    double fc = up ? f->coulomb_up_n : f->coulomb_down_n;
+    double fs = up ? f->static_up_n : f->static_down_n;
+    double vs = up ? f->stribeck_up_mps : f->stribeck_down_mps;
+    double fv = up ? f->viscous_up_nspm : f->viscous_down_nspm;
+    double r = v_mps / vs;
+    double g = fc + (fs - fc) * exp(-r * r);
+    double zd = v_mps - f->lugre_sigma0_npm * fabs(v_mps) * z_m / g;
+    *zdot = zd;
+    *force_n = f->lugre_sigma0_npm * z_m + f->lugre_sigma1_nspm * zd + fv * v_mps;
 }
 
-double plant_applied_force(const struct plant_params *p, const struct plant_state *s)
+static double sum_tension(const struct ctx *c, const double *y)
 {
-    return s->p_c_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - (double)p->n_spans * s->t_c_n;
+    if (c->p->model == PLANT_AVERAGE)
+        return (double)c->p->n_spans * y[IT0];
+    double s = 0.0;
+    for (int j = 0; j < c->nt; j++)
+        s += y[IT0 + j];
+    return s;
 }
 
-/* mode: 0 stuck, +1 slipping up, -1 slipping down. */
-static void deriv(const struct plant_params *p, const struct plant_input *in, int mode,
-                  const double *y, double *dy)
+static double applied_force_y(const struct ctx *c, const double *y)
 {
+    const struct plant_params *p = c->p;
+    return y[IP] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - sum_tension(c, y);
+}
+
+/* mode: 0 stuck, +1 / -1 slipping up / down (with LuGre: moving, direction unused). */
+static void deriv(const struct ctx *c, int mode, const double *y, double *dy)
+{
+    const struct plant_params *p = c->p;
+    const struct plant_input *in = c->in;
     double x = y[IX];
     double v = mode == 0 ? 0.0 : y[IV];
-    double len = plant_span_length(p, x);
+    double inv_len = 1.0 / plant_span_length(p, x);
     double n = (double)p->n_spans;
+    double ae = p->strip_ae_n;
 
     dy[IX] = v;
+    dy[IZ] = 0.0;
     if (mode == 0) {
         dy[IV] = 0.0;
     } else {
-        double ff = plant_kinetic_friction(&p->fr, mode, v);
-        dy[IV] = (y[IP] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - n * y[IT] - ff) / p->m_c_kg;
+        double ff;
+        if (c->lugre) {
+            plant_lugre(&p->fr, y[IZ], v, &dy[IZ], &ff);
+        } else {
+            ff = plant_kinetic_friction(&p->fr, mode, v);
+        }
+        dy[IV] = (y[IP] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - sum_tension(c, y) - ff) / p->m_c_kg;
     }
 
-    /* Average span tension, eq. (14) with the A*E*v_c/L term the printed (24) drops. */
-    double dt = (p->strip_ae_n / len) * ((y[IVE] - y[IVP]) / n + v) - y[IT] * v / len;
-    if (y[IT] <= 0.0 && dt < 0.0)
-        dt = 0.0; /* a slack strip carries no tension and cannot be compressed */
-    dy[IT] = dt;
+    if (p->model == PLANT_AVERAGE) {
+        /* Average span tension, eq. (14) with the A*E*v_c/L term the printed (24) drops. */
+        double dt = ae * inv_len * ((y[IVE] - y[IVP]) / n + v) - y[IT0] * v * inv_len;
+        if (y[IT0] <= 0.0 && dt < 0.0)
+            dt = 0.0; /* a slack strip carries no tension and cannot be compressed */
+        dy[IT0] = dt;
+    } else {
+        /* Every span, eq. (2), and every idler, eq. (3). */
+        const int ns = p->n_spans;
+        const int iw = IT0 + ns;
+        const double r = p->roll_radius_m;
+        double w_prev = y[IVP] / r;
+        double t_prev = c->t_up;
+        for (int j = 1; j <= ns; j++) {
+            double w_j = j == ns ? y[IVE] / r : y[iw + j - 1];
+            double t_j = y[IT0 + j - 1];
+            double dt = ae * r * inv_len * (w_j - w_prev) +
+                        r * inv_len * (t_prev * w_prev - t_j * w_j) + ae * inv_len * v -
+                        t_j * v * inv_len;
+            if (t_j <= 0.0 && dt < 0.0)
+                dt = 0.0;
+            dy[IT0 + j - 1] = dt;
+            w_prev = w_j;
+            t_prev = t_j;
+        }
+        const double inv_j = 1.0 / p->roll_inertia_kgm2;
+        for (int j = 1; j < ns; j++) {
+            double t_next = y[IT0 + j];
+            double t_j = y[IT0 + j - 1];
+            dy[iw + j - 1] = (-p->bearing_nms * y[iw + j - 1] + r * (t_next - t_j)) * inv_j;
+        }
+    }
 
-    /* Pressure: the oil volume follows the ram, x_r = x_c / 2. */
+    /* Pressure: the oil volume follows the ram, x_r = x_c / 2; the accumulator (if any) hangs on
+     * the line both cylinders share, so each carries half its flow and half its compliance. */
     double vol = p->v_in_m3 + p->a_cyl_m2 * 0.5 * x;
     double q = plant_valve_flow(p, y[IXV], y[IP], NULL);
-    dy[IP] = p->beta_pa / vol * (q - p->c_m_m3ps_pa * (y[IP] - p->p_r_pa) - p->a_cyl_m2 * 0.5 * v);
+    double net = q - p->c_m_m3ps_pa * (y[IP] - p->p_r_pa) - p->a_cyl_m2 * 0.5 * v;
+    double cap = vol / p->beta_pa;
+    double cg = 0.0;
+    dy[IG] = 0.0;
+    if (p->gas.enabled) {
+        if (gas_throttled(&p->gas)) {
+            double q_acc = gas_throttle_flow(&p->gas, y[IP], y[IG]);
+            net -= 0.5 * q_acc;
+            dy[IG] = -q_acc;
+        } else {
+            cg = gas_compliance(&p->gas, y[IP], y[IG]);
+            cap += 0.5 * cg;
+        }
+    }
+    dy[IP] = net / cap;
+    if (cg > 0.0)
+        dy[IG] = -cg * dy[IP]; /* the gas gives up the volume the oil takes */
 
     /* Spool: second-order lag at valve_fn_hz. */
     double wn = 2.0 * M_PI * p->valve_fn_hz;
@@ -127,37 +223,51 @@ static void deriv(const struct plant_params *p, const struct plant_input *in, in
     dy[IVE] = (in->v_e_ref_mps - y[IVE]) / p->drive_tau_s;
 }
 
-static void rk4(const struct plant_params *p, const struct plant_input *in, int mode,
-                const double *y0, double h, double *y1)
+/* deriv() reads only the first c->ny entries, all written just before; GCC cannot see that
+ * through the runtime length and warns about the unused tail of the arrays. */
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+static void rk4(const struct ctx *c, int mode, const double *y0, double h, double *y1)
 {
-    double k1[NY], k2[NY], k3[NY], k4[NY], yt[NY];
-    deriv(p, in, mode, y0, k1);
-    for (int i = 0; i < NY; i++)
+    double k1[NY_MAX], k2[NY_MAX], k3[NY_MAX], k4[NY_MAX], yt[NY_MAX];
+    const int ny = c->ny;
+    deriv(c, mode, y0, k1);
+    for (int i = 0; i < ny; i++)
         yt[i] = y0[i] + 0.5 * h * k1[i];
-    deriv(p, in, mode, yt, k2);
-    for (int i = 0; i < NY; i++)
+    deriv(c, mode, yt, k2);
+    for (int i = 0; i < ny; i++)
         yt[i] = y0[i] + 0.5 * h * k2[i];
-    deriv(p, in, mode, yt, k3);
-    for (int i = 0; i < NY; i++)
+    deriv(c, mode, yt, k3);
+    for (int i = 0; i < ny; i++)
         yt[i] = y0[i] + h * k3[i];
-    deriv(p, in, mode, yt, k4);
-    for (int i = 0; i < NY; i++)
+    deriv(c, mode, yt, k4);
+    for (int i = 0; i < ny; i++)
         y1[i] = y0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    if (y1[IT] < 0.0)
-        y1[IT] = 0.0;
+    for (int j = 0; j < c->nt; j++)
+        if (y1[IT0 + j] < 0.0)
+            y1[IT0 + j] = 0.0;
     if (mode == 0)
         y1[IV] = 0.0;
 }
+#pragma GCC diagnostic pop
 
 /* Breakaway margin while stuck: > 0 once the applied force exceeds the static friction in the
- * direction it pushes. *dir receives that direction. At an end stop only the way out counts. */
-static double release_margin(const struct plant_params *p, const double *y, int *dir)
+ * direction it pushes (LuGre: any force away from a stop). *dir receives that direction. At an
+ * end stop only the way out counts. */
+static double release_margin(const struct ctx *c, const double *y, int *dir)
 {
-    double f = applied_force_y(p, y);
+    const struct plant_params *p = c->p;
+    double f = applied_force_y(c, y);
     bool at_bottom = y[IX] <= 0.0;
     bool at_top = y[IX] >= p->travel_m;
-    double up = at_top ? -INFINITY : f - p->fr.static_up_n;
-    double down = at_bottom ? -INFINITY : -f - p->fr.static_down_n;
+    double s_up = c->lugre ? 0.0 : p->fr.static_up_n;
+    double s_down = c->lugre ? 0.0 : p->fr.static_down_n;
+    if (c->lugre && !at_bottom && !at_top) {
+        *dir = f >= 0.0 ? 1 : -1;
+        return INFINITY; /* LuGre never holds the carriage away from the stops */
+    }
+    double up = at_top ? -INFINITY : f - s_up;
+    double down = at_bottom ? -INFINITY : -f - s_down;
     if (up >= down) {
         *dir = 1;
         return up;
@@ -166,9 +276,8 @@ static double release_margin(const struct plant_params *p, const double *y, int 
     return down;
 }
 
-/* While slipping in direction dir: the earliest switching function that goes negative.
- * Returns the smallest of: velocity along dir, distance to the stop ahead (all in their own
- * units; only the sign and the root matter). *which: 0 velocity, 1 stop. */
+/* While slipping in direction dir: switching function `which` (0: velocity along dir; 1:
+ * distance to the stop ahead). Only the sign and the root matter. */
 static double slip_switch(const struct plant_params *p, int dir, const double *y, int which)
 {
     if (which == 0)
@@ -180,8 +289,8 @@ static double slip_switch(const struct plant_params *p, int dir, const double *y
  * stuck; 0, 1: slip_switch) reaches zero along the step of length h from y0. Illinois-modified
  * regula falsi on the integrated state, a fixed number of iterations, so the result is the same
  * arithmetic on every run. Returns the evaluated point nearest the surface. */
-static double locate(const struct plant_params *p, const struct plant_input *in, int mode,
-                     const double *y0, double h, int which, double g0, double g1)
+static double locate(const struct ctx *c, int mode, const double *y0, double h, int which,
+                     double g0, double g1)
 {
     double a = 0.0, ga = g0, b = 1.0, gb = g1;
     int side = 0;
@@ -189,10 +298,10 @@ static double locate(const struct plant_params *p, const struct plant_input *in,
         double th = a + ga / (ga - gb) * (b - a);
         if (!(th > a && th < b))
             th = 0.5 * (a + b);
-        double yt[NY];
-        rk4(p, in, mode, y0, th * h, yt);
+        double yt[NY_MAX];
+        rk4(c, mode, y0, th * h, yt);
         int dummy = 0;
-        double gt = which < 0 ? -release_margin(p, yt, &dummy) : slip_switch(p, mode, yt, which);
+        double gt = which < 0 ? -release_margin(c, yt, &dummy) : slip_switch(c->p, mode, yt, which);
         if (gt > 0.0) {
             a = th;
             ga = gt;
@@ -212,107 +321,140 @@ static double locate(const struct plant_params *p, const struct plant_input *in,
     return b;
 }
 
-static void load_y(const struct plant_state *s, double *y);
-
-double plant_tension_rate(const struct plant_params *p, const struct plant_state *s)
+static int n_tension(const struct plant_params *p)
 {
-    double y[NY], dy[NY];
-    struct plant_input in = {0.0, s->v_p_mps, s->v_e_mps};
-    load_y(s, y);
-    deriv(p, &in, s->stuck ? 0 : (s->v_c_mps >= 0.0 ? 1 : -1), y, dy);
-    return dy[IT];
+    return p->model == PLANT_SPANS ? p->n_spans : 1;
 }
 
-static void load_y(const struct plant_state *s, double *y)
+static void make_ctx(const struct plant_params *p, const struct plant_state *s,
+                     const struct plant_input *in, struct ctx *c)
+{
+    c->p = p;
+    c->in = in;
+    c->t_up = s->t_upstream_n;
+    c->nt = n_tension(p);
+    c->ny = IT0 + c->nt + (p->model == PLANT_SPANS ? p->n_spans - 1 : 0);
+    c->lugre = p->fr.model == FRICTION_LUGRE;
+}
+
+static void load_y(const struct ctx *c, const struct plant_state *s, double *y)
 {
     y[IX] = s->x_c_m;
     y[IV] = s->v_c_mps;
-    y[IT] = s->t_c_n;
     y[IP] = s->p_c_pa;
     y[IXV] = s->x_v;
     y[IXVR] = s->x_v_rate;
     y[IVP] = s->v_p_mps;
     y[IVE] = s->v_e_mps;
+    y[IZ] = s->z_m;
+    y[IG] = s->v_gas_m3;
+    if (c->p->model == PLANT_AVERAGE) {
+        y[IT0] = s->t_c_n;
+    } else {
+        for (int j = 0; j < c->nt; j++)
+            y[IT0 + j] = s->t_span_n[j];
+        for (int j = 0; j < c->nt - 1; j++)
+            y[IT0 + c->nt + j] = s->w_roll[j];
+    }
 }
 
-static void store_y(struct plant_state *s, const double *y)
+static void store_y(const struct ctx *c, struct plant_state *s, const double *y)
 {
     s->x_c_m = y[IX];
     s->v_c_mps = y[IV];
-    s->t_c_n = y[IT];
     s->p_c_pa = y[IP];
     s->x_v = y[IXV];
     s->x_v_rate = y[IXVR];
     s->v_p_mps = y[IVP];
     s->v_e_mps = y[IVE];
+    s->z_m = y[IZ];
+    s->v_gas_m3 = y[IG];
+    if (c->p->model == PLANT_AVERAGE) {
+        s->t_c_n = y[IT0];
+    } else {
+        double sum = 0.0;
+        for (int j = 0; j < c->nt; j++) {
+            s->t_span_n[j] = y[IT0 + j];
+            sum += y[IT0 + j];
+        }
+        for (int j = 0; j < c->nt - 1; j++)
+            s->w_roll[j] = y[IT0 + c->nt + j];
+        s->t_c_n = sum / c->nt;
+    }
 }
 
-static void substep(const struct plant_params *p, struct plant_state *s,
-                    const struct plant_input *in, double h)
+static void copy_y(const struct ctx *c, double *dst, const double *src)
 {
-    double y[NY], y1[NY];
-    load_y(s, y);
+    for (int i = 0; i < c->ny; i++)
+        dst[i] = src[i];
+}
+
+static void substep(const struct ctx *c, struct plant_state *s, double h)
+{
+    const struct plant_params *p = c->p;
+    double y[NY_MAX], y1[NY_MAX];
+    load_y(c, s, y);
     double remaining = h;
     int mode = s->stuck ? 0 : (s->v_c_mps >= 0.0 ? 1 : -1);
     /* A carriage stored as slipping with zero velocity takes the direction of the net force. */
     if (mode != 0 && s->v_c_mps == 0.0)
-        mode = applied_force_y(p, y) >= 0.0 ? 1 : -1;
+        mode = applied_force_y(c, y) >= 0.0 ? 1 : -1;
 
     for (int ev = 0; remaining > 0.0; ev++) {
         if (ev >= MAX_EVENTS_PER_SUBSTEP) {
             /* Chattering guard: finish the substep in the current mode. */
-            rk4(p, in, mode, y, remaining, y1);
-            for (int i = 0; i < NY; i++)
-                y[i] = y1[i];
+            rk4(c, mode, y, remaining, y1);
+            copy_y(c, y, y1);
             break;
         }
         if (mode == 0) {
             int dir = 0;
-            double g0 = release_margin(p, y, &dir);
+            double g0 = release_margin(c, y, &dir);
             if (g0 > 0.0) {
                 mode = dir; /* breakaway now */
                 s->events++;
                 continue;
             }
-            rk4(p, in, 0, y, remaining, y1);
-            double g1 = release_margin(p, y1, &dir);
+            rk4(c, 0, y, remaining, y1);
+            double g1 = release_margin(c, y1, &dir);
             if (g1 <= 0.0) {
-                for (int i = 0; i < NY; i++)
-                    y[i] = y1[i];
-                remaining = 0.0;
+                copy_y(c, y, y1);
                 break;
             }
             /* Switching function is -margin: positive while held. */
-            double th = locate(p, in, 0, y, remaining, -1, -g0, -g1);
-            rk4(p, in, 0, y, th * remaining, y1);
-            for (int i = 0; i < NY; i++)
-                y[i] = y1[i];
+            double th = locate(c, 0, y, remaining, -1, -g0, -g1);
+            rk4(c, 0, y, th * remaining, y1);
+            copy_y(c, y, y1);
             remaining -= th * remaining;
-            release_margin(p, y, &dir);
+            release_margin(c, y, &dir);
             mode = dir;
             s->events++;
             continue;
         }
-        rk4(p, in, mode, y, remaining, y1);
+        rk4(c, mode, y, remaining, y1);
         double gv0 = slip_switch(p, mode, y, 0), gv1 = slip_switch(p, mode, y1, 0);
         double gs0 = slip_switch(p, mode, y, 1), gs1 = slip_switch(p, mode, y1, 1);
-        bool cross_v = gv1 < 0.0 && gv0 >= 0.0;
+        bool cross_v = !c->lugre && gv1 < 0.0 && gv0 >= 0.0;
         bool cross_s = gs1 < 0.0;
+        if (c->lugre && !cross_s) {
+            copy_y(c, y, y1);
+            /* Moving freely: the direction follows the velocity (it only names the stop ahead). */
+            mode = y[IV] >= 0.0 ? 1 : -1;
+            break;
+        }
         if (!cross_v && !cross_s) {
-            for (int i = 0; i < NY; i++)
-                y[i] = y1[i];
+            copy_y(c, y, y1);
             break;
         }
         double th_v = 2.0, th_s = 2.0;
         if (cross_v)
-            th_v = gv0 > 0.0 ? locate(p, in, mode, y, remaining, 0, gv0, gv1) : 0.0;
+            th_v = gv0 > 0.0 ? locate(c, mode, y, remaining, 0, gv0, gv1) : 0.0;
         if (cross_s)
-            th_s = gs0 > 0.0 ? locate(p, in, mode, y, remaining, 1, gs0, gs1) : 0.0;
+            th_s = gs0 > 0.0 ? locate(c, mode, y, remaining, 1, gs0, gs1) : 0.0;
         double th = th_v < th_s ? th_v : th_s;
         if (th > 0.0) {
-            rk4(p, in, mode, y, th * remaining, y1);
-            for (int i = 0; i < NY; i++)
-                y[i] = y1[i];
+            rk4(c, mode, y, th * remaining, y1);
+            copy_y(c, y, y1);
         }
         remaining -= th * remaining;
         /* Stick: velocity to zero; on a stop the impact is plastic. */
@@ -326,34 +468,94 @@ static void substep(const struct plant_params *p, struct plant_state *s,
         y[IX] = 0.0;
     if (y[IX] > p->travel_m)
         y[IX] = p->travel_m;
-    store_y(s, y);
+    store_y(c, s, y);
     s->stuck = mode == 0;
     if (mode == 0) {
         /* Held: friction carries the applied force (bounded by the breakaway limits). */
-        double f = applied_force_y(p, y);
-        s->friction_n = clampd(f, -p->fr.static_down_n, p->fr.static_up_n);
+        double f = applied_force_y(c, y);
+        s->friction_n = c->lugre ? 0.0 : clampd(f, -p->fr.static_down_n, p->fr.static_up_n);
         if (y[IX] <= 0.0 || y[IX] >= p->travel_m)
             s->friction_n = f; /* an end stop carries any force */
         if (s->friction_n == 0.0)
             s->friction_n = 0.0; /* no negative zero in the log */
+    } else if (c->lugre) {
+        double zd;
+        plant_lugre(&p->fr, y[IZ], y[IV], &zd, &s->friction_n);
     } else {
         s->friction_n = plant_kinetic_friction(&p->fr, mode, y[IV]);
     }
     s->q_valve_m3ps = plant_valve_flow(p, y[IXV], y[IP], &s->p_port_pa);
-    s->time_s += h;
+    s->substeps++;
+}
+
+double plant_substep(const struct plant_params *p, double x_c_m)
+{
+    /* RK4 is stable to omega h = 2.8 and accurate well below; keep omega h <= 1 on the fastest
+     * mode the parameters give at this span length. */
+    double len = plant_span_length(p, x_c_m);
+    double w = 2.0 * M_PI * p->valve_fn_hz;
+    double w_strip = sqrt(p->n_spans * p->strip_ae_n / (len * p->m_c_kg));
+    if (w_strip > w)
+        w = w_strip;
+    if (p->model == PLANT_SPANS) {
+        /* Idler chain: each roll between two span springs; its modes lie below 2 R sqrt(k/J). */
+        double w_roll = 2.0 * p->roll_radius_m * sqrt(p->strip_ae_n / (len * p->roll_inertia_kgm2));
+        if (w_roll > w)
+            w = w_roll;
+    }
+    if (p->fr.model == FRICTION_LUGRE) {
+        double w_b = sqrt(p->fr.lugre_sigma0_npm / p->m_c_kg) + p->fr.lugre_sigma1_nspm / p->m_c_kg;
+        if (w_b > w)
+            w = w_b;
+    }
+    double h = 1.0 / w;
+    return h < p->substep_s ? h : p->substep_s;
 }
 
 void plant_advance(const struct plant_params *p, struct plant_state *s,
                    const struct plant_input *in, double dt_s)
 {
-    int n = (int)ceil(dt_s / p->substep_s - 1e-9);
+    struct ctx c;
+    make_ctx(p, s, in, &c);
+    double hmax = plant_substep(p, s->x_c_m);
+    int n = (int)ceil(dt_s / hmax - 1e-9);
     if (n < 1)
         n = 1;
     double h = dt_s / n;
     double t0 = s->time_s;
     for (int i = 0; i < n; i++)
-        substep(p, s, in, h);
+        substep(&c, s, h);
     s->time_s = t0 + dt_s; /* no drift of the synthetic clock from repeated addition */
+}
+
+double plant_applied_force(const struct plant_params *p, const struct plant_state *s)
+{
+    double sum = p->model == PLANT_SPANS ? 0.0 : (double)p->n_spans * s->t_c_n;
+    if (p->model == PLANT_SPANS)
+        for (int j = 0; j < p->n_spans; j++)
+            sum += s->t_span_n[j];
+    return s->p_c_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - sum;
+}
+
+double plant_span_tension(const struct plant_params *p, const struct plant_state *s, int j)
+{
+    if (p->model == PLANT_AVERAGE || j < 1 || j > p->n_spans)
+        return s->t_c_n;
+    return s->t_span_n[j - 1];
+}
+
+double plant_tension_rate(const struct plant_params *p, const struct plant_state *s)
+{
+    struct plant_input in = {0.0, s->v_p_mps, s->v_e_mps};
+    struct ctx c;
+    make_ctx(p, s, &in, &c);
+    double y[NY_MAX], dy[NY_MAX];
+    load_y(&c, s, y);
+    deriv(&c, s->stuck ? 0 : (s->v_c_mps >= 0.0 ? 1 : -1), y, dy);
+    double sum = 0.0;
+    for (int j = 0; j < c.nt; j++)
+        sum += dy[IT0 + j];
+    return sum / c.nt;
 }
 
 void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s, double x_c_m,
@@ -362,8 +564,27 @@ void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s,
     s->x_c_m = x_c_m;
     s->v_c_mps = 0.0;
     s->p_c_pa = p_c_pa;
-    double t = (p_c_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2) / (double)p->n_spans;
+    double total = p_c_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2;
+    double t = total / (double)p->n_spans;
     s->t_c_n = t > 0.0 ? t : 0.0;
+    s->t_upstream_n = s->t_c_n;
+    if (p->model == PLANT_SPANS) {
+        /* Bearing friction: each idler needs R (t_{j+1} - t_j) = B w, so the tension rises by
+         * B v / R^2 a roll toward the exit; the spans still sum to the carriage force. */
+        double r = p->roll_radius_m;
+        double step = p->bearing_nms * v_line_mps / (r * r);
+        double t1 = t - step * 0.5 * (p->n_spans - 1);
+        double sum = 0.0;
+        for (int j = 0; j < p->n_spans; j++) {
+            double tj = t1 + step * j;
+            s->t_span_n[j] = tj > 0.0 ? tj : 0.0;
+            sum += s->t_span_n[j];
+        }
+        for (int j = 0; j < p->n_spans - 1; j++)
+            s->w_roll[j] = v_line_mps / r;
+        s->t_c_n = sum / p->n_spans;
+        s->t_upstream_n = s->t_span_n[0];
+    }
     /* Spool open just enough to feed the leakage at this pressure. */
     double leak = p->c_m_m3ps_pa * (p_c_pa - p->p_r_pa);
     double root = sqrt(fabs(p->p_s_pa - p_c_pa));
@@ -371,10 +592,13 @@ void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s,
     s->x_v_rate = 0.0;
     s->v_p_mps = v_line_mps;
     s->v_e_mps = v_line_mps;
-    s->stuck = true;
+    s->z_m = 0.0;
+    s->v_gas_m3 = p->gas.enabled ? gas_volume_at(&p->gas, p_c_pa) : p->gas.v0_m3;
+    s->stuck = p->fr.model != FRICTION_LUGRE || x_c_m <= 0.0 || x_c_m >= p->travel_m;
     s->time_s = 0.0;
     s->friction_n = 0.0;
     s->events = 0;
+    s->substeps = 0;
     s->q_valve_m3ps = plant_valve_flow(p, s->x_v, p_c_pa, &s->p_port_pa);
 }
 
@@ -388,13 +612,21 @@ void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s,
 
 int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
 {
-    CHECK(p->n_spans >= 1, "plant: n_spans = %d, must be at least 1", p->n_spans);
+    CHECK(p->model == PLANT_AVERAGE || p->model == PLANT_SPANS, "plant: model %d unknown",
+          p->model);
+    CHECK(p->n_spans >= 1 && p->n_spans <= PLANT_MAX_SPANS, "plant: n_spans = %d, must be 1..%d",
+          p->n_spans, PLANT_MAX_SPANS);
+    CHECK(p->model != PLANT_SPANS || p->n_spans >= 2, "plant: the span model needs n_spans >= 2");
     CHECK(p->m_c_kg > 0.0, "plant: carriage mass %g kg must be > 0", p->m_c_kg);
     CHECK(p->a_cyl_m2 > 0.0, "plant: cylinder area %g m^2 must be > 0", p->a_cyl_m2);
     CHECK(p->strip_ae_n > 0.0, "plant: strip A*E %g N must be > 0", p->strip_ae_n);
     CHECK(p->span_len_min_m > 0.0, "plant: minimum span length %g m must be > 0",
           p->span_len_min_m);
     CHECK(p->travel_m > 0.0, "plant: travel %g m must be > 0", p->travel_m);
+    CHECK(p->model != PLANT_SPANS ||
+              (p->roll_radius_m > 0.0 && p->roll_inertia_kgm2 > 0.0 && p->bearing_nms >= 0.0),
+          "plant: the span model needs roll radius > 0, roll inertia > 0 and bearing friction "
+          ">= 0");
     CHECK(p->v_in_m3 > 0.0, "plant: initial oil volume %g m^3 must be > 0", p->v_in_m3);
     CHECK(p->beta_pa > 0.0, "plant: bulk modulus %g Pa must be > 0", p->beta_pa);
     CHECK(p->c_m_m3ps_pa >= 0.0, "plant: leakage %g must be >= 0", p->c_m_m3ps_pa);
@@ -411,16 +643,9 @@ int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
           "plant: pipe diameter, density and viscosity must be > 0, lengths and K >= 0");
     CHECK(!p->pipe.enabled || p->pipe.prepared,
           "plant: pipe coefficients not prepared (call pipe_prepare after setting them)");
-    /* RK4's stability on the spool and the carriage-on-strip mode needs omega*h below ~2.8. */
-    CHECK(2.0 * M_PI * p->valve_fn_hz * p->substep_s < 1.0,
-          "plant: substep %g s too long for a %g Hz valve (need < %g s)", p->substep_s,
-          p->valve_fn_hz, 1.0 / (2.0 * M_PI * p->valve_fn_hz));
-    double k_strip = p->n_spans * p->strip_ae_n / p->span_len_min_m;
-    double w_strip = sqrt(k_strip / p->m_c_kg);
-    CHECK(w_strip * p->substep_s < 1.0,
-          "plant: substep %g s too long for the carriage-on-strip mode at %g Hz (need < %g s)",
-          p->substep_s, w_strip / (2.0 * M_PI), 1.0 / w_strip);
     const struct plant_friction *f = &p->fr;
+    CHECK(f->model >= FRICTION_COULOMB && f->model <= FRICTION_LUGRE, "plant: friction model %d",
+          f->model);
     CHECK(f->coulomb_up_n >= 0.0 && f->coulomb_down_n >= 0.0,
           "plant: Coulomb friction must be >= 0");
     CHECK(f->viscous_up_nspm >= 0.0 && f->viscous_down_nspm >= 0.0,
@@ -431,5 +656,15 @@ int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
     CHECK(f->static_down_n >= f->coulomb_down_n,
           "plant: breakaway friction down %g N must be >= Coulomb friction down %g N",
           f->static_down_n, f->coulomb_down_n);
+    CHECK(f->model == FRICTION_COULOMB ||
+              (f->stribeck_up_mps > 0.0 && f->stribeck_down_mps > 0.0 && f->stribeck_exp > 0.0),
+          "plant: Stribeck speeds and exponent must be > 0");
+    CHECK(f->model != FRICTION_LUGRE || (f->lugre_sigma0_npm > 0.0 && f->lugre_sigma1_nspm >= 0.0 &&
+                                         f->coulomb_up_n > 0.0 && f->coulomb_down_n > 0.0),
+          "plant: LuGre needs sigma0 > 0, sigma1 >= 0 and Coulomb friction > 0 both ways");
+    const struct gas_params *g = &p->gas;
+    CHECK(!g->enabled || (g->precharge_pa > 0.0 && g->v0_m3 > 0.0 && g->n >= 1.0 && g->n <= 1.7 &&
+                          g->k_in >= 0.0 && g->k_out >= 0.0),
+          "plant: accumulator needs precharge > 0, gas volume > 0, 1 <= n <= 1.7, throttle >= 0");
     return 0;
 }

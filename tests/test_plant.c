@@ -329,10 +329,20 @@ static void test_params_check(void **st)
     p.fr.static_up_n = 0.5 * p.fr.coulomb_up_n;
     assert_int_equal(plant_params_check(&p, err, sizeof err), -1);
     assert_non_null(strstr(err, "breakaway"));
+    /* A long substep is shortened where the modes need it: omega h <= 1 on the carriage-on-strip
+     * mode at the bottom stop (~650 rad/s) and on the idler chain of the span model. */
     p = cfg.plant;
     p.substep_s = 0.01;
-    assert_int_equal(plant_params_check(&p, err, sizeof err), -1);
-    assert_non_null(strstr(err, "substep"));
+    assert_int_equal(plant_params_check(&p, err, sizeof err), 0);
+    double w_strip = sqrt(p.n_spans * p.strip_ae_n / (p.span_len_min_m * p.m_c_kg));
+    assert_true(plant_substep(&p, 0.0) <= 1.0 / w_strip + 1e-12);
+    assert_true(plant_substep(&p, 0.0) < plant_substep(&p, 3.0)); /* longer spans, softer */
+    p.model = PLANT_SPANS;
+    double w_roll =
+        2 * p.roll_radius_m * sqrt(p.strip_ae_n / (p.span_len_min_m * p.roll_inertia_kgm2));
+    assert_true(plant_substep(&p, 0.0) <= 1.0 / w_roll + 1e-12);
+    p.substep_s = 1e-5;
+    assert_true(plant_substep(&p, 0.0) == 1e-5);
 }
 
 int main(void)
