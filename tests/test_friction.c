@@ -116,9 +116,9 @@ static void test_lugre_presliding(void **st)
     printf("# pre-sliding: max %.4g m (theory %.4g), after release %.4g m (theory %.4g)\n", x_max,
            expect_max, b.x, expect_rest);
     assert_true(fabs(x_max - expect_max) < 0.1 * expect_max);
-    assert_true(x_max < 1e-3);                            /* sub-millimetre: no gross sliding */
+    assert_true(x_max < 1e-3); /* sub-millimetre: no gross sliding */
     assert_true(fabs(b.x - expect_rest) < 0.15 * expect_rest); /* partly elastic */
-    assert_true(b.x < 0.9 * x_max); /* it does spring back some way */
+    assert_true(b.x < 0.9 * x_max);                            /* it does spring back some way */
 }
 
 static void test_lugre_hysteresis(void **st)
@@ -177,9 +177,9 @@ static void test_lugre_breakaway_rises_with_rate(void **st)
     (void)st;
     struct plant_friction f = lugre();
     double fs = f.static_up_n;
-    double slow = breakaway_at_rate(&f, 0.2 * fs);   /* to F_s in 5 s */
-    double mid = breakaway_at_rate(&f, 2.0 * fs);    /* in 0.5 s */
-    double fast = breakaway_at_rate(&f, 20.0 * fs);  /* in 50 ms */
+    double slow = breakaway_at_rate(&f, 0.2 * fs);  /* to F_s in 5 s */
+    double mid = breakaway_at_rate(&f, 2.0 * fs);   /* in 0.5 s */
+    double fast = breakaway_at_rate(&f, 20.0 * fs); /* in 50 ms */
     printf("# breakaway at F_s/5 s: %.0f N, F_s/0.5 s: %.0f N, F_s/50 ms: %.0f N (F_s %.0f N)\n",
            slow, mid, fast, fs);
     assert_false(isnan(slow) || isnan(mid) || isnan(fast));
