@@ -207,6 +207,6 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
     fclose(f);
     if (run_gnuplot(gp, err, errlen) != 0)
         return 1;
-    fprintf(out, "plots: %s/table1.png\n", dir);
-    return 0;
+    fprintf(out, "plots: %s/table1.png\n\n", dir);
+    return paper_001_run(cfg, dir, out, err, errlen);
 }

@@ -42,3 +42,33 @@ void paper_fit(const double *x, const double *y, int n, double *a, double *b);
 int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err, size_t errlen);
 
 #endif
+
+/* --- seed 001 (Xu, Li, Chen): the gas spring --- */
+#ifndef PAPER001_H
+#define PAPER001_H
+#include "heave.h"
+
+#define IDX_PAIRS 5
+/* Synthetic (p, V) pairs from the rig's gas over a bench stroke, and n recovered from them by
+ * eq. (8), each pair against the first. */
+struct index_result {
+    double p_pa[IDX_PAIRS + 1], v_m3[IDX_PAIRS + 1];
+    double n_each[IDX_PAIRS], n_mean, n_true;
+};
+void paper_001_index(const struct accum_config *cfg, struct index_result *out);
+
+/* The rig (anchored) at bench amplitude amp_m and period. */
+void paper_001_ripple(const struct accum_config *cfg, double amp_m, double period_s,
+                      struct heave_result *out);
+
+/* Tension ripple against gas volume: V_0 scaled by each factor. */
+void paper_001_volume_sweep(const struct accum_config *cfg, const double *scale, int n,
+                            double *ripple_n, double *p_ripple_pa);
+
+/* Hanging load, damping set for zeta: simulated amplification |load| / |bench| at each lambda. */
+void paper_001_amplification(const struct accum_config *cfg, double zeta, const double *lambda,
+                             int n, double *amp_sim, double *omega_n);
+
+int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
+                  size_t errlen);
+#endif

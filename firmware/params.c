@@ -15,6 +15,7 @@ static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL
 static const char *const tap_names[] = {"cylinder", "valve", NULL};
 static const char *const model_names[] = {"average", "spans", NULL};
 static const char *const friction_names[] = {"coulomb", "stribeck", "lugre", NULL};
+static const char *const heave_load_names[] = {"anchored", "mass", NULL};
 
 const char *scenario_name(int s)
 {
@@ -296,6 +297,42 @@ const struct param_def param_table[] = {
          "line speed resolution"),
     REAL("sensor.speed.max_age", max_age_speed_s, 0.1, 0.001, 10, Q_TIME, "s", LIVE,
          "a line speed older than this is stale"),
+    /* --- seed 001: the passive heave-compensation rig --- */
+    ENUM("heave.load", heave.load, HEAVE_ANCHORED, heave_load_names, RESTART,
+         "rig: the wire rope anchored (the rig's constant-tension test) or carrying a hanging "
+         "load (base excitation)"),
+    REAL("heave.area", heave.a_m2, 0.0078, 1e-5, 1, Q_AREA, "m2", RESTART,
+         "rig: piston area [paper: 100 mm bore, 0.0078 m2]"),
+    REAL("heave.rod_mass", heave.m_rod_kg, 6.3, 0.01, 1e5, Q_MASS, "kg", RESTART,
+         "rig: piston and rod mass m_t [paper]"),
+    REAL("heave.damping", heave.c_nspm, 0.1, 0, 1e7, Q_VISCOUS, "N*s/m", RESTART,
+         "rig: cylinder damping c [paper]"),
+    REAL("heave.rope_k", heave.rope_k_npm, 800, 1, 1e7, Q_STIFFNESS, "kN/m", RESTART,
+         "rig: wire-rope stiffness (assumed: 10 mm steel rope, 5 m)"),
+    REAL("heave.p_work", heave.p_work_pa, 45, 1, 1000, Q_PRESSURE, "bar", RESTART,
+         "rig: working pressure at mid-stroke [paper: about 45 bar]"),
+    REAL("heave.precharge", heave.gas.precharge_pa, 35, 1, 1000, Q_PRESSURE, "bar", RESTART,
+         "rig: accumulator precharge (assumed 35 bar, ~0.8 x working: the paper's 60 bar exceeds "
+         "its 45 bar working pressure and would leave the accumulator empty)"),
+    REAL("heave.gas_volume", heave.gas.v0_m3, 6.3, 0.01, 10000, Q_VOLUME, "L", RESTART,
+         "rig: accumulator gas volume V_0 [paper: 6.3 L]"),
+    REAL("heave.n", heave.gas.n, 1.35, 1, 1.7, Q_NONE, "", RESTART,
+         "rig: polytropic index [paper's text: 1.35; its five samples average 1.23]"),
+    REAL("heave.throttle_in", heave.gas.k_in, 0, 0, 1e-2, Q_ORIFICE, "m3/s/sqrt(Pa)", RESTART,
+         "rig: one-way throttle conductance into the accumulator (0 both ways: direct)"),
+    REAL("heave.throttle_out", heave.gas.k_out, 0, 0, 1e-2, Q_ORIFICE, "m3/s/sqrt(Pa)", RESTART,
+         "rig: throttle conductance out of the accumulator"),
+    REAL("heave.v_line", heave.v_line_m3, 0.5, 0.001, 1000, Q_VOLUME, "L", RESTART,
+         "rig: oil between throttle and piston (with a throttle)"),
+    REAL("heave.beta", heave.beta_pa, 15000, 100, 1e5, Q_PRESSURE, "bar", RESTART,
+         "rig: oil bulk modulus (with a throttle)"),
+    REAL("heave.stroke", heave.stroke_m, 500, 10, 10000, Q_LENGTH, "mm", RESTART,
+         "rig: cylinder stroke; the rod starts at mid-stroke"),
+    REAL("heave.amplitude", heave.base_amp_m, 100, 0, 5000, Q_LENGTH, "mm", RESTART,
+         "rig: bench amplitude (100 mm = the paper's 200 mm range)"),
+    REAL("heave.period", heave.base_period_s, 12, 0.1, 1000, Q_TIME, "s", RESTART,
+         "rig: bench period [paper: 12 s, also 10, 8, 6, 4 s]"),
+    REAL("heave.dt", heave.dt_s, 1e-4, 1e-6, 1e-2, Q_TIME, "s", RESTART, "rig: integration step"),
     /* --- simulated run --- */
     ENUM("sim.scenario", sim.scenario, SCN_ROLL_CHANGE, scenario_names, RESTART,
          "scenario: roll-change, hold, step (the --scenario option sets it too)"),
@@ -646,6 +683,14 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     c->ctl.pressure.out_min = -c->spool_max;
     c->ctl.pressure.out_max = c->spool_max;
     c->hal.seed = (uint64_t)c->sim.seed;
+    c->heave.gas.enabled = true;
+    {
+        char hmsg[256];
+        if (heave_params_check(&c->heave, hmsg, sizeof hmsg) != 0) {
+            snprintf(err, errlen, "%s", hmsg);
+            return -1;
+        }
+    }
     char msg[256];
     if (plant_params_check(p, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "%s", msg);

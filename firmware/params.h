@@ -12,6 +12,7 @@
 
 #include "ctl.h"
 #include "hal_sim.h"
+#include "heave.h"
 #include "plant.h"
 #include "profile.h"
 #include "units.h"
@@ -49,6 +50,7 @@ struct accum_config {
     double max_age_pressure_s;
     double max_age_speed_s;
     struct sim_settings sim;
+    struct heave_params heave; /* seed 001's rig */
 };
 
 enum param_type { PT_REAL, PT_INT, PT_BOOL, PT_ENUM };
