@@ -6,6 +6,8 @@
 #                    summaries, write out/roll-change*.{csv,json,png}
 #   ./run.sh test    install what is missing, build (warnings as errors) and run every test, in
 #                    the normal build and in the AddressSanitizer + UBSan build; check formatting
+#   ./run.sh paper   the papers' figures recomputed from the presets, with plots (out/paper/)
+#   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
@@ -68,6 +70,16 @@ demo)
     p=$(sed -n 's/.*"peak_dev_lbf": \([0-9.]*\).*/\1/p' out/roll-change-paper.json)
     awk -v m="$m" -v p="$p" 'BEGIN { printf "peak tension deviation: model %.1f lbf, paper %.1f lbf (%.1fx lower)\n", m, p, p / m }'
     ;;
+paper)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    ./build/firmware/accumctl paper --out out/paper
+    ;;
+bench)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    ./build/tools/bench_sim
+    ;;
 test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
@@ -80,7 +92,7 @@ test)
     (cd build-asan && ctest --output-on-failure)
     ;;
 *)
-    echo "usage: ./run.sh demo|test|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|deps|build" >&2
     exit 2
     ;;
 esac

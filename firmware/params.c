@@ -157,7 +157,7 @@ const struct param_def param_table[] = {
          "return pressure [paper]"),
     REAL("plant.drive_lag", plant.drive_tau_s, 0.05, 0.001, 10, Q_TIME, "s", RESTART,
          "first-order lag of the line drives behind their speed references (assumed)"),
-    REAL("plant.substep", plant.substep_s, 5e-4, 1e-6, 1e-3, Q_TIME, "s", RESTART,
+    REAL("plant.substep", plant.substep_s, 1e-3, 1e-6, 1e-3, Q_TIME, "s", RESTART,
          "integrator substep (RK4)"),
     /* --- plant: pipe between valve and cylinders (sec. III.A) --- */
     BOOL("pipe.enabled", plant.pipe.enabled, 1, RESTART,

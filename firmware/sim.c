@@ -227,6 +227,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
     sum->ticks = (unsigned long)r.ticks;
     sum->plant_events = ps->events;
+    sum->plant_substeps = ps->substeps;
     sum->win_mean_meas_lbf = x.n_win ? x.win_meas / (double)x.n_win / LBF : NAN;
     sum->win_mean_true_lbf = x.n_win ? x.win_true / (double)x.n_win / LBF : NAN;
     sum->pre_mean_meas_lbf = x.n_pre ? x.pre_meas / (double)x.n_pre / LBF : NAN;

@@ -30,7 +30,7 @@ struct sim_summary {
     double carriage_max_rise_in;
     double window_start_s; /* metrics from here (point A) to the end */
     double sim_seconds, wall_seconds;
-    unsigned long ticks, plant_events;
+    unsigned long ticks, plant_events, plant_substeps;
     double win_mean_meas_lbf, win_mean_true_lbf; /* means over the window asked for */
     double pre_mean_meas_lbf, pre_mean_true_lbf;
 };

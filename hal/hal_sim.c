@@ -21,6 +21,7 @@ struct channel {
     int head; /* index of the newest value */
     int latency_ticks;
     int period_ticks; /* ticks between samples */
+    int countdown;    /* ticks to the next sample */
     struct hal_sample held;
 };
 
@@ -82,6 +83,7 @@ static int channel_init(struct channel *c, const struct sensor_model *m, double 
         return -1;
     }
     c->head = 0;
+    c->countdown = 0;
     rng_seed(&c->rng, seed);
     c->held.value = 0.0;
     c->held.t_ns = 0;
@@ -100,12 +102,15 @@ static void channel_fill(struct channel *c, double v, uint64_t t_ns)
 /* Pushes this tick's true value; on a sample tick, the delayed value becomes the reading. */
 static void channel_tick(struct channel *c, uint64_t tick, double v, uint64_t t_ns)
 {
-    c->head = (c->head + 1) % c->ring_len;
+    (void)tick;
+    if (++c->head == c->ring_len)
+        c->head = 0;
     c->ring[c->head] = v;
     c->ring_t[c->head] = t_ns;
-    if (tick % (uint64_t)c->period_ticks != 0 && c->held.status == HAL_OK)
+    if (--c->countdown > 0 && c->held.status == HAL_OK)
         return;
-    int oldest = (c->head + 1) % c->ring_len; /* latency_ticks ago */
+    c->countdown = c->period_ticks;
+    int oldest = c->head + 1 == c->ring_len ? 0 : c->head + 1; /* latency_ticks ago */
     double x = c->ring[oldest];
     if (c->m.noise_sd > 0.0)
         x += c->m.noise_sd * rng_gauss(&c->rng);

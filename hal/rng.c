@@ -50,13 +50,15 @@ double rng_gauss(struct rng *r)
         r->has_spare = 0;
         return r->spare;
     }
-    double u1, u2;
+    /* Marsaglia's polar method: two normals per accepted pair, no trigonometry. */
+    double u, v, s;
     do {
-        u1 = rng_uniform(r);
-    } while (u1 <= 0.0);
-    u2 = rng_uniform(r);
-    double mag = sqrt(-2.0 * log(u1));
-    r->spare = mag * sin(2.0 * M_PI * u2);
+        u = 2.0 * rng_uniform(r) - 1.0;
+        v = 2.0 * rng_uniform(r) - 1.0;
+        s = u * u + v * v;
+    } while (s >= 1.0 || s == 0.0);
+    double f = sqrt(-2.0 * log(s) / s);
+    r->spare = v * f;
     r->has_spare = 1;
-    return mag * cos(2.0 * M_PI * u2);
+    return u * f;
 }

@@ -68,8 +68,28 @@ double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa,
 {
     double xv = clampd(x_v, -1.0, 1.0);
     double p_s = p->p_s_pa;
-    double q = orifice(p, xv, p_c_pa, p_s);
     double port = p_c_pa;
+    if (p->pipe.enabled && p->pump.sag_pa_per_m3ps <= 0.0 && xv != 0.0) {
+        /* While both legs are laminar the pipe drop is a q + b q^2 (a: Hagen-Poiseuille, b: the
+         * fittings), and q^2 = K^2 x_v^2 (dP_valve - a|q| - b q^2) is a quadratic in |q|:
+         * solved exactly, one square root instead of the fixed-point passes. */
+        const struct pipe_params *pp = &p->pipe;
+        double dp0 = xv > 0.0 ? p_s - p_c_pa : p_c_pa - p->p_r_pa;
+        if (dp0 > 0.0) {
+            double a = 2.0 * pp->common.c_lin + pp->branch.c_lin;
+            double b = 4.0 * pp->common.c_k + pp->branch.c_k;
+            double k2 = p->k_q * p->k_q * xv * xv;
+            double qa = 1.0 + k2 * b, qb = k2 * a, qc = -k2 * dp0;
+            double mag = 2.0 * -qc / (qb + sqrt(qb * qb - 4.0 * qa * qc)); /* stable root */
+            if (pp->c_re * 2.0 * mag <= 2000.0) {
+                double q = xv > 0.0 ? mag : -mag;
+                if (p_port_pa)
+                    *p_port_pa = p_c_pa + (xv > 0.0 ? 1.0 : -1.0) * (a + b * mag) * mag;
+                return q;
+            }
+        }
+    }
+    double q = orifice(p, xv, p_c_pa, p_s);
     if (p->pipe.enabled || p->pump.sag_pa_per_m3ps > 0.0) {
         /* The port pressure depends on the flow through the pipe, and the flow on the port
          * pressure: two fixed-point passes. The loop gain is d(pipe drop)/dq times dq/dP of the

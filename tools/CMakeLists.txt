@@ -1,1 +1,3 @@
 # Command-line tools beside accumctl.
+add_executable(bench_sim bench_sim.c)
+target_link_libraries(bench_sim PRIVATE accumfw)
