@@ -8,7 +8,10 @@
 #include <sys/stat.h>
 #include <sys/wait.h>
 
+#include "ctl.h"
 #include "hydraulics.h"
+#include "plant.h"
+#include "profile.h"
 #include "sim.h"
 
 #define PSI           6894.757293168
@@ -208,5 +211,114 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
     if (run_gnuplot(gp, err, errlen) != 0)
         return 1;
     fprintf(out, "plots: %s/table1.png\n\n", dir);
+    rc = paper_spans_plot(cfg, dir, out, err, errlen);
+    if (rc != 0)
+        return rc;
     return paper_001_run(cfg, dir, out, err, errlen);
+}
+
+/* The span model's effects the averaged model cannot show: the tension loss along the spans
+ * from bearing friction, and the tension differences while the line accelerates (idler
+ * inertia). The model-based controller runs the start of a roll change on noise-free sensors. */
+int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
+                     size_t errlen)
+{
+    struct plant_params p = cfg->plant;
+    p.model = PLANT_SPANS;
+    struct roll_change_params rc = cfg->rc;
+    struct profile pr;
+    if (profile_roll_change(&rc, p.n_spans, &pr, err, (unsigned)errlen) != 0)
+        return 1;
+    struct ctl_coef c = cfg->ctl;
+    struct ctl_state cs;
+    ctl_init(&cs);
+    struct plant_state s;
+    double p0 = (p.m_c_kg * p.g_mps2 + p.n_spans * c.t_ref_n) / p.a_cyl_m2;
+    plant_init_equilibrium(&p, &s, cfg->sim.x_start_m, p0, pr.v_p_mps);
+    char path[4096], prof[4096], gp[4096];
+    snprintf(path, sizeof path, "%s/spans_time.dat", dir);
+    snprintf(prof, sizeof prof, "%s/spans_profile.dat", dir);
+    FILE *f = fopen(path, "w"), *fp = fopen(prof, "w");
+    if (!f || !fp) {
+        snprintf(err, errlen, "%s: %s", dir, strerror(errno));
+        if (f)
+            fclose(f);
+        if (fp)
+            fclose(fp);
+        return 1;
+    }
+    double t_rest = rc.t_start_s - 0.5, t_acc = rc.t_start_s + 0.5 * rc.ab_s,
+           t_steady = rc.t_start_s + rc.ab_s + 0.5 * rc.bc_s;
+    double snap[3][PLANT_MAX_SPANS];
+    double dt = c.dt_s, t_end = rc.t_start_s + rc.ab_s + rc.bc_s + rc.cd_s + 3.0;
+    int n = (int)llround(t_end / dt);
+    for (int k = 0; k < n; k++) {
+        double t = k * dt;
+        double t_exit = plant_span_tension(&p, &s, p.n_spans);
+        struct ctl_in in = {.t_meas_n = t_exit,
+                            .t_ok = true,
+                            .p_meas_pa = s.p_c_pa,
+                            .p_ok = true,
+                            .v_p_mps = s.v_p_mps,
+                            .v_e_mps = s.v_e_mps,
+                            .v_p_ref_mps = pr.v_p_mps,
+                            .v_e_ref_mps = profile_exit_ref(&pr, t),
+                            .v_ref_ok = true,
+                            .enable = true,
+                            .spool_track = s.x_v};
+        struct ctl_out o;
+        ctl_step(&c, &cs, &in, &o);
+        struct plant_input pi = {o.spool_cmd, pr.v_p_mps, profile_exit_ref(&pr, t)};
+        plant_advance(&p, &s, &pi, dt);
+        fprintf(f, "%.3f %.3f %.3f %.3f %.3f\n", t + dt, s.t_span_n[0] / LBF,
+                    s.t_span_n[p.n_spans / 2] / LBF, s.t_span_n[p.n_spans - 1] / LBF,
+                    s.t_c_n / LBF);
+        double ts[3] = {t_rest, t_acc, t_steady};
+        for (int q = 0; q < 3; q++)
+            if (fabs(t + dt - ts[q]) < 0.5 * dt)
+                for (int j = 0; j < p.n_spans; j++)
+                    snap[q][j] = s.t_span_n[j];
+    }
+    for (int j = 0; j < p.n_spans; j++)
+        fprintf(fp, "%d %.3f %.3f %.3f\n", j + 1, snap[0][j] / LBF, snap[1][j] / LBF,
+                snap[2][j] / LBF);
+    fclose(f);
+    fclose(fp);
+    snprintf(gp, sizeof gp, "%s/spans.gp", dir);
+    f = fopen(gp, "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", gp, strerror(errno));
+        return 1;
+    }
+    fprintf(f,
+            "set terminal pngcairo size 1000,800 font 'Sans,11'\nset output '%s/spans.png'\n"
+            "set grid\nset multiplot layout 2,1 title '34-span model (J %.3g kg m2, B %.3g N m s "
+            "per roll), start of a roll change'\n"
+            "set xlabel 'span j (1 = entry, 34 = exit, the load cell)'\n"
+            "set ylabel 'span tension (lbf)'\nset key outside right\n"
+            "plot '%s' using 1:2 with linespoints pt 7 title 'line running, carriage still', "
+            "'' using 1:3 with linespoints pt 5 title 'exit decelerating (AB)', "
+            "'' using 1:4 with linespoints pt 9 title 'carriage rising steadily (BC)'\n"
+            "set xlabel 'time (s)'\n"
+            "plot '%s' using 1:2 with lines title 'span 1', '' using 1:3 with lines title "
+            "'span 17', '' using 1:4 with lines lw 2 title 'span 34', '' using 1:5 with lines "
+            "dt 2 title 'average'\n"
+            "unset multiplot\n",
+            dir, p.roll_inertia_kgm2, p.bearing_nms, prof, path);
+    fclose(f);
+    char cmd[4400];
+    snprintf(cmd, sizeof cmd, "gnuplot '%s'", gp);
+    int st = system(cmd);
+    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
+        snprintf(err, errlen, "gnuplot failed on %s", gp);
+        return 1;
+    }
+    fprintf(out,
+            "Seed 000, the span model: exit - entry span tension %.1f lbf at rest (bearing "
+            "friction), %.1f lbf while the exit decelerates (idler inertia), %.1f lbf in "
+            "steady rise\nplots: %s/spans.png\n\n",
+            (snap[0][p.n_spans - 1] - snap[0][0]) / LBF,
+            (snap[1][p.n_spans - 1] - snap[1][0]) / LBF,
+            (snap[2][p.n_spans - 1] - snap[2][0]) / LBF, dir);
+    return 0;
 }

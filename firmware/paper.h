@@ -38,6 +38,10 @@ int paper_table1(const struct accum_config *cfg, struct table1_result *out, char
 /* Least-squares line y = a + b x. */
 void paper_fit(const double *x, const double *y, int n, double *a, double *b);
 
+/* The span model's tension loss along the spans and differences during acceleration, as a plot. */
+int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
+                     size_t errlen);
+
 /* `accumctl paper`: prints everything and writes the plots into dir. */
 int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err, size_t errlen);
 
