@@ -610,10 +610,12 @@ struct preset {
 static const char *const preset_alcoa[] = {NULL};
 static const char *const preset_hard[] = {"friction.static_ratio_up=1.2",
                                           "friction.static_ratio_down=1.2", NULL};
+static const char *const preset_spans[] = {"plant.model=spans", NULL};
 static const struct preset presets[] = {
     {"alcoa", "the ALCOA exit accumulator of seed 000 (the defaults)", preset_alcoa},
     {"alcoa-hard-breakaway", "ALCOA with breakaway friction 20% above Coulomb, up and down",
      preset_hard},
+    {"alcoa-spans", "ALCOA with every span tension and idler speed (eq. 2-3)", preset_spans},
 };
 
 int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen)
@@ -626,7 +628,7 @@ int config_apply_preset(struct accum_config *c, const char *name, char *err, siz
                 return -1;
         return 0;
     }
-    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway)", name);
+    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway, alcoa-spans)", name);
     return -1;
 }
 
