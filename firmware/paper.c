@@ -271,8 +271,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
         struct plant_input pi = {o.spool_cmd, pr.v_p_mps, profile_exit_ref(&pr, t)};
         plant_advance(&p, &s, &pi, dt);
         fprintf(f, "%.3f %.3f %.3f %.3f %.3f\n", t + dt, s.t_span_n[0] / LBF,
-                    s.t_span_n[p.n_spans / 2] / LBF, s.t_span_n[p.n_spans - 1] / LBF,
-                    s.t_c_n / LBF);
+                s.t_span_n[p.n_spans / 2] / LBF, s.t_span_n[p.n_spans - 1] / LBF, s.t_c_n / LBF);
         double ts[3] = {t_rest, t_acc, t_steady};
         for (int q = 0; q < 3; q++)
             if (fabs(t + dt - ts[q]) < 0.5 * dt)

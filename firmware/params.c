@@ -628,7 +628,8 @@ int config_apply_preset(struct accum_config *c, const char *name, char *err, siz
                 return -1;
         return 0;
     }
-    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway, alcoa-spans)", name);
+    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway, alcoa-spans)",
+             name);
     return -1;
 }
 
