@@ -92,9 +92,11 @@ double plant_valve_flow(const struct plant_params *p, double x_v, double p_c_pa,
     double q = orifice(p, xv, p_c_pa, p_s);
     if (p->pipe.enabled || p->pump.sag_pa_per_m3ps > 0.0) {
         /* The port pressure depends on the flow through the pipe, and the flow on the port
-         * pressure: two fixed-point passes. The loop gain is d(pipe drop)/dq times dq/dP of the
-         * valve, about 0.01 at rated flow, so two passes leave ~1e-4 of the pipe drop. */
-        for (int it = 0; it < 2; it++) {
+         * pressure: four fixed-point passes (turbulent flow or pump sag only; the laminar case
+         * is solved above). The loop gain is d(pipe drop)/dq times dq/dP of the valve, 0.01 at
+         * rated flow and up to ~0.1 with a small valve drop, so four passes leave < 1e-4 of
+         * the pipe drop. */
+        for (int it = 0; it < 4; it++) {
             port = p_c_pa + pipe_drop_to_cylinder(&p->pipe, q);
             p_s = pump_supply(&p->pump, p->p_s_pa, xv > 0.0 ? 2.0 * q : 0.0);
             q = orifice(p, xv, port, p_s);
