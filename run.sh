@@ -57,8 +57,8 @@ demo)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     build build
     mkdir -p out
-    echo "== roll change, model-based compensation (strategy model) =="
-    ./build/firmware/accumctl sim --scenario roll-change --set strategy=model \
+    echo "== roll change, the full strategy (compensation, adaptation, scheduling) =="
+    ./build/firmware/accumctl sim --scenario roll-change --set strategy=full \
         --csv out/roll-change.csv --summary-json out/roll-change.json --plot out/roll-change.png
     echo
     echo "== the same roll change, the paper's practice (780 psi + 165 psi boost) =="
@@ -68,7 +68,7 @@ demo)
     echo
     m=$(sed -n 's/.*"peak_dev_lbf": \([0-9.]*\).*/\1/p' out/roll-change.json)
     p=$(sed -n 's/.*"peak_dev_lbf": \([0-9.]*\).*/\1/p' out/roll-change-paper.json)
-    awk -v m="$m" -v p="$p" 'BEGIN { printf "peak tension deviation: model %.1f lbf, paper %.1f lbf (%.1fx lower)\n", m, p, p / m }'
+    awk -v m="$m" -v p="$p" 'BEGIN { printf "peak tension deviation: full %.1f lbf, paper %.1f lbf (%.1fx lower)\n", m, p, p / m }'
     ;;
 paper)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"

@@ -10,13 +10,21 @@
  *    (25 ft/min). No tension feedback.
  *  - CTL_STRATEGY_PID: cascade tension -> pressure -> spool with no friction or boost
  *    compensation: P_ref = P_ff + tension trim, P_ff = (M_c g + N t_ref) / A_cyl.
- *  - CTL_STRATEGY_MODEL: the cascade plus model-based compensation: the carriage velocity
- *    predicted from the line speeds by eq. (4), v^ = (v_p - v_e)/N (v_e from the exit drive's
- *    speed reference when it is valid: a model of the drive's lag, run lead_s ahead of the
- *    actual speed so the pressure is there when the motion is), drives a
- *    direction-dependent Coulomb + viscous friction term with a smooth sign through zero, and
- *    its filtered derivative the acceleration term M_c dv^/dt of eq. (9); both are added to the
- *    pressure reference as force / A_cyl.
+ *  - CTL_STRATEGY_FULL: the cascade plus everything below, each piece switchable:
+ *    * prediction: the carriage velocity v^ = (v_p - v_e)/N of eq. (4) from the line drives'
+ *      speed references through a model of the drives' lag, run lead_s ahead of the actual
+ *      motion (else from the measured speeds), and its filtered derivative;
+ *    * friction compensation: a direction-dependent Coulomb + viscous term with a smooth sign
+ *      through zero, starting from the breakaway level at rest (a pre-load: the ram is at
+ *      breakaway when the strip balance first asks it to move, and follows the Coulomb level
+ *      as it speeds up), plus the acceleration term M_c dv^/dt of eq. (9);
+ *    * adaptation: what the tension loop's integral holds during steady motion is moved into
+ *      the Coulomb estimate of that direction (bounded), so the estimates converge to the
+ *      plant's friction and are kept from one roll change to the next;
+ *    * the pressure loop: its gains scheduled with the oil volume, V(x_c) = V_in + A x_c / 2
+ *      (the hydraulic stiffness falls 3x over the stroke), the valve's square-root law (eq.
+ *      28) divided out so the loop sees flow, and a feedforward of the flow that the pressure
+ *      reference's rate and the carriage motion need.
  * When the tension measurement is invalid the cascade strategies hold their tension trim and go
  * on regulating pressure with the compensation still on (mode CTL_MODE_PRESSURE_ONLY).
  */
@@ -27,7 +35,7 @@
 
 #include "pid.h"
 
-enum ctl_strategy { CTL_STRATEGY_PAPER, CTL_STRATEGY_PID, CTL_STRATEGY_MODEL, CTL_STRATEGY_COUNT };
+enum ctl_strategy { CTL_STRATEGY_PAPER, CTL_STRATEGY_PID, CTL_STRATEGY_FULL, CTL_STRATEGY_COUNT };
 
 enum ctl_mode {
     CTL_MODE_OFF,           /* disabled: spool follows the tracking value */
@@ -46,15 +54,26 @@ struct ctl_model {
     double m_c_kg;
     double a_cyl_m2;
     double g_mps2;
+    /* hydraulics, for scheduling, linearisation and the flow feedforward */
+    double v_in_m3; /* oil volume of one cylinder and its pipe at x_c = 0 */
+    double beta_pa; /* effective bulk modulus */
+    double k_q;     /* valve flow gain per cylinder, m^3/s per unit spool per sqrt(Pa) */
+    double p_s_pa;  /* supply */
+    double p_r_pa;  /* return */
+    double c_m;     /* leakage, m^3/s per Pa */
 };
 
 /* The controller's friction estimate, referred to the carriage. */
 struct ctl_friction_est {
     double coulomb_up_n;
     double viscous_up_nspm;
+    double static_up_n; /* breakaway: the pre-load at rest */
     double coulomb_down_n;
     double viscous_down_nspm;
-    double v_smooth_mps; /* width of the smooth sign: tanh(v / v_smooth) */
+    double static_down_n;
+    double v_smooth_mps;    /* width of the smooth sign: tanh(v / v_smooth) */
+    double v_breakaway_mps; /* the breakaway excess fades to Coulomb over this speed */
+    double preload_margin;  /* the pre-load stops this fraction short of breakaway */
 };
 
 struct ctl_coef {
@@ -66,15 +85,34 @@ struct ctl_coef {
     double boost_pa;            /* paper: pressure boost */
     double boost_threshold_mps; /* paper: boost while v_p - v_e >= this */
     struct ctl_friction_est fr;
-    bool comp_friction;    /* model: friction term on */
-    bool comp_accel;       /* model: acceleration term on */
-    bool use_speed_ref;    /* model: predict from the exit drive's reference */
-    double accel_filter_s; /* filter of the predicted acceleration */
-    double drive_lag_s;    /* model: the exit drive's lag behind its reference (estimate) */
-    double lead_s;         /* model: how far the prediction runs ahead of the actual
-                              speed, to cover the pressure loop's response */
-    double speed_filter_s; /* filter of the measured line speeds */
-    double p_ref_min_pa;   /* limits of the pressure reference */
+    bool comp_friction;      /* full: friction term */
+    bool comp_breakaway;     /* full: pre-load to the breakaway level at rest */
+    bool comp_accel;         /* full: acceleration term M_c dv/dt */
+    bool use_speed_ref;      /* full: predict from the drives' speed references */
+    bool adapt;              /* full: adapt the Coulomb estimates */
+    bool sched;              /* full: schedule the pressure gains with the oil volume */
+    bool lin;                /* full: divide out the valve's square-root law */
+    bool flow_ff;            /* full: feed forward the flow the reference and motion need */
+    bool ref_model;          /* full: the pressure loop tracks a critically damped second-order
+                                model of the reference, and the flow feedforward uses the model's
+                                rate: a reference the loop can follow, no overshoot, and nothing
+                                near the carriage-on-strip mode */
+    double ref_model_hz;     /* its natural frequency */
+    double valve_lag_s;      /* the flow feedforward leads the model's rate by this (the valve) */
+    double accel_filter_s;   /* filter of the predicted acceleration */
+    double drive_lag_s;      /* the drives' lag behind their references (estimate) */
+    double lead_s;           /* how far the prediction runs ahead of the actual motion */
+    double speed_filter_s;   /* filter of the measured line speeds */
+    double adapt_rate;       /* 1/s: share of the tension trim moved into the estimate a second */
+    double adapt_v_min_mps;  /* adapt only above this predicted speed */
+    double adapt_a_max_mps2; /* ... and below this predicted acceleration */
+    double adapt_bound;      /* estimates stay within [1/bound, bound] x their start */
+    bool hold_at_rest;       /* cascade: the tension integrator holds while the carriage is and
+                            stays at rest (stiction: the strip does not see the pressure) */
+    double rest_v_mps;       /* "at rest": predicted and reference speeds below this */
+    double x_ref_m;          /* position at which the pressure gains are stated */
+    double dp_ref_pa;        /* valve drop at which the pressure gains are stated */
+    double p_ref_min_pa;     /* limits of the pressure reference */
     double p_ref_max_pa;
     struct pid_coef tension;  /* tension loop: output is a pressure trim, Pa */
     struct pid_coef pressure; /* pressure loop: output is the spool command, -1..1 */
@@ -85,6 +123,8 @@ struct ctl_in {
     bool t_ok;        /* tension valid (fresh, plausible) */
     double p_meas_pa; /* cylinder pressure */
     bool p_ok;
+    double x_c_m; /* carriage position */
+    bool x_ok;
     double v_p_mps;     /* measured process speed */
     double v_e_mps;     /* measured exit speed */
     double v_p_ref_mps; /* process drive speed reference */
@@ -103,10 +143,13 @@ struct ctl_out {
     double v_hat_mps;    /* predicted carriage velocity */
     double a_hat_mps2;   /* predicted carriage acceleration */
     double f_fric_hat_n; /* friction the controller compensates */
-    int mode;            /* enum ctl_mode */
-    bool sat_pressure;   /* pressure loop output or rate limited */
-    bool sat_tension;    /* tension trim limited */
-    bool p_ref_limited;  /* pressure reference clamped */
+    double fc_up_est_n;  /* adapted Coulomb estimates */
+    double fc_down_est_n;
+    double q_ff;        /* flow feedforward, fraction of full flow at dp_ref */
+    int mode;           /* enum ctl_mode */
+    bool sat_pressure;  /* pressure loop output or rate limited */
+    bool sat_tension;   /* tension trim limited */
+    bool p_ref_limited; /* pressure reference clamped */
 };
 
 struct ctl_state {
@@ -117,7 +160,15 @@ struct ctl_state {
     double v_p_filt; /* filtered measured process speed */
     double v_e_filt; /* filtered measured exit speed */
     double v_e_pred; /* exit speed predicted from the drive's reference */
-    double v_p_pred; /* process speed predicted from the drive\'s reference */
+    double v_p_pred; /* process speed predicted from the drive's reference */
+    double v_ref;    /* (v_p_ref - v_e_ref)/N, undelayed */
+    int last_dir;    /* direction of the last predicted motion: +1 up, -1 down, 0 none yet */
+    double fc_up_n;  /* adapted Coulomb estimates (start from the coefficients) */
+    double fc_down_n;
+    double p_base_prev; /* last feedforward + compensation, for its rate */
+    double dp_base;     /* its filtered rate, Pa/s */
+    double p_m, dp_m;   /* reference model: pressure and rate */
+    double ddp_m;       /* its acceleration */
     bool primed;
 };
 
@@ -127,8 +178,15 @@ void ctl_init(struct ctl_state *s);
 void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
               struct ctl_out *out);
 
-/* The compensation force (N) for predicted velocity v and acceleration a: friction estimate
- * with a smooth sign plus M_c a, each term as enabled. Exposed for tests and tools. */
-double ctl_comp_force(const struct ctl_coef *c, double v_mps, double a_mps2, double *f_fric_n);
+/* The compensation force (N) for predicted velocity v, the undelayed reference velocity v_ref
+ * (v_p_ref - v_e_ref)/N, the direction of the last motion (+1, -1, 0 none), and acceleration a,
+ * with Coulomb estimates fc_up, fc_down: friction (smooth sign, breakaway pre-load, the last
+ * motion's friction held at rest) plus M_c a, each term as enabled. *f_fric_n receives the
+ * friction part. Exposed for tests and tools. */
+double ctl_comp_force(const struct ctl_coef *c, double fc_up_n, double fc_down_n, double v_mps,
+                      double v_ref_mps, int last_dir, double a_mps2, double *f_fric_n);
+
+/* The pressure loop's gain scale at carriage position x (1 at x_ref_m; V(x) / V(x_ref)). */
+double ctl_gain_schedule(const struct ctl_coef *c, double x_c_m);
 
 #endif

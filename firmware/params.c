@@ -10,7 +10,7 @@
 
 #define OFF(field) offsetof(struct accum_config, field)
 
-static const char *const strategy_names[] = {"paper", "pid", "model", NULL};
+static const char *const strategy_names[] = {"paper", "pid", "full", NULL};
 static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL};
 static const char *const tap_names[] = {"cylinder", "valve", NULL};
 static const char *const model_names[] = {"average", "spans", NULL};
@@ -45,9 +45,9 @@ const char *scenario_name(int s)
  * the rest are documented assumptions (see README, "The plant preset"). */
 const struct param_def param_table[] = {
     /* --- control: top level --- */
-    ENUM("strategy", ctl.strategy, CTL_STRATEGY_MODEL, strategy_names, LIVE,
-         "control strategy: paper (780 psi + boost), pid (tension cascade), model (cascade + "
-         "friction/acceleration compensation)"),
+    ENUM("strategy", ctl.strategy, CTL_STRATEGY_FULL, strategy_names, LIVE,
+         "control strategy: paper (780 psi + boost), pid (tension cascade), full (cascade + "
+         "compensation, adaptation, scheduling: the comp.* switches)"),
     REAL("t_ref", ctl.t_ref_n, 1165.8, 0, 5000, Q_FORCE, "lbf", LIVE,
          "span tension set-point [paper: (780*71.5-16134)/34]"),
     REAL("p_ref", ctl.p_ref_pa, 780, 200, 1200, Q_PRESSURE, "psi", LIVE,
@@ -73,6 +73,11 @@ const struct param_def param_table[] = {
          "limit of the tension loop's pressure trim, +/-"),
     REAL("tension.rate_max", ctl.tension.rate_max, 0, 0, 1e6, Q_PRATE, "psi/s", LIVE,
          "rate limit of the pressure trim (0 = none)"),
+    BOOL("tension.hold_at_rest", ctl.hold_at_rest, 1, LIVE,
+         "tension integrator holds while the carriage is and stays at rest (stiction: the strip "
+         "does not see the pressure then)"),
+    REAL("tension.rest_speed", ctl.rest_v_mps, 0.005, 0, 10, Q_SPEED, "in/s", LIVE,
+         "at rest: predicted and reference carriage speeds both below this"),
     REAL("tension.t_track", ctl.tension.t_track_s, 0.2, 0, 100, Q_TIME, "s", LIVE,
          "tension loop anti-windup tracking time (back-calculation; 0 = conditional "
          "integration)"),
@@ -89,15 +94,53 @@ const struct param_def param_table[] = {
          "spool command limit, +/- fraction of full stroke"),
     REAL("pid.rate_max", ctl.pressure.rate_max, 0, 0, 1000, Q_SPOOL_RATE, "1/s", LIVE,
          "spool command rate limit, full strokes per second (0 = none)"),
+    REAL("pid.x_ref", ctl.x_ref_m, 36, 0, 2000, Q_LENGTH, "in", LIVE,
+         "carriage position at which the pid.* gains hold (comp.sched scales them with the oil "
+         "volume)"),
     REAL("pid.t_track", ctl.pressure.t_track_s, 0.05, 0, 10, Q_TIME, "s", LIVE,
          "pressure loop anti-windup tracking time (back-calculation; 0 = conditional "
          "integration)"),
-    /* --- compensation (strategy model) --- */
-    BOOL("comp.friction", ctl.comp_friction, 1, LIVE, "model strategy: friction compensation on"),
+    /* --- compensation (strategy full) --- */
+    BOOL("comp.friction", ctl.comp_friction, 1, LIVE, "full strategy: friction compensation on"),
+    BOOL("comp.breakaway", ctl.comp_breakaway, 1, LIVE,
+         "full strategy: pre-load to the breakaway level at rest, fading to Coulomb with speed"),
+    BOOL("comp.adapt", ctl.adapt, 1, LIVE,
+         "full strategy: adapt the Coulomb estimates from the tension loop during steady motion"),
+    BOOL("comp.sched", ctl.sched, 1, LIVE,
+         "full strategy: schedule the pressure gains with the oil volume over the stroke"),
+    BOOL("comp.lin", ctl.lin, 1, LIVE,
+         "full strategy: divide out the valve's square-root flow law (eq. 28)"),
+    BOOL("comp.flow_ff", ctl.flow_ff, 1, LIVE,
+         "full strategy: feed forward the flow the pressure reference and carriage motion need"),
+    BOOL("comp.ref_model", ctl.ref_model, 1, LIVE,
+         "full strategy: the pressure loop tracks a critically damped model of its reference "
+         "(no overshoot, nothing near the carriage-on-strip mode)"),
+    REAL("comp.ref_model_hz", ctl.ref_model_hz, 25, 0.1, 100, Q_FREQ, "Hz", LIVE,
+         "full strategy: natural frequency of that reference model"),
+    REAL("comp.valve_lag", ctl.valve_lag_s, 0.006, 0, 0.1, Q_TIME, "s", LIVE,
+         "full strategy: the flow feedforward leads the reference model's rate by this (the "
+         "valve's lag)"),
+    REAL("comp.static_ratio_up", comp_static_ratio_up, 1.02, 1, 3, Q_NONE, "", LIVE,
+         "full strategy: breakaway / Coulomb estimate moving up (the pre-load)"),
+    REAL("comp.static_ratio_down", comp_static_ratio_down, 1.02, 1, 3, Q_NONE, "", LIVE,
+         "full strategy: breakaway / Coulomb estimate moving down"),
+    REAL("comp.v_breakaway", ctl.fr.v_breakaway_mps, 0.001, 0.0001, 10, Q_SPEED, "in/s", LIVE,
+         "full strategy: once sliding, the breakaway excess fades to Coulomb over this speed "
+         "(kept short: a sliding ram needs only Coulomb)"),
+    REAL("comp.preload_margin", ctl.fr.preload_margin, 0.02, 0, 0.5, Q_NONE, "", LIVE,
+         "full strategy: the pre-load stops this fraction short of the breakaway estimate"),
+    REAL("comp.adapt_rate", ctl.adapt_rate, 0.5, 0, 100, Q_FREQ, "Hz", LIVE,
+         "full strategy: share of the tension trim moved into the friction estimate per second"),
+    REAL("comp.adapt_v_min", ctl.adapt_v_min_mps, 0.3, 0, 100, Q_SPEED, "in/s", LIVE,
+         "full strategy: adapt only while the predicted carriage speed exceeds this"),
+    REAL("comp.adapt_a_max", ctl.adapt_a_max_mps2, 0.02, 0, 100, Q_ACCEL, "in/s2", LIVE,
+         "full strategy: ... and its acceleration stays below this (steady motion)"),
+    REAL("comp.adapt_bound", ctl.adapt_bound, 2, 1, 10, Q_NONE, "", LIVE,
+         "full strategy: adapted estimates stay within [1/bound, bound] x the comp.* values"),
     BOOL("comp.accel", ctl.comp_accel, 1, LIVE,
-         "model strategy: carriage acceleration term M_c dv/dt (eq. 9) on"),
+         "full strategy: carriage acceleration term M_c dv/dt (eq. 9) on"),
     BOOL("comp.speed_ref", ctl.use_speed_ref, 1, LIVE,
-         "model strategy: predict carriage motion from the line drives' speed references"),
+         "full strategy: predict carriage motion from the line drives' speed references"),
     REAL("comp.coulomb_up", ctl.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", LIVE,
          "friction estimate: Coulomb friction moving up"),
     REAL("comp.viscous_up", ctl.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in", LIVE,
@@ -106,14 +149,14 @@ const struct param_def param_table[] = {
          "friction estimate: Coulomb friction moving down"),
     REAL("comp.viscous_down", ctl.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in", LIVE,
          "friction estimate: viscous friction moving down"),
-    REAL("comp.v_smooth", ctl.fr.v_smooth_mps, 0.01, 0.001, 10, Q_SPEED, "in/s", LIVE,
+    REAL("comp.v_smooth", ctl.fr.v_smooth_mps, 0.003, 0.001, 10, Q_SPEED, "in/s", LIVE,
          "width of the smooth friction sign, tanh(v/v_smooth)"),
     REAL("comp.accel_filter", ctl.accel_filter_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
          "filter time constant of the predicted acceleration"),
     REAL("comp.drive_lag", ctl.drive_lag_s, 0.05, 0, 10, Q_TIME, "s", LIVE,
-         "model strategy: the exit drive's lag behind its speed reference (estimate)"),
-    REAL("comp.lead", ctl.lead_s, 0.02, 0, 1, Q_TIME, "s", LIVE,
-         "model strategy: the predicted motion runs this far ahead of the actual motion"),
+         "full strategy: the exit drive's lag behind its speed reference (estimate)"),
+    REAL("comp.lead", ctl.lead_s, 0.01, 0, 1, Q_TIME, "s", LIVE,
+         "full strategy: the predicted motion runs this far ahead of the actual motion"),
     REAL("comp.speed_filter", ctl.speed_filter_s, 0.1, 0, 10, Q_TIME, "s", LIVE,
          "filter time constant of the measured line speeds"),
     /* --- plant: carriage and strip --- */
@@ -204,6 +247,9 @@ const struct param_def param_table[] = {
          RESTART, "viscous friction moving up"),
     REAL("friction.static_ratio_up", static_ratio_up, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving up (1.2 in the hard-breakaway preset)"),
+    REAL("friction.scale", friction_scale, 1, 0.1, 10, Q_NONE, "", RESTART,
+         "scales the plant's friction (all of it, up and down) without telling the controller: "
+         "a friction mismatch"),
     REAL("friction.coulomb_down", plant.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", RESTART,
          "Coulomb friction moving down (small: lubricated ram)"),
     REAL("friction.viscous_down", plant.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
@@ -254,6 +300,8 @@ const struct param_def param_table[] = {
          "FG: exit back to the process speed"),
     REAL("profile.overspeed", rc.overspeed_mps, 150, 1, 3000, Q_SPEED, "ft/min", RESTART,
          "exit speed above the process speed during EF"),
+    INT("profile.count", rc.count, 1, 1, PROFILE_MAX_ROLL_CHANGES, RESTART,
+        "roll changes in a row (each after the last one's settling time)"),
     REAL("profile.t_after", rc.t_after_s, 5, 0, 3600, Q_TIME, "s", RESTART,
          "settling time after G"),
     /* --- sensors (sim backend) and the loop's age limits --- */
@@ -431,7 +479,9 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
             return -1;
         }
         v = si / unit_scale(p->q, p->unit); /* back to the table's unit to check the range */
-        if (!(v >= p->min && v <= p->max)) {
+        /* The value went through the unit and back: allow for the rounding of that trip. */
+        double tol = 1e-9 * (fabs(p->min) > fabs(p->max) ? fabs(p->min) : fabs(p->max));
+        if (!(v >= p->min - tol && v <= p->max + tol)) {
             char a[32], b[32], x[32];
             fmt_num(a, sizeof a, p->min);
             fmt_num(b, sizeof b, p->max);
@@ -647,6 +697,12 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     p->k_q = c->valve_q_full_m3ps / sqrt(c->valve_q_dp_pa);
     p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
     p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
+    p->fr.coulomb_up_n *= c->friction_scale;
+    p->fr.coulomb_down_n *= c->friction_scale;
+    p->fr.static_up_n *= c->friction_scale;
+    p->fr.static_down_n *= c->friction_scale;
+    p->fr.viscous_up_nspm *= c->friction_scale;
+    p->fr.viscous_down_nspm *= c->friction_scale;
     pipe_prepare(&p->pipe);
     if (c->hal.load_cell_span > p->n_spans) {
         snprintf(err, errlen,
@@ -677,6 +733,15 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     c->ctl.model.m_c_kg = p->m_c_kg;
     c->ctl.model.a_cyl_m2 = p->a_cyl_m2;
     c->ctl.model.g_mps2 = p->g_mps2;
+    c->ctl.model.v_in_m3 = p->v_in_m3;
+    c->ctl.model.beta_pa = p->beta_pa;
+    c->ctl.model.k_q = p->k_q;
+    c->ctl.model.p_s_pa = p->p_s_pa;
+    c->ctl.model.p_r_pa = p->p_r_pa;
+    c->ctl.model.c_m = p->c_m_m3ps_pa;
+    c->ctl.dp_ref_pa = c->valve_q_dp_pa;
+    c->ctl.fr.static_up_n = c->ctl.fr.coulomb_up_n * c->comp_static_ratio_up;
+    c->ctl.fr.static_down_n = c->ctl.fr.coulomb_down_n * c->comp_static_ratio_down;
     c->ctl.tension.out_min = -c->tension_trim_max_pa;
     c->ctl.tension.out_max = c->tension_trim_max_pa;
     if (c->tension_trim_max_pa == 0.0) {

@@ -41,6 +41,8 @@ struct accum_config {
     double valve_q_dp_pa;
     double pipe_rated_flow_m3ps;               /* both cylinders, for the paper's pipe figures */
     double static_ratio_up, static_ratio_down; /* breakaway / Coulomb */
+    double friction_scale;                     /* plant friction x this (a mismatch) */
+    double comp_static_ratio_up, comp_static_ratio_down; /* the controller's estimates */
     struct ctl_coef ctl;
     double tension_trim_max_pa;
     double spool_max;

@@ -65,6 +65,8 @@ int runner_tick(struct runner *r)
     rec.in.spool_track = spool.status == HAL_OK ? spool.value : 0.0;
     rec.x_c_meas_m = xc.value;
     rec.x_c_ok = fresh(&xc, now, 1.0);
+    rec.in.x_c_m = xc.value;
+    rec.in.x_ok = rec.x_c_ok;
 
     ctl_step(r->coef, &r->st, &rec.in, &rec.out);
     if (h->valve.ops->write(h->valve.be, rec.out.spool_cmd) != 0)

@@ -31,6 +31,10 @@ struct sim_ctx {
     double dt;
     double x_max;
     double win[2], pre[2];
+    int n_rc;
+    double rc_start[PROFILE_MAX_ROLL_CHANGES];
+    double rc_peak[PROFILE_MAX_ROLL_CHANGES], rc_sq[PROFILE_MAX_ROLL_CHANGES];
+    unsigned long rc_n[PROFILE_MAX_ROLL_CHANGES];
     double win_meas, win_true, pre_meas, pre_true;
     unsigned long n_win, n_pre;
 };
@@ -56,6 +60,15 @@ static void hook(void *user, const struct runner_record *rec)
             x->peak_meas = fabs(dm);
         x->sum_sq += d * d;
         x->n++;
+        int k = x->n_rc - 1;
+        while (k > 0 && t < x->rc_start[k])
+            k--;
+        if (k >= 0) {
+            if (fabs(d) > x->rc_peak[k])
+                x->rc_peak[k] = fabs(d);
+            x->rc_sq[k] += d * d;
+            x->rc_n[k]++;
+        }
         if (tr.t_loadcell_n < x->t_min)
             x->t_min = tr.t_loadcell_n;
         if (tr.t_loadcell_n > x->t_max)
@@ -74,11 +87,13 @@ static void hook(void *user, const struct runner_record *rec)
     if (fabs(rec->out.spool_cmd) >= x->spool_max)
         x->sat_ticks++;
     if (x->csv && rec->tick % (uint64_t)x->decimation == 0) {
-        fprintf(x->csv, "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s\n", t,
-                rec->in.v_p_mps / FTMIN, rec->in.v_e_mps / FTMIN, tr.v_e_ref_mps / FTMIN,
+        fprintf(x->csv,
+                "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s,%.1f,%.1f\n",
+                t, rec->in.v_p_mps / FTMIN, rec->in.v_e_mps / FTMIN, tr.v_e_ref_mps / FTMIN,
                 tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.p_c_pa / PSI, rec->out.p_ref_pa / PSI,
                 rec->out.spool_cmd, rec->in.t_meas_n / LBF, tr.t_loadcell_n / LBF, tr.t_avg_n / LBF,
-                tr.friction_n / LBF, ctl_mode_name(rec->out.mode));
+                tr.friction_n / LBF, ctl_mode_name(rec->out.mode), rec->out.fc_up_est_n / LBF,
+                rec->out.fc_down_est_n / LBF);
     }
 }
 
@@ -147,6 +162,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     x.p_min = INFINITY;
     x.p_max = -INFINITY;
     x.dt = cfg->hal.tick_s;
+    x.n_rc = pr.n_rc;
+    for (int k = 0; k < pr.n_rc; k++)
+        x.rc_start[k] = pr.t_rc_start_s[k];
     x.win[0] = o->win_t0_s;
     x.win[1] = o->win_t1_s;
     x.pre[0] = o->pre_t0_s;
@@ -166,7 +184,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             return 1;
         }
         fprintf(x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
-                       "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode\n");
+                       "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode,"
+                       "fc_up_est_lbf,fc_down_est_lbf\n");
     }
 
     struct ctl_coef coef = cfg->ctl;
@@ -228,6 +247,11 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     sum->ticks = (unsigned long)r.ticks;
     sum->plant_events = ps->events;
     sum->plant_substeps = ps->substeps;
+    sum->n_rc = x.n_rc;
+    for (int k = 0; k < x.n_rc; k++) {
+        sum->rc_peak_lbf[k] = x.rc_peak[k] / LBF;
+        sum->rc_rms_lbf[k] = x.rc_n[k] ? sqrt(x.rc_sq[k] / (double)x.rc_n[k]) / LBF : 0.0;
+    }
     sum->win_mean_meas_lbf = x.n_win ? x.win_meas / (double)x.n_win / LBF : NAN;
     sum->win_mean_true_lbf = x.n_win ? x.win_true / (double)x.n_win / LBF : NAN;
     sum->pre_mean_meas_lbf = x.n_pre ? x.pre_meas / (double)x.n_pre / LBF : NAN;
@@ -264,6 +288,10 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
             s->max_tension_lbf);
     fprintf(out, "  pressure range           %9.1f .. %.1f psi  (max %.2f MPa)\n",
             s->min_pressure_psi, s->max_pressure_psi, s->max_pressure_psi * PSI * 1e-6);
+    if (s->n_rc > 1)
+        for (int k = 0; k < s->n_rc; k++)
+            fprintf(out, "  roll change %d            %9.1f lbf peak, %.2f lbf RMS\n", k + 1,
+                    s->rc_peak_lbf[k], s->rc_rms_lbf[k]);
     fprintf(out, "  valve saturated          %9.3f s\n", s->valve_saturated_s);
     fprintf(out, "  carriage rise, max       %9.2f in\n", s->carriage_max_rise_in);
     fprintf(out, "  carriage return error    %9.3f in\n", s->carriage_return_error_in);
@@ -287,12 +315,19 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             "  \"valve_saturated_s\": %.4f,\n  \"carriage_return_error_in\": %.4f,\n"
             "  \"carriage_max_rise_in\": %.3f,\n  \"window_start_s\": %.3f,\n"
             "  \"sim_seconds\": %.3f,\n  \"wall_seconds\": %.3f,\n  \"ticks\": %lu,\n"
-            "  \"plant_events\": %lu\n}\n",
+            "  \"plant_events\": %lu,\n",
             s->scenario, s->strategy, s->t_ref_lbf, s->peak_dev_lbf, s->rms_dev_lbf,
             s->peak_dev_pct, s->rms_dev_pct, s->peak_dev_meas_lbf, s->min_tension_lbf,
             s->max_tension_lbf, s->max_pressure_psi, s->min_pressure_psi, s->valve_saturated_s,
             s->carriage_return_error_in, s->carriage_max_rise_in, s->window_start_s, s->sim_seconds,
             s->wall_seconds, s->ticks, s->plant_events);
+    fprintf(f, "  \"roll_change_peak_lbf\": [");
+    for (int k = 0; k < s->n_rc; k++)
+        fprintf(f, "%s%.3f", k ? ", " : "", s->rc_peak_lbf[k]);
+    fprintf(f, "],\n  \"roll_change_rms_lbf\": [");
+    for (int k = 0; k < s->n_rc; k++)
+        fprintf(f, "%s%.4f", k ? ", " : "", s->rc_rms_lbf[k]);
+    fprintf(f, "]\n}\n");
     if (fclose(f) != 0) {
         snprintf(err, errlen, "%s: write failed: %s", path, strerror(errno));
         return -1;

@@ -31,6 +31,9 @@ struct sim_summary {
     double window_start_s; /* metrics from here (point A) to the end */
     double sim_seconds, wall_seconds;
     unsigned long ticks, plant_events, plant_substeps;
+    int n_rc;                                     /* roll changes run */
+    double rc_peak_lbf[PROFILE_MAX_ROLL_CHANGES]; /* peak deviation of each, A to the next A */
+    double rc_rms_lbf[PROFILE_MAX_ROLL_CHANGES];
     double win_mean_meas_lbf, win_mean_true_lbf; /* means over the window asked for */
     double pre_mean_meas_lbf, pre_mean_true_lbf;
 };

@@ -34,6 +34,7 @@ Q(Q_INERTIA, "moment of inertia", {"kg*m2", 1.0}, {"lb*ft2", 0.0421401});
 Q(Q_ROT_VISC, "rotary viscous coefficient", {"N*m*s", 1.0});
 Q(Q_STIFFNESS, "stiffness", {"N/m", 1.0}, {"kN/m", 1e3}, {"lbf/in", LBF / INCH});
 Q(Q_ORIFICE, "orifice conductance", {"m3/s/sqrt(Pa)", 1.0}, {"in3/s/sqrt(psi)", IN3 / 83.03467});
+Q(Q_ACCEL, "acceleration", {"m/s2", 1.0}, {"in/s2", INCH}, {"ft/s2", 12 * INCH});
 Q(Q_VOLUME, "volume", {"m3", 1.0}, {"L", 1e-3}, {"cm3", 1e-6}, {"in3", IN3});
 Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3},
   {"gpm", 3.785411784e-3 / 60});

@@ -41,25 +41,35 @@ int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct
         }
     }
     (void)n_spans;
+    int count = rc->count < 1 ? 1 : rc->count;
+    if (count > PROFILE_MAX_ROLL_CHANGES) {
+        snprintf(err, errlen, "profile: %d roll changes in a row, at most %d", rc->count,
+                 PROFILE_MAX_ROLL_CHANGES);
+        return -1;
+    }
     out->n = 0;
     out->v_p_mps = vp;
+    out->n_rc = count;
     double t = 0.0;
     add(out, t, vp);
-    t = rc->t_start_s;
-    add(out, t, vp); /* A */
-    out->t_motion_s = t;
-    t += rc->ab_s;
-    add(out, t, 0.0); /* B */
-    t += rc->bc_s;
-    add(out, t, 0.0); /* C */
-    t += rc->cd_s;
-    add(out, t, vp); /* D */
-    t += rc->de_s;
-    add(out, t, vp + rc->overspeed_mps); /* E */
-    t += ef;
-    add(out, t, vp + rc->overspeed_mps); /* F */
-    t += rc->fg_s;
-    add(out, t, vp); /* G */
+    for (int k = 0; k < count; k++) {
+        t += k == 0 ? rc->t_start_s : rc->t_after_s;
+        add(out, t, vp); /* A */
+        out->t_rc_start_s[k] = t;
+        t += rc->ab_s;
+        add(out, t, 0.0); /* B */
+        t += rc->bc_s;
+        add(out, t, 0.0); /* C */
+        t += rc->cd_s;
+        add(out, t, vp); /* D */
+        t += rc->de_s;
+        add(out, t, vp + rc->overspeed_mps); /* E */
+        t += ef;
+        add(out, t, vp + rc->overspeed_mps); /* F */
+        t += rc->fg_s;
+        add(out, t, vp); /* G */
+    }
+    out->t_motion_s = out->t_rc_start_s[0];
     out->ef_s = ef;
     out->t_end_s = t + rc->t_after_s;
     return 0;
@@ -73,6 +83,7 @@ void profile_hold(double v_process_mps, double duration_s, struct profile *out)
     out->t_end_s = duration_s;
     out->t_motion_s = 0.0;
     out->ef_s = 0.0;
+    out->n_rc = 0;
 }
 
 int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, double ramp_s,
@@ -91,6 +102,7 @@ int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, dou
     out->t_end_s = duration_s;
     out->t_motion_s = t_start_s;
     out->ef_s = 0.0;
+    out->n_rc = 0;
     return 0;
 }
 

@@ -4,7 +4,8 @@
 #ifndef PROFILE_H
 #define PROFILE_H
 
-#define PROFILE_MAX_POINTS 16
+#define PROFILE_MAX_POINTS       64
+#define PROFILE_MAX_ROLL_CHANGES 6
 
 struct roll_change_params {
     double v_process_mps; /* process speed v_p, held constant */
@@ -18,6 +19,7 @@ struct roll_change_params {
     double fg_s;          /* FG: exit back to v_p */
     double overspeed_mps; /* exit speed above v_p during EF */
     double t_after_s;     /* settling time after G */
+    int count;            /* roll changes in a row, each after the last one's settling time */
 };
 
 struct profile {
@@ -28,6 +30,8 @@ struct profile {
     double t_end_s;                     /* end of the scenario */
     double t_motion_s;                  /* first change of the exit reference (point A) */
     double ef_s;                        /* EF duration actually used */
+    int n_rc;                           /* roll changes */
+    double t_rc_start_s[PROFILE_MAX_ROLL_CHANGES]; /* point A of each */
 };
 
 /* Builds the roll change. Returns 0, or -1 with a message naming the offending value. */

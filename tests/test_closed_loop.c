@@ -40,7 +40,7 @@ static struct sim_summary model_sum, paper_sum;
 static void test_roll_change_completes_and_returns(void **st)
 {
     (void)st;
-    assert_int_equal(run((const char *[]){"strategy=model", NULL}, NULL, "model.json", &model_sum),
+    assert_int_equal(run((const char *[]){"strategy=full", NULL}, NULL, "model.json", &model_sum),
                      0);
     assert_true(model_sum.carriage_max_rise_in > 100.0);
     assert_true(fabs(model_sum.carriage_return_error_in) < 1.0);

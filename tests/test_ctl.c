@@ -98,7 +98,7 @@ static void test_model_compensation_direction(void **st)
 {
     (void)st;
     struct ctl_coef c = cfg.ctl;
-    c.strategy = CTL_STRATEGY_MODEL;
+    c.strategy = CTL_STRATEGY_FULL;
     c.comp_accel = false;
     struct ctl_state s;
     struct ctl_out out;
@@ -130,30 +130,35 @@ static void test_smooth_sign(void **st)
     struct ctl_coef c = cfg.ctl;
     c.comp_accel = false;
     /* The friction term is continuous through zero velocity: no step in the reference. */
-    double prev = ctl_comp_force(&c, -0.01 * INCH, 0.0, NULL);
+    double prev = ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, -0.01 * INCH,
+                                 -0.01 * INCH, 0, 0.0, NULL);
     double max_jump = 0.0;
     for (int i = -999; i <= 1000; i++) {
-        double f = ctl_comp_force(&c, i * 1e-5 * INCH, 0.0, NULL);
+        double f = ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, i * 1e-5 * INCH,
+                                  i * 1e-5 * INCH, 0, 0.0, NULL);
         if (fabs(f - prev) > max_jump)
             max_jump = fabs(f - prev);
         prev = f;
     }
-    assert_true(ctl_comp_force(&c, 0.0, 0.0, NULL) == 0.0);
+    assert_true(
+        ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, 0.0, 0.0, 0, 0.0, NULL) == 0.0);
     /* 2000 steps across +-0.01 in/s: no single step carries more than 1% of the Coulomb force. */
     assert_true(max_jump < 0.01 * c.fr.coulomb_up_n);
     /* Far from zero it is the full direction-dependent Coulomb + viscous force. */
     double v = 3.3 * INCH;
-    assert_true(fabs(ctl_comp_force(&c, v, 0.0, NULL) -
-                     (c.fr.coulomb_up_n + c.fr.viscous_up_nspm * v)) < 1.0);
-    assert_true(fabs(ctl_comp_force(&c, -v, 0.0, NULL) +
-                     (c.fr.coulomb_down_n + c.fr.viscous_down_nspm * v)) < 1.0);
+    assert_true(
+        fabs(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, v, v, 0, 0.0, NULL) -
+             (c.fr.coulomb_up_n + c.fr.viscous_up_nspm * v)) < 1.0);
+    assert_true(
+        fabs(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, -v, -v, 0, 0.0, NULL) +
+             (c.fr.coulomb_down_n + c.fr.viscous_down_nspm * v)) < 1.0);
 }
 
 static void test_acceleration_term(void **st)
 {
     (void)st;
     struct ctl_coef c = cfg.ctl;
-    c.strategy = CTL_STRATEGY_MODEL;
+    c.strategy = CTL_STRATEGY_FULL;
     c.comp_friction = false;
     c.use_speed_ref = false;
     c.speed_filter_s = 0.0;
@@ -177,7 +182,7 @@ static void test_reference_preview(void **st)
 {
     (void)st;
     struct ctl_coef c = cfg.ctl;
-    c.strategy = CTL_STRATEGY_MODEL;
+    c.strategy = CTL_STRATEGY_FULL;
     struct ctl_state a, b;
     ctl_init(&a);
     ctl_init(&b);
@@ -203,7 +208,7 @@ static void test_load_cell_lost(void **st)
 {
     (void)st;
     struct ctl_coef c = cfg.ctl;
-    c.strategy = CTL_STRATEGY_MODEL;
+    c.strategy = CTL_STRATEGY_FULL;
     struct ctl_state s;
     ctl_init(&s);
     struct ctl_out out;
@@ -229,7 +234,7 @@ static void test_bumpless_cascade_enable(void **st)
 {
     (void)st;
     struct ctl_coef c = cfg.ctl;
-    c.strategy = CTL_STRATEGY_MODEL;
+    c.strategy = CTL_STRATEGY_FULL;
     struct ctl_state s;
     ctl_init(&s);
     struct ctl_out out;
@@ -266,7 +271,7 @@ static void test_coef_check(void **st)
     c = cfg.ctl;
     c.p_ref_min_pa = c.p_ref_max_pa + 1.0;
     assert_int_equal(ctl_coef_check(&c, err, sizeof err), -1);
-    assert_true(strcmp(ctl_strategy_name(CTL_STRATEGY_MODEL), "model") == 0);
+    assert_true(strcmp(ctl_strategy_name(CTL_STRATEGY_FULL), "full") == 0);
 }
 
 int main(void)

@@ -111,7 +111,7 @@ static void test_bad_values_refused(void **st)
     refuse("p_ref", "1e999", (const char *[]){"p_ref", "finite", NULL});
     refuse("p_ref", "0x300", (const char *[]){"p_ref", "decimal", NULL});
     refuse("p_ref", "7 80", (const char *[]){"p_ref", "unit '80'", NULL});
-    refuse("strategy", "best", (const char *[]){"strategy", "paper, pid, model", NULL});
+    refuse("strategy", "best", (const char *[]){"strategy", "paper, pid, full", NULL});
     refuse("comp.friction", "maybe", (const char *[]){"comp.friction", "boolean", NULL});
     refuse("plant.n_spans", "3.5", (const char *[]){"plant.n_spans", "whole number", NULL});
     refuse("plant.n_spans", "0", (const char *[]){"plant.n_spans", ">= 1", NULL});

@@ -61,7 +61,7 @@ int main(int argc, char **argv)
     uname(&u);
     printf("bench_sim: %s, %s %s, %s, best of %d runs\n", cpu, u.sysname, u.release,
            pinned ? "pinned to CPU 0" : "not pinned", reps);
-    printf("scenario: the default roll change (%s), strategy model, no CSV or plot\n\n",
+    printf("scenario: the default roll change (%s), strategy full, no CSV or plot\n\n",
            "181 s simulated, 1 kHz loop");
     printf("%-8s %10s %10s %12s %14s %16s %8s\n", "plant", "sim s", "wall s", "x real time",
            "ticks/s", "substeps/s", "target");
