@@ -30,6 +30,15 @@ struct sim_ctx {
     unsigned long sat_ticks;
     double dt;
     double x_max;
+    double steady[2 * PROFILE_MAX_ROLL_CHANGES][2];
+    int n_steady;
+    double steady_sq;
+    unsigned long steady_n;
+    bool was_stuck;
+    unsigned long sticks;
+    const struct profile *pr;
+    int n_spans;
+    double fc_up, fc_down;
     double win[2], pre[2];
     int n_rc;
     double rc_start[PROFILE_MAX_ROLL_CHANGES];
@@ -74,6 +83,20 @@ static void hook(void *user, const struct runner_record *rec)
         if (tr.t_loadcell_n > x->t_max)
             x->t_max = tr.t_loadcell_n;
     }
+    for (int k = 0; k < x->n_steady; k++) {
+        if (t >= x->steady[k][0] && t < x->steady[k][1]) {
+            double d = tr.t_loadcell_n - x->t_ref_n;
+            x->steady_sq += d * d;
+            x->steady_n++;
+        }
+    }
+    /* Sticking while the line asks for motion (more than 0.2 in/s of eq. 4). */
+    double v_dem = (x->pr->v_p_mps - profile_exit_ref(x->pr, t)) / x->n_spans;
+    if (tr.stuck && !x->was_stuck && fabs(v_dem) > 0.2 * INCH && t > x->window_start_s)
+        x->sticks++;
+    x->was_stuck = tr.stuck;
+    x->fc_up = rec->out.fc_up_est_n;
+    x->fc_down = rec->out.fc_down_est_n;
     if (t >= x->win[0] && t < x->win[1]) {
         x->win_meas += rec->in.t_meas_n;
         x->win_true += tr.t_loadcell_n;
@@ -162,6 +185,21 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     x.p_min = INFINITY;
     x.p_max = -INFINITY;
     x.dt = cfg->hal.tick_s;
+    x.pr = &pr;
+    x.n_spans = cfg->plant.n_spans;
+    x.was_stuck = true;
+    /* Steady motion: BC from 2 s after B, EF from 5 s after E (7 breakpoints a roll change). */
+    for (int k = 0; k < pr.n_rc; k++) {
+        int b = 2 + 7 * k, e = 5 + 7 * k;
+        if (e + 1 >= pr.n)
+            break;
+        x.steady[x.n_steady][0] = pr.t_s[b] + 2.0;
+        x.steady[x.n_steady][1] = pr.t_s[b + 1];
+        x.n_steady++;
+        x.steady[x.n_steady][0] = pr.t_s[e] + 5.0;
+        x.steady[x.n_steady][1] = pr.t_s[e + 1];
+        x.n_steady++;
+    }
     x.n_rc = pr.n_rc;
     for (int k = 0; k < pr.n_rc; k++)
         x.rc_start[k] = pr.t_rc_start_s[k];
@@ -247,6 +285,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     sum->ticks = (unsigned long)r.ticks;
     sum->plant_events = ps->events;
     sum->plant_substeps = ps->substeps;
+    sum->steady_rms_lbf = x.steady_n ? sqrt(x.steady_sq / (double)x.steady_n) / LBF : 0.0;
+    sum->sticks_in_motion = x.sticks;
+    sum->fc_up_est_lbf = x.fc_up / LBF;
+    sum->fc_down_est_lbf = x.fc_down / LBF;
     sum->n_rc = x.n_rc;
     for (int k = 0; k < x.n_rc; k++) {
         sum->rc_peak_lbf[k] = x.rc_peak[k] / LBF;
@@ -292,6 +334,7 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
         for (int k = 0; k < s->n_rc; k++)
             fprintf(out, "  roll change %d            %9.1f lbf peak, %.2f lbf RMS\n", k + 1,
                     s->rc_peak_lbf[k], s->rc_rms_lbf[k]);
+    fprintf(out, "  RMS in steady motion     %9.2f lbf  (BC and EF)\n", s->steady_rms_lbf);
     fprintf(out, "  valve saturated          %9.3f s\n", s->valve_saturated_s);
     fprintf(out, "  carriage rise, max       %9.2f in\n", s->carriage_max_rise_in);
     fprintf(out, "  carriage return error    %9.3f in\n", s->carriage_return_error_in);
@@ -321,6 +364,10 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             s->max_tension_lbf, s->max_pressure_psi, s->min_pressure_psi, s->valve_saturated_s,
             s->carriage_return_error_in, s->carriage_max_rise_in, s->window_start_s, s->sim_seconds,
             s->wall_seconds, s->ticks, s->plant_events);
+    fprintf(f,
+            "  \"steady_rms_lbf\": %.4f,\n  \"sticks_in_motion\": %lu,\n"
+            "  \"fc_up_est_lbf\": %.1f,\n  \"fc_down_est_lbf\": %.1f,\n",
+            s->steady_rms_lbf, s->sticks_in_motion, s->fc_up_est_lbf, s->fc_down_est_lbf);
     fprintf(f, "  \"roll_change_peak_lbf\": [");
     for (int k = 0; k < s->n_rc; k++)
         fprintf(f, "%s%.3f", k ? ", " : "", s->rc_peak_lbf[k]);

@@ -31,7 +31,10 @@ struct sim_summary {
     double window_start_s; /* metrics from here (point A) to the end */
     double sim_seconds, wall_seconds;
     unsigned long ticks, plant_events, plant_substeps;
-    int n_rc;                                     /* roll changes run */
+    double steady_rms_lbf;          /* RMS deviation while the carriage moves steadily (BC, EF) */
+    unsigned long sticks_in_motion; /* the carriage sticking while the line asks it to move */
+    double fc_up_est_lbf, fc_down_est_lbf; /* the controller's friction estimates at the end */
+    int n_rc;                              /* roll changes run */
     double rc_peak_lbf[PROFILE_MAX_ROLL_CHANGES]; /* peak deviation of each, A to the next A */
     double rc_rms_lbf[PROFILE_MAX_ROLL_CHANGES];
     double win_mean_meas_lbf, win_mean_true_lbf; /* means over the window asked for */

@@ -46,12 +46,13 @@ static void deriv(const struct heave_params *p, const struct heave_state *s, dou
         dy[HYL] = 0.0;
         dy[HVL] = 0.0;
     }
+    double qv = p->active ? s->q_valve_m3ps : 0.0; /* held over the step */
     if (throttled(p)) {
         double q_out = -gas_throttle_flow(&p->gas, y[HP], y[HG]); /* accumulator -> cylinder */
         dy[HG] = q_out;
-        dy[HP] = p->beta_pa / p->v_line_m3 * (q_out - p->a_m2 * y[HV]);
+        dy[HP] = p->beta_pa / p->v_line_m3 * (q_out + qv - p->a_m2 * y[HV]);
     } else {
-        dy[HG] = p->a_m2 * y[HV];
+        dy[HG] = p->a_m2 * y[HV] - qv; /* the valve's oil takes the place of the gas's */
         dy[HP] = 0.0;
     }
 }
@@ -66,10 +67,40 @@ static void load(const struct heave_state *s, double *y)
     y[HP] = s->p_cyl_pa;
 }
 
+/* The active controller, once per step (zero-order hold): bench velocity feedforward and a PI
+ * on the rope tension; anti-windup by clamping the integrator to the valve's range. */
+static void active_control(const struct heave_params *p, struct heave_state *s)
+{
+    double w = 2.0 * M_PI / p->base_period_s;
+    double v_b = p->base_amp_m * w * cos(w * s->t_s);
+    s->v_b_meas += p->dt_s / (p->mru_lag_s + p->dt_s) * (v_b - s->v_b_meas);
+    double ff = -p->a_m2 * s->v_b_meas; /* the rod strokes against the bench */
+    double e = s->t_ref_n - s->tension_n;
+    /* Tension too low: add oil (it compresses the gas, the pressure rises); too high: let oil
+     * out. */
+    double fb = p->active_kp * e + s->integ;
+    double q = ff + fb;
+    double lim = p->active_q_max;
+    if (q > lim)
+        q = lim;
+    else if (q < -lim)
+        q = -lim;
+    else
+        s->integ += p->active_ki * e * p->dt_s;
+    if (s->integ > lim)
+        s->integ = lim;
+    if (s->integ < -lim)
+        s->integ = -lim;
+    s->q_cmd = q;
+    s->q_valve_m3ps += p->dt_s / (p->valve_lag_s + p->dt_s) * (q - s->q_valve_m3ps);
+}
+
 void heave_step(const struct heave_params *p, struct heave_state *s)
 {
     double y[HN], k1[HN], k2[HN], k3[HN], k4[HN], yt[HN];
     double h = p->dt_s, t = s->t_s;
+    if (p->active)
+        active_control(p, s);
     load(s, y);
     deriv(p, s, t, y, k1);
     for (int i = 0; i < HN; i++)
@@ -116,6 +147,11 @@ void heave_init(const struct heave_params *p, struct heave_state *s)
     s->y_l_m = s->anchor_m;
     s->v_l_mps = 0.0;
     s->tension_n = t0;
+    s->t_ref_n = t0;
+    s->q_valve_m3ps = 0.0;
+    s->integ = 0.0;
+    s->v_b_meas = p->base_amp_m * 2.0 * M_PI / p->base_period_s;
+    s->q_cmd = 0.0;
 }
 
 void heave_linearize(const struct heave_params *p, struct heave_linear *out)

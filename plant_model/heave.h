@@ -35,6 +35,15 @@ struct heave_params {
     double base_amp_m;     /* bench amplitude Y */
     double base_period_s;  /* bench period T */
     double dt_s;           /* integration step */
+    /* The active controller: a valve adds flow to the chamber-and-accumulator node. Feedforward
+     * of the bench velocity (the flow that strokes the cylinder against the bench, so the
+     * accumulator need not) plus a PI on the rope tension (flow per newton). */
+    bool active;
+    double active_kp;    /* m^3/s per N of tension error */
+    double active_ki;    /* m^3/s per N s */
+    double active_q_max; /* valve flow limit, m^3/s */
+    double mru_lag_s;    /* the bench velocity comes from a motion reference unit: lag */
+    double valve_lag_s;  /* the valve's flow follows its command with this lag */
 };
 
 struct heave_state {
@@ -47,6 +56,11 @@ struct heave_state {
     double anchor_m;       /* anchor height (ANCHORED) */
     double tension_n;      /* rope tension, last step */
     double y_b_m;          /* bench position, last step */
+    double q_valve_m3ps;   /* active: valve flow into the chamber, last step */
+    double integ;          /* active: PI integrator */
+    double t_ref_n;        /* active: tension set-point (the working tension) */
+    double v_b_meas;       /* active: the MRU's bench velocity */
+    double q_cmd;          /* active: the valve command */
 };
 
 int heave_params_check(const struct heave_params *p, char *err, unsigned errlen);
