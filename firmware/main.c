@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "params.h"
+#include "identify.h"
 #include "paper.h"
 #include "sim.h"
 
@@ -12,20 +13,23 @@
 
 static void usage(FILE *out)
 {
-    fprintf(out, "usage: accumctl COMMAND [options]\n"
-                 "\n"
-                 "Tension and pressure controller for a hydraulic strip accumulator.\n"
-                 "\n"
-                 "commands:\n"
-                 "  sim      run a scenario closed loop against the simulated plant\n"
-                 "  params   print every parameter: value, range, live/restart, help\n"
-                 "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
-                 "           own; Table I by simulation; plots into --out DIR (default out/paper)\n"
-                 "  help     this text; 'accumctl sim --help' for the sim options\n"
-                 "\n"
-                 "Parameters come from the preset, then --config FILE, then each --set name=value\n"
-                 "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
-                 "is in the unit 'accumctl params' shows.\n");
+    fprintf(out,
+            "usage: accumctl COMMAND [options]\n"
+            "\n"
+            "Tension and pressure controller for a hydraulic strip accumulator.\n"
+            "\n"
+            "commands:\n"
+            "  sim      run a scenario closed loop against the simulated plant\n"
+            "  params   print every parameter: value, range, live/restart, help\n"
+            "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
+            "           own; Table I by simulation; plots into --out DIR (default out/paper)\n"
+            "  identify friction (Coulomb, viscous, breakaway, up and down) from logs of carriage\n"
+            "           motion; --boost-sweep: the boost that zeroes the load-cell change\n"
+            "  help     this text; 'accumctl sim --help' for the sim options\n"
+            "\n"
+            "Parameters come from the preset, then --config FILE, then each --set name=value\n"
+            "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
+            "is in the unit 'accumctl params' shows.\n");
 }
 
 static void sim_usage(FILE *out)
@@ -220,6 +224,156 @@ static int cmd_paper(int argc, char **argv)
     return 0;
 }
 
+static void identify_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl identify [--preset NAME] [--config FILE] [--set name=value]...\n"
+            "                         [--col KEY=COLUMN]... [--si] [--write FILE] [--boost-sweep]\n"
+            "                         LOG.csv...\n"
+            "\n"
+            "Fits the carriage friction from the force balance P A - M g - N t - M a, with the\n"
+            "geometry of the configuration, and prints each value with its standard error.\n"
+            "The logs are accumctl's own (accumctl sim --csv, every tick: --set\n"
+            "sim.csv_decimation=1) or any CSV with a header; --col names its columns (keys:\n"
+            "time, position, velocity, pressure, tension, p_ref), in s, in, in/s, psi, lbf, or\n"
+            "in SI with --si. --write FILE writes the comp.* parameters for --config.\n"
+            "--boost-sweep: logs of the paper's practice at several boosts; prints the boost\n"
+            "that zeroes the load-cell change during the steady rise.\n");
+}
+
+static int cmd_identify(int argc, char **argv)
+{
+    struct id_columns cols;
+    id_columns_default(&cols);
+    const char *write = NULL;
+    bool sweep = false;
+    const char *files[64];
+    int nf = 0;
+    char *rest[MAX_SETS * 2 + 4];
+    int n = 0;
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        const char *a = argv[i];
+        if (i < 2) {
+            rest[n++] = argv[i];
+        } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            identify_usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--si")) {
+            cols.si = true;
+        } else if (!strcmp(a, "--boost-sweep")) {
+            sweep = true;
+        } else if (!strcmp(a, "--write") || !strcmp(a, "--col")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--write")) {
+                write = v;
+                continue;
+            }
+            const char *eq = strchr(v, '=');
+            if (!eq) {
+                fprintf(stderr, "accumctl: --col %s: expected KEY=COLUMN\n", v);
+                return 2;
+            }
+            size_t k = (size_t)(eq - v);
+            const char **slot = NULL;
+            if (k == 4 && !strncmp(v, "time", 4))
+                slot = &cols.time;
+            else if (k == 8 && !strncmp(v, "position", 8))
+                slot = &cols.position;
+            else if (k == 8 && !strncmp(v, "velocity", 8))
+                slot = &cols.velocity;
+            else if (k == 8 && !strncmp(v, "pressure", 8))
+                slot = &cols.pressure;
+            else if (k == 7 && !strncmp(v, "tension", 7))
+                slot = &cols.tension;
+            else if (k == 5 && !strncmp(v, "p_ref", 5))
+                slot = &cols.p_ref;
+            if (!slot) {
+                fprintf(stderr,
+                        "accumctl: --col %s: unknown key (time, position, velocity, pressure, "
+                        "tension, p_ref)\n",
+                        v);
+                return 2;
+            }
+            *slot = eq + 1;
+        } else if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            rest[n++] = argv[i];
+            rest[n++] = argv[++i];
+        } else if (a[0] == '-') {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl identify --help)\n", a);
+            return 2;
+        } else if (nf < 64) {
+            files[nf++] = a;
+        } else {
+            fprintf(stderr, "accumctl: at most 64 logs\n");
+            return 2;
+        }
+    }
+    if (nf == 0) {
+        fprintf(stderr,
+                "accumctl: identify needs at least one log (see accumctl identify --help)\n");
+        return 2;
+    }
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(n, rest, &c, 0);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    static struct id_log logs[64];
+    char err[512];
+    for (int i = 0; i < nf; i++) {
+        if (id_load_csv(files[i], &cols, &logs[i], err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            for (int j = 0; j < i; j++)
+                id_free(&logs[j]);
+            return 2;
+        }
+    }
+    rc = 0;
+    if (sweep) {
+        struct boost_sweep bs;
+        if (id_boost_sweep(logs, nf, &bs, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            rc = 1;
+        } else {
+            printf("boost sweep: load-cell change during the steady rise\n");
+            for (int i = 0; i < bs.n; i++)
+                printf("  %-40s boost %6.1f psi  dT %+7.1f lbf\n", files[i],
+                       bs.boost_pa[i] / 6894.757293168, bs.dt_n[i] / 4.4482216152605);
+            printf("  slope %.3f lbf/psi; the boost that zeroes dT: %.1f psi\n",
+                   bs.slope_n_per_pa * 6894.757293168 / 4.4482216152605,
+                   bs.zero_boost_pa / 6894.757293168);
+        }
+    } else {
+        struct id_result r;
+        if (id_friction(logs, nf, &cfg, &r, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            rc = 1;
+        } else {
+            id_print(&r, stdout);
+            if (write) {
+                if (id_write_config(&r, write, err, sizeof err) != 0) {
+                    fprintf(stderr, "accumctl: %s\n", err);
+                    rc = 1;
+                } else {
+                    printf("compensation parameters written to %s (use: --config %s)\n", write,
+                           write);
+                }
+            }
+        }
+    }
+    for (int i = 0; i < nf; i++)
+        id_free(&logs[i]);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -233,6 +387,8 @@ int main(int argc, char **argv)
         return cmd_params(argc, argv);
     if (!strcmp(cmd, "paper"))
         return cmd_paper(argc, argv);
+    if (!strcmp(cmd, "identify"))
+        return cmd_identify(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

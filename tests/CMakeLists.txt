@@ -15,7 +15,10 @@ accum_test(test_spans)
 accum_test(test_hydraulics)
 accum_test(test_heave)
 accum_test(test_paper)
+accum_test(test_control_perf)
 accum_test(test_closed_loop)
+accum_test(test_identify)
+set_tests_properties(test_identify PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(test_closed_loop PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # The control step and the loop must not allocate: every malloc-family call is counted.

@@ -1,0 +1,476 @@
+/* identify.c - see identify.h. */
+#include "identify.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define PSI  6894.757293168
+#define LBF  4.4482216152605
+#define INCH 0.0254
+
+#define DIFF_WINDOW_S 0.5         /* velocity and acceleration: local line fits over this */
+#define MOVING_V      0.3 * INCH  /* sliding: faster than this */
+#define SETTLE_S      0.5         /* skip this long after a start of motion for the sliding fit */
+#define REST_V        0.02 * INCH /* at rest: slower than this */
+#define SMOOTH_S                                                                                   \
+    0.02 /* the force is averaged over this for the breakaway: longer than                         \
+            the carriage-on-strip ring (15-25 ms) the release excites */
+
+void id_columns_default(struct id_columns *c)
+{
+    c->time = "time_s";
+    c->position = "x_meas_in";
+    c->velocity = NULL;
+    c->pressure = "p_meas_psi";
+    c->tension = "t_meas_lbf";
+    c->p_ref = "p_ref_psi";
+    c->si = false;
+}
+
+void id_free(struct id_log *log)
+{
+    free(log->t);
+    free(log->x);
+    free(log->v);
+    free(log->p);
+    free(log->tn);
+    free(log->pref);
+    memset(log, 0, sizeof *log);
+}
+
+static int find_col(char **names, int n, const char *want)
+{
+    if (!want || !want[0])
+        return -1;
+    for (int i = 0; i < n; i++)
+        if (strcmp(names[i], want) == 0)
+            return i;
+    return -2;
+}
+
+/* Splits a CSV line in place (no quoting: the logs are numbers and plain names). */
+static int split(char *line, char **fields, int max)
+{
+    int n = 0;
+    char *s = line;
+    while (n < max) {
+        fields[n++] = s;
+        char *c = strchr(s, ',');
+        if (!c)
+            break;
+        *c = '\0';
+        s = c + 1;
+    }
+    char *last = fields[n - 1];
+    last[strcspn(last, "\r\n")] = '\0';
+    return n;
+}
+
+#define MAX_COLS 64
+
+int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *log, char *err,
+                size_t errlen)
+{
+    memset(log, 0, sizeof *log);
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot open log: %s", path, strerror(errno));
+        return -1;
+    }
+    char line[4096];
+    if (!fgets(line, sizeof line, f)) {
+        snprintf(err, errlen, "%s: empty file (expected a header row)", path);
+        fclose(f);
+        return -1;
+    }
+    char *names[MAX_COLS];
+    int nc = split(line, names, MAX_COLS);
+    const char *want[6] = {cols->time,     cols->position, cols->velocity,
+                           cols->pressure, cols->tension,  cols->p_ref};
+    const char *what[6] = {"time", "position", "velocity", "pressure", "tension", "p_ref"};
+    int idx[6];
+    for (int k = 0; k < 6; k++) {
+        idx[k] = find_col(names, nc, want[k]);
+        bool optional = k == 2 || k == 5;
+        if (idx[k] == -2 && !optional) {
+            snprintf(err, errlen, "%s: no %s column '%s' in the header", path, what[k], want[k]);
+            fclose(f);
+            return -1;
+        }
+        if (idx[k] == -2)
+            idx[k] = -1;
+    }
+    if (idx[1] < 0 && idx[2] < 0) {
+        snprintf(err, errlen, "%s: needs a position or a velocity column", path);
+        fclose(f);
+        return -1;
+    }
+    double sc[6] = {1.0, INCH, INCH, PSI, LBF, PSI};
+    if (cols->si)
+        for (int k = 0; k < 6; k++)
+            sc[k] = 1.0;
+    size_t cap = 4096;
+    int n = 0;
+    double *a[6];
+    for (int k = 0; k < 6; k++)
+        a[k] = malloc(cap * sizeof(double));
+    int lineno = 1, rc = 0;
+    while (fgets(line, sizeof line, f)) {
+        lineno++;
+        char *fl[MAX_COLS];
+        int nf = split(line, fl, MAX_COLS);
+        if (nf == 1 && fl[0][0] == '\0')
+            continue;
+        if ((size_t)n == cap) {
+            cap *= 2;
+            for (int k = 0; k < 6; k++)
+                a[k] = realloc(a[k], cap * sizeof(double));
+        }
+        for (int k = 0; k < 6; k++) {
+            if (idx[k] < 0) {
+                a[k][n] = 0.0;
+                continue;
+            }
+            if (idx[k] >= nf) {
+                snprintf(err, errlen, "%s:%d: %d fields, the %s column is number %d", path, lineno,
+                         nf, what[k], idx[k] + 1);
+                rc = -1;
+                goto done;
+            }
+            char *end;
+            double v = strtod(fl[idx[k]], &end);
+            if (end == fl[idx[k]] || !isfinite(v)) {
+                snprintf(err, errlen, "%s:%d: %s '%s' is not a number", path, lineno, what[k],
+                         fl[idx[k]]);
+                rc = -1;
+                goto done;
+            }
+            a[k][n] = v * sc[k];
+        }
+        if (n > 0 && !(a[0][n] > a[0][n - 1])) {
+            snprintf(err, errlen, "%s:%d: time %g does not increase", path, lineno, a[0][n]);
+            rc = -1;
+            goto done;
+        }
+        n++;
+    }
+    if (n < 100) {
+        snprintf(err, errlen, "%s: %d rows; a log of motion needs more", path, n);
+        rc = -1;
+    }
+done:
+    fclose(f);
+    log->n = n;
+    log->t = a[0];
+    log->x = a[1];
+    log->p = a[3];
+    log->tn = a[4];
+    log->pref = a[5];
+    log->has_pref = idx[5] >= 0;
+    log->has_v = idx[2] >= 0;
+    if (log->has_v)
+        log->v = a[2];
+    else
+        free(a[2]);
+    if (rc != 0)
+        id_free(log);
+    return rc;
+}
+
+/* The slope of a least-squares line through y over DIFF_WINDOW_S centred on each sample: a
+ * derivative with the noise of every sample in the window averaged (a plain difference of the
+ * end points leaves enough noise on a 100 Hz position to bias a regression on it). Running
+ * sums, with time taken from the window's centre to keep them well conditioned. */
+static void differentiate(const double *t, const double *y, int n, double *dy)
+{
+    int lo = 0, hi = -1;
+    double st = 0, sy = 0, stt = 0, sty = 0, t0 = n ? t[0] : 0.0;
+    for (int i = 0; i < n; i++) {
+        if (i % 4096 == 0) {
+            /* re-centre the sums now and then */
+            t0 = t[i];
+            st = sy = stt = sty = 0;
+            for (int j = lo; j <= hi; j++) {
+                double tj = t[j] - t0;
+                st += tj;
+                sy += y[j];
+                stt += tj * tj;
+                sty += tj * y[j];
+            }
+        }
+        while (hi + 1 < n && t[hi + 1] - t[i] <= 0.5 * DIFF_WINDOW_S) {
+            hi++;
+            double tj = t[hi] - t0;
+            st += tj;
+            sy += y[hi];
+            stt += tj * tj;
+            sty += tj * y[hi];
+        }
+        while (lo < hi && t[i] - t[lo] > 0.5 * DIFF_WINDOW_S) {
+            double tj = t[lo] - t0;
+            st -= tj;
+            sy -= y[lo];
+            stt -= tj * tj;
+            sty -= tj * y[lo];
+            lo++;
+        }
+        double m = (double)(hi - lo + 1);
+        double den = m * stt - st * st;
+        dy[i] = m > 2 && den > 0.0 ? (m * sty - st * sy) / den : 0.0;
+    }
+}
+
+struct fit {
+    double sx, sy, sxx, sxy, syy;
+    long n;
+};
+
+static void fit_add(struct fit *f, double x, double y)
+{
+    f->sx += x;
+    f->sy += y;
+    f->sxx += x * x;
+    f->sxy += x * y;
+    f->syy += y * y;
+    f->n++;
+}
+
+/* y = a + b x, with standard errors. */
+static int fit_solve(const struct fit *f, double *a, double *b, double *se_a, double *se_b)
+{
+    double n = (double)f->n;
+    double den = n * f->sxx - f->sx * f->sx;
+    if (f->n < 10 || den <= 0.0)
+        return -1;
+    *b = (n * f->sxy - f->sx * f->sy) / den;
+    *a = (f->sy - *b * f->sx) / n;
+    double sse = f->syy - *a * f->sy - *b * f->sxy;
+    double s2 = sse > 0.0 ? sse / (n - 2.0) : 0.0;
+    *se_b = sqrt(s2 * n / den);
+    *se_a = sqrt(s2 * f->sxx / den);
+    return 0;
+}
+
+struct events {
+    double sum, sum2;
+    int n;
+};
+
+static void ev_add(struct events *e, double v)
+{
+    e->sum += v;
+    e->sum2 += v * v;
+    e->n++;
+}
+
+int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
+                struct id_result *r, char *err, size_t errlen)
+{
+    const struct plant_params *p = &cfg->plant;
+    struct fit up = {0}, dn = {0};
+    struct events eu = {0}, ed = {0};
+    for (int L = 0; L < n_logs; L++) {
+        struct id_log *g = &logs[L];
+        int n = g->n;
+        if (!g->has_v) {
+            g->v = malloc((size_t)n * sizeof(double));
+            differentiate(g->t, g->x, n, g->v);
+        }
+        double *acc = malloc((size_t)n * sizeof(double));
+        double *force = malloc((size_t)n * sizeof(double));
+        double *smooth = malloc((size_t)n * sizeof(double));
+        differentiate(g->t, g->v, n, acc);
+        for (int i = 0; i < n; i++)
+            force[i] = g->p[i] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - p->n_spans * g->tn[i] -
+                       p->m_c_kg * acc[i];
+        /* Moving average of the force over SMOOTH_S, for the breakaway. */
+        double run = 0.0;
+        int lo = 0;
+        for (int i = 0; i < n; i++) {
+            run += force[i];
+            while (g->t[i] - g->t[lo] > SMOOTH_S) {
+                run -= force[lo];
+                lo++;
+            }
+            smooth[i] = run / (i - lo + 1);
+        }
+        /* Sliding samples, away from the transients after each start. */
+        double t_start = -1e9;
+        int prev_dir = 0;
+        double t_rest = -1e9; /* last time seen at rest */
+        for (int i = 0; i < n; i++) {
+            double v = g->v[i];
+            int dir = v > MOVING_V ? 1 : (v < -MOVING_V ? -1 : 0);
+            if (fabs(v) < REST_V)
+                t_rest = g->t[i];
+            if (dir != 0 && dir != prev_dir) {
+                t_start = g->t[i];
+                /* A start of motion: the breakaway is the extreme of the force from the last
+                 * rest until the motion is under way. */
+                double lo_t = t_rest - 0.3, hi_t = g->t[i] + 0.05;
+                double ext = dir > 0 ? -INFINITY : INFINITY;
+                for (int j = i; j >= 0 && g->t[j] >= lo_t; j--)
+                    ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
+                for (int j = i + 1; j < n && g->t[j] <= hi_t; j++)
+                    ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
+                if (isfinite(ext)) {
+                    if (dir > 0)
+                        ev_add(&eu, ext);
+                    else
+                        ev_add(&ed, -ext);
+                }
+            }
+            if (dir != 0)
+                prev_dir = dir;
+            if (dir == 0 || g->t[i] - t_start < SETTLE_S)
+                continue;
+            if (dir > 0)
+                fit_add(&up, v, force[i]);
+            else
+                fit_add(&dn, -v, -force[i]);
+        }
+        free(acc);
+        free(force);
+        free(smooth);
+    }
+    memset(r, 0, sizeof *r);
+    if (fit_solve(&up, &r->up.coulomb_n, &r->up.viscous_nspm, &r->up.coulomb_se,
+                  &r->up.viscous_se) != 0 ||
+        fit_solve(&dn, &r->down.coulomb_n, &r->down.viscous_nspm, &r->down.coulomb_se,
+                  &r->down.viscous_se) != 0) {
+        snprintf(err, errlen,
+                 "identify: not enough sliding both ways (%ld samples up, %ld down above %.1f "
+                 "in/s); log a roll change",
+                 up.n, dn.n, MOVING_V / INCH);
+        return -1;
+    }
+    r->up.samples = up.n;
+    r->down.samples = dn.n;
+    struct events *ev[2] = {&eu, &ed};
+    struct id_dir *d[2] = {&r->up, &r->down};
+    for (int k = 0; k < 2; k++) {
+        d[k]->events = ev[k]->n;
+        if (ev[k]->n == 0) {
+            d[k]->static_n = d[k]->coulomb_n;
+            d[k]->static_se = NAN;
+            continue;
+        }
+        double m = ev[k]->sum / ev[k]->n;
+        double var = ev[k]->n > 1 ? (ev[k]->sum2 - ev[k]->n * m * m) / (ev[k]->n - 1) : 0.0;
+        d[k]->static_n = m;
+        d[k]->static_se = ev[k]->n > 1 ? sqrt(fmax(var, 0.0) / ev[k]->n) : NAN;
+    }
+    return 0;
+}
+
+void id_print(const struct id_result *r, FILE *out)
+{
+    const struct id_dir *d[2] = {&r->up, &r->down};
+    const char *name[2] = {"up", "down"};
+    fprintf(out, "friction identified from the force balance P A - M g - N t - M a:\n");
+    for (int k = 0; k < 2; k++) {
+        fprintf(out, "  %-4s Coulomb   %9.0f lbf     +- %6.0f  (%ld sliding samples)\n", name[k],
+                d[k]->coulomb_n / LBF, d[k]->coulomb_se / LBF, d[k]->samples);
+        fprintf(out, "       viscous   %9.1f lbf*s/in +- %6.1f\n", d[k]->viscous_nspm * INCH / LBF,
+                d[k]->viscous_se * INCH / LBF);
+        if (d[k]->events > 0)
+            fprintf(out, "       breakaway %9.0f lbf     +- %6.0f  (%d starts; %.3f x Coulomb)\n",
+                    d[k]->static_n / LBF, isnan(d[k]->static_se) ? 0.0 : d[k]->static_se / LBF,
+                    d[k]->events, d[k]->static_n / d[k]->coulomb_n);
+        else
+            fprintf(out, "       breakaway  (no start of motion in the logs)\n");
+    }
+}
+
+int id_write_config(const struct id_result *r, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+        return -1;
+    }
+    double ru = r->up.static_n / r->up.coulomb_n, rd = r->down.static_n / r->down.coulomb_n;
+    fprintf(f,
+            "; friction compensation identified by accumctl identify\n[comp]\n"
+            "coulomb_up = %.1f lbf\nviscous_up = %.2f lbf*s/in\nstatic_ratio_up = %.4f\n"
+            "coulomb_down = %.1f lbf\nviscous_down = %.2f lbf*s/in\nstatic_ratio_down = %.4f\n",
+            r->up.coulomb_n / LBF, fmax(r->up.viscous_nspm, 0.0) * INCH / LBF,
+            ru < 1.0 ? 1.0 : (ru > 3.0 ? 3.0 : ru), r->down.coulomb_n / LBF,
+            fmax(r->down.viscous_nspm, 0.0) * INCH / LBF, rd < 1.0 ? 1.0 : (rd > 3.0 ? 3.0 : rd));
+    if (fclose(f) != 0) {
+        snprintf(err, errlen, "%s: write failed", path);
+        return -1;
+    }
+    return 0;
+}
+
+int id_boost_sweep(struct id_log *logs, int n_logs, struct boost_sweep *out, char *err,
+                   size_t errlen)
+{
+    if (n_logs < 2 || n_logs > 16) {
+        snprintf(err, errlen, "identify --boost-sweep: needs 2..16 logs, got %d", n_logs);
+        return -1;
+    }
+    out->n = n_logs;
+    struct fit f = {0};
+    for (int L = 0; L < n_logs; L++) {
+        struct id_log *g = &logs[L];
+        if (!g->has_pref) {
+            snprintf(err, errlen, "identify --boost-sweep: log %d has no pressure reference column",
+                     L + 1);
+            return -1;
+        }
+        if (!g->has_v) {
+            g->v = malloc((size_t)g->n * sizeof(double));
+            differentiate(g->t, g->x, g->n, g->v);
+        }
+        double vmax = 0.0;
+        for (int i = 0; i < g->n; i++)
+            vmax = fmax(vmax, g->v[i]);
+        if (vmax < MOVING_V) {
+            snprintf(err, errlen, "identify --boost-sweep: log %d has no upward motion", L + 1);
+            return -1;
+        }
+        /* Before motion: until a second before the carriage first clearly moves; the steady
+         * rise: above 90 % of its top speed. */
+        double s0 = 0, sp0 = 0, s1 = 0, sp1 = 0;
+        long n0 = 0, n1 = 0;
+        double t_move = g->t[g->n - 1];
+        for (int i = 0; i < g->n; i++)
+            if (fabs(g->v[i]) > MOVING_V) {
+                t_move = g->t[i];
+                break;
+            }
+        for (int i = 0; i < g->n; i++) {
+            if (g->t[i] < t_move - 1.0) {
+                s0 += g->tn[i];
+                sp0 += g->pref[i];
+                n0++;
+            } else if (g->v[i] > 0.9 * vmax) {
+                s1 += g->tn[i];
+                sp1 += g->pref[i];
+                n1++;
+            }
+        }
+        if (n0 < 10 || n1 < 10) {
+            snprintf(err, errlen, "identify --boost-sweep: log %d needs rest before the rise",
+                     L + 1);
+            return -1;
+        }
+        out->boost_pa[L] = sp1 / n1 - sp0 / n0;
+        out->dt_n[L] = s1 / n1 - s0 / n0;
+        fit_add(&f, out->boost_pa[L], out->dt_n[L]);
+    }
+    double n = (double)f.n, den = n * f.sxx - f.sx * f.sx;
+    if (den <= 0.0) {
+        snprintf(err, errlen, "identify --boost-sweep: the logs need different boosts");
+        return -1;
+    }
+    double b = (n * f.sxy - f.sx * f.sy) / den;
+    double a = (f.sy - b * f.sx) / n;
+    out->slope_n_per_pa = b;
+    out->zero_boost_pa = -a / b;
+    return 0;
+}

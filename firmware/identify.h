@@ -1,0 +1,77 @@
+/* identify.h - friction identification from logs of carriage motion (`accumctl identify`).
+ *
+ * From the force balance of the carriage, eq. (15), with measured quantities only:
+ *     F_f = P_c A_cyl - M_c g - N t - M_c a
+ * (pressure and tension from their transducers, velocity and acceleration differentiated from
+ * the carriage position), the sliding friction is fitted per direction by least squares as
+ * F_c + F_v |v| (Coulomb and viscous, with their standard errors), and the breakaway force as
+ * the extreme of F_f around each start of motion (mean and standard error over the starts).
+ * The boost sweep: from logs of the paper's practice at several boosts, the load-cell change
+ * during the steady rise against the boost, fitted by a line, gives the boost that zeroes it. */
+#ifndef IDENTIFY_H
+#define IDENTIFY_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdio.h>
+
+#include "params.h"
+
+/* Which CSV columns hold what. Defaults are the names of accumctl's own log, in its units
+ * (s, in, psi, lbf); with si = true the columns are in s, m, Pa, N. */
+struct id_columns {
+    const char *time;
+    const char *position;
+    const char *velocity; /* NULL or "": differentiate the position */
+    const char *pressure;
+    const char *tension;
+    const char *p_ref; /* boost sweep only */
+    bool si;
+};
+
+void id_columns_default(struct id_columns *c);
+
+struct id_log {
+    int n;
+    double *t, *x, *v, *p, *tn, *pref; /* SI; v is NULL until computed */
+    bool has_v, has_pref;
+};
+
+/* Loads a CSV with a header row. Returns 0, or -1 with a message naming the file, the line and
+ * the column. */
+int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *log, char *err,
+                size_t errlen);
+void id_free(struct id_log *log);
+
+struct id_dir {
+    double coulomb_n, coulomb_se;
+    double viscous_nspm, viscous_se;
+    double static_n, static_se;
+    long samples;
+    int events;
+};
+
+struct id_result {
+    struct id_dir up, down;
+};
+
+/* Fits the friction from the logs, using the geometry of cfg (N, M_c, A_cyl). */
+int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
+                struct id_result *r, char *err, size_t errlen);
+
+void id_print(const struct id_result *r, FILE *out);
+
+/* Writes the compensation parameters (comp.*) as an INI file accumctl reads with --config. */
+int id_write_config(const struct id_result *r, const char *path, char *err, size_t errlen);
+
+struct boost_sweep {
+    int n;
+    double boost_pa[16], dt_n[16];
+    double zero_boost_pa, slope_n_per_pa;
+};
+
+/* Boost sweep over logs of the paper's practice. */
+int id_boost_sweep(struct id_log *logs, int n_logs, struct boost_sweep *out, char *err,
+                   size_t errlen);
+
+#endif

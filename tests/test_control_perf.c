@@ -1,0 +1,123 @@
+/* Control performance, as bounds on closed-loop results (not timings): the full strategy's
+ * peak on the nominal roll change below 2 %; full better than pid better than paper; the
+ * adaptive estimates converging on a 30 % friction mismatch; and gain scheduling and the
+ * square-root linearisation each measurably helping. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+
+#include "params.h"
+#include "sim.h"
+
+static int run(const char *const *sets, struct sim_summary *s)
+{
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    for (int i = 0; sets && sets[i]; i++)
+        if (param_set_assignment(&c, sets[i], err, sizeof err) != 0)
+            goto bad;
+    if (config_finalize(&c, err, sizeof err) != 0)
+        goto bad;
+    struct sim_outputs o = {0};
+    if (sim_run(&c, &o, s, err, sizeof err) != 0)
+        goto bad;
+    return 0;
+bad:
+    fprintf(stderr, "%s\n", err);
+    return -1;
+}
+
+static void test_full_below_two_percent(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    assert_int_equal(run(NULL, &s), 0);
+    printf("# full, nominal: peak %.1f lbf (%.2f %%), RMS %.2f lbf (%.3f %%), steady %.2f lbf\n",
+           s.peak_dev_lbf, s.peak_dev_pct, s.rms_dev_lbf, s.rms_dev_pct, s.steady_rms_lbf);
+    assert_true(s.peak_dev_pct < 2.0);
+    assert_true(s.rms_dev_pct < 0.3);
+    assert_true(s.steady_rms_lbf < 2.0); /* within the load cell's noise */
+}
+
+static void test_full_beats_pid_beats_paper(void **st)
+{
+    (void)st;
+    struct sim_summary f, p, pa;
+    assert_int_equal(run((const char *[]){"strategy=full", NULL}, &f), 0);
+    assert_int_equal(run((const char *[]){"strategy=pid", NULL}, &p), 0);
+    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, &pa), 0);
+    printf("# peak: full %.1f, pid %.1f, paper %.1f lbf\n", f.peak_dev_lbf, p.peak_dev_lbf,
+           pa.peak_dev_lbf);
+    assert_true(f.peak_dev_lbf < p.peak_dev_lbf && p.peak_dev_lbf < pa.peak_dev_lbf);
+    assert_true(f.rms_dev_lbf < p.rms_dev_lbf && p.rms_dev_lbf < pa.rms_dev_lbf);
+    assert_true(pa.peak_dev_lbf / f.peak_dev_lbf >= 15.0);
+}
+
+/* The plant's friction 30 % off, not told to the controller: the estimates move to it, and the
+ * second roll change is far better than the first. */
+static void test_adaptation_converges(void **st)
+{
+    (void)st;
+    const double scale[2] = {0.7, 1.3};
+    for (int k = 0; k < 2; k++) {
+        char s1[64];
+        snprintf(s1, sizeof s1, "friction.scale=%g", scale[k]);
+        struct sim_summary s;
+        assert_int_equal(run((const char *[]){s1, "profile.count=2", NULL}, &s), 0);
+        /* What the plant has at the speeds the estimate learns at: Coulomb plus the viscous
+         * part the estimate lacks (the controller keeps its own viscous term). */
+        double v_up = 3.3, v_dn = 150.0 * 12.0 / 60.0 / 34.0; /* in/s */
+        double true_up = 10900 * scale[k] + 150 * (scale[k] - 1.0) * v_up;
+        double true_dn = 800 * scale[k] + 100 * (scale[k] - 1.0) * v_dn;
+        printf("# friction x%.1f: estimate up %.0f (true %.0f, start 10900), down %.0f (true %.0f, "
+               "start 800); peaks %.1f then %.1f lbf\n",
+               scale[k], s.fc_up_est_lbf, true_up, s.fc_down_est_lbf, true_dn, s.rc_peak_lbf[0],
+               s.rc_peak_lbf[1]);
+        assert_true(fabs(s.fc_up_est_lbf - true_up) < 0.05 * true_up);
+        assert_true(fabs(s.fc_down_est_lbf - true_dn) < 0.10 * true_dn);
+        assert_true(s.rc_peak_lbf[1] < 0.5 * s.rc_peak_lbf[0]);
+        assert_true(s.rc_peak_lbf[1] < 26.0); /* 1.5 x the nominal ~17 lbf */
+    }
+    /* Without adaptation the second roll change is no better. */
+    struct sim_summary n;
+    assert_int_equal(run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0",
+                                          NULL},
+                         &n),
+                     0);
+    assert_true(n.rc_peak_lbf[1] > 2.0 * 26.0);
+}
+
+static void test_scheduling_and_linearisation_help(void **st)
+{
+    (void)st;
+    struct sim_summary all, no_sched, no_lin;
+    assert_int_equal(run(NULL, &all), 0);
+    assert_int_equal(run((const char *[]){"comp.sched=0", NULL}, &no_sched), 0);
+    assert_int_equal(run((const char *[]){"comp.lin=0", NULL}, &no_lin), 0);
+    printf("# peak / RMS: all %.1f / %.2f, no scheduling %.1f / %.2f, no linearisation %.1f / "
+           "%.2f lbf\n",
+           all.peak_dev_lbf, all.rms_dev_lbf, no_sched.peak_dev_lbf, no_sched.rms_dev_lbf,
+           no_lin.peak_dev_lbf, no_lin.rms_dev_lbf);
+    /* Each measurably helps: at least 10 % on peak or RMS. */
+    assert_true(no_sched.peak_dev_lbf > 1.1 * all.peak_dev_lbf ||
+                no_sched.rms_dev_lbf > 1.1 * all.rms_dev_lbf);
+    assert_true(no_lin.peak_dev_lbf > 1.1 * all.peak_dev_lbf ||
+                no_lin.rms_dev_lbf > 1.1 * all.rms_dev_lbf);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_full_below_two_percent),
+        cmocka_unit_test(test_full_beats_pid_beats_paper),
+        cmocka_unit_test(test_adaptation_converges),
+        cmocka_unit_test(test_scheduling_and_linearisation_help),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
