@@ -1,12 +1,16 @@
 /* main.c - accumctl: one program, subcommands. Exit status: 0 ok, 1 runtime failure,
  * 2 bad usage or a bad parameter (the message names the parameter and its limit). */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "params.h"
 #include "identify.h"
+#include "hal_sim.h"
 #include "paper.h"
+#include "pid.h"
+#include "tune.h"
 #include "sim.h"
 
 #define MAX_SETS 256
@@ -25,6 +29,7 @@ static void usage(FILE *out)
             "           own; Table I by simulation; plots into --out DIR (default out/paper)\n"
             "  identify friction (Coulomb, viscous, breakaway, up and down) from logs of carriage\n"
             "           motion; --boost-sweep: the boost that zeroes the load-cell change\n"
+            "  tune     relay auto-tune of the pressure loop, then the tension loop\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -374,6 +379,118 @@ static int cmd_identify(int argc, char **argv)
     return rc;
 }
 
+static int cmd_tune(int argc, char **argv)
+{
+    const char *write = NULL;
+    bool tension = true;
+    char *rest[MAX_SETS * 2 + 4];
+    int n = 0;
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        const char *a = argv[i];
+        if (i >= 2 && (!strcmp(a, "--help") || !strcmp(a, "-h"))) {
+            printf(
+                "usage: accumctl tune [--preset NAME] [--config FILE] [--set name=value]...\n"
+                "                     [--loop pressure|both] [--write FILE]\n"
+                "\n"
+                "Relay auto-tune (Astrom-Hagglund) against the bound backend (here the\n"
+                "simulated plant): the pressure loop with the carriage at rest, then the tension\n"
+                "loop while the carriage rises steadily. Prints the ultimate gain and period\n"
+                "measured, the gains suggested and the step overshoot they promise; --write\n"
+                "FILE writes them for --config. Refuses at an end stop or with the pressure\n"
+                "outside p_ref_min .. p_ref_max.\n");
+            return 0;
+        }
+        if (i >= 2 && (!strcmp(a, "--write") || !strcmp(a, "--loop"))) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--write"))
+                write = v;
+            else if (!strcmp(v, "pressure"))
+                tension = false;
+            else if (!strcmp(v, "both"))
+                tension = true;
+            else {
+                fprintf(stderr, "accumctl: --loop %s: not one of pressure, both\n", v);
+                return 2;
+            }
+            continue;
+        }
+        rest[n++] = argv[i];
+    }
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(n, rest, &c, 0);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    /* The sim backend: the line at rest for the pressure loop, then the exit slowed so the
+     * carriage rises steadily for the tension loop. */
+    struct profile pr;
+    char err[512];
+    if (profile_slow_exit(cfg.rc.v_process_mps, cfg.sim.step_slowdown_mps, 4.0, 2.0, 120.0, &pr,
+                          err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 2;
+    }
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    if (!hs) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 2;
+    }
+    struct hal h;
+    hal_sim_bind(hs, &h);
+    struct tune_opts o;
+    tune_opts_default(&o);
+    struct tune_result r;
+    rc = 0;
+    if (tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        rc = 1;
+    } else if (tension) {
+        /* Hold the pressure with the new gains until the carriage rises steadily. */
+        struct pid_coef pc = {
+            .kp = r.kp, .ki = r.ki, .out_min = -1.0, .out_max = 1.0, .t_track_s = 0.05};
+        struct pid_state ps;
+        pid_reset(&ps);
+        uint64_t next = h.clock.ops->now_ns(h.clock.be);
+        uint64_t period = (uint64_t)llround(cfg.hal.tick_s * 1e9);
+        uint64_t until = (uint64_t)llround(12.0 * 1e9);
+        struct hal_sample p, sp;
+        h.valve.ops->read_actual(h.valve.be, &sp);
+        double u = sp.value;
+        while (next < until) {
+            next += period;
+            h.clock.ops->wait_until(h.clock.be, next);
+            h.pressure.ops->read(h.pressure.be, &p);
+            u = pid_step(&pc, &ps, cfg.hal.tick_s, r.p0_pa, p.value, 0.0, true, u);
+            h.valve.ops->write(h.valve.be, u);
+        }
+        if (tune_tension(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            rc = 1;
+        }
+    }
+    if (r.ku > 0.0)
+        tune_print(&r, stdout);
+    if (rc == 0 && write) {
+        if (tune_write_config(&r, write, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            rc = 1;
+        } else {
+            printf("gains written to %s (use: --config %s)\n", write, write);
+        }
+    }
+    hal_sim_destroy(hs);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -389,6 +506,8 @@ int main(int argc, char **argv)
         return cmd_paper(argc, argv);
     if (!strcmp(cmd, "identify"))
         return cmd_identify(argc, argv);
+    if (!strcmp(cmd, "tune"))
+        return cmd_tune(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -82,9 +82,9 @@ const struct param_def param_table[] = {
          "tension loop anti-windup tracking time (back-calculation; 0 = conditional "
          "integration)"),
     /* --- pressure loop --- */
-    REAL("pid.kp", ctl.pressure.kp, 0.003, 0, 0.1, Q_PGAIN_P, "1/psi", LIVE,
-         "pressure loop proportional gain, spool fraction per psi"),
-    REAL("pid.ki", ctl.pressure.ki, 0.03, 0, 10, Q_PGAIN_I, "1/(psi*s)", LIVE,
+    REAL("pid.kp", ctl.pressure.kp, 0.0022, 0, 0.1, Q_PGAIN_P, "1/psi", LIVE,
+         "pressure loop proportional gain, spool fraction per psi (from accumctl tune)"),
+    REAL("pid.ki", ctl.pressure.ki, 0.0102, 0, 10, Q_PGAIN_I, "1/(psi*s)", LIVE,
          "pressure loop integral gain"),
     REAL("pid.kd", ctl.pressure.kd, 0, 0, 0.01, Q_PGAIN_D, "s/psi", LIVE,
          "pressure loop derivative gain (on measurement)"),

@@ -1,0 +1,347 @@
+/* tune.c - see tune.h. */
+#include "tune.h"
+
+#include <errno.h>
+#include <math.h>
+#include <string.h>
+
+#include "pid.h"
+
+#define PSI            6894.757293168
+#define LBF            4.4482216152605
+#define INCH           0.0254
+#define DISCARD_CYCLES 2
+#define MEASURE_CYCLES 6
+
+void tune_opts_default(struct tune_opts *o)
+{
+    o->relay_spool = 0.03;
+    o->hyst_pa = 1.5 * PSI;
+    o->max_dev_pa = 60.0 * PSI;
+    o->relay_pa = 8.0 * PSI;
+    o->hyst_t_n = 4.0 * LBF;
+    o->phase_margin_deg = 60.0;
+    o->t_max_s = 20.0;
+}
+
+double tune_model_overshoot(double k, double tau_s, double kp, double ki)
+{
+    /* Euler at tau/200 with the delay as a ring of past commands. */
+    enum { N = 200 };
+    double ring[N];
+    for (int i = 0; i < N; i++)
+        ring[i] = 0.0;
+    double dt = tau_s / N, y = 0.0, integ = 0.0, ymax = 0.0;
+    double t_end = 60.0 * tau_s + (ki > 0.0 ? 20.0 * kp / ki : 0.0);
+    long steps = (long)(t_end / dt);
+    for (long i = 0; i < steps; i++) {
+        double e = 1.0 - y;
+        integ += ki * e * dt;
+        double u = kp * e + integ;
+        int slot = (int)(i % N);
+        double u_delayed = ring[slot];
+        ring[slot] = u;
+        y += k * u_delayed * dt;
+        if (y > ymax)
+            ymax = y;
+    }
+    return ymax > 1.0 ? 100.0 * (ymax - 1.0) : 0.0;
+}
+
+/* One loop period on the HAL clock, and what the sensors say then. */
+struct snap {
+    double p, x, t, v_p, v_e, spool;
+    bool p_ok, x_ok, t_ok;
+};
+
+static int tick(struct hal *h, uint64_t *next, uint64_t period_ns, struct snap *s)
+{
+    *next += period_ns;
+    if (h->clock.ops->wait_until(h->clock.be, *next) != 0)
+        return -1;
+    struct hal_sample p, x, t, sp;
+    struct hal_line_speeds ls;
+    h->pressure.ops->read(h->pressure.be, &p);
+    h->position.ops->read(h->position.be, &x);
+    h->load_cell.ops->read(h->load_cell.be, &t);
+    h->speeds.ops->read(h->speeds.be, &ls);
+    h->valve.ops->read_actual(h->valve.be, &sp);
+    s->p = p.value;
+    s->p_ok = p.status == HAL_OK;
+    s->x = x.value;
+    s->x_ok = x.status == HAL_OK;
+    s->t = t.value;
+    s->t_ok = t.status == HAL_OK;
+    s->v_p = ls.v_p.value;
+    s->v_e = ls.v_e.value;
+    s->spool = sp.status == HAL_OK ? sp.value : 0.0;
+    return 0;
+}
+
+/* The relay cycle: upward switches of the relay mark the periods; the measured variable's
+ * extremes between them the amplitude. */
+struct cycle {
+    double t_switch[DISCARD_CYCLES + MEASURE_CYCLES + 2];
+    int n_switch;
+    double ymin, ymax, amp_sum;
+    int n_amp;
+};
+
+static void cycle_sample(struct cycle *c, double y)
+{
+    if (y < c->ymin)
+        c->ymin = y;
+    if (y > c->ymax)
+        c->ymax = y;
+}
+
+static bool cycle_switch_up(struct cycle *c, double t)
+{
+    if (c->n_switch > 0 && c->n_switch > DISCARD_CYCLES) {
+        c->amp_sum += 0.5 * (c->ymax - c->ymin);
+        c->n_amp++;
+    }
+    if (c->n_switch < (int)(sizeof c->t_switch / sizeof c->t_switch[0]))
+        c->t_switch[c->n_switch++] = t;
+    c->ymin = INFINITY;
+    c->ymax = -INFINITY;
+    return c->n_switch >= DISCARD_CYCLES + MEASURE_CYCLES + 1;
+}
+
+static double cycle_period(const struct cycle *c)
+{
+    int a = DISCARD_CYCLES, b = c->n_switch - 1;
+    return (c->t_switch[b] - c->t_switch[a]) / (b - a);
+}
+
+int tune_pressure(struct hal *h, double period_s, const struct accum_config *cfg,
+                  const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen)
+{
+    memset(r, 0, sizeof *r);
+    uint64_t period_ns = (uint64_t)llround(period_s * 1e9);
+    uint64_t next = h->clock.ops->now_ns(h->clock.be);
+    struct snap s;
+    if (tick(h, &next, period_ns, &s) != 0)
+        goto clock;
+    const double margin = 0.5 * INCH;
+    if (!s.x_ok || !s.p_ok) {
+        snprintf(err, errlen, "tune: refused: the position and pressure must be readable");
+        return -1;
+    }
+    if (s.x < margin || s.x > cfg->plant.travel_m - margin) {
+        snprintf(err, errlen,
+                 "tune: refused: the carriage is at an end stop (x_c = %.2f in; needs %.1f .. %.1f "
+                 "in)",
+                 s.x / INCH, margin / INCH, (cfg->plant.travel_m - margin) / INCH);
+        return -1;
+    }
+    if (s.p < cfg->ctl.p_ref_min_pa || s.p > cfg->ctl.p_ref_max_pa) {
+        snprintf(err, errlen,
+                 "tune: refused: the pressure %.1f psi is outside p_ref_min .. p_ref_max = %.0f .. "
+                 "%.0f psi",
+                 s.p / PSI, cfg->ctl.p_ref_min_pa / PSI, cfg->ctl.p_ref_max_pa / PSI);
+        return -1;
+    }
+    /* Hold the spool where it is and take the pressure it holds. */
+    double u0 = s.spool, p0 = 0.0;
+    int n0 = (int)(0.2 / period_s);
+    for (int i = 0; i < n0; i++) {
+        h->valve.ops->write(h->valve.be, u0);
+        if (tick(h, &next, period_ns, &s) != 0)
+            goto clock;
+        p0 += s.p / n0;
+    }
+    r->p0_pa = p0;
+    r->x_c_m = s.x;
+    r->u0 = u0;
+    struct cycle c = {.ymin = INFINITY, .ymax = -INFINITY};
+    double u = u0 + o->relay_spool;
+    long n_max = (long)(o->t_max_s / period_s);
+    bool done = false;
+    for (long i = 0; i < n_max && !done; i++) {
+        h->valve.ops->write(h->valve.be, u);
+        if (tick(h, &next, period_ns, &s) != 0)
+            goto clock;
+        if (fabs(s.p - p0) > o->max_dev_pa) {
+            h->valve.ops->write(h->valve.be, u0);
+            snprintf(err, errlen,
+                     "tune: aborted: the pressure moved %.1f psi from %.1f psi (limit %.0f psi); "
+                     "lower the relay amplitude",
+                     (s.p - p0) / PSI, p0 / PSI, o->max_dev_pa / PSI);
+            return -1;
+        }
+        cycle_sample(&c, s.p);
+        double e = p0 - s.p;
+        if (e > o->hyst_pa && u < u0) {
+            u = u0 + o->relay_spool;
+            done = cycle_switch_up(&c, (double)i * period_s);
+        } else if (e < -o->hyst_pa && u > u0) {
+            u = u0 - o->relay_spool;
+        }
+    }
+    h->valve.ops->write(h->valve.be, u0);
+    if (!done) {
+        snprintf(err, errlen, "tune: no steady relay cycle within %.0f s (%d switches)", o->t_max_s,
+                 c.n_switch);
+        return -1;
+    }
+    r->tu_s = cycle_period(&c);
+    r->amp_pa = c.amp_sum / c.n_amp;
+    r->cycles = c.n_amp;
+    if (r->amp_pa <= o->hyst_pa) {
+        snprintf(err, errlen, "tune: the cycle (%.2f psi) is inside the hysteresis (%.2f psi)",
+                 r->amp_pa / PSI, o->hyst_pa / PSI);
+        return -1;
+    }
+    r->ku = 4.0 * o->relay_spool / (M_PI * sqrt(r->amp_pa * r->amp_pa - o->hyst_pa * o->hyst_pa));
+    r->tau_s = r->tu_s / 4.0;
+    r->k_model = M_PI / (2.0 * r->ku * r->tau_s);
+    /* PI: the crossover where the phase margin is the one asked for, the integral corner a
+     * decade below (it costs atan(0.1) of phase). */
+    double pm = o->phase_margin_deg * M_PI / 180.0;
+    double wc = (0.5 * M_PI - pm - atan(0.1)) / r->tau_s;
+    if (wc <= 0.0) {
+        snprintf(err, errlen, "tune: a phase margin of %.0f deg cannot be had",
+                 o->phase_margin_deg);
+        return -1;
+    }
+    r->kp = wc / r->k_model;
+    r->ki = r->kp * wc / 10.0;
+    r->overshoot_pct = tune_model_overshoot(r->k_model, r->tau_s, r->kp, r->ki);
+    /* As the full strategy states them: its loop sees flow (the square root divided out, at the
+     * valve's reference drop) and scales its gains with the oil volume from pid.x_ref. */
+    const struct ctl_coef *cc = &cfg->ctl;
+    double r_up = sqrt((cc->model.p_s_pa - p0) / cc->dp_ref_pa);
+    double r_dn = sqrt((p0 - cc->model.p_r_pa) / cc->dp_ref_pa);
+    double lin = 0.5 * (r_up + r_dn);
+    double sched = ctl_gain_schedule(cc, r->x_c_m);
+    r->kp_ref = r->kp * lin / sched;
+    r->ki_ref = r->ki * lin / sched;
+    return 0;
+clock:
+    snprintf(err, errlen, "tune: the HAL clock failed");
+    return -1;
+}
+
+int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
+                 const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen)
+{
+    uint64_t period_ns = (uint64_t)llround(period_s * 1e9);
+    uint64_t next = h->clock.ops->now_ns(h->clock.be);
+    struct snap s;
+    if (tick(h, &next, period_ns, &s) != 0)
+        goto clock;
+    double v_hat = (s.v_p - s.v_e) / cfg->plant.n_spans;
+    if (fabs(v_hat) < 0.3 * INCH) {
+        snprintf(err, errlen,
+                 "tune: refused: the tension loop is tuned with the carriage moving steadily (now "
+                 "%.2f in/s; needs 0.3 in/s or more): at rest the strip does not see the pressure",
+                 v_hat / INCH);
+        return -1;
+    }
+    if (!s.t_ok) {
+        snprintf(err, errlen, "tune: refused: the load cell must be readable");
+        return -1;
+    }
+    /* The pressure loop closed on the gains just found. */
+    struct pid_coef pc = {
+        .kp = r->kp, .ki = r->ki, .out_min = -1.0, .out_max = 1.0, .t_track_s = 0.05};
+    struct pid_state ps;
+    pid_reset(&ps);
+    double p_base = s.p, t0 = 0.0;
+    int n0 = (int)(0.5 / period_s);
+    for (int i = 0; i < n0; i++) {
+        double u = pid_step(&pc, &ps, period_s, p_base, s.p, 0.0, true, s.spool);
+        h->valve.ops->write(h->valve.be, u);
+        if (tick(h, &next, period_ns, &s) != 0)
+            goto clock;
+        t0 += s.t / n0;
+    }
+    struct cycle c = {.ymin = INFINITY, .ymax = -INFINITY};
+    double sp = p_base + o->relay_pa;
+    long n_max = (long)(o->t_max_s / period_s);
+    bool done = false;
+    for (long i = 0; i < n_max && !done; i++) {
+        double u = pid_step(&pc, &ps, period_s, sp, s.p, 0.0, true, s.spool);
+        h->valve.ops->write(h->valve.be, u);
+        if (tick(h, &next, period_ns, &s) != 0)
+            goto clock;
+        if (fabs(s.t - t0) > 300.0 * LBF || fabs(s.p - p_base) > o->max_dev_pa) {
+            snprintf(err, errlen,
+                     "tune: aborted: tension %.0f lbf or pressure %.0f psi left its "
+                     "band",
+                     s.t / LBF, s.p / PSI);
+            return -1;
+        }
+        cycle_sample(&c, s.t);
+        double e = t0 - s.t;
+        if (e > o->hyst_t_n && sp < p_base) {
+            sp = p_base + o->relay_pa;
+            done = cycle_switch_up(&c, (double)i * period_s);
+        } else if (e < -o->hyst_t_n && sp > p_base) {
+            sp = p_base - o->relay_pa;
+        }
+    }
+    if (!done) {
+        snprintf(err, errlen, "tune: no steady tension relay cycle within %.0f s", o->t_max_s);
+        return -1;
+    }
+    r->tu_t_s = cycle_period(&c);
+    r->amp_t_n = c.amp_sum / c.n_amp;
+    if (r->amp_t_n <= o->hyst_t_n) {
+        snprintf(err, errlen, "tune: the tension cycle is inside the hysteresis");
+        return -1;
+    }
+    r->ku_t =
+        4.0 * o->relay_pa / (M_PI * sqrt(r->amp_t_n * r->amp_t_n - o->hyst_t_n * o->hyst_t_n));
+    r->kp_t = r->ku_t / 3.2; /* Tyreus-Luyben */
+    r->ki_t = r->kp_t / (2.2 * r->tu_t_s);
+    r->tension_done = true;
+    return 0;
+clock:
+    snprintf(err, errlen, "tune: the HAL clock failed");
+    return -1;
+}
+
+void tune_print(const struct tune_result *r, FILE *out)
+{
+    fprintf(out, "pressure loop (relay at %.1f psi, carriage at %.1f in, spool %.4f):\n",
+            r->p0_pa / PSI, r->x_c_m / INCH, r->u0);
+    fprintf(out,
+            "  ultimate gain Ku  %.5g 1/psi, period Tu %.1f ms, cycle +- %.2f psi (%d cycles)\n",
+            r->ku * PSI, r->tu_s * 1e3, r->amp_pa / PSI, r->cycles);
+    fprintf(out, "  model: integrator %.0f psi/s per unit spool behind %.1f ms\n", r->k_model / PSI,
+            r->tau_s * 1e3);
+    fprintf(out, "  suggested PI here:          kp %.5g 1/psi, ki %.5g 1/(psi*s)\n", r->kp * PSI,
+            r->ki * PSI);
+    fprintf(out, "  as pid.* (full strategy):   kp %.5g 1/psi, ki %.5g 1/(psi*s)\n",
+            r->kp_ref * PSI, r->ki_ref * PSI);
+    fprintf(out, "  promised step overshoot     %.1f %%\n", r->overshoot_pct);
+    if (r->tension_done) {
+        fprintf(out, "tension loop (relay on the pressure set-point, carriage moving):\n");
+        fprintf(out, "  ultimate gain Ku  %.4g psi/lbf, period Tu %.1f ms, cycle +- %.1f lbf\n",
+                r->ku_t * LBF / PSI, r->tu_t_s * 1e3, r->amp_t_n / LBF);
+        fprintf(out, "  suggested PI (Tyreus-Luyben): kp %.4g psi/lbf, ki %.4g psi/(lbf*s)\n",
+                r->kp_t * LBF / PSI, r->ki_t * LBF / PSI);
+    }
+}
+
+int tune_write_config(const struct tune_result *r, const char *path, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f,
+            "; gains suggested by accumctl tune (relay: Ku %.5g 1/psi, Tu %.1f ms; promised "
+            "overshoot %.1f %%)\n[pid]\nkp = %.6g\nki = %.6g\n",
+            r->ku * PSI, r->tu_s * 1e3, r->overshoot_pct, r->kp_ref * PSI, r->ki_ref * PSI);
+    if (r->tension_done)
+        fprintf(f, "[tension]\nkp = %.6g\nki = %.6g\n", r->kp_t * LBF / PSI, r->ki_t * LBF / PSI);
+    if (fclose(f) != 0) {
+        snprintf(err, errlen, "%s: write failed", path);
+        return -1;
+    }
+    return 0;
+}

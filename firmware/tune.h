@@ -1,0 +1,70 @@
+/* tune.h - relay auto-tuning (Astrom-Hagglund) of the pressure loop and then the tension loop,
+ * against whatever HAL backend is bound (the sim now, the real valve later).
+ *
+ * Pressure loop, carriage at rest: the spool switches between u0 +- d as the pressure crosses
+ * its starting value (with a hysteresis above the transducer's noise). The limit cycle gives the
+ * ultimate gain Ku = 4 d / (pi sqrt(a^2 - eps^2)) and period Tu. The pressure plant is close to
+ * an integrator behind the valve's lag, K e^{-tau s} / s, whose relay cycle has Tu = 4 tau and
+ * Ku = pi / (2 K tau): the model follows from the measurement. The suggested PI puts the
+ * crossover where the phase margin is the one asked for, the integral a decade below; the
+ * overshoot it promises is the step response of that model in closed loop.
+ * Tension loop, carriage moving steadily (at rest the strip does not see the pressure): the
+ * pressure set-point switches +- d around its value, with the pressure loop closed on the gains
+ * just found, and the load cell's cycle gives Ku and Tu; the gains follow Tyreus-Luyben (a
+ * conservative PI for a slow outer loop). */
+#ifndef TUNE_H
+#define TUNE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdio.h>
+
+#include "hal.h"
+#include "params.h"
+
+struct tune_opts {
+    double relay_spool; /* pressure relay amplitude, fraction of full spool */
+    double hyst_pa;     /* pressure relay hysteresis */
+    double max_dev_pa;  /* abort if the pressure leaves p0 +- this */
+    double relay_pa;    /* tension relay amplitude on the pressure set-point */
+    double hyst_t_n;    /* tension relay hysteresis */
+    double phase_margin_deg;
+    double t_max_s; /* longest relay experiment */
+};
+
+void tune_opts_default(struct tune_opts *o);
+
+struct tune_result {
+    /* pressure loop, at the operating point where it was measured */
+    double p0_pa, x_c_m, u0;
+    double ku, tu_s, amp_pa; /* ultimate gain (spool per Pa), period, cycle amplitude */
+    double k_model, tau_s;   /* integrator gain (Pa/s per unit spool) and delay */
+    double kp, ki;           /* suggested PI, spool per Pa (and per Pa s), at this point */
+    double kp_ref, ki_ref;   /* the same stated at pid.x_ref and the valve's reference drop, as
+                                the full strategy's pid.* want them */
+    double overshoot_pct;    /* promised step overshoot */
+    int cycles;
+    /* tension loop */
+    bool tension_done;
+    double ku_t, tu_t_s, amp_t_n; /* Pa of pressure per N of tension */
+    double kp_t, ki_t;
+};
+
+/* Closed-loop step overshoot (%) of K e^{-tau s}/s under PI (kp, ki). */
+double tune_model_overshoot(double k, double tau_s, double kp, double ki);
+
+/* The relay experiment on the pressure loop. Refuses (returns -1 with a message) at an end
+ * stop or with the pressure outside [p_ref_min, p_ref_max]; aborts when the pressure leaves the
+ * allowed band. period_s is the loop period. */
+int tune_pressure(struct hal *h, double period_s, const struct accum_config *cfg,
+                  const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen);
+
+/* The relay experiment on the tension loop; needs tune_pressure's result and a moving carriage.
+ * Returns -1 with a message if the carriage is not moving steadily. */
+int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
+                 const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen);
+
+void tune_print(const struct tune_result *r, FILE *out);
+int tune_write_config(const struct tune_result *r, const char *path, char *err, size_t errlen);
+
+#endif
