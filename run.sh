@@ -2,12 +2,13 @@
 # run.sh - set up, build and run accumctl on Debian 12.
 #
 #   ./run.sh demo    install what is missing, build, run the closed-loop roll change against the
-#                    simulated plant (model-based strategy, then the paper's practice), print the
+#                    simulated plant (the full strategy, then the paper's practice), print the
 #                    summaries, write out/roll-change*.{csv,json,png}
 #   ./run.sh test    install what is missing, build (warnings as errors) and run every test, in
 #                    the normal build and in the AddressSanitizer + UBSan build; check formatting
 #   ./run.sh paper   the papers' figures recomputed from the presets, with plots (out/paper/)
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
+#   ./run.sh bench-control   the control benchmark: every strategy on every scenario
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
@@ -80,6 +81,11 @@ bench)
     build build
     ./build/tools/bench_sim
     ;;
+bench-control)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    ./build/tools/bench_roll_change out/bench
+    ;;
 test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
@@ -92,7 +98,7 @@ test)
     (cd build-asan && ctest --output-on-failure)
     ;;
 *)
-    echo "usage: ./run.sh demo|test|paper|bench|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|bench-control|deps|build" >&2
     exit 2
     ;;
 esac

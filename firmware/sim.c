@@ -91,7 +91,7 @@ static void hook(void *user, const struct runner_record *rec)
         }
     }
     /* Sticking while the line asks for motion (more than 0.2 in/s of eq. 4). */
-    double v_dem = (x->pr->v_p_mps - profile_exit_ref(x->pr, t)) / x->n_spans;
+    double v_dem = (x->pr->v_p_mps - tr.v_e_ref_mps) / x->n_spans;
     if (tr.stuck && !x->was_stuck && fabs(v_dem) > 0.2 * INCH && t > x->window_start_s)
         x->sticks++;
     x->was_stuck = tr.stuck;

@@ -219,12 +219,12 @@ static int sim_wait_until(void *be, uint64_t deadline_ns)
 {
     struct hal_sim *s = be;
     while (s->now_ns + s->tick_ns <= deadline_ns) {
-        /* Zero-order hold of the command and the line references over the tick. */
-        double t = (double)s->now_ns * 1e-9;
+        /* Zero-order hold of the command and the line references over the tick (the reference
+         * at the tick's start was computed at the end of the last one). */
         struct plant_input in = {
             .spool_cmd = s->spool_cmd,
             .v_p_ref_mps = s->prof.v_p_mps,
-            .v_e_ref_mps = profile_exit_ref(&s->prof, t),
+            .v_e_ref_mps = s->v_e_ref_now,
         };
         plant_advance(&s->pp, &s->ps, &in, s->cfg.tick_s);
         s->tick++;

@@ -86,10 +86,9 @@ static void test_adaptation_converges(void **st)
     }
     /* Without adaptation the second roll change is no better. */
     struct sim_summary n;
-    assert_int_equal(run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0",
-                                          NULL},
-                         &n),
-                     0);
+    assert_int_equal(
+        run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0", NULL}, &n),
+        0);
     assert_true(n.rc_peak_lbf[1] > 2.0 * 26.0);
 }
 
