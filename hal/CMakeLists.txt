@@ -1,3 +1,5 @@
-add_library(hal STATIC hal_sim.c rng.c)
+find_package(Threads REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+add_library(hal STATIC hal_sim.c rng.c regmap.c modbus_bus.c mb_slave.c)
 target_include_directories(hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(hal PUBLIC plant m)
+target_link_libraries(hal PUBLIC plant m PkgConfig::MODBUS Threads::Threads)

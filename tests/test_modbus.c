@@ -1,0 +1,317 @@
+/* The Modbus backend against a real libmodbus server on loopback (TCP) and over a linked
+ * pseudo-terminal pair from socat (RTU): values of each type and order arrive with their
+ * timestamps; each injected fault is detected, counted, and recovered from without a restart;
+ * and the loop's read never waits on the bus, even while a slave stops answering. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <modbus/modbus.h>
+
+#include "mb_slave.h"
+#include "modbus_bus.h"
+
+static void sleep_ms(int ms)
+{
+    struct timespec ts = {ms / 1000, (long)(ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+static struct regmap map(int addr, int dtype, int order, double unit_si)
+{
+    struct regmap m = {.kind = REG_HOLDING,
+                       .address = addr,
+                       .dtype = dtype,
+                       .order = order,
+                       .scale = 1.0,
+                       .offset = 0.0,
+                       .unit_si = unit_si,
+                       .status_address = -1,
+                       .heartbeat_address = -1};
+    return m;
+}
+
+/* Waits until the signal has a value published after t_ns with the given status. */
+static int wait_for(const struct mb_signal *s, uint64_t after_ns, int status, int timeout_ms)
+{
+    for (int i = 0; i < timeout_ms; i++) {
+        struct hal_sample x;
+        mb_signal_read(s, &x);
+        if (x.status == status && x.t_ns > after_ns)
+            return 0;
+        sleep_ms(1);
+    }
+    return -1;
+}
+
+static int port_base(void)
+{
+    return 20000 + (int)(getpid() % 20000);
+}
+
+static struct mb_bus_cfg tcp_cfg(int port)
+{
+    struct mb_bus_cfg c = {.type = MB_TCP,
+                           .port = port,
+                           .response_timeout_s = 0.02,
+                           .byte_timeout_s = 0.005,
+                           .reconnect_s = 0.05};
+    snprintf(c.host, sizeof c.host, "127.0.0.1");
+    return c;
+}
+
+static void test_tcp_values_and_faults(void **st)
+{
+    (void)st;
+    char err[256];
+    static struct mb_slave sl;
+    memset(&sl, 0, sizeof sl);
+    sl.tcp = 1;
+    snprintf(sl.host, sizeof sl.host, "127.0.0.1");
+    sl.port = port_base();
+    assert_int_equal(mb_slave_start(&sl, err, sizeof err), 0);
+    /* A Keller-style float32 in bar, high word first, and a Laumas-style int32 with status. */
+    struct regmap mp = map(2, DT_FLOAT32, ORD_ABCD, 1e5);
+    struct regmap ml = map(7, DT_INT32, ORD_ABCD, 9.80665);
+    ml.scale = 0.1;
+    ml.status_address = 6;
+    ml.status_bad = 0x0004;
+    uint16_t w[2];
+    regmap_encode(&mp, 53.78e5, w);
+    mb_slave_set(&sl, 2, w, 2);
+    regmap_encode(&ml, 528.8 * 9.80665, w);
+    mb_slave_set(&sl, 7, w, 2);
+    static struct mb_bus bus;
+    struct mb_bus_cfg cfg = tcp_cfg(sl.port);
+    mb_bus_init(&bus, &cfg);
+    static struct mb_signal sp, sc;
+    mb_signal_init(&sp, "pressure", &mp, 1, 200.0, 0.5);
+    mb_signal_init(&sc, "load_cell", &ml, 1, 100.0, 0.5);
+    assert_int_equal(mb_bus_add(&bus, &sp, err, sizeof err), 0);
+    assert_int_equal(mb_bus_add(&bus, &sc, err, sizeof err), 0);
+    assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
+    assert_int_equal(wait_for(&sp, 0, HAL_OK, 2000), 0);
+    assert_int_equal(wait_for(&sc, 0, HAL_OK, 2000), 0);
+    struct hal_sample x;
+    mb_signal_read(&sp, &x);
+    assert_true(fabs(x.value - 53.78e5) < 1.0); /* float32: ~7 digits */
+    mb_signal_read(&sc, &x);
+    assert_true(fabs(x.value - 528.8 * 9.80665) < 1e-6);
+
+    /* The device flags its value bad. */
+    uint16_t bad = 0x0004;
+    mb_slave_set(&sl, 6, &bad, 1);
+    uint64_t t = mb_now_ns();
+    assert_int_equal(wait_for(&sc, t, HAL_BAD, 1000), 0);
+    uint16_t good = 0;
+    mb_slave_set(&sl, 6, &good, 1);
+    assert_int_equal(wait_for(&sc, mb_now_ns(), HAL_OK, 1000), 0);
+
+    /* Silent: timeouts counted, no new value (it goes stale), and the loop's read stays
+     * immediate while the I/O thread waits out its timeouts. */
+    unsigned long to0 = atomic_load(&bus.st.timeouts);
+    mb_slave_fault(&sl, MBF_SILENT, 0);
+    sleep_ms(150);
+    struct timespec a, b;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (int i = 0; i < 10000; i++)
+        mb_signal_read(&sp, &x);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    double us = (double)(b.tv_sec - a.tv_sec) * 1e6 + (double)(b.tv_nsec - a.tv_nsec) * 1e-3;
+    printf("# 10000 reads while the slave is silent: %.0f us in all\n", us);
+    assert_true(us < 50000.0); /* never waits on the bus (an actual wait would be 20 ms each) */
+    assert_true(atomic_load(&bus.st.timeouts) > to0 + 3);
+    uint64_t age_ns = mb_now_ns() - x.t_ns;
+    assert_true(age_ns > 100000000ULL); /* > 100 ms old: the loop judges it stale */
+    mb_slave_fault(&sl, MBF_NONE, 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 1000), 0);
+
+    /* An exception: published as a fault, counted, then recovered. */
+    unsigned long ex0 = atomic_load(&bus.st.exceptions);
+    mb_slave_fault(&sl, MBF_EXCEPTION, 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_FAULT, 1000), 0);
+    assert_true(atomic_load(&bus.st.exceptions) > ex0);
+    mb_slave_fault(&sl, MBF_NONE, 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 1000), 0);
+
+    /* Late answers (past the 20 ms response timeout): timeouts, then fine again. */
+    to0 = atomic_load(&bus.st.timeouts);
+    mb_slave_fault(&sl, MBF_LATE, 60);
+    sleep_ms(300);
+    assert_true(atomic_load(&bus.st.timeouts) > to0);
+    mb_slave_fault(&sl, MBF_NONE, 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 2000), 0);
+
+    /* The connection dropped: an I/O error, a reconnect, values again without a restart. */
+    unsigned long io0 = atomic_load(&bus.st.io_errors);
+    mb_slave_fault(&sl, MBF_DROP, 0);
+    sleep_ms(100);
+    mb_slave_fault(&sl, MBF_NONE, 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 2000), 0);
+    assert_true(atomic_load(&bus.st.io_errors) > io0);
+    printf("# last error: %s\n", modbus_strerror(atomic_load(&bus.st.last_errno)));
+    printf("# reads %lu, ok %lu, timeouts %lu, exceptions %lu, io errors %lu, reconnects %lu\n",
+           atomic_load(&bus.st.reads), atomic_load(&bus.st.ok), atomic_load(&bus.st.timeouts),
+           atomic_load(&bus.st.exceptions), atomic_load(&bus.st.io_errors),
+           atomic_load(&bus.st.reconnects));
+    mb_bus_stop(&bus);
+    mb_slave_stop(&sl);
+}
+
+static void test_tcp_all_types_and_orders(void **st)
+{
+    (void)st;
+    char err[256];
+    static struct mb_slave sl;
+    memset(&sl, 0, sizeof sl);
+    sl.tcp = 1;
+    snprintf(sl.host, sizeof sl.host, "127.0.0.1");
+    sl.port = port_base() + 1;
+    assert_int_equal(mb_slave_start(&sl, err, sizeof err), 0);
+    static struct mb_bus bus;
+    struct mb_bus_cfg cfg = tcp_cfg(sl.port);
+    mb_bus_init(&bus, &cfg);
+    static struct mb_signal sig[DT_COUNT * ORD_COUNT];
+    const double val[DT_COUNT] = {-1234, 54321, -123456789, 3000000000.0, 2.5};
+    int k = 0;
+    for (int dt = 0; dt < DT_COUNT; dt++) {
+        for (int o = 0; o < ORD_COUNT; o++, k++) {
+            struct regmap m = map(10 + 2 * k, dt, o, 1.0);
+            uint16_t w[2];
+            regmap_encode(&m, val[dt], w);
+            mb_slave_set(&sl, m.address, w, regmap_words(&m));
+            char name[32];
+            snprintf(name, sizeof name, "%s-%s", regmap_dtype_name(dt), regmap_order_name(o));
+            mb_signal_init(&sig[k], name, &m, 1, 50.0, 0.5);
+            assert_int_equal(mb_bus_add(&bus, &sig[k], err, sizeof err),
+                             k < MB_MAX_SIGNALS ? 0 : -1);
+            if (k >= MB_MAX_SIGNALS)
+                break;
+        }
+    }
+    assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
+    /* A healthy bus polls at the configured rates: 16 signals at 50 Hz. */
+    sleep_ms(100);
+    unsigned long r0 = atomic_load(&bus.st.reads);
+    sleep_ms(1000);
+    unsigned long r1 = atomic_load(&bus.st.reads);
+    printf("# %d signals at 50 Hz: %lu reads in 1 s (%lu expected)\n", bus.n_sig, r1 - r0,
+           (unsigned long)bus.n_sig * 50);
+    assert_true(r1 - r0 >= (unsigned long)bus.n_sig * 45);
+    assert_true(r1 - r0 <= (unsigned long)bus.n_sig * 55);
+    for (int i = 0; i < bus.n_sig; i++) {
+        assert_int_equal(wait_for(bus.sig[i], 0, HAL_OK, 2000), 0);
+        struct hal_sample x;
+        mb_signal_read(bus.sig[i], &x);
+        double want = val[bus.sig[i]->map.dtype];
+        if (fabs(x.value - want) > 1e-6 * fabs(want))
+            fail_msg("%s: %g, want %g", bus.sig[i]->name, x.value, want);
+    }
+    mb_bus_stop(&bus);
+    mb_slave_stop(&sl);
+}
+
+/* RTU over a pseudo-terminal pair that socat links. */
+static pid_t socat_pid;
+
+static int start_socat(const char *a, const char *b)
+{
+    unlink(a);
+    unlink(b);
+    socat_pid = fork();
+    if (socat_pid == 0) {
+        char l1[160], l2[160];
+        snprintf(l1, sizeof l1, "pty,raw,echo=0,link=%s", a);
+        snprintf(l2, sizeof l2, "pty,raw,echo=0,link=%s", b);
+        execlp("socat", "socat", l1, l2, (char *)NULL);
+        _exit(127);
+    }
+    struct stat s1, s2;
+    for (int i = 0; i < 300; i++) {
+        if (stat(a, &s1) == 0 && stat(b, &s2) == 0)
+            return 0;
+        sleep_ms(10);
+    }
+    return -1;
+}
+
+static void test_rtu_over_socat(void **st)
+{
+    (void)st;
+    char a[64], b[64], err[256];
+    snprintf(a, sizeof a, "/tmp/accum-rtu-a-%d", (int)getpid());
+    snprintf(b, sizeof b, "/tmp/accum-rtu-b-%d", (int)getpid());
+    if (start_socat(a, b) != 0)
+        fail_msg("socat did not make the pseudo-terminal pair (is socat installed?)");
+    static struct mb_slave sl;
+    memset(&sl, 0, sizeof sl);
+    sl.tcp = 0;
+    snprintf(sl.device, sizeof sl.device, "%s", a);
+    sl.baud = 115200;
+    sl.unit_id = 5;
+    assert_int_equal(mb_slave_start(&sl, err, sizeof err), 0);
+    struct regmap m = map(4, DT_FLOAT32, ORD_CDAB, 1.0);
+    uint16_t w[2];
+    regmap_encode(&m, 42.75, w);
+    mb_slave_set(&sl, 4, w, 2);
+    static struct mb_bus bus;
+    struct mb_bus_cfg cfg = {.type = MB_RTU,
+                             .baud = 115200,
+                             .parity = 'N',
+                             .data_bits = 8,
+                             .stop_bits = 1,
+                             .response_timeout_s = 0.05,
+                             .byte_timeout_s = 0.01,
+                             .reconnect_s = 0.05};
+    snprintf(cfg.device, sizeof cfg.device, "%s", b);
+    mb_bus_init(&bus, &cfg);
+    static struct mb_signal s;
+    mb_signal_init(&s, "rtu", &m, 5, 50.0, 0.5);
+    assert_int_equal(mb_bus_add(&bus, &s, err, sizeof err), 0);
+    assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
+    assert_int_equal(wait_for(&s, 0, HAL_OK, 3000), 0);
+    struct hal_sample x;
+    mb_signal_read(&s, &x);
+    assert_true(fabs(x.value - 42.75) < 1e-6);
+    /* A corrupt frame: counted as a CRC (or frame) error, then recovered. */
+    unsigned long e0 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
+                       atomic_load(&bus.st.timeouts);
+    mb_slave_fault(&sl, MBF_BAD_CRC, 0);
+    sleep_ms(300);
+    unsigned long e1 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
+                       atomic_load(&bus.st.timeouts);
+    printf("# RTU: corrupt replies gave %lu crc errors, %lu io errors, %lu timeouts\n",
+           atomic_load(&bus.st.crc_errors), atomic_load(&bus.st.io_errors),
+           atomic_load(&bus.st.timeouts));
+    assert_true(e1 > e0);
+    mb_slave_fault(&sl, MBF_NONE, 0);
+    assert_int_equal(wait_for(&s, mb_now_ns(), HAL_OK, 3000), 0);
+    mb_bus_stop(&bus);
+    mb_slave_stop(&sl);
+    kill(socat_pid, SIGTERM);
+    waitpid(socat_pid, NULL, 0);
+    unlink(a);
+    unlink(b);
+}
+
+int main(void)
+{
+    signal(SIGPIPE, SIG_IGN);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_tcp_values_and_faults),
+        cmocka_unit_test(test_tcp_all_types_and_orders),
+        cmocka_unit_test(test_rtu_over_socat),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
