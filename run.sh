@@ -14,8 +14,8 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev gnuplot-nox)
-PKGS_TEST=(libcmocka-dev clang-format)
+PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev gnuplot-nox)
+PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus)
 
 install_missing() {
     local missing=()

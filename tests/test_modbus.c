@@ -305,6 +305,53 @@ static void test_rtu_over_socat(void **st)
     unlink(b);
 }
 
+/* A peer not written here: python3-pymodbus as the slave. */
+static void test_against_pymodbus(void **st)
+{
+    (void)st;
+    char err[256], port_s[16];
+    int port = port_base() + 2;
+    snprintf(port_s, sizeof port_s, "%d", port);
+    pid_t pid = fork();
+    if (pid == 0) {
+        execl("/usr/bin/python3", "python3", PYMODBUS_SLAVE, port_s, (char *)NULL);
+        _exit(127);
+    }
+    static struct mb_bus bus;
+    struct mb_bus_cfg cfg = tcp_cfg(port);
+    cfg.response_timeout_s = 0.2; /* python answers slower than C */
+    mb_bus_init(&bus, &cfg);
+    static struct mb_signal f, i32, i16;
+    struct regmap mf = map(2, DT_FLOAT32, ORD_ABCD, 1.0);
+    struct regmap mi = map(10, DT_INT32, ORD_CDAB, 1.0);
+    struct regmap ms = map(20, DT_INT16, ORD_ABCD, 1.0);
+    ms.kind = REG_INPUT;
+    mb_signal_init(&f, "py-float", &mf, 1, 20.0, 1.0);
+    mb_signal_init(&i32, "py-int32", &mi, 1, 20.0, 1.0);
+    mb_signal_init(&i16, "py-int16-input", &ms, 1, 20.0, 1.0);
+    assert_int_equal(mb_bus_add(&bus, &f, err, sizeof err), 0);
+    assert_int_equal(mb_bus_add(&bus, &i32, err, sizeof err), 0);
+    assert_int_equal(mb_bus_add(&bus, &i16, err, sizeof err), 0);
+    assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
+    /* pymodbus takes a moment to start listening: the bus keeps reconnecting meanwhile. */
+    int ok = wait_for(&f, 0, HAL_OK, 15000) == 0 && wait_for(&i32, 0, HAL_OK, 5000) == 0 &&
+             wait_for(&i16, 0, HAL_OK, 5000) == 0;
+    struct hal_sample a, b, c;
+    mb_signal_read(&f, &a);
+    mb_signal_read(&i32, &b);
+    mb_signal_read(&i16, &c);
+    mb_bus_stop(&bus);
+    kill(pid, SIGTERM);
+    waitpid(pid, NULL, 0);
+    if (!ok)
+        fail_msg("no values from the pymodbus slave (is python3-pymodbus installed for "
+                 "/usr/bin/python3?)");
+    printf("# from pymodbus: float32 %g, int32 %g, int16 (input) %g\n", a.value, b.value, c.value);
+    assert_true(a.value == 1.5);
+    assert_true(b.value == -123456.0);
+    assert_true(c.value == -42.0);
+}
+
 int main(void)
 {
     signal(SIGPIPE, SIG_IGN);
@@ -312,6 +359,7 @@ int main(void)
         cmocka_unit_test(test_tcp_values_and_faults),
         cmocka_unit_test(test_tcp_all_types_and_orders),
         cmocka_unit_test(test_rtu_over_socat),
+        cmocka_unit_test(test_against_pymodbus),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
