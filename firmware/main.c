@@ -4,9 +4,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "params.h"
 #include "identify.h"
+#include "hal_modbus.h"
 #include "hal_sim.h"
 #include "paper.h"
 #include "pid.h"
@@ -30,6 +32,8 @@ static void usage(FILE *out)
             "  identify friction (Coulomb, viscous, breakaway, up and down) from logs of carriage\n"
             "           motion; --boost-sweep: the boost that zeroes the load-cell change\n"
             "  tune     relay auto-tune of the pressure loop, then the tension loop\n"
+            "  modbus-read  read the configured Modbus signals for a while: values, status, age,\n"
+            "           error counts (commissioning)\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -491,6 +495,92 @@ static int cmd_tune(int argc, char **argv)
     return rc;
 }
 
+static int cmd_modbus_read(int argc, char **argv)
+{
+    double seconds = 2.0;
+    char *rest[MAX_SETS * 2 + 4];
+    int n = 0;
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        if (i >= 2 && !strcmp(argv[i], "--seconds")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            char *end;
+            seconds = strtod(argv[++i], &end);
+            if (*end || !(seconds > 0.0 && seconds <= 3600.0)) {
+                fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 3600\n", argv[i]);
+                return 2;
+            }
+            continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            printf("usage: accumctl modbus-read [--config FILE] [--set name=value]... "
+                   "[--seconds S]\n\nStarts the Modbus backend on the configured signals "
+                   "(modbus.<signal>.*) and prints\neach one's value, status and age twice a "
+                   "second, then each bus's counts.\nExit 0 when every enabled signal is "
+                   "delivering fresh values, else 1.\n");
+            return 0;
+        }
+        rest[n++] = argv[i];
+    }
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(n, rest, &c, 0);
+    if (rc)
+        return rc;
+    static struct accum_config cfg;
+    rc = build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    int n_on = 0;
+    for (int i = 0; i < MBS_COUNT; i++)
+        n_on += cfg.mb.sig[i].enabled;
+    if (n_on == 0) {
+        fprintf(stderr, "accumctl: no Modbus signal enabled (set modbus.<signal>.enabled)\n");
+        return 2;
+    }
+    static struct hal_modbus m;
+    char err[512];
+    if (hal_modbus_start(&m, &cfg.mb, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 1;
+    }
+    static const double disp[MBS_COUNT] = {4.4482216152605, 6894.757293168, 0.0254, 0.00508,
+                                           0.00508,         0.00508,        0.00508};
+    static const char *const unit[MBS_COUNT] = {"lbf",    "psi",    "in",    "ft/min",
+                                                "ft/min", "ft/min", "ft/min"};
+    int fresh_all = 0;
+    for (int round = 0; round < (int)(seconds * 2.0 + 0.5); round++) {
+        struct timespec ts = {0, 500000000L};
+        nanosleep(&ts, NULL);
+        uint64_t now = mb_now_ns();
+        fresh_all = 1;
+        for (int i = 0; i < MBS_COUNT; i++) {
+            if (!m.enabled[i])
+                continue;
+            struct hal_sample x;
+            mb_signal_read(&m.sig[i], &x);
+            double age = x.t_ns ? (double)(now - x.t_ns) * 1e-6 : -1.0;
+            bool fresh = x.status == HAL_OK && age >= 0.0 && age < 500.0;
+            fresh_all &= fresh;
+            printf("  %-10s %12.3f %-6s %-8s age %7.1f ms\n", hal_modbus_signal_name(i),
+                   x.value / disp[i], unit[i], hal_status_name(x.status), age);
+        }
+        printf("\n");
+    }
+    for (int k = 0; k < m.n_bus; k++) {
+        struct mb_bus *b = &m.bus[k];
+        printf("bus %d (%s %s): reads %lu, ok %lu, timeouts %lu, exceptions %lu, crc %lu, io %lu, "
+               "bad values %lu, reconnects %lu\n",
+               k + 1, b->cfg.type == MB_TCP ? "tcp" : "rtu",
+               b->cfg.type == MB_TCP ? b->cfg.host : b->cfg.device, atomic_load(&b->st.reads),
+               atomic_load(&b->st.ok), atomic_load(&b->st.timeouts), atomic_load(&b->st.exceptions),
+               atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
+               atomic_load(&b->st.bad_values), atomic_load(&b->st.reconnects));
+    }
+    hal_modbus_stop(&m);
+    return fresh_all ? 0 : 1;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
@@ -508,6 +598,8 @@ int main(int argc, char **argv)
         return cmd_identify(argc, argv);
     if (!strcmp(cmd, "tune"))
         return cmd_tune(argc, argv);
+    if (!strcmp(cmd, "modbus-read"))
+        return cmd_modbus_read(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

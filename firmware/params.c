@@ -16,6 +16,77 @@ static const char *const tap_names[] = {"cylinder", "valve", NULL};
 static const char *const model_names[] = {"average", "spans", NULL};
 static const char *const friction_names[] = {"coulomb", "stribeck", "lugre", NULL};
 static const char *const heave_load_names[] = {"anchored", "mass", NULL};
+static const char *const mb_bus_names[] = {"tcp", "rtu", NULL};
+static const char *const mb_parity_names[] = {"none", "even", "odd", NULL};
+static const char *const mb_kind_names[] = {"holding", "input", NULL};
+static const char *const mb_dtype_names[] = {"int16", "uint16", "int32", "uint32", "float32", NULL};
+static const char *const mb_order_names[] = {"abcd", "cdab", "badc", "dcba", NULL};
+static const char *const mb_device_names[] = {"generic", "keller-30x", "laumas-tlu",
+                                              "flintec-ft111", NULL};
+
+/* A device preset fills in the signal's map; later settings still override it. */
+static void mb_device_hook(struct accum_config *c, const struct param_def *p, int value)
+{
+    struct hal_modbus_signal_cfg *s =
+        (struct hal_modbus_signal_cfg *)((char *)c + p->offset -
+                                         offsetof(struct hal_modbus_signal_cfg, device));
+    hal_modbus_apply_device(s, value);
+}
+
+/* One signal's rows. */
+#define MB_SIG(ch, i, addr, unit_s, help_s)                                                        \
+    BOOL("modbus." ch ".enabled", mb.sig[i].enabled, 0, RESTART,                                   \
+         "Modbus: read the " help_s " from a Modbus device"),                                      \
+        ENUM_HOOK("modbus." ch ".device", mb.sig[i].device, MBD_GENERIC, mb_device_names, RESTART, \
+                  "Modbus: a device preset for the map (generic, keller-30x, laumas-tlu, "         \
+                  "flintec-ft111); later keys override it",                                        \
+                  mb_device_hook),                                                                 \
+        ENUM("modbus." ch ".bus", mb.sig[i].bus_type, MB_TCP, mb_bus_names, RESTART,               \
+             "Modbus: tcp or rtu"),                                                                \
+        STR("modbus." ch ".host", mb.sig[i].host, "127.0.0.1", RESTART, "Modbus TCP: host"),       \
+        INT("modbus." ch ".port", mb.sig[i].port, 502, 1, 65535, RESTART, "Modbus TCP: port"),     \
+        STR("modbus." ch ".serial", mb.sig[i].serial, "/dev/ttyUSB0", RESTART,                     \
+            "Modbus RTU: serial device"),                                                          \
+        INT("modbus." ch ".baud", mb.sig[i].baud, 19200, 1200, 921600, RESTART,                    \
+            "Modbus RTU: baud rate"),                                                              \
+        ENUM("modbus." ch ".parity", mb.sig[i].parity, 0, mb_parity_names, RESTART,                \
+             "Modbus RTU: parity"),                                                                \
+        INT("modbus." ch ".stop_bits", mb.sig[i].stop_bits, 1, 1, 2, RESTART,                      \
+            "Modbus RTU: stop bits"),                                                              \
+        BOOL("modbus." ch ".rs485", mb.sig[i].rs485, 0, RESTART,                                   \
+             "Modbus RTU: put the serial port in RS-485 mode"),                                    \
+        REAL("modbus." ch ".response_timeout", mb.sig[i].response_timeout_s, 0.02, 0.001, 2,       \
+             Q_TIME, "s", RESTART, "Modbus: response timeout (libmodbus's default is 0.5 s)"),     \
+        REAL("modbus." ch ".byte_timeout", mb.sig[i].byte_timeout_s, 0.005, 0.0005, 1, Q_TIME,     \
+             "s", RESTART, "Modbus: timeout between the bytes of a reply"),                        \
+        REAL("modbus." ch ".reconnect", mb.sig[i].reconnect_s, 1, 0.01, 60, Q_TIME, "s", RESTART,  \
+             "Modbus: wait before reconnecting a dropped connection"),                             \
+        INT("modbus." ch ".unit_id", mb.sig[i].unit_id, 1, 0, 247, RESTART,                        \
+            "Modbus: unit id (slave address)"),                                                    \
+        ENUM("modbus." ch ".register", mb.sig[i].reg_kind, REG_HOLDING, mb_kind_names, RESTART,    \
+             "Modbus: holding (FC 3) or input (FC 4) registers"),                                  \
+        INT("modbus." ch ".address", mb.sig[i].address, addr, 0, 65535, RESTART,                   \
+            "Modbus: protocol address of the value, 0-based (40008 is 7)"),                        \
+        ENUM("modbus." ch ".type", mb.sig[i].dtype, DT_FLOAT32, mb_dtype_names, RESTART,           \
+             "Modbus: data type"),                                                                 \
+        ENUM("modbus." ch ".order", mb.sig[i].order, ORD_ABCD, mb_order_names, RESTART,            \
+             "Modbus: word and byte order of 32-bit values (abcd = high word first)"),             \
+        REAL("modbus." ch ".scale", mb.sig[i].scale, 1, -1e9, 1e9, Q_NONE, "", RESTART,            \
+             "Modbus: device units per count"),                                                    \
+        REAL("modbus." ch ".offset", mb.sig[i].offset, 0, -1e9, 1e9, Q_NONE, "", RESTART,          \
+             "Modbus: offset, in device units"),                                                   \
+        STR("modbus." ch ".unit", mb.sig[i].unit, unit_s, RESTART,                                 \
+            "Modbus: the device's unit (any unit of the signal's quantity)"),                      \
+        INT("modbus." ch ".status_address", mb.sig[i].status_address, -1, -1, 65535, RESTART,      \
+            "Modbus: a status register read with the value (-1: none)"),                           \
+        INT("modbus." ch ".status_mask", mb.sig[i].status_mask, 0, 0, 65535, RESTART,              \
+            "Modbus: status bits that mark the value bad"),                                        \
+        INT("modbus." ch ".heartbeat_address", mb.sig[i].heartbeat_address, -1, -1, 65535,         \
+            RESTART, "Modbus: a register the device keeps changing (-1: none)"),                   \
+        REAL("modbus." ch ".heartbeat_timeout", mb.sig[i].heartbeat_timeout_s, 1, 0.01, 60,        \
+             Q_TIME, "s", RESTART, "Modbus: the heartbeat must change within this"),               \
+        REAL("modbus." ch ".rate", mb.sig[i].rate_hz, 100, 0.1, 1000, Q_FREQ, "Hz", RESTART,       \
+             "Modbus: poll rate")
 
 const char *scenario_name(int s)
 {
@@ -24,19 +95,28 @@ const char *scenario_name(int s)
 
 #define REAL(n, f, d, lo, hi, qq, u, fl, h)                                                        \
     {                                                                                              \
-        n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h                                         \
+        n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h, NULL, 0, NULL                          \
     }
 #define INT(n, f, d, lo, hi, fl, h)                                                                \
     {                                                                                              \
-        n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h                                        \
+        n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h, NULL, 0, NULL                         \
     }
 #define BOOL(n, f, d, fl, h)                                                                       \
     {                                                                                              \
-        n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h                                         \
+        n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h, NULL, 0, NULL                          \
     }
 #define ENUM(n, f, d, names, fl, h)                                                                \
     {                                                                                              \
-        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h                                        \
+        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, NULL                         \
+    }
+#define STR(n, f, d, fl, h)                                                                        \
+    {                                                                                              \
+        n, PT_STRING, OFF(f), 0, 0, 0, NULL, "", fl, NULL, h, d,                                   \
+            sizeof(((struct accum_config *)0)->f), NULL                                            \
+    }
+#define ENUM_HOOK(n, f, d, names, fl, h, hook)                                                     \
+    {                                                                                              \
+        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, hook                         \
     }
 #define LIVE    PF_LIVE
 #define RESTART 0
@@ -393,6 +473,14 @@ const struct param_def param_table[] = {
     REAL("heave.active_q_max", heave.active_q_max, 60, 0.1, 10000, Q_FLOW, "L/min", RESTART,
          "rig, active: valve flow limit"),
     REAL("heave.dt", heave.dt_s, 1e-4, 1e-6, 1e-2, Q_TIME, "s", RESTART, "rig: integration step"),
+    /* --- the Modbus backend: one set of keys a signal --- */
+    MB_SIG("load_cell", MBS_LOAD_CELL, 7, "kgf", "load-cell tension"),
+    MB_SIG("pressure", MBS_PRESSURE, 2, "bar", "cylinder pressure"),
+    MB_SIG("position", MBS_POSITION, 20, "mm", "carriage position"),
+    MB_SIG("v_p", MBS_VP, 30, "m/min", "process speed"),
+    MB_SIG("v_e", MBS_VE, 32, "m/min", "exit speed"),
+    MB_SIG("v_p_ref", MBS_VP_REF, 34, "m/min", "process drive's speed reference"),
+    MB_SIG("v_e_ref", MBS_VE_REF, 36, "m/min", "exit drive's speed reference"),
     /* --- simulated run --- */
     ENUM("sim.scenario", sim.scenario, SCN_ROLL_CHANGE, scenario_names, RESTART,
          "scenario: roll-change, hold, step (the --scenario option sets it too)"),
@@ -434,6 +522,8 @@ static void store(struct accum_config *c, const struct param_def *p, double si)
 {
     char *base = (char *)c + p->offset;
     switch (p->type) {
+    case PT_STRING:
+        break;
     case PT_REAL:
         *(double *)base = si;
         break;
@@ -451,6 +541,8 @@ static double load(const struct accum_config *c, const struct param_def *p)
 {
     const char *base = (const char *)c + p->offset;
     switch (p->type) {
+    case PT_STRING:
+        return 0.0;
     case PT_REAL:
         return *(const double *)base;
     case PT_INT:
@@ -465,8 +557,13 @@ static double load(const struct accum_config *c, const struct param_def *p)
 void config_defaults(struct accum_config *c)
 {
     memset(c, 0, sizeof *c);
-    for (size_t i = 0; i < param_count; i++)
-        store(c, &param_table[i], to_si(&param_table[i], param_table[i].def));
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (p->type == PT_STRING)
+            snprintf((char *)c + p->offset, p->str_size, "%s", p->def_str);
+        else
+            store(c, p, to_si(p, p->def));
+    }
 }
 
 static void fmt_num(char *buf, size_t len, double v)
@@ -538,6 +635,22 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
             return -1;
         }
         break;
+    case PT_STRING: {
+        size_t n = strlen(value);
+        if (n + 1 > p->str_size) {
+            snprintf(err, errlen, "%s: '%.40s...' is %zu characters, at most %zu", name, value, n,
+                     p->str_size - 1);
+            return -1;
+        }
+        for (size_t k = 0; k < n; k++) {
+            if ((unsigned char)value[k] < 0x20 || value[k] == 0x7f) {
+                snprintf(err, errlen, "%s: a control character in the value", name);
+                return -1;
+            }
+        }
+        snprintf((char *)c + p->offset, p->str_size, "%s", value);
+        return 0;
+    }
     case PT_ENUM: {
         int found = -1;
         char list[160] = "";
@@ -556,6 +669,8 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
     }
     }
     store(c, p, v);
+    if (p->on_set)
+        p->on_set(c, p, (int)v);
     return 0;
 }
 
@@ -593,6 +708,9 @@ void param_format(const struct accum_config *c, const struct param_def *p, char 
         break;
     case PT_ENUM:
         snprintf(buf, len, "%s", p->enum_names[(int)v]);
+        break;
+    case PT_STRING:
+        snprintf(buf, len, "%s", (const char *)c + p->offset);
         break;
     }
 }
@@ -763,6 +881,34 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     c->ctl.pressure.out_min = -c->spool_max;
     c->ctl.pressure.out_max = c->spool_max;
     c->hal.seed = (uint64_t)c->sim.seed;
+    /* The Modbus signals: each device unit must be one of its quantity's. */
+    static const struct quantity *const mbq[MBS_COUNT] = {
+        &Q_FORCE, &Q_PRESSURE, &Q_LENGTH, &Q_SPEED, &Q_SPEED, &Q_SPEED, &Q_SPEED};
+    for (int i = 0; i < MBS_COUNT; i++) {
+        struct hal_modbus_signal_cfg *s = &c->mb.sig[i];
+        double u = unit_scale(mbq[i], s->unit);
+        if (u == 0.0) {
+            if (!s->enabled) {
+                s->unit_si = 1.0;
+                continue;
+            }
+            char list[256];
+            unit_list(mbq[i], list, sizeof list);
+            snprintf(err, errlen, "modbus.%s.unit: '%s' is not a %s unit (accepted: %s)",
+                     hal_modbus_signal_name(i), s->unit, mbq[i]->name, list);
+            return -1;
+        }
+        s->unit_si = u;
+        if (s->enabled) {
+            struct regmap m;
+            char msg[200];
+            hal_modbus_regmap(s, &m);
+            if (regmap_check(&m, msg, sizeof msg) != 0) {
+                snprintf(err, errlen, "modbus.%s: %s", hal_modbus_signal_name(i), msg);
+                return -1;
+            }
+        }
+    }
     c->heave.gas.enabled = true;
     {
         char hmsg[256];
@@ -798,6 +944,8 @@ void params_print(const struct accum_config *c, FILE *out)
             }
         } else if (p->type == PT_BOOL) {
             snprintf(range, sizeof range, "on|off");
+        } else if (p->type == PT_STRING) {
+            snprintf(range, sizeof range, "text, < %zu chars", p->str_size);
         } else {
             snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
                      p->unit);

@@ -11,6 +11,7 @@
 #include <stdio.h>
 
 #include "ctl.h"
+#include "hal_modbus.h"
 #include "hal_sim.h"
 #include "heave.h"
 #include "plant.h"
@@ -53,9 +54,10 @@ struct accum_config {
     double max_age_speed_s;
     struct sim_settings sim;
     struct heave_params heave; /* seed 001's rig */
+    struct hal_modbus_cfg mb;  /* the Modbus backend's signals */
 };
 
-enum param_type { PT_REAL, PT_INT, PT_BOOL, PT_ENUM };
+enum param_type { PT_REAL, PT_INT, PT_BOOL, PT_ENUM, PT_STRING };
 enum param_flags { PF_LIVE = 1 }; /* may change while running; else restart-only */
 
 struct param_def {
@@ -68,6 +70,10 @@ struct param_def {
     unsigned flags;
     const char *const *enum_names; /* PT_ENUM, NULL terminated */
     const char *help;
+    const char *def_str; /* PT_STRING: default */
+    size_t str_size;     /* PT_STRING: the field's size */
+    /* called after a successful set (a device preset filling in its register map) */
+    void (*on_set)(struct accum_config *c, const struct param_def *p, int value);
 };
 
 extern const struct param_def param_table[];

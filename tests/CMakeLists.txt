@@ -32,3 +32,4 @@ target_link_options(test_alloc PRIVATE
 
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
+add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)

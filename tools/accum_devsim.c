@@ -1,0 +1,157 @@
+/* accum_devsim - the plant presented as real devices: the closed loop runs in-process on the
+ * wall clock (1 kHz), and every Modbus signal enabled in the configuration is served by one
+ * Modbus TCP slave, at the signal's address, type, order, scale and unit, with the value the
+ * simulated sensor reads. So accumctl's Modbus backend, mbpoll or a PLC can read the simulated
+ * load cell, pressure transmitter, position and line speeds over the real protocol.
+ * (The valve over CANopen is the next part of the simulator.)
+ *
+ * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
+ *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop) */
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "hal_modbus.h"
+#include "hal_sim.h"
+#include "mb_slave.h"
+#include "params.h"
+#include "runner.h"
+
+static volatile sig_atomic_t stop;
+static void on_signal(int s)
+{
+    (void)s;
+    stop = 1;
+}
+
+int main(int argc, char **argv)
+{
+    static struct accum_config cfg;
+    char err[512];
+    config_defaults(&cfg);
+    int port = 1502;
+    double seconds = 3600.0, f0 = -1, f1 = -1;
+    int fault = MBF_NONE;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!v) {
+            fprintf(stderr, "accum_devsim: %s needs a value\n", a);
+            return 2;
+        }
+        i++;
+        if (!strcmp(a, "--config")) {
+            if (config_load_ini(&cfg, v, err, sizeof err) != 0)
+                goto bad;
+        } else if (!strcmp(a, "--set")) {
+            if (param_set_assignment(&cfg, v, err, sizeof err) != 0)
+                goto bad;
+        } else if (!strcmp(a, "--port")) {
+            port = atoi(v);
+        } else if (!strcmp(a, "--seconds")) {
+            seconds = atof(v);
+        } else if (!strcmp(a, "--fault")) {
+            char kind[32];
+            if (sscanf(v, "%31[a-z]@%lf-%lf", kind, &f0, &f1) != 3) {
+                fprintf(stderr, "accum_devsim: --fault %s: expected KIND@T0-T1\n", v);
+                return 2;
+            }
+            fault = !strcmp(kind, "silent")      ? MBF_SILENT
+                    : !strcmp(kind, "late")      ? MBF_LATE
+                    : !strcmp(kind, "exception") ? MBF_EXCEPTION
+                    : !strcmp(kind, "drop")      ? MBF_DROP
+                                                 : -1;
+            if (fault < 0) {
+                fprintf(stderr, "accum_devsim: --fault %s: unknown kind\n", kind);
+                return 2;
+            }
+        } else {
+            fprintf(stderr, "accum_devsim: unknown option %s\n", a);
+            return 2;
+        }
+    }
+    cfg.hal.realtime = true;
+    if (config_finalize(&cfg, err, sizeof err) != 0)
+        goto bad;
+    /* The closed loop: a hold (line running, carriage still) unless a scenario is set. */
+    struct profile pr;
+    if (cfg.sim.scenario == SCN_ROLL_CHANGE) {
+        if (profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err) != 0)
+            goto bad;
+    } else {
+        profile_hold(cfg.rc.v_process_mps, seconds, &pr);
+    }
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    if (!hs)
+        goto bad;
+    struct hal h;
+    hal_sim_bind(hs, &h);
+    struct runner r;
+    struct runner_limits lim = {cfg.max_age_load_cell_s, cfg.max_age_pressure_s,
+                                cfg.max_age_speed_s};
+    runner_init(&r, &h, &cfg.ctl, &lim, NULL, NULL);
+    static struct mb_slave sl;
+    memset(&sl, 0, sizeof sl);
+    sl.tcp = 1;
+    snprintf(sl.host, sizeof sl.host, "127.0.0.1");
+    sl.port = port;
+    if (mb_slave_start(&sl, err, sizeof err) != 0)
+        goto bad;
+    struct regmap maps[MBS_COUNT];
+    int n_on = 0;
+    for (int i = 0; i < MBS_COUNT; i++) {
+        hal_modbus_regmap(&cfg.mb.sig[i], &maps[i]);
+        n_on += cfg.mb.sig[i].enabled;
+    }
+    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on the wall clock\n", n_on, port);
+    fflush(stdout);
+    signal(SIGINT, on_signal);
+    signal(SIGTERM, on_signal);
+    uint16_t hb = 0;
+    long ticks = (long)(seconds / cfg.hal.tick_s);
+    for (long k = 0; k < ticks && !stop; k++) {
+        runner_tick(&r);
+        double t = k * cfg.hal.tick_s;
+        if (fault != MBF_NONE)
+            mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
+        if (k % 5 != 0)
+            continue; /* the bank at 200 Hz */
+        struct hal_sample s[MBS_COUNT];
+        struct hal_line_speeds ls;
+        h.load_cell.ops->read(h.load_cell.be, &s[MBS_LOAD_CELL]);
+        h.pressure.ops->read(h.pressure.be, &s[MBS_PRESSURE]);
+        h.position.ops->read(h.position.be, &s[MBS_POSITION]);
+        h.speeds.ops->read(h.speeds.be, &ls);
+        s[MBS_VP] = ls.v_p;
+        s[MBS_VE] = ls.v_e;
+        s[MBS_VP_REF] = ls.v_p_ref;
+        s[MBS_VE_REF] = ls.v_e_ref;
+        for (int i = 0; i < MBS_COUNT; i++) {
+            if (!cfg.mb.sig[i].enabled)
+                continue;
+            uint16_t w[2];
+            regmap_encode(&maps[i], s[i].value, w);
+            mb_slave_set(&sl, maps[i].address, w, regmap_words(&maps[i]));
+            if (maps[i].status_address >= 0) {
+                uint16_t ok = 0;
+                mb_slave_set(&sl, maps[i].status_address, &ok, 1);
+            }
+            if (maps[i].heartbeat_address >= 0)
+                mb_slave_set(&sl, maps[i].heartbeat_address, &hb, 1);
+        }
+        hb++;
+    }
+    mb_slave_stop(&sl);
+    printf("accum_devsim: served %lu requests\n", atomic_load(&sl.requests));
+    hal_sim_destroy(hs);
+    return 0;
+bad:
+    fprintf(stderr, "accum_devsim: %s\n", err);
+    return 2;
+}
