@@ -7,6 +7,7 @@
 #include <modbus/modbus.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <time.h>
 
 uint64_t mb_now_ns(void)
@@ -52,8 +53,8 @@ int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, unsigned errlen
     }
     if (regmap_check(&s->map, err, errlen) != 0)
         return -1;
-    if (!(s->rate_hz > 0.0 && s->rate_hz <= 1000.0)) {
-        snprintf(err, errlen, "modbus: %s: rate %g Hz outside 0..1000 Hz", s->name, s->rate_hz);
+    if (!(s->rate_hz > 0.0 && s->rate_hz <= 1e6)) {
+        snprintf(err, errlen, "modbus: %s: rate %g Hz outside 0..1e6 Hz", s->name, s->rate_hz);
         return -1;
     }
     if (s->unit_id < 0 || s->unit_id > 247) {
@@ -195,6 +196,7 @@ fail : {
 static void *bus_thread(void *arg)
 {
     struct mb_bus *b = arg;
+    prctl(PR_SET_TIMERSLACK, 1000UL, 0, 0, 0);
     modbus_t *ctx = b->ctx;
     uint64_t period_floor = 1000000ULL; /* 1 ms */
     while (!atomic_load(&b->stop)) {
@@ -237,8 +239,13 @@ static void *bus_thread(void *arg)
         b->retry_ns = 0;
         if (earliest == UINT64_MAX)
             earliest = now + period_floor;
-        uint64_t cap = mb_now_ns() + 10000000ULL; /* wake at least every 10 ms to see stop */
-        sleep_until(earliest < cap ? earliest : cap);
+        /* Waits shorter than the timer's granularity are not slept (a sleep costs more than
+         * they are worth); the thread's timer slack is 1 us, so longer ones end on time. */
+        uint64_t t = mb_now_ns();
+        if (earliest > t + 20000ULL) {
+            uint64_t cap = t + 10000000ULL; /* wake at least every 10 ms to see stop */
+            sleep_until(earliest < cap ? earliest : cap);
+        }
     }
     return NULL;
 }
