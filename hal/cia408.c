@@ -1,0 +1,555 @@
+/* cia408.c - see cia408.h. */
+#include "cia408.h"
+
+#include <math.h>
+#include <string.h>
+
+static const char *const state_names[] = {"INIT",           "DISABLED",       "HOLD",
+                                          "ACTIVE",         "FAULT_DISABLED", "FAULT_HOLD",
+                                          "FAULT_REACTION", "UNKNOWN"};
+
+const char *d408_state_name(int s)
+{
+    return s >= 0 && s <= D408_UNKNOWN ? state_names[s] : "UNKNOWN";
+}
+
+/* Status word bits 0-3: INIT 1000, DISABLED 1001, HOLD 1011, ACTIVE 1111, FAULT_DISABLED 0001,
+ * FAULT_HOLD 0011, FAULT_REACTION 0111. */
+int d408_state_of(uint16_t sw)
+{
+    switch (sw & 0xF) {
+    case 0x8:
+        return D408_INIT;
+    case 0x9:
+        return D408_DISABLED;
+    case 0xB:
+        return D408_HOLD;
+    case 0xF:
+        return D408_ACTIVE;
+    case 0x1:
+        return D408_FAULT_DISABLED;
+    case 0x3:
+        return D408_FAULT_HOLD;
+    case 0x7:
+        return D408_FAULT_REACTION;
+    }
+    return D408_UNKNOWN;
+}
+
+uint16_t d408_status_bits(int s)
+{
+    static const uint16_t bits[] = {0x8, 0x9, 0xB, 0xF, 0x1, 0x3, 0x7, 0x0};
+    return s >= 0 && s <= D408_UNKNOWN ? bits[s] : 0;
+}
+
+static void put16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)(v & 0xff);
+    p[1] = (uint8_t)(v >> 8);
+}
+
+static uint16_t get16(const uint8_t *p)
+{
+    return (uint16_t)(p[0] | (p[1] << 8));
+}
+
+static uint32_t get32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+static void frame(struct co_frame *f, uint32_t id, uint8_t len)
+{
+    memset(f, 0, sizeof *f);
+    f->id = id;
+    f->len = len;
+}
+
+void co_nmt(struct co_frame *f, uint8_t cs, uint8_t node)
+{
+    frame(f, CO_NMT, 2);
+    f->data[0] = cs;
+    f->data[1] = node;
+}
+
+void co_sync(struct co_frame *f)
+{
+    frame(f, CO_SYNC, 0);
+}
+
+void co_sdo_download(struct co_frame *f, uint8_t node, uint16_t index, uint8_t sub, uint32_t value,
+                     int size)
+{
+    frame(f, CO_SDO_RX + node, 8);
+    /* ccs 1, expedited, size indicated: 0x2F one byte, 0x2B two, 0x23 four */
+    f->data[0] = size == 1 ? 0x2F : (size == 2 ? 0x2B : 0x23);
+    put16(&f->data[1], index);
+    f->data[3] = sub;
+    for (int i = 0; i < 4; i++)
+        f->data[4 + i] = (uint8_t)(value >> (8 * i));
+}
+
+int co_sdo_answer(const struct co_frame *f, uint8_t node, uint16_t *index, uint8_t *sub,
+                  uint32_t *abort)
+{
+    if (f->id != (uint32_t)(CO_SDO_TX + node) || f->len != 8)
+        return -1;
+    *index = get16(&f->data[1]);
+    *sub = f->data[3];
+    if (f->data[0] == 0x60)
+        return 0;
+    if (f->data[0] == 0x80) {
+        *abort = get32(&f->data[4]);
+        return 1;
+    }
+    return -1;
+}
+
+const char *co_sdo_abort_name(uint32_t code)
+{
+    switch (code) {
+    case 0x05030000:
+        return "toggle bit not alternated";
+    case 0x05040000:
+        return "SDO protocol timed out";
+    case 0x05040001:
+        return "command specifier not valid or unknown";
+    case 0x06010000:
+        return "unsupported access to an object";
+    case 0x06010002:
+        return "attempt to write a read only object";
+    case 0x06020000:
+        return "object does not exist in the object dictionary";
+    case 0x06040041:
+        return "object cannot be mapped to the PDO";
+    case 0x06060000:
+        return "access failed due to a hardware error";
+    case 0x06070010:
+        return "data type does not match, length of service parameter does not match";
+    case 0x06090011:
+        return "sub-index does not exist";
+    case 0x06090030:
+        return "invalid value for parameter";
+    case 0x06090031:
+        return "value of parameter written too high";
+    case 0x06090032:
+        return "value of parameter written too low";
+    case 0x08000000:
+        return "general error";
+    case 0x08000020:
+        return "data cannot be transferred or stored to the application";
+    case 0x08000022:
+        return "data cannot be transferred because of the present device state";
+    }
+    return "unknown abort code";
+}
+
+void co_rpdo1(struct co_frame *f, uint8_t node, uint16_t control_word, int16_t setpoint)
+{
+    frame(f, CO_RPDO1 + node, 4);
+    put16(&f->data[0], control_word);
+    put16(&f->data[2], (uint16_t)setpoint);
+}
+
+int co_tpdo1(const struct co_frame *f, uint8_t node, uint16_t *status_word, int16_t *actual)
+{
+    if (f->id != (uint32_t)(CO_TPDO1 + node) || f->len != 4)
+        return -1;
+    *status_word = get16(&f->data[0]);
+    *actual = (int16_t)get16(&f->data[2]);
+    return 0;
+}
+
+void co_heartbeat(struct co_frame *f, uint8_t node, uint8_t state)
+{
+    frame(f, CO_HB + node, 1);
+    f->data[0] = state;
+}
+
+int co_heartbeat_of(const struct co_frame *f, uint8_t node, uint8_t *state)
+{
+    if (f->id != (uint32_t)(CO_HB + node) || f->len != 1)
+        return -1;
+    *state = f->data[0];
+    return 0;
+}
+
+void co_emcy(struct co_frame *f, uint8_t node, uint16_t code, uint8_t reg)
+{
+    frame(f, CO_EMCY + node, 8);
+    put16(&f->data[0], code);
+    f->data[2] = reg;
+}
+
+int co_emcy_of(const struct co_frame *f, uint8_t node, uint16_t *code, uint8_t *reg)
+{
+    if (f->id != (uint32_t)(CO_EMCY + node) || f->len != 8)
+        return -1;
+    *code = get16(&f->data[0]);
+    *reg = f->data[2];
+    return 0;
+}
+
+const char *co_emcy_name(uint16_t code)
+{
+    switch (code & 0xFF00) {
+    case 0x0000:
+        return "error reset or no error";
+    case 0x1000:
+        return "generic error";
+    case 0x2300:
+        return "output current";
+    case 0x3100:
+        return "mains voltage";
+    case 0x3200:
+        return "voltage inside the device";
+    case 0x4200:
+        return "device temperature";
+    case 0x5000:
+        return "device hardware";
+    case 0x6100:
+        return "internal software";
+    case 0x8100:
+        return code == 0x8130 ? "life guard or heartbeat error" : "communication";
+    case 0x8200:
+        return "protocol error";
+    case 0xFF00:
+        return "device specific";
+    }
+    return "unknown error code";
+}
+
+int16_t d408_spool_to_raw(double spool)
+{
+    double r = nearbyint(spool * 16384.0);
+    r = r < -16384.0 ? -16384.0 : (r > 16384.0 ? 16384.0 : r);
+    return (int16_t)r;
+}
+
+double d408_raw_to_spool(int16_t raw)
+{
+    return (double)raw / 16384.0;
+}
+
+/* --- master --- */
+
+static const char *const fault_names[] = {"ok",
+                                          "SDO answer timed out",
+                                          "SDO aborted by the valve",
+                                          "enable step timed out",
+                                          "valve heartbeat lost",
+                                          "EMCY from the valve",
+                                          "valve in a fault state",
+                                          "CAN bus error"};
+
+const char *c408_fault_name(int fault)
+{
+    return fault >= 0 && fault <= C408_BUS ? fault_names[fault] : "?";
+}
+
+void c408_master_init(struct c408_master *m, const struct c408_master_cfg *cfg, uint64_t now)
+{
+    memset(m, 0, sizeof *m);
+    m->cfg = *cfg;
+    m->phase = C408_RESET;
+    m->step_t_ns = now;
+    m->hb_tx_ns = now;
+    m->valve_state = D408_UNKNOWN;
+}
+
+static void go_fault(struct c408_master *m, int fault)
+{
+    if (m->phase == C408_FAULT)
+        return;
+    m->phase = C408_FAULT;
+    m->fault = fault;
+}
+
+static bool timed_out(const struct c408_master *m, uint64_t now)
+{
+    return (double)(now - m->step_t_ns) * 1e-9 > m->cfg.step_timeout_s;
+}
+
+int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame *rx, int n_rx,
+                     struct co_frame *tx, int max_tx)
+{
+    const uint8_t node = m->cfg.node;
+    int n_tx = 0;
+#define EMIT() (n_tx < max_tx ? &tx[n_tx++] : NULL)
+    /* What came in. */
+    bool sdo_ok = false, sdo_abort = false;
+    uint16_t sdo_index = 0;
+    uint8_t sdo_sub = 0;
+    for (int i = 0; i < n_rx; i++) {
+        const struct co_frame *f = &rx[i];
+        m->frames_rx++;
+        uint8_t hb;
+        uint16_t code, sw;
+        uint8_t reg;
+        int16_t act;
+        uint32_t ab = 0;
+        int r;
+        if (co_heartbeat_of(f, node, &hb) == 0) {
+            m->hb_rx_ns = now;
+            m->hb_seen = true;
+        } else if (co_emcy_of(f, node, &code, &reg) == 0) {
+            m->emcy_count++;
+            if (code != 0x0000) {
+                m->emcy_code = code;
+                go_fault(m, C408_EMCY);
+            }
+        } else if (co_tpdo1(f, node, &sw, &act) == 0) {
+            m->status_word = sw;
+            m->valve_state = d408_state_of(sw);
+            m->actual_raw = act;
+            m->actual_t_ns = now;
+        } else if ((r = co_sdo_answer(f, node, &sdo_index, &sdo_sub, &ab)) >= 0) {
+            if (r == 0)
+                sdo_ok = true;
+            else {
+                sdo_abort = true;
+                m->abort_code = ab;
+            }
+        }
+    }
+    /* Supervision of the valve's heartbeat once it has been started. */
+    /* (Monitoring starts at the first heartbeat, as CiA 301 has it; before it, the enable
+     * steps' timeout covers a valve that never answers.) */
+    if (m->phase >= C408_START && m->phase != C408_FAULT && m->hb_seen &&
+        (double)(now - m->hb_rx_ns) * 1e-6 > m->cfg.valve_hb_timeout_ms)
+        go_fault(m, C408_HEARTBEAT_LOST);
+    if (m->phase == C408_RUN &&
+        (m->valve_state == D408_FAULT_DISABLED || m->valve_state == D408_FAULT_HOLD ||
+         m->valve_state == D408_FAULT_REACTION))
+        go_fault(m, C408_DEVICE_FAULT);
+
+    struct co_frame *f;
+    switch (m->phase) {
+    case C408_RESET:
+        if ((f = EMIT()))
+            co_nmt(f, NMT_PREOP, node);
+        m->phase = C408_SDO;
+        m->step = 0;
+        m->step_t_ns = now;
+        /* the first request goes out below, on this same tick */
+        /* fall through */
+    case C408_SDO: {
+        static const uint16_t idx[4] = {0x6042, 0x6043, 0x1017, 0x1016};
+        static const uint8_t sub[4] = {0, 0, 0, 1};
+        static const int size[4] = {1, 1, 2, 4};
+        if (sdo_abort) {
+            go_fault(m, C408_SDO_ABORT);
+            break;
+        }
+        if (sdo_ok && m->step < 8 && sdo_index == idx[m->step / 2] && sdo_sub == sub[m->step / 2] &&
+            (m->step & 1)) {
+            m->step++; /* confirmed: on to the next object */
+            m->step_t_ns = now;
+        }
+        if (m->step >= 8) {
+            if ((f = EMIT()))
+                co_nmt(f, NMT_START, node);
+            m->phase = C408_ENABLE;
+            m->step = 0;
+            m->step_t_ns = now;
+            break;
+        }
+        if (!(m->step & 1)) {
+            uint32_t v[4] = {1, m->cfg.control_mode, m->cfg.producer_hb_ms,
+                             ((uint32_t)m->cfg.own_node << 16) | m->cfg.consumer_hb_ms};
+            int k = m->step / 2;
+            if ((f = EMIT()))
+                co_sdo_download(f, node, idx[k], sub[k], v[k], size[k]);
+            m->step++; /* sent: wait for the answer */
+            m->step_t_ns = now;
+        } else if (timed_out(m, now)) {
+            go_fault(m, C408_SDO_TIMEOUT);
+        }
+        break;
+    }
+    case C408_ENABLE: {
+        static const uint16_t cw[3] = {CW_D, CW_D | CW_H, CW_D | CW_H | CW_M};
+        static const int want[3] = {D408_DISABLED, D408_HOLD, D408_ACTIVE};
+        if (m->valve_state == want[m->step] && m->actual_t_ns > m->step_t_ns) {
+            m->step++;
+            m->step_t_ns = now;
+            if (m->step == 3) {
+                m->phase = C408_RUN;
+                goto run;
+            }
+        } else if (timed_out(m, now)) {
+            go_fault(m, C408_ENABLE_TIMEOUT);
+            break;
+        }
+        if ((f = EMIT()))
+            co_rpdo1(f, node, cw[m->step], 0);
+        break;
+    }
+    case C408_RUN:
+    run:
+        if (m->cfg.sync && (f = EMIT()))
+            co_sync(f);
+        if ((f = EMIT()))
+            co_rpdo1(f, node, CW_D | CW_H | CW_M, d408_spool_to_raw(m->setpoint));
+        break;
+    case C408_FAULT:
+        /* Report and keep the valve disabled (spool to its fail-safe position); what the plant
+         * does about it is the supervisor's decision. */
+        if ((f = EMIT()))
+            co_rpdo1(f, node, CW_D, 0);
+        break;
+    default:
+        break;
+    }
+    /* Our own heartbeat, which the valve consumes. */
+    if ((double)(now - m->hb_tx_ns) * 1e-6 >= m->cfg.own_hb_ms && (f = EMIT())) {
+        co_heartbeat(f, m->cfg.own_node, HB_OPERATIONAL);
+        m->hb_tx_ns = now;
+    }
+#undef EMIT
+    m->frames_tx += (unsigned long)n_tx;
+    return n_tx;
+}
+
+/* --- the valve amplifier --- */
+
+void c408_valve_init(struct c408_valve *v, uint8_t node)
+{
+    memset(v, 0, sizeof *v);
+    v->node = node;
+    v->nmt = HB_BOOT;
+    v->state = D408_INIT;
+}
+
+static void valve_fault(struct c408_valve *v, uint16_t code, struct co_frame *tx, int *n, int max)
+{
+    if (v->state == D408_FAULT_HOLD || v->state == D408_FAULT_DISABLED)
+        return;
+    v->state = D408_FAULT_HOLD; /* fault reaction done: hold the hold set-point */
+    if (*n < max)
+        co_emcy(&tx[(*n)++], v->node, code, 0x01);
+}
+
+int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struct co_frame *rx,
+                    int n_rx, struct co_frame *tx, int max_tx)
+{
+    int n = 0;
+    if (!v->booted) {
+        /* Boot-up message, then pre-operational; the hardware enable is present: DISABLED. */
+        if (n < max_tx)
+            co_heartbeat(&tx[n++], v->node, HB_BOOT);
+        v->booted = true;
+        v->nmt = HB_PREOP;
+        v->state = D408_DISABLED;
+        v->hb_tx_ns = now;
+    }
+    for (int i = 0; i < n_rx; i++) {
+        const struct co_frame *f = &rx[i];
+        if (f->id == CO_NMT && f->len == 2 && (f->data[1] == v->node || f->data[1] == 0)) {
+            switch (f->data[0]) {
+            case NMT_START:
+                v->nmt = HB_OPERATIONAL;
+                break;
+            case NMT_STOP:
+                v->nmt = HB_STOPPED;
+                break;
+            case NMT_PREOP:
+                v->nmt = HB_PREOP;
+                break;
+            case NMT_RESET_NODE:
+            case NMT_RESET_COMM:
+                c408_valve_init(v, v->node);
+                break;
+            }
+        } else if (f->id == (uint32_t)(CO_SDO_RX + v->node) && f->len == 8 &&
+                   v->nmt != HB_STOPPED) {
+            uint8_t cmd = f->data[0];
+            uint16_t index = get16(&f->data[1]);
+            uint8_t sub = f->data[3];
+            uint32_t val = get32(&f->data[4]);
+            int size = cmd == 0x2F ? 1 : (cmd == 0x2B ? 2 : (cmd == 0x23 ? 4 : 0));
+            uint32_t abort = 0;
+            if (size == 0)
+                abort = 0x05040001;
+            else if (index == 0x6042 && sub == 0)
+                size == 1 ? (void)(v->device_mode = (uint8_t)val) : (void)(abort = 0x06070010);
+            else if (index == 0x6043 && sub == 0) {
+                if (size != 1)
+                    abort = 0x06070010;
+                else if (val != 1 && val != 2)
+                    abort = 0x06090030; /* only spool control here */
+                else
+                    v->control_mode = (uint8_t)val;
+            } else if (index == 0x1017 && sub == 0)
+                size == 2 ? (void)(v->producer_hb_ms = (uint16_t)val) : (void)(abort = 0x06070010);
+            else if (index == 0x1016 && sub == 1) {
+                if (size != 4)
+                    abort = 0x06070010;
+                else {
+                    v->consumer_node = (uint8_t)((val >> 16) & 0x7F);
+                    v->consumer_hb_ms = (uint16_t)(val & 0xFFFF);
+                    v->consumer_seen = false;
+                }
+            } else
+                abort = 0x06020000;
+            if (n < max_tx) {
+                struct co_frame *a = &tx[n++];
+                frame(a, CO_SDO_TX + v->node, 8);
+                a->data[0] = abort ? 0x80 : 0x60;
+                put16(&a->data[1], index);
+                a->data[3] = sub;
+                for (int k = 0; k < 4; k++)
+                    a->data[4 + k] = (uint8_t)(abort >> (8 * k));
+            }
+        } else if (f->id == (uint32_t)(CO_HB + v->consumer_node) && f->len == 1 &&
+                   v->consumer_hb_ms) {
+            v->consumer_rx_ns = now;
+            v->consumer_seen = true;
+        } else if (f->id == (uint32_t)(CO_RPDO1 + v->node) && f->len == 4 &&
+                   v->nmt == HB_OPERATIONAL) {
+            uint16_t cw = get16(&f->data[0]);
+            int16_t sp = (int16_t)get16(&f->data[2]);
+            bool fault = v->state == D408_FAULT_HOLD || v->state == D408_FAULT_DISABLED;
+            if (fault) {
+                if ((cw & CW_R) && !(v->control_word & CW_R))
+                    v->state = D408_DISABLED; /* rising edge of R resets the fault */
+            } else if ((cw & (CW_D | CW_H | CW_M)) == (CW_D | CW_H | CW_M) && v->device_mode == 1) {
+                v->state = D408_ACTIVE;
+            } else if ((cw & (CW_D | CW_H)) == (CW_D | CW_H)) {
+                v->state = D408_HOLD;
+            } else if (cw & CW_D) {
+                v->state = D408_DISABLED;
+            }
+            v->control_word = cw;
+            v->setpoint_raw = sp;
+            if (n < max_tx) {
+                struct co_frame *t = &tx[n++];
+                frame(t, CO_TPDO1 + v->node, 4);
+                put16(&t->data[0], d408_status_bits(v->state));
+                put16(&t->data[2], (uint16_t)d408_spool_to_raw(v->actual));
+            }
+        }
+    }
+    /* The consumer heartbeat: the master gone means a fault. */
+    if (v->consumer_hb_ms && v->consumer_seen &&
+        (double)(now - v->consumer_rx_ns) * 1e-6 > v->consumer_hb_ms)
+        valve_fault(v, 0x8130, tx, &n, max_tx);
+    if (v->emcy_pending) {
+        v->emcy_pending = false;
+        valve_fault(v, v->emcy_code, tx, &n, max_tx);
+    }
+    if (v->go_fault_hold) {
+        v->go_fault_hold = false;
+        valve_fault(v, 0x5000, tx, &n, max_tx);
+    }
+    /* The spool: the set-point in ACTIVE, centre (its fail-safe here) otherwise. */
+    double target = v->state == D408_ACTIVE ? d408_raw_to_spool(v->setpoint_raw) : 0.0;
+    double tau = 1.0 / (2.0 * M_PI * 35.0);
+    v->actual += dt_s / (tau + dt_s) * (target - v->actual);
+    if (v->producer_hb_ms && !v->stop_heartbeat &&
+        (double)(now - v->hb_tx_ns) * 1e-6 >= v->producer_hb_ms && n < max_tx) {
+        co_heartbeat(&tx[n++], v->node, v->nmt);
+        v->hb_tx_ns = now;
+    }
+    return n;
+}

@@ -1,0 +1,268 @@
+/* CiA 301 / 408: the frames as the standard lays them out, and the master against the valve
+ * amplifier's state machine in lock-step (1 ms): bring-up frame by frame (NMT, SDO set-up,
+ * start, control words D -> H -> M), set-points reaching the spool, and each fault: the valve's
+ * heartbeat lost, an EMCY, an SDO abort named, and the master's own heartbeat lost. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <string.h>
+
+#include "cia408.h"
+
+static void test_frames(void **st)
+{
+    (void)st;
+    struct co_frame f;
+    co_nmt(&f, NMT_START, 5);
+    assert_int_equal(f.id, 0x000);
+    assert_int_equal(f.len, 2);
+    assert_int_equal(f.data[0], 0x01);
+    assert_int_equal(f.data[1], 5);
+    co_sdo_download(&f, 5, 0x1016, 1, 0x000A00FA, 4);
+    assert_int_equal(f.id, 0x605);
+    assert_int_equal(f.len, 8);
+    uint8_t want[8] = {0x23, 0x16, 0x10, 0x01, 0xFA, 0x00, 0x0A, 0x00};
+    assert_memory_equal(f.data, want, 8);
+    co_sdo_download(&f, 5, 0x6042, 0, 1, 1);
+    assert_int_equal(f.data[0], 0x2F);
+    co_rpdo1(&f, 5, CW_D | CW_H | CW_M, -8192);
+    assert_int_equal(f.id, 0x205);
+    assert_int_equal(f.len, 4);
+    assert_int_equal(f.data[0], 0x07);
+    assert_int_equal(f.data[2], 0x00);
+    assert_int_equal(f.data[3], 0xE0);
+    co_heartbeat(&f, 5, HB_OPERATIONAL);
+    assert_int_equal(f.id, 0x705);
+    uint8_t s;
+    assert_int_equal(co_heartbeat_of(&f, 5, &s), 0);
+    assert_int_equal(co_heartbeat_of(&f, 6, &s), -1);
+    co_emcy(&f, 5, 0x8130, 0x11);
+    uint16_t code;
+    uint8_t reg;
+    assert_int_equal(co_emcy_of(&f, 5, &code, &reg), 0);
+    assert_int_equal(code, 0x8130);
+    assert_string_equal(co_emcy_name(code), "life guard or heartbeat error");
+    assert_string_equal(co_sdo_abort_name(0x06020000),
+                        "object does not exist in the object dictionary");
+    /* status words */
+    assert_int_equal(d408_state_of(0x0009), D408_DISABLED);
+    assert_int_equal(d408_state_of(0x000B), D408_HOLD);
+    assert_int_equal(d408_state_of(0x010F), D408_ACTIVE); /* bit 8 and up are not the state */
+    assert_int_equal(d408_state_of(0x0003), D408_FAULT_HOLD);
+    assert_int_equal(d408_spool_to_raw(1.0), 16384);
+    assert_int_equal(d408_spool_to_raw(-2.0), -16384);
+    assert_true(d408_raw_to_spool(8192) == 0.5);
+}
+
+/* A lock-step bus: both sides' frames, and a log of every frame in order. */
+struct bus {
+    struct c408_master m;
+    struct c408_valve v;
+    struct co_frame to_valve[16], to_master[16];
+    int n_tv, n_tm;
+    struct co_frame log[4000];
+    int n_log;
+    uint64_t t;
+};
+
+static void bus_init(struct bus *b)
+{
+    memset(b, 0, sizeof *b);
+    struct c408_master_cfg cfg = {.node = 5,
+                                  .own_node = 1,
+                                  .producer_hb_ms = 50,
+                                  .own_hb_ms = 50,
+                                  .consumer_hb_ms = 200,
+                                  .valve_hb_timeout_ms = 150,
+                                  .control_mode = 1,
+                                  .step_timeout_s = 0.1,
+                                  .sync = true};
+    c408_master_init(&b->m, &cfg, 0);
+    c408_valve_init(&b->v, 5);
+}
+
+static void bus_log(struct bus *b, const struct co_frame *f, int n)
+{
+    for (int i = 0; i < n && b->n_log < 4000; i++)
+        b->log[b->n_log++] = f[i];
+}
+
+static void bus_tick(struct bus *b, bool master_alive)
+{
+    b->t += 1000000ULL;
+    struct co_frame out_m[16], out_v[16];
+    int nm = master_alive ? c408_master_step(&b->m, b->t, b->to_master, b->n_tm, out_m, 16) : 0;
+    int nv = c408_valve_step(&b->v, b->t, 0.001, b->to_valve, b->n_tv, out_v, 16);
+    bus_log(b, out_m, nm);
+    bus_log(b, out_v, nv);
+    memcpy(b->to_valve, out_m, sizeof out_m[0] * (size_t)nm);
+    b->n_tv = nm;
+    memcpy(b->to_master, out_v, sizeof out_v[0] * (size_t)nv);
+    b->n_tm = nv;
+}
+
+static struct bus B;
+
+static void test_bring_up_frame_by_frame(void **st)
+{
+    (void)st;
+    bus_init(&B);
+    int t_run = -1;
+    for (int k = 0; k < 300 && t_run < 0; k++) {
+        bus_tick(&B, true);
+        if (B.m.phase == C408_RUN)
+            t_run = k;
+    }
+    assert_true(t_run > 0 && t_run < 50);
+    for (int k = 0; k < 20; k++)
+        bus_tick(&B, true);
+    assert_int_equal(B.v.state, D408_ACTIVE);
+    assert_int_equal(B.v.nmt, HB_OPERATIONAL);
+    assert_int_equal(B.m.fault, C408_OK);
+    /* The traffic, in order: boot-up, NMT pre-operational, four SDO downloads each answered,
+     * NMT start, RPDOs with control words D, then D|H, then D|H|M, each answered by a TPDO. */
+    int i = 0;
+    int seen_boot = 0, seen_preop = -1, seen_start = -1;
+    int sdo[4] = {-1, -1, -1, -1}, ans[4] = {-1, -1, -1, -1};
+    const uint16_t idx[4] = {0x6042, 0x6043, 0x1017, 0x1016};
+    int cw_first[3] = {-1, -1, -1};
+    for (i = 0; i < B.n_log; i++) {
+        const struct co_frame *f = &B.log[i];
+        if (f->id == 0x705 && f->len == 1 && f->data[0] == HB_BOOT)
+            seen_boot = 1;
+        if (f->id == 0x000 && f->data[0] == NMT_PREOP && seen_preop < 0)
+            seen_preop = i;
+        if (f->id == 0x000 && f->data[0] == NMT_START && seen_start < 0)
+            seen_start = i;
+        for (int k = 0; k < 4; k++) {
+            uint16_t ix = (uint16_t)(f->data[1] | (f->data[2] << 8));
+            if (f->id == 0x605 && ix == idx[k] && sdo[k] < 0)
+                sdo[k] = i;
+            if (f->id == 0x585 && ix == idx[k] && f->data[0] == 0x60 && ans[k] < 0)
+                ans[k] = i;
+        }
+        if (f->id == 0x205) {
+            assert_int_equal(f->len, 4);
+            int c = f->data[0] & 0x7;
+            int k = c == 0x1 ? 0 : (c == 0x3 ? 1 : (c == 0x7 ? 2 : -1));
+            if (k >= 0 && cw_first[k] < 0)
+                cw_first[k] = i;
+        }
+        if (f->id == 0x185)
+            assert_int_equal(f->len, 4);
+    }
+    assert_true(seen_boot);
+    assert_true(seen_preop >= 0);
+    for (int k = 0; k < 4; k++) {
+        assert_true(sdo[k] > seen_preop);
+        assert_true(ans[k] > sdo[k]);
+        if (k > 0)
+            assert_true(sdo[k] > ans[k - 1]); /* one at a time, each confirmed */
+    }
+    assert_true(seen_start > ans[3]);
+    assert_true(cw_first[0] > seen_start && cw_first[1] > cw_first[0] && cw_first[2] > cw_first[1]);
+}
+
+static void test_setpoint_reaches_spool(void **st)
+{
+    (void)st;
+    B.m.setpoint = 0.5;
+    for (int k = 0; k < 60; k++)
+        bus_tick(&B, true);
+    assert_true(fabs(B.v.actual - 0.5) < 0.01);
+    assert_true(fabs(d408_raw_to_spool(B.m.actual_raw) - 0.5) < 0.02);
+    B.m.setpoint = -0.25;
+    for (int k = 0; k < 60; k++)
+        bus_tick(&B, true);
+    assert_true(fabs(B.v.actual + 0.25) < 0.01);
+}
+
+static void run_to(struct bus *b, int phase)
+{
+    bus_init(b);
+    for (int k = 0; k < 300 && b->m.phase != phase && b->m.phase != C408_FAULT; k++)
+        bus_tick(b, true);
+}
+
+static void test_valve_heartbeat_lost(void **st)
+{
+    (void)st;
+    run_to(&B, C408_RUN);
+    assert_int_equal(B.m.phase, C408_RUN);
+    B.v.stop_heartbeat = true;
+    int k = 0;
+    for (; k < 400 && B.m.phase != C408_FAULT; k++)
+        bus_tick(&B, true);
+    assert_int_equal(B.m.fault, C408_HEARTBEAT_LOST);
+    assert_true(k <= 150 + 50 + 2); /* within the timeout after the last beat */
+    /* In fault the master holds the valve disabled. */
+    bus_tick(&B, true);
+    bus_tick(&B, true);
+    assert_int_equal(B.v.state, D408_DISABLED);
+}
+
+static void test_emcy(void **st)
+{
+    (void)st;
+    run_to(&B, C408_RUN);
+    B.v.emcy_pending = true;
+    B.v.emcy_code = 0x4210; /* device temperature */
+    for (int k = 0; k < 5; k++)
+        bus_tick(&B, true);
+    assert_int_equal(B.m.fault, C408_EMCY);
+    assert_int_equal(B.m.emcy_code, 0x4210);
+    assert_string_equal(co_emcy_name(B.m.emcy_code), "device temperature");
+}
+
+static void test_sdo_abort_named(void **st)
+{
+    (void)st;
+    bus_init(&B);
+    B.m.cfg.control_mode = 13; /* flow control: this valve does spool only */
+    for (int k = 0; k < 50 && B.m.phase != C408_FAULT; k++)
+        bus_tick(&B, true);
+    assert_int_equal(B.m.fault, C408_SDO_ABORT);
+    assert_int_equal(B.m.abort_code, 0x06090030);
+    assert_string_equal(co_sdo_abort_name(B.m.abort_code), "invalid value for parameter");
+}
+
+static void test_master_heartbeat_lost(void **st)
+{
+    (void)st;
+    run_to(&B, C408_RUN);
+    /* Monitoring starts at the first heartbeat (CiA 301): let the master beat a few times. */
+    for (int k = 0; k < 120; k++)
+        bus_tick(&B, true);
+    assert_true(B.v.consumer_seen);
+    /* The master stops (its process dies): the valve's consumer faults it and sends EMCY. */
+    for (int k = 0; k < 260; k++)
+        bus_tick(&B, false);
+    assert_int_equal(B.v.state, D408_FAULT_HOLD);
+    int emcy = 0;
+    for (int i = 0; i < B.n_log; i++)
+        if (B.log[i].id == 0x085 && B.log[i].data[0] == 0x30 && B.log[i].data[1] == 0x81)
+            emcy = 1;
+    assert_true(emcy);
+    /* The master back: it reads the EMCY and reports it. */
+    for (int k = 0; k < 3; k++)
+        bus_tick(&B, true);
+    assert_true(B.m.phase == C408_FAULT);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_frames),
+        cmocka_unit_test(test_bring_up_frame_by_frame),
+        cmocka_unit_test(test_setpoint_reaches_spool),
+        cmocka_unit_test(test_valve_heartbeat_lost),
+        cmocka_unit_test(test_emcy),
+        cmocka_unit_test(test_sdo_abort_named),
+        cmocka_unit_test(test_master_heartbeat_lost),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
