@@ -9,9 +9,11 @@
 
 #include <cmocka.h>
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "cia408.h"
+#include "hal_can.h"
 
 static void test_frames(void **st)
 {
@@ -253,6 +255,26 @@ static void test_master_heartbeat_lost(void **st)
     assert_true(B.m.phase == C408_FAULT);
 }
 
+/* Opening the SocketCAN backend: on a kernel without CAN (as on these machines) it refuses
+ * with a message that says so; with CAN but no such interface, it names the interface. */
+static void test_can_open_refuses_clearly(void **st)
+{
+    (void)st;
+    struct hal_can c;
+    struct c408_master_cfg cfg = {.node = 5,
+                                  .own_node = 1,
+                                  .producer_hb_ms = 50,
+                                  .own_hb_ms = 50,
+                                  .consumer_hb_ms = 200,
+                                  .valve_hb_timeout_ms = 150,
+                                  .control_mode = 1,
+                                  .step_timeout_s = 0.1};
+    char err[256];
+    assert_int_equal(hal_can_open(&c, "accumtest0", &cfg, err, sizeof err), -1);
+    printf("# %s\n", err);
+    assert_true(strstr(err, "no CAN support") != NULL || strstr(err, "no interface accumtest0"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -263,6 +285,7 @@ int main(void)
         cmocka_unit_test(test_emcy),
         cmocka_unit_test(test_sdo_abort_named),
         cmocka_unit_test(test_master_heartbeat_lost),
+        cmocka_unit_test(test_can_open_refuses_clearly),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,163 @@
+/* hal_can.c - see hal_can.h. */
+#define _GNU_SOURCE
+#include "hal_can.h"
+
+#include <errno.h>
+#include <linux/can.h>
+#include <linux/can/error.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+static uint64_t mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
+}
+
+int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
+                 char *err, unsigned errlen)
+{
+    memset(c, 0, sizeof *c);
+    c->fd = -1;
+    snprintf(c->ifname, sizeof c->ifname, "%s", ifname);
+    int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    if (fd < 0) {
+        snprintf(err, errlen,
+                 "can: no CAN socket (%s): this kernel has no CAN support; test it "
+                 "in the qemu harness",
+                 strerror(errno));
+        return -1;
+    }
+    struct ifreq ifr;
+    memset(&ifr, 0, sizeof ifr);
+    snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", ifname);
+    if (ioctl(fd, SIOCGIFINDEX, &ifr) < 0) {
+        snprintf(err, errlen, "can: no interface %s: %s", ifname, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    /* Only this node's frames: EMCY, TPDO1, SDO answers, heartbeat. */
+    uint8_t n = cfg->node;
+    struct can_filter flt[4] = {{CO_EMCY + n, CAN_SFF_MASK},
+                                {CO_TPDO1 + n, CAN_SFF_MASK},
+                                {CO_SDO_TX + n, CAN_SFF_MASK},
+                                {CO_HB + n, CAN_SFF_MASK}};
+    can_err_mask_t em = CAN_ERR_BUSOFF | CAN_ERR_CRTL | CAN_ERR_RESTARTED | CAN_ERR_TX_TIMEOUT;
+    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, flt, sizeof flt) < 0 ||
+        setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &em, sizeof em) < 0) {
+        snprintf(err, errlen, "can: filters on %s: %s", ifname, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    struct sockaddr_can addr = {.can_family = AF_CAN, .can_ifindex = ifr.ifr_ifindex};
+    if (bind(fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
+        snprintf(err, errlen, "can: bind to %s: %s", ifname, strerror(errno));
+        close(fd);
+        return -1;
+    }
+    c->fd = fd;
+    c408_master_init(&c->m, cfg, mono_ns());
+    return 0;
+}
+
+void hal_can_close(struct hal_can *c)
+{
+    if (c->fd >= 0)
+        close(c->fd);
+    c->fd = -1;
+}
+
+int hal_can_tick(struct hal_can *c, uint64_t now, double spool)
+{
+    struct co_frame rx[32], tx[16];
+    int n_rx = 0;
+    /* Drain what arrived, never waiting. */
+    while (n_rx < 32) {
+        struct can_frame f;
+        ssize_t r = recv(c->fd, &f, sizeof f, MSG_DONTWAIT);
+        if (r < 0) {
+            if (errno != EAGAIN && errno != EWOULDBLOCK)
+                c->rx_errors++;
+            break;
+        }
+        if (r != (ssize_t)sizeof f)
+            continue;
+        if (f.can_id & CAN_ERR_FLAG) {
+            if (f.can_id & CAN_ERR_BUSOFF) {
+                c->bus_off++;
+                c->bus_fault = true;
+            }
+            if ((f.can_id & CAN_ERR_CRTL) &&
+                (f.data[1] & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE))) {
+                c->error_passive++;
+                c->bus_fault = true;
+            }
+            if (f.can_id & CAN_ERR_RESTARTED)
+                c->restarted++;
+            continue;
+        }
+        if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG))
+            continue;
+        rx[n_rx].id = f.can_id & CAN_SFF_MASK;
+        rx[n_rx].len = f.can_dlc > 8 ? 8 : f.can_dlc;
+        memcpy(rx[n_rx].data, f.data, 8);
+        n_rx++;
+    }
+    c->rx_frames += (unsigned long)n_rx;
+    c->m.setpoint = spool;
+    if (c->bus_fault && c->m.phase != C408_FAULT) {
+        c->m.phase = C408_FAULT;
+        c->m.fault = C408_BUS;
+    }
+    int n_tx = c408_master_step(&c->m, now, rx, n_rx, tx, 16);
+    for (int i = 0; i < n_tx; i++) {
+        struct can_frame f;
+        memset(&f, 0, sizeof f);
+        f.can_id = tx[i].id;
+        f.can_dlc = tx[i].len;
+        memcpy(f.data, tx[i].data, 8);
+        if (send(c->fd, &f, sizeof f, MSG_DONTWAIT) < 0) {
+            if (errno == ENOBUFS || errno == EAGAIN) {
+                /* The queue is full (the bus is off or flooded): count it, never wait. */
+                c->enobufs++;
+                if (c->enobufs > 100 && c->m.phase != C408_FAULT) {
+                    c->m.phase = C408_FAULT;
+                    c->m.fault = C408_BUS;
+                }
+            }
+            continue;
+        }
+        c->tx_frames++;
+    }
+    return 0;
+}
+
+static int can_write(void *be, double spool)
+{
+    struct hal_can *c = be;
+    return hal_can_tick(c, mono_ns(), spool);
+}
+
+static int can_read(void *be, struct hal_sample *out)
+{
+    struct hal_can *c = be;
+    out->value = d408_raw_to_spool(c->m.actual_raw);
+    out->t_ns = c->m.actual_t_ns;
+    out->status =
+        c->m.phase == C408_FAULT ? HAL_FAULT : (c->m.phase == C408_RUN ? HAL_OK : HAL_NO_DATA);
+    return 0;
+}
+
+static const struct hal_valve_ops can_valve_ops = {.write = can_write, .read_actual = can_read};
+
+void hal_can_bind(struct hal_can *c, struct hal *h)
+{
+    h->valve = (struct hal_valve){&can_valve_ops, c};
+}

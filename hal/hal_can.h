@@ -1,0 +1,36 @@
+/* hal_can.h - the valve on SocketCAN: a CiA 408 amplifier driven by the master of cia408.h over
+ * a raw CAN socket. Bound as the HAL's valve: write() hands the set-point on and runs one tick of
+ * the master (frames in, the master's step, frames out, all non-blocking); read_actual() gives
+ * the spool position the valve reports, with its status (HAL_FAULT when the master has faulted:
+ * heartbeat lost, EMCY, SDO abort, enable timeout, bus-off or error-passive, a full send queue).
+ * The socket passes only this node's frames (CAN_RAW_FILTER) and the controller's error frames
+ * (CAN_RAW_ERR_FILTER: bus-off, error-passive, restarted). */
+#ifndef HAL_CAN_H
+#define HAL_CAN_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "cia408.h"
+#include "hal.h"
+
+struct hal_can {
+    int fd;
+    char ifname[32];
+    struct c408_master m;
+    unsigned long rx_frames, tx_frames, enobufs, bus_off, error_passive, restarted, rx_errors;
+    bool bus_fault;
+};
+
+/* Opens and filters the socket on ifname; the master starts its bring-up on the first
+ * write(). Returns 0, or -1 with a message (no CAN in this kernel, no such interface). */
+int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
+                 char *err, unsigned errlen);
+void hal_can_close(struct hal_can *c);
+
+/* One tick of the master at time now_ns (the runner's clock) with set-point spool. */
+int hal_can_tick(struct hal_can *c, uint64_t now_ns, double spool);
+
+void hal_can_bind(struct hal_can *c, struct hal *h);
+
+#endif
