@@ -345,6 +345,7 @@ int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame 
             (m->step & 1)) {
             m->step++; /* confirmed: on to the next object */
             m->step_t_ns = now;
+            m->retries = 0;
         }
         if (m->step >= 8) {
             if ((f = EMIT()))
@@ -363,7 +364,14 @@ int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame 
             m->step++; /* sent: wait for the answer */
             m->step_t_ns = now;
         } else if (timed_out(m, now)) {
-            go_fault(m, C408_SDO_TIMEOUT);
+            /* A request can be lost (a valve still booting, a busy bus): resend it a few
+             * times before calling it a fault. */
+            if (m->retries < 3) {
+                m->retries++;
+                m->step--;
+            } else {
+                go_fault(m, C408_SDO_TIMEOUT);
+            }
         }
         break;
     }

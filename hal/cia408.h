@@ -111,6 +111,7 @@ struct c408_master {
     int phase;
     int step;            /* within the phase */
     int fault;           /* enum c408_fault */
+    int retries;         /* resends of the current SDO request */
     uint32_t abort_code; /* C408_SDO_ABORT */
     uint16_t emcy_code;  /* C408_EMCY */
     uint64_t step_t_ns;  /* when the current step began */

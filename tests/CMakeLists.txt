@@ -34,3 +34,11 @@ target_link_options(test_alloc PRIVATE
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
+
+# The CAN backend on a real kernel CAN stack: Debian's kernel under qemu with vcan (this
+# machine's kernel has no CAN). Normal build only: the sanitizer runtimes are not in the VM.
+if(NOT ACCUM_SANITIZE)
+  add_test(NAME qemu_can COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/qemu_can.sh
+           $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can)
+  set_tests_properties(qemu_can PROPERTIES TIMEOUT 600)
+endif()

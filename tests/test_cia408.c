@@ -220,6 +220,33 @@ static void test_emcy(void **st)
     assert_string_equal(co_emcy_name(B.m.emcy_code), "device temperature");
 }
 
+/* A valve that is not there yet: the first requests go unanswered, are resent, and the
+ * bring-up completes once it answers; one that never answers is an SDO timeout. */
+static void test_sdo_retry_then_timeout(void **st)
+{
+    (void)st;
+    bus_init(&B);
+    for (int k = 0; k < 150; k++) {
+        /* the valve is off for the first 150 ms: nothing reaches it */
+        B.t += 1000000ULL;
+        struct co_frame out[16];
+        c408_master_step(&B.m, B.t, NULL, 0, out, 16);
+    }
+    assert_true(B.m.phase == C408_SDO && B.m.retries >= 1);
+    B.n_tv = 0;
+    for (int k = 0; k < 300 && B.m.phase != C408_RUN; k++)
+        bus_tick(&B, true);
+    assert_int_equal(B.m.phase, C408_RUN);
+    bus_init(&B);
+    for (int k = 0; k < 1000 && B.m.phase != C408_FAULT; k++) {
+        B.t += 1000000ULL;
+        struct co_frame out[16];
+        c408_master_step(&B.m, B.t, NULL, 0, out, 16);
+    }
+    assert_int_equal(B.m.fault, C408_SDO_TIMEOUT);
+    assert_int_equal(B.m.retries, 3);
+}
+
 static void test_sdo_abort_named(void **st)
 {
     (void)st;
@@ -283,6 +310,7 @@ int main(void)
         cmocka_unit_test(test_setpoint_reaches_spool),
         cmocka_unit_test(test_valve_heartbeat_lost),
         cmocka_unit_test(test_emcy),
+        cmocka_unit_test(test_sdo_retry_then_timeout),
         cmocka_unit_test(test_sdo_abort_named),
         cmocka_unit_test(test_master_heartbeat_lost),
         cmocka_unit_test(test_can_open_refuses_clearly),

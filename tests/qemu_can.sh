@@ -1,0 +1,118 @@
+#!/usr/bin/env bash
+# The CAN backend on a real kernel CAN stack: Debian's own kernel booted under qemu (this
+# machine's kernel has no CAN), vcan inside, and in it the SocketCAN valve backend against the
+# valve simulator: bring-up, a few hundred ticks with a moving set-point, an injected heartbeat
+# loss and an EMCY; candump captures the traffic and the guest checks it frame by frame (COB-IDs,
+# lengths, the NMT and SDO frames, the control words D -> H -> M in order).
+# Never a silent skip: if the kernel cannot be had or qemu cannot start, this fails and says so.
+# usage: qemu_can.sh TOOLS_DIR WORK_DIR
+set -u
+tools=$1
+work=$2
+mkdir -p "$work"
+cd "$work" || exit 1
+fail() { echo "qemu_can: FAIL: $*"; exit 1; }
+command -v qemu-system-x86_64 >/dev/null || fail "qemu-system-x86_64 missing (package qemu-system-x86)"
+[ -x /bin/busybox ] || fail "/bin/busybox missing (package busybox-static)"
+# Debian's kernel: the one linux-image-amd64 points at, downloaded, not installed.
+kpkg=$(apt-cache depends linux-image-amd64 2>/dev/null | awk '/Depends: linux-image-[0-9]/ { print $2; exit }')
+[ -n "$kpkg" ] || fail "cannot find Debian's kernel package (apt-get update first?)"
+if ! ls ${kpkg}_*.deb >/dev/null 2>&1; then
+    apt-get download "$kpkg" >/dev/null 2>&1 || fail "apt-get download $kpkg failed"
+fi
+if ! ls can-utils_*.deb >/dev/null 2>&1; then
+    apt-get download can-utils >/dev/null 2>&1 || fail "apt-get download can-utils failed"
+fi
+rm -rf k cu root
+dpkg -x ${kpkg}_*.deb k || fail "cannot unpack $kpkg"
+dpkg -x can-utils_*.deb cu || fail "cannot unpack can-utils"
+kver=${kpkg#linux-image-}
+kern=k/boot/vmlinuz-$kver
+mods=k/lib/modules/$kver/kernel
+mkdir -p root/bin root/m root/proc root/sys root/tmp root/dev
+cp /bin/busybox root/bin/
+for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
+    [ -f "$mods/$m" ] || fail "module $m not in $kpkg"
+    cp "$mods/$m" root/m/
+done
+cp cu/usr/bin/candump root/bin/
+for b in can_vm_test can_valvesim qemu_exit; do cp "$tools/$b" root/bin/ || fail "no $tools/$b"; done
+# The shared libraries and the loader the dynamic binaries need.
+for b in root/bin/candump root/bin/can_vm_test root/bin/can_valvesim; do
+    ldd "$b" | awk '/=>/ { print $3 } /ld-linux/ { print $1 }' | while read -r lib; do
+        [ -f "$lib" ] && mkdir -p "root$(dirname "$lib")" && cp -L "$lib" "root$lib"
+    done
+done
+cat >root/init <<'INIT'
+#!/bin/busybox sh
+/bin/busybox --install -s /bin
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev 2>/dev/console || mknod /dev/null c 1 3
+for m in can can-raw can-dev vcan; do insmod /m/$m.ko || echo "insmod $m failed"; done
+ip link add dev vcan0 type vcan && ip link set vcan0 up || echo "no vcan0"
+candump -L vcan0 >/tmp/run.log 2>/tmp/cd.err &
+cd=$!
+can_valvesim vcan0 5 4 >/tmp/vs.log 2>&1 &
+vs=$!
+sleep 0.3
+ps | grep -E "candump|valvesim" | grep -v grep | sed 's/^/PS /'
+can_vm_test vcan0 2.5 run; r1=$?
+wait $vs
+kill $cd
+sleep 0.2
+sed 's/^/VS /' /tmp/vs.log; sed 's/^/CD /' /tmp/cd.err
+# One valve on the bus at a time: each run waits for its simulator to end.
+can_valvesim vcan0 5 3 --stop-heartbeat-at 1.0 >/dev/null &
+vs=$!
+can_vm_test vcan0 2.5 heartbeat; r2=$?
+wait $vs
+can_valvesim vcan0 5 3 --emcy-at 1.0 >/dev/null &
+vs=$!
+can_vm_test vcan0 2.5 emcy; r3=$?
+wait $vs
+# The capture, frame by frame.
+d=0
+chk() { if grep -q "$2" /tmp/run.log; then echo "DUMP ok: $1"; else echo "DUMP missing: $1"; d=1; fi; }
+chk "boot-up heartbeat 705#00" " 705#00$"
+chk "NMT pre-operational to node 5" " 000#8005$"
+chk "SDO 0x6042:0 = 1 (device mode)" " 605#2F42600001000000$"
+chk "SDO 0x6043:0 = 1 (control mode)" " 605#2F43600001000000$"
+chk "SDO 0x1017:0 = 50 ms (producer heartbeat)" " 605#2B17100032000000$"
+chk "SDO 0x1016:1 = node 1, 600 ms (consumer)" " 605#2316100158020100$"
+chk "SDO confirmations 585#60" " 585#60"
+chk "NMT start" " 000#0105$"
+chk "SYNC" " 080#$"
+chk "our heartbeat 701#05" " 701#05$"
+chk "valve heartbeat operational 705#05" " 705#05$"
+chk "TPDO1 status ACTIVE 185#0F00" " 185#0F00"
+bad_len=$(awk '{ split($3, a, "#"); id = a[1]; n = length(a[2]) / 2;
+                 if ((id == "205" || id == "185") && n != 4) print;
+                 if ((id == "605" || id == "585") && n != 8) print }' /tmp/run.log | wc -l)
+[ "$bad_len" -eq 0 ] && echo "DUMP ok: PDO and SDO lengths" || { echo "DUMP bad lengths: $bad_len"; d=1; }
+l1=$(grep -n " 205#0100" /tmp/run.log | head -1 | cut -d: -f1)
+l2=$(grep -n " 205#0300" /tmp/run.log | head -1 | cut -d: -f1)
+l3=$(grep -n " 205#0700" /tmp/run.log | head -1 | cut -d: -f1)
+if [ -n "$l1" ] && [ -n "$l2" ] && [ -n "$l3" ] && [ "$l1" -lt "$l2" ] && [ "$l2" -lt "$l3" ]; then
+    echo "DUMP ok: control words D -> H -> M in order (lines $l1, $l2, $l3)"
+else
+    echo "DUMP bad control word order: $l1 $l2 $l3"; d=1
+fi
+echo "DUMP $(wc -l </tmp/run.log) frames captured"
+if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $d -eq 0 ]; then
+    echo "CANVM RESULT PASS"; qemu_exit 0
+else
+    echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 dump=$d"; qemu_exit 1
+fi
+INIT
+chmod +x root/init
+(cd root && find . | /bin/busybox cpio -o -H newc 2>/dev/null | gzip -1) >initrd.gz || fail "cannot make the initramfs"
+timeout 300 qemu-system-x86_64 -nographic -no-reboot -m 512 -nic none -kernel "$kern" -initrd initrd.gz \
+    -append "console=ttyS0 quiet panic=-1" -device isa-debug-exit,iobase=0xf4,iosize=0x04 >console.log 2>&1
+rc=$?
+grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD" console.log
+[ $rc -eq 124 ] && fail "qemu did not finish within 300 s"
+[ $rc -eq 0 ] && fail "the guest powered off or panicked without reporting (console in $work/console.log)"
+grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (exit $rc)"
+[ $rc -eq 1 ] || fail "qemu exit $rc, expected 1"
+echo "qemu_can: 1 passed, 0 failed"
