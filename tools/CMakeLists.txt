@@ -11,5 +11,9 @@ add_executable(can_valvesim can_valvesim.c)
 target_link_libraries(can_valvesim PRIVATE hal)
 add_executable(can_vm_test can_vm_test.c)
 target_link_libraries(can_vm_test PRIVATE hal)
-add_executable(qemu_exit qemu_exit.c)
-target_link_options(qemu_exit PRIVATE -static)
+# qemu_exit runs as the VM's last step and is linked static; the sanitizers cannot link static,
+# and the qemu test runs in the normal build only.
+if(NOT ACCUM_SANITIZE)
+  add_executable(qemu_exit qemu_exit.c)
+  target_link_options(qemu_exit PRIVATE -static)
+endif()
