@@ -53,6 +53,7 @@ for m in can can-raw can-dev vcan; do insmod /m/$m.ko || echo "insmod $m failed"
 ip link add dev vcan0 type vcan && ip link set vcan0 up || echo "no vcan0"
 candump -L vcan0 >/tmp/run.log 2>/tmp/cd.err &
 cd=$!
+sleep 1 # candump must be listening before the valve's boot-up frame goes out
 can_valvesim vcan0 5 4 >/tmp/vs.log 2>&1 &
 vs=$!
 sleep 0.3
@@ -65,10 +66,12 @@ sed 's/^/VS /' /tmp/vs.log; sed 's/^/CD /' /tmp/cd.err
 # One valve on the bus at a time: each run waits for its simulator to end.
 can_valvesim vcan0 5 3 --stop-heartbeat-at 1.0 >/dev/null &
 vs=$!
+sleep 0.3 # the valve is powered before the controller starts
 can_vm_test vcan0 2.5 heartbeat; r2=$?
 wait $vs
 can_valvesim vcan0 5 3 --emcy-at 1.0 >/dev/null &
 vs=$!
+sleep 0.3
 can_vm_test vcan0 2.5 emcy; r3=$?
 wait $vs
 # The capture, frame by frame.
