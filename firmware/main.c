@@ -155,6 +155,18 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
     return 0;
 }
 
+/* The common options (preset, config, set) of a command that takes no sim options, and the
+ * configuration built from them. Returns 0, or 2 after printing the error. */
+static int config_from(int argc, char **argv, struct accum_config *cfg)
+{
+    struct cli c;
+    memset(&c, 0, sizeof c);
+    int rc = parse_common(argc, argv, &c, 0);
+    if (rc)
+        return rc;
+    return build_config(&c, cfg);
+}
+
 static int cmd_sim(int argc, char **argv)
 {
     struct cli c;
@@ -187,13 +199,8 @@ static int cmd_sim(int argc, char **argv)
 
 static int cmd_params(int argc, char **argv)
 {
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = parse_common(argc, argv, &c, 0);
-    if (rc)
-        return rc;
     static struct accum_config cfg;
-    rc = build_config(&c, &cfg);
+    int rc = config_from(argc, argv, &cfg);
     if (rc)
         return rc;
     params_print(&cfg, stdout);
@@ -215,13 +222,8 @@ static int cmd_paper(int argc, char **argv)
         }
         rest[n++] = argv[i];
     }
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = parse_common(n, rest, &c, 0);
-    if (rc)
-        return rc;
     static struct accum_config cfg;
-    rc = build_config(&c, &cfg);
+    int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
     char err[512];
@@ -326,13 +328,8 @@ static int cmd_identify(int argc, char **argv)
                 "accumctl: identify needs at least one log (see accumctl identify --help)\n");
         return 2;
     }
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = parse_common(n, rest, &c, 0);
-    if (rc)
-        return rc;
     static struct accum_config cfg;
-    rc = build_config(&c, &cfg);
+    int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
     static struct id_log logs[64];
@@ -422,13 +419,8 @@ static int cmd_tune(int argc, char **argv)
         }
         rest[n++] = argv[i];
     }
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = parse_common(n, rest, &c, 0);
-    if (rc)
-        return rc;
     static struct accum_config cfg;
-    rc = build_config(&c, &cfg);
+    int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
     /* The sim backend: the line at rest for the pressure loop, then the exit slowed so the
@@ -522,13 +514,8 @@ static int cmd_modbus_read(int argc, char **argv)
         }
         rest[n++] = argv[i];
     }
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = parse_common(n, rest, &c, 0);
-    if (rc)
-        return rc;
     static struct accum_config cfg;
-    rc = build_config(&c, &cfg);
+    int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
     int n_on = 0;
