@@ -91,14 +91,14 @@ int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
     if (pid_coef_check(&c->tension) != 0) {
         snprintf(err, errlen,
                  "control: tension loop gains must be >= 0 and its trim limits "
-                 "%g..%g increasing",
+                 "%g..%g in order",
                  c->tension.out_min, c->tension.out_max);
         return -1;
     }
     if (pid_coef_check(&c->pressure) != 0) {
         snprintf(err, errlen,
                  "control: pressure loop gains must be >= 0 and its output limits "
-                 "%g..%g increasing",
+                 "%g..%g in order",
                  c->pressure.out_min, c->pressure.out_max);
         return -1;
     }

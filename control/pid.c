@@ -23,7 +23,7 @@ int pid_coef_check(const struct pid_coef *c)
     if (!(c->kp >= 0.0 && c->ki >= 0.0 && c->kd >= 0.0 && c->d_filter_s >= 0.0 &&
           c->rate_max >= 0.0 && c->t_track_s >= 0.0))
         return -1;
-    if (!(c->out_min < c->out_max))
+    if (!(c->out_min <= c->out_max)) /* equal limits: a fixed output */
         return -1;
     return 0;
 }

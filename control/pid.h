@@ -44,7 +44,8 @@ void pid_reset(struct pid_state *s);
 double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp, double meas,
                 double ff, bool enabled, double track);
 
-/* 0 if the coefficients are usable, else -1 (limits crossed, negative gains or times). */
+/* 0 if the coefficients are usable, else -1 (limits crossed, negative gains or times; equal
+ * limits are allowed and fix the output). */
 int pid_coef_check(const struct pid_coef *c);
 
 #endif

@@ -874,10 +874,6 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     c->ctl.fr.static_down_n = c->ctl.fr.coulomb_down_n * c->comp_static_ratio_down;
     c->ctl.tension.out_min = -c->tension_trim_max_pa;
     c->ctl.tension.out_max = c->tension_trim_max_pa;
-    if (c->tension_trim_max_pa == 0.0) {
-        c->ctl.tension.out_min = -1e-9; /* a zero trim still needs increasing limits */
-        c->ctl.tension.out_max = 1e-9;
-    }
     c->ctl.pressure.out_min = -c->spool_max;
     c->ctl.pressure.out_max = c->spool_max;
     c->hal.seed = (uint64_t)c->sim.seed;

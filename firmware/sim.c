@@ -232,15 +232,12 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
                                 cfg->max_age_speed_s};
     struct runner r;
-    struct hal_sim_config hc = cfg->hal;
-    (void)hc;
     runner_init(&r, &h, &coef, &lim, hook, &x);
 
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
     uint64_t n_ticks = (uint64_t)llround(pr.t_end_s / cfg->hal.tick_s);
     bool stepped = false;
-    (void)o->realtime;
     for (uint64_t k = 0; k <= n_ticks; k++) {
         /* Set-point step of the step scenario, applied at a tick boundary. */
         if (cfg->sim.scenario == SCN_STEP && !stepped &&

@@ -13,6 +13,21 @@ const char *hal_modbus_signal_name(int sig)
     return sig >= 0 && sig < MBS_COUNT ? sig_names[sig] : "?";
 }
 
+/* A weighing amplifier: a 32-bit weight, high word first, in kgf, with a status register. */
+static void weight_map(struct hal_modbus_signal_cfg *s, int address, int status_mask)
+{
+    s->reg_kind = REG_HOLDING;
+    s->address = address;
+    s->dtype = DT_INT32;
+    s->order = ORD_ABCD;
+    s->scale = 1.0;
+    s->offset = 0.0;
+    snprintf(s->unit, sizeof s->unit, "kgf");
+    s->status_address = 6;
+    s->status_mask = status_mask;
+    s->heartbeat_address = -1;
+}
+
 void hal_modbus_apply_device(struct hal_modbus_signal_cfg *s, int device)
 {
     s->device = device;
@@ -37,29 +52,11 @@ void hal_modbus_apply_device(struct hal_modbus_signal_cfg *s, int device)
         break;
     case MBD_LAUMAS_TLU:
         /* Laumas TLU: gross weight at 40008/9 (high, low), status at 40007. */
-        s->reg_kind = REG_HOLDING;
-        s->address = 7;
-        s->dtype = DT_INT32;
-        s->order = ORD_ABCD;
-        s->scale = 1.0;
-        s->offset = 0.0;
-        snprintf(s->unit, sizeof s->unit, "kgf");
-        s->status_address = 6;
-        s->status_mask = 0x0003; /* over- and under-load */
-        s->heartbeat_address = -1;
+        weight_map(s, 7, 0x0003); /* over- and under-load */
         break;
     case MBD_FLINTEC_FT111:
         /* Flintec FT-111: weight at 40001 (a 32-bit value), status 40007, bit 2 unstable. */
-        s->reg_kind = REG_HOLDING;
-        s->address = 0;
-        s->dtype = DT_INT32;
-        s->order = ORD_ABCD;
-        s->scale = 1.0;
-        s->offset = 0.0;
-        snprintf(s->unit, sizeof s->unit, "kgf");
-        s->status_address = 6;
-        s->status_mask = 0x0004;
-        s->heartbeat_address = -1;
+        weight_map(s, 0, 0x0004);
         break;
     default:
         break;

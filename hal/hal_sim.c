@@ -100,9 +100,8 @@ static void channel_fill(struct channel *c, double v, uint64_t t_ns)
 }
 
 /* Pushes this tick's true value; on a sample tick, the delayed value becomes the reading. */
-static void channel_tick(struct channel *c, uint64_t tick, double v, uint64_t t_ns)
+static void channel_tick(struct channel *c, double v, uint64_t t_ns)
 {
-    (void)tick;
     if (++c->head == c->ring_len)
         c->head = 0;
     c->ring[c->head] = v;
@@ -137,11 +136,11 @@ static double pressure_truth(const struct hal_sim *s)
 static void sample_all(struct hal_sim *s)
 {
     uint64_t t = s->now_ns;
-    channel_tick(&s->ch[CH_LOADCELL], s->tick, loadcell_truth(s), t);
-    channel_tick(&s->ch[CH_PRESSURE], s->tick, pressure_truth(s), t);
-    channel_tick(&s->ch[CH_POSITION], s->tick, s->ps.x_c_m, t);
-    channel_tick(&s->ch[CH_VP], s->tick, s->ps.v_p_mps, t);
-    channel_tick(&s->ch[CH_VE], s->tick, s->ps.v_e_mps, t);
+    channel_tick(&s->ch[CH_LOADCELL], loadcell_truth(s), t);
+    channel_tick(&s->ch[CH_PRESSURE], pressure_truth(s), t);
+    channel_tick(&s->ch[CH_POSITION], s->ps.x_c_m, t);
+    channel_tick(&s->ch[CH_VP], s->ps.v_p_mps, t);
+    channel_tick(&s->ch[CH_VE], s->ps.v_e_mps, t);
 }
 
 struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
