@@ -539,13 +539,14 @@ static int cmd_modbus_read(int argc, char **argv)
     for (int round = 0; round < (int)(seconds * 2.0 + 0.5); round++) {
         struct timespec ts = {0, 500000000L};
         nanosleep(&ts, NULL);
-        uint64_t now = mb_now_ns();
         fresh_all = 1;
         for (int i = 0; i < MBS_COUNT; i++) {
             if (!m.enabled[i])
                 continue;
             struct hal_sample x;
             mb_signal_read(&m.sig[i], &x);
+            /* The clock is read after the sample: the I/O thread may publish in between. */
+            uint64_t now = mb_now_ns();
             double age = x.t_ns ? (double)(now - x.t_ns) * 1e-6 : -1.0;
             bool fresh = x.status == HAL_OK && age >= 0.0 && age < 500.0;
             fresh_all &= fresh;
