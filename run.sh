@@ -9,6 +9,7 @@
 #   ./run.sh paper   the papers' figures recomputed from the presets, with plots (out/paper/)
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
+#   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
@@ -86,6 +87,12 @@ bench-control)
     build build
     ./build/tools/bench_roll_change out/bench
     ;;
+bench-fieldbus)
+    install_missing "${PKGS_BUILD[@]}"
+    build build
+    ./build/tools/bench_modbus
+    ./build/tools/bench_can
+    ;;
 test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
@@ -98,7 +105,7 @@ test)
     (cd build-asan && ctest --output-on-failure)
     ;;
 *)
-    echo "usage: ./run.sh demo|test|paper|bench|bench-control|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|deps|build" >&2
     exit 2
     ;;
 esac

@@ -2,7 +2,8 @@
  * on a vcan interface. Brings the valve up, runs ticks at 1 kHz with a moving set-point, and
  * checks the outcome it is told to expect: "run" (up, tracking, no fault), "heartbeat" (the
  * valve's heartbeat stops: a heartbeat-lost fault), "emcy" (the valve sends EMCY: an EMCY
- * fault). Exit 0 when the outcome is the expected one. */
+ * fault). Exit 0 when the outcome is the expected one. Also prints what a tick of the backend
+ * costs on this kernel stack (a figure, not a check). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,13 +46,19 @@ int main(int argc, char **argv)
     uint64_t t0 = mono_ns(), next = t0;
     double t_run = -1, max_err = 0.0;
     long ticks = 0;
+    uint64_t tick_sum_ns = 0, tick_max_ns = 0; /* hal_can_tick: recv drain, step, send */
     while ((double)(mono_ns() - t0) * 1e-9 < seconds) {
         next += 1000000ULL;
         struct timespec ts = {(time_t)(next / 1000000000ULL), (long)(next % 1000000000ULL)};
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
         double t = (double)(mono_ns() - t0) * 1e-9;
         double sp = 0.3 * sin(2.0 * M_PI * 0.5 * t);
-        hal_can_tick(&c, mono_ns(), sp);
+        uint64_t a = mono_ns();
+        hal_can_tick(&c, a, sp);
+        uint64_t cost = mono_ns() - a;
+        tick_sum_ns += cost;
+        if (cost > tick_max_ns)
+            tick_max_ns = cost;
         ticks++;
         if (c.m.phase == C408_RUN && t_run < 0)
             t_run = t;
@@ -74,6 +81,10 @@ int main(int argc, char **argv)
         ok = t_run >= 0 && c.m.fault == C408_HEARTBEAT_LOST;
     else
         ok = t_run >= 0 && c.m.fault == C408_EMCY && c.m.emcy_code == 0x5000;
+    printf("CANTEST %s: hal_can_tick (socket recv + master step + send) mean %.1f us, max %.1f us "
+           "(emulated CPU)\n",
+           expect, ticks ? (double)tick_sum_ns / (double)ticks * 1e-3 : 0.0,
+           (double)tick_max_ns * 1e-3);
     printf("CANTEST %s %s\n", expect, ok ? "PASS" : "FAIL");
     hal_can_close(&c);
     return ok ? 0 : 1;
