@@ -438,6 +438,11 @@ static void valve_fault(struct c408_valve *v, uint16_t code, struct co_frame *tx
         co_emcy(&tx[(*n)++], v->node, code, 0x01);
 }
 
+double c408_valve_target(const struct c408_valve *v)
+{
+    return v->state == D408_ACTIVE ? d408_raw_to_spool(v->setpoint_raw) : 0.0;
+}
+
 int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struct co_frame *rx,
                     int n_rx, struct co_frame *tx, int max_tx)
 {
@@ -551,7 +556,7 @@ int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struc
         valve_fault(v, 0x5000, tx, &n, max_tx);
     }
     /* The spool: the set-point in ACTIVE, centre (its fail-safe here) otherwise. */
-    double target = v->state == D408_ACTIVE ? d408_raw_to_spool(v->setpoint_raw) : 0.0;
+    double target = c408_valve_target(v);
     double tau = 1.0 / (2.0 * M_PI * 35.0);
     v->actual += dt_s / (tau + dt_s) * (target - v->actual);
     if (v->producer_hb_ms && !v->stop_heartbeat &&

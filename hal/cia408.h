@@ -161,5 +161,9 @@ void c408_valve_init(struct c408_valve *v, uint8_t node);
 /* One tick of dt_s: consume frames, move the spool (first-order, 35 Hz-ish), emit frames. */
 int c408_valve_step(struct c408_valve *v, uint64_t now_ns, double dt_s, const struct co_frame *rx,
                     int n_rx, struct co_frame *tx, int max_tx);
+/* Where the spool is sent: the set-point in ACTIVE, centre (the fail-safe) otherwise. A device
+ * simulator with its own spool model drives it with this and writes the result to v->actual,
+ * which the next TPDO1 reports. */
+double c408_valve_target(const struct c408_valve *v);
 
 #endif

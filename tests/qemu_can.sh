@@ -36,9 +36,9 @@ for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko driver
     cp "$mods/$m" root/m/
 done
 cp cu/usr/bin/candump root/bin/
-for b in can_vm_test can_valvesim qemu_exit; do cp "$tools/$b" root/bin/ || fail "no $tools/$b"; done
+for b in can_vm_test can_valvesim accum_devsim qemu_exit; do cp "$tools/$b" root/bin/ || fail "no $tools/$b"; done
 # The shared libraries and the loader the dynamic binaries need.
-for b in root/bin/candump root/bin/can_vm_test root/bin/can_valvesim; do
+for b in root/bin/candump root/bin/can_vm_test root/bin/can_valvesim root/bin/accum_devsim; do
     ldd "$b" | awk '/=>/ { print $3 } /ld-linux/ { print $1 }' | while read -r lib; do
         [ -f "$lib" ] && mkdir -p "root$(dirname "$lib")" && cp -L "$lib" "root$lib"
     done
@@ -74,6 +74,15 @@ vs=$!
 sleep 0.3
 can_vm_test vcan0 2.5 emcy; r3=$?
 wait $vs
+# The device simulator's valve: the plant's spool driven over CAN.
+ip link set lo up
+accum_devsim --can vcan0 --node 5 --seconds 3 --port 1502 >/tmp/ds.log 2>&1 &
+vs=$!
+sleep 0.3
+can_vm_test vcan0 2.5 run; r4=$?
+wait $vs
+sed 's/^/DS /' /tmp/ds.log
+grep -q "valve node 5 ended in ACTIVE, CAN rx [1-9]" /tmp/ds.log || { echo "CANTEST devsim: its valve never ran"; r4=1; }
 # The capture, frame by frame.
 d=0
 chk() { if grep -q "$2" /tmp/run.log; then echo "DUMP ok: $1"; else echo "DUMP missing: $1"; d=1; fi; }
@@ -102,10 +111,10 @@ else
     echo "DUMP bad control word order: $l1 $l2 $l3"; d=1
 fi
 echo "DUMP $(wc -l </tmp/run.log) frames captured"
-if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $d -eq 0 ]; then
+if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $r4 -eq 0 ] && [ $d -eq 0 ]; then
     echo "CANVM RESULT PASS"; qemu_exit 0
 else
-    echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 dump=$d"; qemu_exit 1
+    echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 devsim=$r4 dump=$d"; qemu_exit 1
 fi
 INIT
 chmod +x root/init
@@ -113,7 +122,7 @@ chmod +x root/init
 timeout 300 qemu-system-x86_64 -nographic -no-reboot -m 512 -nic none -kernel "$kern" -initrd initrd.gz \
     -append "console=ttyS0 quiet panic=-1" -device isa-debug-exit,iobase=0xf4,iosize=0x04 >console.log 2>&1
 rc=$?
-grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD" console.log
+grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD|^DS" console.log
 [ $rc -eq 124 ] && fail "qemu did not finish within 300 s"
 [ $rc -eq 0 ] && fail "the guest powered off or panicked without reporting (console in $work/console.log)"
 grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (exit $rc)"

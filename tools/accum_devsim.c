@@ -3,10 +3,14 @@
  * Modbus TCP slave, at the signal's address, type, order, scale and unit, with the value the
  * simulated sensor reads. So accumctl's Modbus backend, mbpoll or a PLC can read the simulated
  * load cell, pressure transmitter, position and line speeds over the real protocol.
- * (The valve over CANopen is the next part of the simulator.)
+ * With --can IFNAME the valve is a CiA 408 amplifier on that CAN interface instead (node
+ * --node, 5 by default): the controller is then outside, and the plant's spool follows the
+ * set-point the amplifier receives (centre unless it is ACTIVE), with its actual position
+ * reported back by TPDO1. At the end it prints the tension's peak deviation (true, from t=2 s).
  *
  * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
- *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop) */
+ *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop)
+ *                     [--can IFNAME [--node N]] */
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -14,6 +18,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "can_valve_dev.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
 #include "mb_slave.h"
@@ -35,6 +40,8 @@ int main(int argc, char **argv)
     int port = 1502;
     double seconds = 3600.0, f0 = -1, f1 = -1;
     int fault = MBF_NONE;
+    const char *can_if = NULL;
+    int node = 5;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -51,6 +58,14 @@ int main(int argc, char **argv)
                 goto bad;
         } else if (!strcmp(a, "--port")) {
             port = atoi(v);
+        } else if (!strcmp(a, "--can")) {
+            can_if = v;
+        } else if (!strcmp(a, "--node")) {
+            node = atoi(v);
+            if (node < 1 || node > 127) {
+                fprintf(stderr, "accum_devsim: --node %s: a CANopen node id is 1..127\n", v);
+                return 2;
+            }
         } else if (!strcmp(a, "--seconds")) {
             seconds = atof(v);
         } else if (!strcmp(a, "--fault")) {
@@ -96,6 +111,9 @@ int main(int argc, char **argv)
     struct runner_limits lim = {cfg.max_age_load_cell_s, cfg.max_age_pressure_s,
                                 cfg.max_age_speed_s};
     runner_init(&r, &h, &cfg.ctl, &lim, NULL, NULL);
+    static struct can_valve_dev valve;
+    if (can_if && can_valve_dev_open(&valve, can_if, (uint8_t)node, err, sizeof err) != 0)
+        goto bad;
     static struct mb_slave sl;
     memset(&sl, 0, sizeof sl);
     sl.tcp = 1;
@@ -115,8 +133,28 @@ int main(int argc, char **argv)
     signal(SIGTERM, on_signal);
     uint16_t hb = 0;
     long ticks = (long)(seconds / cfg.hal.tick_s);
+    uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
+    double dev_peak_n = 0.0;
     for (long k = 0; k < ticks && !stop; k++) {
-        runner_tick(&r);
+        if (can_if) {
+            struct timespec w;
+            clock_gettime(CLOCK_MONOTONIC, &w);
+            can_valve_dev_tick(&valve, (uint64_t)w.tv_sec * 1000000000ULL + (uint64_t)w.tv_nsec,
+                               cfg.hal.tick_s);
+            h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
+            uint64_t now = h.clock.ops->now_ns(h.clock.be);
+            if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)
+                break;
+            struct hal_sample x;
+            h.valve.ops->read_actual(h.valve.be, &x);
+            valve.v.actual = x.value;
+        } else {
+            runner_tick(&r);
+        }
+        struct hal_sim_truth tr;
+        hal_sim_truth(hs, &tr);
+        if (tr.time_s >= 2.0 && fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n)
+            dev_peak_n = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
         double t = k * cfg.hal.tick_s;
         if (fault != MBF_NONE)
             mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
@@ -149,6 +187,14 @@ int main(int argc, char **argv)
     }
     mb_slave_stop(&sl);
     printf("accum_devsim: served %lu requests\n", atomic_load(&sl.requests));
+    if (can_if) {
+        printf("accum_devsim: valve node %d ended in %s, CAN rx %lu tx %lu (send errors %lu)\n",
+               node, d408_state_name(valve.v.state), valve.rx_frames, valve.tx_frames,
+               valve.tx_errors);
+        can_valve_dev_close(&valve);
+    }
+    printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=2 s\n",
+           dev_peak_n / 4.4482216152605, dev_peak_n);
     hal_sim_destroy(hs);
     return 0;
 bad:

@@ -1,0 +1,25 @@
+/* can_valve_dev - a simulated CiA 408 valve amplifier on a raw SocketCAN socket: the device
+ * side, for the device simulators (can_valvesim, accum_devsim --can). Each tick drains what
+ * arrived, steps the valve's state machine and sends its answers, never waiting. */
+#ifndef CAN_VALVE_DEV_H
+#define CAN_VALVE_DEV_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "cia408.h"
+
+struct can_valve_dev {
+    int fd;
+    struct c408_valve v; /* its state, spool (v.actual) and fault injection flags */
+    unsigned long rx_frames, tx_frames, tx_errors;
+};
+
+/* 0, or -1 with err naming the interface and the reason (no CAN in the kernel, no such
+ * interface). */
+int can_valve_dev_open(struct can_valve_dev *d, const char *ifname, uint8_t node, char *err,
+                       size_t errlen);
+void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s);
+void can_valve_dev_close(struct can_valve_dev *d);
+
+#endif
