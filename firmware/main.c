@@ -8,6 +8,7 @@
 
 #include "params.h"
 #include "identify.h"
+#include "live.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
 #include "paper.h"
@@ -34,6 +35,8 @@ static void usage(FILE *out)
             "  tune     relay auto-tune of the pressure loop, then the tension loop\n"
             "  modbus-read  read the configured Modbus signals for a while: values, status, age,\n"
             "           error counts (commissioning)\n"
+            "  run      the controller on real devices: Modbus sensors, the valve on SocketCAN,\n"
+            "           the wall clock (--can IFNAME; see accumctl run --help)\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -487,6 +490,69 @@ static int cmd_tune(int argc, char **argv)
     return rc;
 }
 
+static int cmd_run(int argc, char **argv)
+{
+    char *rest[2 + 2 * MAX_SETS + 8];
+    int n = 0;
+    struct live_opts o = {.node = 5, .seconds = 60.0};
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        if (i >= 2 && (!strcmp(argv[i], "--seconds") || !strcmp(argv[i], "--can") ||
+                       !strcmp(argv[i], "--node"))) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            const char *a = argv[i], *v = argv[++i];
+            char *end;
+            if (!strcmp(a, "--can")) {
+                o.can_if = v;
+            } else if (!strcmp(a, "--node")) {
+                long node = strtol(v, &end, 10);
+                if (*end || node < 1 || node > 127) {
+                    fprintf(stderr, "accumctl: --node %s: a CANopen node id is 1 .. 127\n", v);
+                    return 2;
+                }
+                o.node = (int)node;
+            } else {
+                o.seconds = strtod(v, &end);
+                if (*end || !(o.seconds > 0.0 && o.seconds <= 86400.0)) {
+                    fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 86400\n", v);
+                    return 2;
+                }
+            }
+            continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            printf("usage: accumctl run --can IFNAME [--node N] [--seconds S] [--config FILE]\n"
+                   "                    [--set name=value]...\n\n"
+                   "Runs the controller on real devices for S seconds (60 by default): the\n"
+                   "sensors from the Modbus backend (modbus.<signal>.*), the valve a CiA 408\n"
+                   "amplifier on SocketCAN interface IFNAME at node N (5 by default), the loop\n"
+                   "on the wall clock at sim.tick. Prints a summary at the end. (Real-time\n"
+                   "scheduling, the supervisor and live tuning are still to come.)\n");
+            return 0;
+        }
+        rest[n++] = argv[i];
+    }
+    if (!o.can_if) {
+        fprintf(stderr, "accumctl: run needs --can IFNAME (the valve's CAN interface)\n");
+        return 2;
+    }
+    static struct accum_config cfg;
+    int rc = config_from(n, rest, &cfg);
+    if (rc)
+        return rc;
+    if (!cfg.mb.sig[MBS_PRESSURE].enabled || !cfg.mb.sig[MBS_LOAD_CELL].enabled) {
+        fprintf(stderr, "accumctl: modbus.pressure.enabled and modbus.load_cell.enabled must be "
+                        "on: the loops need both\n");
+        return 2;
+    }
+    char err[512];
+    if (live_run(&cfg, &o, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 1;
+    }
+    return 0;
+}
+
 static int cmd_modbus_read(int argc, char **argv)
 {
     double seconds = 2.0;
@@ -588,6 +654,8 @@ int main(int argc, char **argv)
         return cmd_tune(argc, argv);
     if (!strcmp(cmd, "modbus-read"))
         return cmd_modbus_read(argc, argv);
+    if (!strcmp(cmd, "run"))
+        return cmd_run(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

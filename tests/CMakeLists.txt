@@ -39,6 +39,6 @@ add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh
 # machine's kernel has no CAN). Normal build only: the sanitizer runtimes are not in the VM.
 if(NOT ACCUM_SANITIZE)
   add_test(NAME qemu_can COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/qemu_can.sh
-           $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can)
+           $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can $<TARGET_FILE:accumctl>)
   set_tests_properties(qemu_can PROPERTIES TIMEOUT 600)
 endif()

@@ -26,6 +26,10 @@ expect() { # expect STATUS "FRAGMENT..." -- ARGS...
     fi
 }
 expect 2 "no.such" "unknown parameter" -- sim --set no.such=1
+expect 2 "run needs --can IFNAME" -- run --seconds 1
+expect 2 "--node 200" "1 .. 127" -- run --can vcan0 --node 200
+expect 2 "--seconds 0" "0 .. 86400" -- run --can vcan0 --seconds 0
+expect 2 "modbus.pressure.enabled" "must be on" -- run --can vcan0
 expect 2 "pid.kp" "out of range" ">= 0" -- sim --set pid.kp=-1
 expect 2 "p_ref" "<= 1200 psi" -- sim --set p_ref=2000
 expect 2 "p_ref" "parsec" "psi" -- sim --set p_ref=780parsec

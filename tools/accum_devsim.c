@@ -6,7 +6,8 @@
  * With --can IFNAME the valve is a CiA 408 amplifier on that CAN interface instead (node
  * --node, 5 by default): the controller is then outside, and the plant's spool follows the
  * set-point the amplifier receives (centre unless it is ACTIVE), with its actual position
- * reported back by TPDO1. At the end it prints the tension's peak deviation (true, from t=2 s).
+ * reported back by TPDO1. At the end it prints the tension's peak deviation (true, from the
+ * start of the carriage's motion, as accumctl sim counts it).
  *
  * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
  *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop)
@@ -134,7 +135,7 @@ int main(int argc, char **argv)
     uint16_t hb = 0;
     long ticks = (long)(seconds / cfg.hal.tick_s);
     uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
-    double dev_peak_n = 0.0;
+    double dev_peak_n = 0.0, dev_peak_t = 0.0;
     for (long k = 0; k < ticks && !stop; k++) {
         if (can_if) {
             struct timespec w;
@@ -153,8 +154,10 @@ int main(int argc, char **argv)
         }
         struct hal_sim_truth tr;
         hal_sim_truth(hs, &tr);
-        if (tr.time_s >= 2.0 && fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n)
+        if (tr.time_s >= pr.t_motion_s && fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n) {
             dev_peak_n = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
+            dev_peak_t = tr.time_s;
+        }
         double t = k * cfg.hal.tick_s;
         if (fault != MBF_NONE)
             mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
@@ -193,8 +196,11 @@ int main(int argc, char **argv)
                valve.tx_errors);
         can_valve_dev_close(&valve);
     }
-    printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=2 s\n",
-           dev_peak_n / 4.4482216152605, dev_peak_n);
+    struct hal_sim_truth end;
+    hal_sim_truth(hs, &end);
+    printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=%.1f s, at t=%.2f s; "
+           "plant time %.2f s at the end\n",
+           dev_peak_n / 4.4482216152605, dev_peak_n, pr.t_motion_s, dev_peak_t, end.time_s);
     hal_sim_destroy(hs);
     return 0;
 bad:

@@ -1,0 +1,114 @@
+#include "live.h"
+
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "hal_can.h"
+#include "hal_clock.h"
+#include "hal_modbus.h"
+#include "runner.h"
+
+static volatile sig_atomic_t stop_flag;
+static void on_signal(int s)
+{
+    (void)s;
+    stop_flag = 1;
+}
+
+/* What the summary needs, gathered by the runner's hook: plain arithmetic, no I/O. */
+struct live_stats {
+    double t_ref_n;
+    uint64_t t0_ns;
+    double dev_peak_n; /* measured, from 2 s on */
+    double dev_peak_t_s;
+    double dev_sq_sum;
+    unsigned long n_dev, ticks, t_stale, p_stale;
+    double p_min_pa, p_max_pa;
+};
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    struct live_stats *s = user;
+    s->ticks++;
+    if (!rec->in.t_ok)
+        s->t_stale++;
+    if (!rec->in.p_ok)
+        s->p_stale++;
+    else {
+        s->p_min_pa = fmin(s->p_min_pa, rec->in.p_meas_pa);
+        s->p_max_pa = fmax(s->p_max_pa, rec->in.p_meas_pa);
+    }
+    if ((double)(rec->t_ns - s->t0_ns) * 1e-9 >= 2.0 && rec->in.t_ok) {
+        double d = rec->in.t_meas_n - s->t_ref_n;
+        if (fabs(d) > s->dev_peak_n) {
+            s->dev_peak_n = fabs(d);
+            s->dev_peak_t_s = (double)(rec->t_ns - s->t0_ns) * 1e-9;
+        }
+        s->dev_sq_sum += d * d;
+        s->n_dev++;
+    }
+}
+
+int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
+{
+    static struct hal_modbus mb;
+    static struct hal_can can;
+    struct hal h;
+
+    if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
+        return 1;
+    struct c408_master_cfg cc = {.node = (uint8_t)o->node,
+                                 .own_node = 1,
+                                 .producer_hb_ms = 50,
+                                 .own_hb_ms = 50,
+                                 .consumer_hb_ms = 600,
+                                 .valve_hb_timeout_ms = 400,
+                                 .control_mode = 1,
+                                 .step_timeout_s = 0.3,
+                                 .sync = true};
+    char msg[256];
+    if (hal_can_open(&can, o->can_if, &cc, msg, sizeof msg) != 0) {
+        snprintf(err, errlen, "--can %s: %s", o->can_if, msg);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
+    hal_wall_clock_bind(&h);
+    hal_modbus_bind(&mb, &h);
+    hal_can_bind(&can, &h);
+    struct live_stats st = {
+        .t_ref_n = cfg->ctl.t_ref_n, .p_min_pa = INFINITY, .p_max_pa = -INFINITY};
+    struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
+                                cfg->max_age_speed_s};
+    struct runner r;
+    runner_init(&r, &h, &cfg->ctl, &lim, hook, &st);
+    signal(SIGINT, on_signal);
+    signal(SIGTERM, on_signal);
+    st.t0_ns = hal_mono_ns();
+    long ticks = (long)(o->seconds / cfg->hal.tick_s);
+    int rc = 0;
+    for (long k = 0; k < ticks && !stop_flag; k++) {
+        if (runner_tick(&r) != 0) {
+            snprintf(err, errlen, "the clock failed at tick %ld", k);
+            rc = 1;
+            break;
+        }
+    }
+    double lbf = 4.4482216152605, psi = 6894.757293168;
+    printf("run: %lu ticks on the wall clock, valve %s (phase %d, fault '%s'), CAN rx %lu tx %lu\n",
+           st.ticks, d408_state_name(can.m.valve_state), can.m.phase, c408_fault_name(can.m.fault),
+           can.rx_frames, can.tx_frames);
+    printf("  tension set-point          %8.1f lbf\n", st.t_ref_n / lbf);
+    printf("  peak deviation, measured   %8.1f lbf  (load cell over Modbus, from t=2 s), at t=%.2f "
+           "s\n",
+           st.dev_peak_n / lbf, st.dev_peak_t_s);
+    printf("  RMS deviation, measured    %8.2f lbf\n",
+           st.n_dev ? sqrt(st.dev_sq_sum / (double)st.n_dev) / lbf : NAN);
+    printf("  pressure range             %8.1f .. %.1f psi\n", st.p_min_pa / psi,
+           st.p_max_pa / psi);
+    printf("  ticks without a fresh load cell %lu, pressure %lu\n", st.t_stale, st.p_stale);
+    hal_can_close(&can);
+    hal_modbus_stop(&mb);
+    return rc;
+}

@@ -1,0 +1,20 @@
+/* live.h - the controller on real devices: the Modbus backend's sensors, the valve on SocketCAN
+ * (CiA 408) and the wall clock, for a given time, with a summary at the end. The first form of
+ * `accumctl run`; the real-time scheduling, the supervisor and live tuning come with issue 6. */
+#ifndef LIVE_H
+#define LIVE_H
+
+#include <stddef.h>
+
+#include "params.h"
+
+struct live_opts {
+    const char *can_if; /* the valve's CAN interface */
+    int node;           /* the valve's CANopen node id */
+    double seconds;
+};
+
+/* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */
+int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen);
+
+#endif
