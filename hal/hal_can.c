@@ -2,6 +2,8 @@
 #define _GNU_SOURCE
 #include "hal_can.h"
 
+#include "hal_clock.h"
+
 #include <errno.h>
 #include <linux/can.h>
 #include <linux/can/error.h>
@@ -13,13 +15,6 @@
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
-}
 
 int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
                  char *err, unsigned errlen)
@@ -63,7 +58,7 @@ int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master
         return -1;
     }
     c->fd = fd;
-    c408_master_init(&c->m, cfg, mono_ns());
+    c408_master_init(&c->m, cfg, hal_mono_ns());
     return 0;
 }
 
@@ -142,7 +137,7 @@ int hal_can_tick(struct hal_can *c, uint64_t now, double spool)
 static int can_write(void *be, double spool)
 {
     struct hal_can *c = be;
-    return hal_can_tick(c, mono_ns(), spool);
+    return hal_can_tick(c, hal_mono_ns(), spool);
 }
 
 static int can_read(void *be, struct hal_sample *out)

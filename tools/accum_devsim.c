@@ -20,6 +20,7 @@
 #include <time.h>
 
 #include "can_valve_dev.h"
+#include "hal_clock.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
 #include "mb_slave.h"
@@ -138,10 +139,7 @@ int main(int argc, char **argv)
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
     for (long k = 0; k < ticks && !stop; k++) {
         if (can_if) {
-            struct timespec w;
-            clock_gettime(CLOCK_MONOTONIC, &w);
-            can_valve_dev_tick(&valve, (uint64_t)w.tv_sec * 1000000000ULL + (uint64_t)w.tv_nsec,
-                               cfg.hal.tick_s);
+            can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
             h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
             uint64_t now = h.clock.ops->now_ns(h.clock.be);
             if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)

@@ -8,13 +8,7 @@
 #include <time.h>
 
 #include "cia408.h"
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
-}
+#include "hal_clock.h"
 
 static int cmp_u64(const void *a, const void *b)
 {
@@ -47,9 +41,9 @@ int main(void)
     for (long k = 0; n < TICKS && k < 10L * TICKS; k++, t += dt_ns) {
         n_to_master = c408_valve_step(&v, t, 1e-3, to_valve, n_to_valve, to_master, 16);
         m.setpoint = 0.3 * ((k / 500) % 2 ? 1.0 : -1.0);
-        uint64_t a = mono_ns();
+        uint64_t a = hal_mono_ns();
         n_to_valve = c408_master_step(&m, t, to_master, n_to_master, to_valve, 16);
-        uint64_t b = mono_ns();
+        uint64_t b = hal_mono_ns();
         if (m.phase == C408_FAULT) {
             fprintf(stderr, "bench_can: the master faulted: %s\n", c408_fault_name(m.fault));
             return 1;

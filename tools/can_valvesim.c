@@ -10,13 +10,7 @@
 #include <time.h>
 
 #include "can_valve_dev.h"
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
-}
+#include "hal_clock.h"
 
 int main(int argc, char **argv)
 {
@@ -44,12 +38,12 @@ int main(int argc, char **argv)
         return 1;
     }
     struct c408_valve *v = &d.v;
-    uint64_t t0 = mono_ns(), next = t0;
-    while ((double)(mono_ns() - t0) * 1e-9 < seconds) {
+    uint64_t t0 = hal_mono_ns(), next = t0;
+    while ((double)(hal_mono_ns() - t0) * 1e-9 < seconds) {
         next += 1000000ULL;
         struct timespec ts = {(time_t)(next / 1000000000ULL), (long)(next % 1000000000ULL)};
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
-        double t = (double)(mono_ns() - t0) * 1e-9;
+        double t = (double)(hal_mono_ns() - t0) * 1e-9;
         if (t_hb >= 0 && t >= t_hb)
             v->stop_heartbeat = true;
         if (t_emcy >= 0 && t >= t_emcy) {
@@ -61,7 +55,7 @@ int main(int argc, char **argv)
             v->go_fault_hold = true;
             t_fh = -1;
         }
-        can_valve_dev_tick(&d, mono_ns(), 0.001);
+        can_valve_dev_tick(&d, hal_mono_ns(), 0.001);
     }
     printf("can_valvesim: node %d ended in %s\n", node, d408_state_name(v->state));
     can_valve_dev_close(&d);

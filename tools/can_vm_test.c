@@ -11,13 +11,7 @@
 #include <time.h>
 
 #include "hal_can.h"
-
-static uint64_t mono_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
-}
+#include "hal_clock.h"
 
 int main(int argc, char **argv)
 {
@@ -43,19 +37,19 @@ int main(int argc, char **argv)
         printf("CANTEST %s FAIL open: %s\n", expect, err);
         return 1;
     }
-    uint64_t t0 = mono_ns(), next = t0;
+    uint64_t t0 = hal_mono_ns(), next = t0;
     double t_run = -1, max_err = 0.0;
     long ticks = 0;
     uint64_t tick_sum_ns = 0, tick_max_ns = 0; /* hal_can_tick: recv drain, step, send */
-    while ((double)(mono_ns() - t0) * 1e-9 < seconds) {
+    while ((double)(hal_mono_ns() - t0) * 1e-9 < seconds) {
         next += 1000000ULL;
         struct timespec ts = {(time_t)(next / 1000000000ULL), (long)(next % 1000000000ULL)};
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
-        double t = (double)(mono_ns() - t0) * 1e-9;
+        double t = (double)(hal_mono_ns() - t0) * 1e-9;
         double sp = 0.3 * sin(2.0 * M_PI * 0.5 * t);
-        uint64_t a = mono_ns();
+        uint64_t a = hal_mono_ns();
         hal_can_tick(&c, a, sp);
-        uint64_t cost = mono_ns() - a;
+        uint64_t cost = hal_mono_ns() - a;
         tick_sum_ns += cost;
         if (cost > tick_max_ns)
             tick_max_ns = cost;
