@@ -247,6 +247,12 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         s->fc_down_n = c->fr.coulomb_down_n;
     }
     double v_hat = predict(c, s, in, full && c->use_speed_ref);
+    /* Disabled (the inputs not all there): no motion estimate, so none reaches the
+     * compensation, the flow feedforward, or the integrators' tracking. */
+    if (!in->enable) {
+        v_hat = 0.0;
+        s->v_ref = 0.0;
+    }
     bool first = !s->primed;
     if (first) {
         s->v_hat_prev = v_hat;
@@ -280,7 +286,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             out->p_comp_pa = ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref,
                                             s->last_dir, s->a_hat, &ffr) /
                              m->a_cyl_m2;
-            if (fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
+            if (in->enable && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
                 s->last_dir = v_hat > 0.0 ? 1 : -1;
             out->f_fric_hat_n = ffr;
         }
@@ -288,7 +294,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         base = out->p_ff_pa + out->p_comp_pa;
         /* Tracking value when the tension loop is off: the trim that explains the pressure now
          * (bumpless on enable), or the trim held (load cell lost). */
-        double track = in->enable ? s->tension.prev_out : in->p_meas_pa - base;
+        double track = in->enable || !in->p_ok ? s->tension.prev_out : in->p_meas_pa - base;
         /* A carriage held by static friction does not pass pressure changes on to the strip:
          * integrating a tension error then only winds the trim up for the next start. */
         struct pid_coef tc = c->tension;
@@ -339,7 +345,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     double raw_rate = (base - s->p_base_prev) / dt;
     s->p_base_prev = base;
     s->dp_base = (BASE_RATE_FILTER_S * s->dp_base + dt * raw_rate) / (BASE_RATE_FILTER_S + dt);
-    s->primed = true;
+    /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
+     * motion estimate or direction behind them. */
+    s->primed = s->primed || in->enable;
 
     /* Reference model: p_m'' = w^2 (p_ref - p_m) - 2 w p_m' (critically damped), integrated
      * semi-implicitly. Off, or disabled, it follows the measured pressure (bumpless). */
@@ -392,8 +400,15 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     }
     bool p_on = in->enable && in->p_ok;
     double track_q = in->spool_track;
-    if (lin)
+    if (!isfinite(track_q)) {
+        /* The valve's spool unknown (not under control yet): the loop starts from its model,
+         * the feedforward flow, with the integrator empty. */
+        track_q = in->p_ok ? ff + pc.kp * (p_sp - in->p_meas_pa) : 0.0;
+        if (!isfinite(track_q))
+            track_q = 0.0;
+    } else if (lin) {
         track_q = in->spool_track >= 0.0 ? in->spool_track * r_up : in->spool_track * r_dn;
+    }
     double u = pid_step(&pc, &s->pressure, dt, p_sp, in->p_meas_pa, ff, p_on,
                         in->enable ? s->pressure.prev_out : track_q);
     if (lin)

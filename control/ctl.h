@@ -131,7 +131,8 @@ struct ctl_in {
     double v_e_ref_mps; /* exit drive speed reference */
     bool v_ref_ok;      /* both references available */
     bool enable;        /* false: output follows spool_track, loops track bumplessly */
-    double spool_track; /* spool command to follow while disabled */
+    double spool_track; /* spool command to follow while disabled; NAN: the valve's spool is
+                           unknown (not under control): start from the model's feedforward */
 };
 
 struct ctl_out {

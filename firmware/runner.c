@@ -14,6 +14,7 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->next_ns = 0;
     r->ticks = 0;
     r->enabled = true;
+    r->started = false;
     r->hook = hook;
     r->user = user;
     r->write_errors = 0;
@@ -60,9 +61,22 @@ int runner_tick(struct runner *r)
     rec.in.v_e_ref_mps = sp.v_e_ref.value;
     rec.in.v_ref_ok = fresh(&sp.v_e_ref, now, r->lim.max_age_speed_s) &&
                       fresh(&sp.v_p_ref, now, r->lim.max_age_speed_s);
-    rec.in.enable = r->enabled && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
-                    fresh(&sp.v_e, now, r->lim.max_age_speed_s);
-    rec.in.spool_track = spool.status == HAL_OK ? spool.value : 0.0;
+    /* The loops start once every input that has a device and the valve (a CAN valve reports no
+     * data before its enable sequence is through) have been there together: over a fieldbus
+     * they arrive one by one, and a controller started on half of them starts on a wrong
+     * motion estimate. Then they run while the line speeds are there and the valve is under
+     * control. */
+    if (!r->started) {
+        const double a = r->lim.max_age_speed_s;
+        bool ref_ok = (sp.v_p_ref.status == HAL_ABSENT || fresh(&sp.v_p_ref, now, a)) &&
+                      (sp.v_e_ref.status == HAL_ABSENT || fresh(&sp.v_e_ref, now, a));
+        bool t_ok = tc.status == HAL_ABSENT || rec.in.t_ok;
+        bool x_ok = xc.status == HAL_ABSENT || fresh(&xc, now, 1.0);
+        r->started = ref_ok && t_ok && x_ok && rec.in.p_ok && spool.status == HAL_OK;
+    }
+    rec.in.enable = r->enabled && r->started && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
+                    fresh(&sp.v_e, now, r->lim.max_age_speed_s) && spool.status == HAL_OK;
+    rec.in.spool_track = spool.status == HAL_OK ? spool.value : NAN;
     rec.x_c_meas_m = xc.value;
     rec.x_c_ok = fresh(&xc, now, 1.0);
     rec.in.x_c_m = xc.value;

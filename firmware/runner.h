@@ -38,6 +38,7 @@ struct runner {
     uint64_t next_ns;
     uint64_t ticks;
     bool enabled;
+    bool started; /* every configured input and the valve have been there together once */
     runner_hook_fn hook;
     void *user;
     unsigned long write_errors;

@@ -19,6 +19,7 @@ enum hal_status {
     HAL_NO_DATA = 1, /* nothing received yet */
     HAL_BAD = 2,     /* the device flags the value as bad */
     HAL_FAULT = 3,   /* the device or its link has failed */
+    HAL_ABSENT = 4,  /* no device is configured for this signal */
 };
 
 struct hal_sample {

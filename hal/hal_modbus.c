@@ -155,7 +155,7 @@ static void read_sig(struct hal_modbus *m, int i, struct hal_sample *out)
     if (!m->enabled[i]) {
         out->value = NAN;
         out->t_ns = 0;
-        out->status = HAL_NO_DATA;
+        out->status = HAL_ABSENT;
         return;
     }
     mb_signal_read(&m->sig[i], out);

@@ -255,6 +255,81 @@ static void test_bumpless_cascade_enable(void **st)
     assert_true(fabs(out.p_ref_pa / PSI - 800.0) < 1.0);
 }
 
+/* A controller that starts before all its inputs are there (a fieldbus delivers them one by
+ * one): the disabled ticks leave nothing behind; once enabled at rest it gives the reference of a
+ * controller that saw only the valid inputs. (It used to take the partial speeds for a motion up
+ * and hold the upward friction, 152 psi, at rest.) */
+static void test_start_before_inputs(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    struct ctl_state a, b;
+    ctl_init(&a);
+    ctl_init(&b);
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    struct ctl_in partial = in;
+    partial.v_e_mps = 0.0; /* the exit speed not read yet */
+    partial.v_e_ref_mps = 0.0;
+    partial.v_ref_ok = false;
+    partial.enable = false;
+    partial.p_ok = false;
+    partial.p_meas_pa = 0.0;
+    struct ctl_out oa, ob;
+    for (int k = 0; k < 50; k++)
+        ctl_step(&c, &a, &partial, &oa);
+    /* The pressure there too, the valve's spool known: the last disabled tick must not leave a
+     * flow for the partial speeds' motion in the pressure integrator. */
+    partial.p_ok = true;
+    partial.p_meas_pa = in.p_meas_pa;
+    partial.spool_track = 0.0096;
+    for (int k = 0; k < 5; k++)
+        ctl_step(&c, &a, &partial, &oa);
+    ctl_step(&c, &a, &in, &oa);
+    assert_true(fabs(oa.spool_cmd - 0.0096) < 0.005);
+    for (int k = 0; k < 500; k++) {
+        ctl_step(&c, &a, &in, &oa);
+        ctl_step(&c, &b, &in, &ob);
+    }
+    assert_true(fabs(oa.p_comp_pa) < 1.0 * PSI);
+    assert_true(fabs(oa.p_ref_pa - ob.p_ref_pa) <
+                0.1 * PSI); /* a starts bumpless from its p_meas */
+    assert_true(fabs(oa.p_trim_pa) < 1.0 * PSI);
+}
+
+/* Taking over a valve whose spool is unknown (a CAN valve not yet enabled reports none): the
+ * pressure loop starts from its feedforward, the spool that holds the pressure, not from zero. */
+static void test_takeover_unknown_spool(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    in.p_meas_pa = 780.0 * PSI;
+    struct ctl_in off = in;
+    off.enable = false;
+    off.spool_track = NAN;
+    struct ctl_out out;
+    for (int k = 0; k < 20; k++) {
+        ctl_step(&c, &s, &off, &out);
+        assert_true(isfinite(out.spool_cmd));
+    }
+    ctl_step(&c, &s, &in, &out);
+    /* The spool that feeds the leakage at 780 psi (about 0.0096 of full stroke here). */
+    const struct ctl_model *m = &c.model;
+    double dp = m->p_s_pa - in.p_meas_pa;
+    double hold = m->c_m * (in.p_meas_pa - m->p_r_pa) / (m->k_q * sqrt(dp));
+    assert_true(hold > 0.005);
+    assert_true(fabs(out.spool_cmd - hold) < 0.1 * hold);
+    /* And with the pressure unknown as well, the output stays a number. */
+    struct ctl_state s2;
+    ctl_init(&s2);
+    off.p_ok = false;
+    off.p_meas_pa = NAN;
+    ctl_step(&c, &s2, &off, &out);
+    assert_true(isfinite(out.spool_cmd));
+}
+
 static void test_coef_check(void **st)
 {
     (void)st;
@@ -285,6 +360,8 @@ int main(void)
         cmocka_unit_test(test_reference_preview),
         cmocka_unit_test(test_load_cell_lost),
         cmocka_unit_test(test_bumpless_cascade_enable),
+        cmocka_unit_test(test_start_before_inputs),
+        cmocka_unit_test(test_takeover_unknown_spool),
         cmocka_unit_test(test_coef_check),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
