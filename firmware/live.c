@@ -2,7 +2,9 @@
 
 #include <math.h>
 #include <signal.h>
+#include <errno.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "hal_can.h"
@@ -26,7 +28,39 @@ struct live_stats {
     double dev_sq_sum;
     unsigned long n_dev, ticks, t_stale, p_stale;
     double p_min_pa, p_max_pa;
+    struct live_row *rows; /* the --csv log, allocated before the loop */
+    unsigned long n_rows, max_rows, decimation;
 };
+
+struct live_row {
+    float t_s, t_meas_lbf, p_meas_psi, p_ref_psi, p_comp_psi, p_trim_psi, spool_cmd, spool_actual,
+        v_hat_in_s;
+    unsigned char t_ok, p_ok, v_ref_ok, mode;
+};
+
+static int write_csv(const char *path, const struct live_stats *s, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        snprintf(err, errlen, "--csv %s: %s", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f, "time_s,t_meas_lbf,p_meas_psi,p_ref_psi,p_comp_psi,p_trim_psi,spool_cmd,spool_"
+               "actual,v_hat_ins,"
+               "t_ok,p_ok,v_ref_ok,mode\n");
+    for (unsigned long i = 0; i < s->n_rows; i++) {
+        const struct live_row *w = &s->rows[i];
+        fprintf(f, "%.4f,%.2f,%.2f,%.2f,%.2f,%.2f,%.6f,%.6f,%.4f,%d,%d,%d,%s\n", w->t_s,
+                w->t_meas_lbf, w->p_meas_psi, w->p_ref_psi, w->p_comp_psi, w->p_trim_psi,
+                w->spool_cmd, w->spool_actual, w->v_hat_in_s, w->t_ok, w->p_ok, w->v_ref_ok,
+                ctl_mode_name(w->mode));
+    }
+    if (fclose(f) != 0) {
+        snprintf(err, errlen, "--csv %s: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
 
 static void hook(void *user, const struct runner_record *rec)
 {
@@ -48,6 +82,23 @@ static void hook(void *user, const struct runner_record *rec)
         }
         s->dev_sq_sum += d * d;
         s->n_dev++;
+    }
+    if (s->rows && s->n_rows < s->max_rows && rec->tick % s->decimation == 0) {
+        const double lbf = 4.4482216152605, psi = 6894.757293168;
+        s->rows[s->n_rows++] =
+            (struct live_row){.t_s = (float)((double)(rec->t_ns - s->t0_ns) * 1e-9),
+                              .t_meas_lbf = (float)(rec->in.t_meas_n / lbf),
+                              .p_meas_psi = (float)(rec->in.p_meas_pa / psi),
+                              .p_ref_psi = (float)(rec->out.p_ref_pa / psi),
+                              .p_comp_psi = (float)(rec->out.p_comp_pa / psi),
+                              .p_trim_psi = (float)(rec->out.p_trim_pa / psi),
+                              .spool_cmd = (float)rec->out.spool_cmd,
+                              .spool_actual = (float)rec->in.spool_track,
+                              .v_hat_in_s = (float)(rec->out.v_hat_mps / 0.0254),
+                              .t_ok = rec->in.t_ok,
+                              .p_ok = rec->in.p_ok,
+                              .v_ref_ok = rec->in.v_ref_ok,
+                              .mode = (unsigned char)rec->out.mode};
     }
 }
 
@@ -79,6 +130,18 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     hal_can_bind(&can, &h);
     struct live_stats st = {
         .t_ref_n = cfg->ctl.t_ref_n, .p_min_pa = INFINITY, .p_max_pa = -INFINITY};
+    long ticks = (long)(o->seconds / cfg->hal.tick_s);
+    if (o->csv) {
+        st.decimation = (unsigned long)cfg->sim.csv_decimation;
+        st.max_rows = (unsigned long)ticks / st.decimation + 2;
+        st.rows = calloc(st.max_rows, sizeof *st.rows);
+        if (!st.rows) {
+            snprintf(err, errlen, "--csv: no memory for %lu rows", st.max_rows);
+            hal_can_close(&can);
+            hal_modbus_stop(&mb);
+            return 1;
+        }
+    }
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
                                 cfg->max_age_speed_s};
     struct runner r;
@@ -86,7 +149,6 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
-    long ticks = (long)(o->seconds / cfg->hal.tick_s);
     int rc = 0;
     for (long k = 0; k < ticks && !stop_flag; k++) {
         if (runner_tick(&r) != 0) {
@@ -108,7 +170,22 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     printf("  pressure range             %8.1f .. %.1f psi\n", st.p_min_pa / psi,
            st.p_max_pa / psi);
     printf("  ticks without a fresh load cell %lu, pressure %lu\n", st.t_stale, st.p_stale);
+    double wall_s = (double)(hal_mono_ns() - st.t0_ns) * 1e-9;
+    for (int k = 0; k < mb.n_bus; k++) {
+        const struct mb_bus *b = &mb.bus[k];
+        unsigned long n = atomic_load(&b->st.reads);
+        printf(
+            "  Modbus bus %d: %lu reads (%.0f/s), ok %lu, timeouts %lu, exceptions %lu, crc %lu, "
+            "io %lu, reconnects %lu\n",
+            k + 1, n, wall_s > 0 ? (double)n / wall_s : 0.0, atomic_load(&b->st.ok),
+            atomic_load(&b->st.timeouts), atomic_load(&b->st.exceptions),
+            atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
+            atomic_load(&b->st.reconnects));
+    }
     hal_can_close(&can);
     hal_modbus_stop(&mb);
+    if (o->csv && write_csv(o->csv, &st, err, errlen) != 0)
+        rc = 1;
+    free(st.rows);
     return rc;
 }

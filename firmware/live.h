@@ -12,6 +12,7 @@ struct live_opts {
     const char *can_if; /* the valve's CAN interface */
     int node;           /* the valve's CANopen node id */
     double seconds;
+    const char *csv; /* a log of the run, every sim.csv_decimation-th tick, or NULL */
 };
 
 /* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */

@@ -497,13 +497,15 @@ static int cmd_run(int argc, char **argv)
     struct live_opts o = {.node = 5, .seconds = 60.0};
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
         if (i >= 2 && (!strcmp(argv[i], "--seconds") || !strcmp(argv[i], "--can") ||
-                       !strcmp(argv[i], "--node"))) {
+                       !strcmp(argv[i], "--node") || !strcmp(argv[i], "--csv"))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *a = argv[i], *v = argv[++i];
             char *end;
             if (!strcmp(a, "--can")) {
                 o.can_if = v;
+            } else if (!strcmp(a, "--csv")) {
+                o.csv = v;
             } else if (!strcmp(a, "--node")) {
                 long node = strtol(v, &end, 10);
                 if (*end || node < 1 || node > 127) {
@@ -522,12 +524,15 @@ static int cmd_run(int argc, char **argv)
         }
         if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
             printf("usage: accumctl run --can IFNAME [--node N] [--seconds S] [--config FILE]\n"
-                   "                    [--set name=value]...\n\n"
+                   "                    [--set name=value]... [--csv FILE]\n\n"
                    "Runs the controller on real devices for S seconds (60 by default): the\n"
                    "sensors from the Modbus backend (modbus.<signal>.*), the valve a CiA 408\n"
                    "amplifier on SocketCAN interface IFNAME at node N (5 by default), the loop\n"
                    "on the wall clock at sim.tick. Prints a summary at the end. (Real-time\n"
-                   "scheduling, the supervisor and live tuning are still to come.)\n");
+                   "scheduling, the supervisor and live tuning are still to come.)\n"
+                   "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
+                   "               loop measured and commanded (kept in memory, written at\n"
+                   "               the end)\n");
             return 0;
         }
         rest[n++] = argv[i];

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <time.h>
 
+#include "hal_modbus.h"
 #include "hal_sim.h"
 #include "runner.h"
 
@@ -166,8 +167,24 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     if (cfg->ctl.strategy == CTL_STRATEGY_PAPER)
         p0 = cfg->ctl.p_ref_pa;
     char msg[256];
+    /* A signal configured on Modbus reaches the controller as the backend polls it: sampled at
+     * its modbus.<signal>.rate (the transaction's own time is not modelled). */
+    _Static_assert((int)MBS_COUNT == (int)HAL_SIM_POLL_COUNT &&
+                       (int)MBS_PRESSURE == (int)HAL_SIM_POLL_PRESSURE &&
+                       (int)MBS_VE_REF == (int)HAL_SIM_POLL_VE_REF,
+                   "the sim's poll stages follow the Modbus signals");
+    struct hal_sim_config hc = cfg->hal;
+    char polled[sizeof sum->polled] = "";
+    for (int i = 0; i < MBS_COUNT; i++) {
+        hc.poll_hz[i] = cfg->mb.sig[i].enabled ? cfg->mb.sig[i].rate_hz : 0.0;
+        if (cfg->mb.sig[i].enabled) {
+            size_t n = strlen(polled);
+            snprintf(polled + n, sizeof polled - n, "%s%s %g Hz", n ? ", " : "",
+                     hal_modbus_signal_name(i), cfg->mb.sig[i].rate_hz);
+        }
+    }
     struct hal_sim *hs =
-        hal_sim_create(&cfg->plant, &pr, &cfg->hal, cfg->sim.x_start_m, p0, msg, sizeof msg);
+        hal_sim_create(&cfg->plant, &pr, &hc, cfg->sim.x_start_m, p0, msg, sizeof msg);
     if (!hs) {
         snprintf(err, errlen, "%s", msg);
         return 2;
@@ -263,6 +280,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
 
     const struct plant_state *ps = hal_sim_plant(hs);
     memset(sum, 0, sizeof *sum);
+    memcpy(sum->polled, polled, sizeof polled);
     sum->scenario = scenario_name(cfg->sim.scenario);
     sum->strategy = ctl_strategy_name(cfg->ctl.strategy);
     sum->t_ref_lbf = cfg->ctl.t_ref_n / LBF;
@@ -317,6 +335,8 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
     fprintf(out, "%s, strategy %s: %.1f s simulated in %.2f s wall (%.0fx real time)\n",
             s->scenario, s->strategy, s->sim_seconds, s->wall_seconds,
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
+    if (s->polled[0])
+        fprintf(out, "  polled as over Modbus    %s\n", s->polled);
     fprintf(out, "  tension set-point        %9.1f lbf  (%.0f N)\n", s->t_ref_lbf,
             s->t_ref_lbf * LBF);
     fprintf(out, "  peak deviation           %9.1f lbf  (%.2f %% of set-point)\n", s->peak_dev_lbf,

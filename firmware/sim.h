@@ -20,6 +20,7 @@ struct sim_outputs {
 struct sim_summary {
     const char *scenario;
     const char *strategy;
+    char polled[200]; /* the signals read as over Modbus (modbus.<signal>.enabled), or "" */
     double t_ref_lbf;
     double peak_dev_lbf, rms_dev_lbf, peak_dev_pct, rms_dev_pct;
     double peak_dev_meas_lbf; /* the same against the load cell's (noisy) reading */

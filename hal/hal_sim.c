@@ -37,6 +37,11 @@ struct hal_sim {
     uint64_t now_ns;
     struct timespec wall0;
     double v_e_ref_now;
+    struct poll {
+        int period_ticks; /* 0: no poll */
+        int countdown;
+        struct hal_sample held;
+    } poll[HAL_SIM_POLL_COUNT];
 };
 
 const char *hal_status_name(int status)
@@ -50,6 +55,8 @@ const char *hal_status_name(int status)
         return "bad";
     case HAL_FAULT:
         return "fault";
+    case HAL_ABSENT:
+        return "absent";
     }
     return "?";
 }
@@ -133,6 +140,12 @@ static double pressure_truth(const struct hal_sim *s)
     return s->cfg.pressure_at == 1 ? s->ps.p_port_pa : s->ps.p_c_pa;
 }
 
+/* The line PLC's references are digital and current. */
+static struct hal_sample ref_sample(const struct hal_sim *s, double v)
+{
+    return (struct hal_sample){.value = v, .t_ns = s->now_ns, .status = HAL_OK};
+}
+
 static void sample_all(struct hal_sim *s)
 {
     uint64_t t = s->now_ns;
@@ -141,6 +154,26 @@ static void sample_all(struct hal_sim *s)
     channel_tick(&s->ch[CH_POSITION], s->ps.x_c_m, t);
     channel_tick(&s->ch[CH_VP], s->ps.v_p_mps, t);
     channel_tick(&s->ch[CH_VE], s->ps.v_e_mps, t);
+    const struct hal_sample src[HAL_SIM_POLL_COUNT] = {s->ch[CH_LOADCELL].held,
+                                                       s->ch[CH_PRESSURE].held,
+                                                       s->ch[CH_POSITION].held,
+                                                       s->ch[CH_VP].held,
+                                                       s->ch[CH_VE].held,
+                                                       ref_sample(s, s->prof.v_p_mps),
+                                                       ref_sample(s, s->v_e_ref_now)};
+    for (int i = 0; i < HAL_SIM_POLL_COUNT; i++) {
+        struct poll *q = &s->poll[i];
+        if (q->period_ticks > 0 && --q->countdown <= 0) {
+            q->countdown = q->period_ticks;
+            q->held = src[i];
+        }
+    }
+}
+
+/* What the controller reads of signal i: the source, or its last poll. */
+static struct hal_sample polled(const struct hal_sim *s, int i, struct hal_sample src)
+{
+    return s->poll[i].period_ticks > 0 ? s->poll[i].held : src;
 }
 
 struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
@@ -176,6 +209,21 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
                                                    &cfg->speed, &cfg->speed};
     static const char *const names[CH_COUNT] = {"load-cell", "pressure", "position",
                                                 "process-speed", "exit-speed"};
+    for (int i = 0; i < HAL_SIM_POLL_COUNT; i++) {
+        double hz = cfg->poll_hz[i];
+        if (!(hz >= 0.0) || (hz > 0.0 && 1.0 / hz < cfg->tick_s * 0.5)) {
+            snprintf(err, errlen,
+                     "sim: poll rate %g Hz of signal %d must be 0 (none) or at most "
+                     "twice the tick rate",
+                     hz, i);
+            hal_sim_destroy(s);
+            return NULL;
+        }
+        double pt = hz > 0.0 ? floor(1.0 / (hz * cfg->tick_s) + 0.5) : 0.0;
+        s->poll[i].period_ticks = hz > 0.0 && pt < 1.0 ? 1 : (int)pt;
+        s->poll[i].countdown = 0;
+        s->poll[i].held = (struct hal_sample){.value = 0.0, .t_ns = 0, .status = HAL_NO_DATA};
+    }
     for (int i = 0; i < CH_COUNT; i++) {
         if (channel_init(&s->ch[i], models[i], cfg->tick_s, cfg->seed * 16 + (uint64_t)i + 1,
                          names[i], err, errlen) != 0) {
@@ -242,6 +290,15 @@ static int sim_wait_until(void *be, uint64_t deadline_ns)
     return 0;
 }
 
+void hal_sim_repace(struct hal_sim *s)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    uint64_t wall = (uint64_t)now.tv_sec * 1000000000ULL + (uint64_t)now.tv_nsec - s->now_ns;
+    s->wall0.tv_sec = (time_t)(wall / 1000000000ULL);
+    s->wall0.tv_nsec = (long)(wall % 1000000000ULL);
+}
+
 static const struct hal_clock_ops sim_clock_ops = {.now_ns = sim_now, .wait_until = sim_wait_until};
 
 /* --- valve --- */
@@ -270,31 +327,29 @@ static const struct hal_valve_ops sim_valve_ops = {.write = sim_valve_write,
 
 static int sim_loadcell_read(void *be, struct hal_sample *out)
 {
-    *out = ((struct hal_sim *)be)->ch[CH_LOADCELL].held;
+    const struct hal_sim *s = be;
+    *out = polled(s, HAL_SIM_POLL_LOAD_CELL, s->ch[CH_LOADCELL].held);
     return 0;
 }
 static int sim_pressure_read(void *be, struct hal_sample *out)
 {
-    *out = ((struct hal_sim *)be)->ch[CH_PRESSURE].held;
+    const struct hal_sim *s = be;
+    *out = polled(s, HAL_SIM_POLL_PRESSURE, s->ch[CH_PRESSURE].held);
     return 0;
 }
 static int sim_position_read(void *be, struct hal_sample *out)
 {
-    *out = ((struct hal_sim *)be)->ch[CH_POSITION].held;
+    const struct hal_sim *s = be;
+    *out = polled(s, HAL_SIM_POLL_POSITION, s->ch[CH_POSITION].held);
     return 0;
 }
 static int sim_speeds_read(void *be, struct hal_line_speeds *out)
 {
-    struct hal_sim *s = be;
-    out->v_p = s->ch[CH_VP].held;
-    out->v_e = s->ch[CH_VE].held;
-    /* The line PLC's references are digital and current. */
-    out->v_p_ref.value = s->prof.v_p_mps;
-    out->v_p_ref.t_ns = s->now_ns;
-    out->v_p_ref.status = HAL_OK;
-    out->v_e_ref.value = s->v_e_ref_now;
-    out->v_e_ref.t_ns = s->now_ns;
-    out->v_e_ref.status = HAL_OK;
+    const struct hal_sim *s = be;
+    out->v_p = polled(s, HAL_SIM_POLL_VP, s->ch[CH_VP].held);
+    out->v_e = polled(s, HAL_SIM_POLL_VE, s->ch[CH_VE].held);
+    out->v_p_ref = polled(s, HAL_SIM_POLL_VP_REF, ref_sample(s, s->prof.v_p_mps));
+    out->v_e_ref = polled(s, HAL_SIM_POLL_VE_REF, ref_sample(s, s->v_e_ref_now));
     return 0;
 }
 

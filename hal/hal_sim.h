@@ -30,6 +30,20 @@ struct hal_sim_config {
     int pressure_at;               /* where the transducer sits: 0 cylinder, 1 valve port */
     uint64_t seed;                 /* noise seed */
     bool realtime;                 /* also pace to the wall clock */
+    /* A fieldbus poll after the sensor, per signal (HAL_SIM_POLL_*): the controller sees the
+     * reading as it was at the last poll, every 1/poll_hz s; 0 = read directly. */
+    double poll_hz[7];
+};
+
+enum {
+    HAL_SIM_POLL_LOAD_CELL,
+    HAL_SIM_POLL_PRESSURE,
+    HAL_SIM_POLL_POSITION,
+    HAL_SIM_POLL_VP,
+    HAL_SIM_POLL_VE,
+    HAL_SIM_POLL_VP_REF,
+    HAL_SIM_POLL_VE_REF,
+    HAL_SIM_POLL_COUNT
 };
 
 /* Ground truth for logs and tests (not visible to the controller). */
@@ -60,5 +74,8 @@ void hal_sim_bind(struct hal_sim *s, struct hal *h);
 
 void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out);
 const struct plant_state *hal_sim_plant(const struct hal_sim *s);
+/* With cfg.realtime: pace the simulation from now on, as if it had been started now (for a plant
+ * that waits, held in its initial state, before it runs). */
+void hal_sim_repace(struct hal_sim *s);
 
 #endif

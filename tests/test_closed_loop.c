@@ -172,6 +172,63 @@ static void test_slow_noisy_load_cell(void **st)
     assert_true(s.peak_dev_lbf < paper_sum.peak_dev_lbf);
 }
 
+/* A signal configured on Modbus reaches the sim's controller as the backend polls it: the
+ * pressure at modbus.pressure.rate = 100 Hz changes at most every 10th tick of 1 ms, and the
+ * summary says so. Without Modbus, it is read every tick. */
+static int count_changes(const char *csv, const char *col, int *rows)
+{
+    FILE *f = fopen(csv, "r");
+    if (!f)
+        return -1;
+    char line[4096];
+    int idx = -1, n = 0, changes = 0;
+    double prev = NAN;
+    if (fgets(line, sizeof line, f)) {
+        int k = 0;
+        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++)
+            if (!strcmp(tok, col))
+                idx = k;
+    }
+    while (idx >= 0 && fgets(line, sizeof line, f)) {
+        int k = 0;
+        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++) {
+            if (k == idx) {
+                double v = atof(tok);
+                if (n > 0 && v != prev)
+                    changes++;
+                prev = v;
+                n++;
+                break;
+            }
+        }
+    }
+    fclose(f);
+    *rows = n;
+    return idx < 0 ? -1 : changes;
+}
+
+static void test_modbus_polls_modelled(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    const char *csv = "polls.csv";
+    assert_int_equal(run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=100",
+                                          "sim.csv_decimation=1", "sim.scenario=hold", NULL},
+                         csv, NULL, &s),
+                     0);
+    assert_non_null(strstr(s.polled, "pressure 100 Hz"));
+    int rows = 0, changes = count_changes(csv, "p_meas_psi", &rows);
+    assert_true(rows > 1000);
+    assert_true(changes > rows / 20);      /* it does move (noise) */
+    assert_true(changes <= rows / 10 + 1); /* but only at the polls */
+    assert_int_equal(
+        run((const char *[]){"sim.csv_decimation=1", "sim.scenario=hold", NULL}, csv, NULL, &s), 0);
+    assert_string_equal(s.polled, "");
+    changes = count_changes(csv, "p_meas_psi", &rows);
+    assert_true(changes > rows / 2);
+    remove(csv);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -181,6 +238,7 @@ int main(void)
         cmocka_unit_test(test_hold_at_780psi),
         cmocka_unit_test(test_step_tracks),
         cmocka_unit_test(test_slow_noisy_load_cell),
+        cmocka_unit_test(test_modbus_polls_modelled),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -6,12 +6,17 @@
  * With --can IFNAME the valve is a CiA 408 amplifier on that CAN interface instead (node
  * --node, 5 by default): the controller is then outside, and the plant's spool follows the
  * set-point the amplifier receives (centre unless it is ACTIVE), with its actual position
- * reported back by TPDO1. At the end it prints the tension's peak deviation (true, from the
- * start of the carriage's motion, as accumctl sim counts it).
+ * reported back by TPDO1. The plant is held in its initial equilibrium until the valve is first
+ * ACTIVE (as a line waits for its tension controller before it runs): the roll change's clock
+ * starts then, as the in-process run's starts with its controller. At the end it prints the
+ * tension's peak deviation (true, from the start of the carriage's motion, as accumctl sim counts
+ * it).
  *
  * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
  *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop)
- *                     [--can IFNAME [--node N]] */
+ *                     [--can IFNAME [--node N]] [--csv FILE]
+ * --csv writes the plant's truth every 10 ms: time, tension, pressure, spool, carriage. */
+#include <errno.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -42,7 +47,7 @@ int main(int argc, char **argv)
     int port = 1502;
     double seconds = 3600.0, f0 = -1, f1 = -1;
     int fault = MBF_NONE;
-    const char *can_if = NULL;
+    const char *can_if = NULL, *csv_path = NULL;
     int node = 5;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -68,6 +73,8 @@ int main(int argc, char **argv)
                 fprintf(stderr, "accum_devsim: --node %s: a CANopen node id is 1..127\n", v);
                 return 2;
             }
+        } else if (!strcmp(a, "--csv")) {
+            csv_path = v;
         } else if (!strcmp(a, "--seconds")) {
             seconds = atof(v);
         } else if (!strcmp(a, "--fault")) {
@@ -116,6 +123,18 @@ int main(int argc, char **argv)
     static struct can_valve_dev valve;
     if (can_if && can_valve_dev_open(&valve, can_if, (uint8_t)node, err, sizeof err) != 0)
         goto bad;
+    FILE *csv = NULL;
+    if (csv_path) {
+        csv = fopen(csv_path, "w");
+        if (!csv) {
+            snprintf(err, sizeof err, "--csv %s: %s", csv_path, strerror(errno));
+            goto bad;
+        }
+        /* A buffer large enough that the run writes to the file at the end, not in the loop. */
+        static char csv_buf[1 << 22];
+        setvbuf(csv, csv_buf, _IOFBF, sizeof csv_buf);
+        fprintf(csv, "t_s,tension_lbf,p_cyl_psi,spool,x_c_in,v_c_in_s,stuck\n");
+    }
     static struct mb_slave sl;
     memset(&sl, 0, sizeof sl);
     sl.tcp = 1;
@@ -137,8 +156,29 @@ int main(int argc, char **argv)
     long ticks = (long)(seconds / cfg.hal.tick_s);
     uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
+    bool held = can_if != NULL;
+    uint64_t t_open_ns = hal_mono_ns();
     for (long k = 0; k < ticks && !stop; k++) {
-        if (can_if) {
+        if (held) {
+            /* Waiting for the controller: the amplifier runs, the plant stays where it is. */
+            can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
+            if (valve.v.state == D408_ACTIVE) {
+                held = false;
+                hal_sim_repace(hs);
+                printf("accum_devsim: valve ACTIVE %.2f s after start; the plant runs from now\n",
+                       (double)(hal_mono_ns() - t_open_ns) * 1e-9);
+                fflush(stdout);
+            } else {
+                struct timespec ts = {0, (long)tick_ns};
+                nanosleep(&ts, NULL);
+                k--;
+                if ((double)(hal_mono_ns() - t_open_ns) * 1e-9 > seconds)
+                    break;
+            }
+        }
+        if (held) {
+            /* the sensors still read, the plant's initial state */
+        } else if (can_if) {
             can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
             h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
             uint64_t now = h.clock.ops->now_ns(h.clock.be);
@@ -152,15 +192,23 @@ int main(int argc, char **argv)
         }
         struct hal_sim_truth tr;
         hal_sim_truth(hs, &tr);
-        if (tr.time_s >= pr.t_motion_s && fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n) {
+        /* The window of accumctl sim's peak: the carriage's motion to the scenario's end, while
+         * the controller is in charge (the valve ACTIVE, with --can). */
+        bool in_charge = !can_if || valve.v.state == D408_ACTIVE;
+        if (!held && in_charge && tr.time_s >= pr.t_motion_s && tr.time_s <= pr.t_end_s &&
+            fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n) {
             dev_peak_n = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
             dev_peak_t = tr.time_s;
         }
+        if (csv && !held && k % 10 == 0)
+            fprintf(csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s,
+                    tr.t_loadcell_n / 4.4482216152605, tr.p_c_pa / 6894.757293168, tr.spool,
+                    tr.x_c_m / 0.0254, tr.v_c_mps / 0.0254, tr.stuck);
         double t = k * cfg.hal.tick_s;
         if (fault != MBF_NONE)
             mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
-        if (k % 5 != 0)
-            continue; /* the bank at 200 Hz */
+        /* The bank every tick: the registers hold what the sensors read now (each sensor's own
+         * rate and latency are its sensor.* model's). */
         struct hal_sample s[MBS_COUNT];
         struct hal_line_speeds ls;
         h.load_cell.ops->read(h.load_cell.be, &s[MBS_LOAD_CELL]);
@@ -196,9 +244,12 @@ int main(int argc, char **argv)
     }
     struct hal_sim_truth end;
     hal_sim_truth(hs, &end);
-    printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=%.1f s, at t=%.2f s; "
-           "plant time %.2f s at the end\n",
-           dev_peak_n / 4.4482216152605, dev_peak_n, pr.t_motion_s, dev_peak_t, end.time_s);
+    printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=%.1f to %.1f s, at "
+           "t=%.2f s; plant time %.2f s at the end\n",
+           dev_peak_n / 4.4482216152605, dev_peak_n, pr.t_motion_s, pr.t_end_s, dev_peak_t,
+           end.time_s);
+    if (csv)
+        fclose(csv);
     hal_sim_destroy(hs);
     return 0;
 bad:
