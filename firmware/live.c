@@ -143,7 +143,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         }
     }
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
-                                cfg->max_age_speed_s};
+                                cfg->max_age_speed_s, cfg->rt_overrun_count,
+                                cfg->rt_overrun_periods};
     struct runner r;
     runner_init(&r, &h, &cfg->ctl, &lim, hook, &st);
     signal(SIGINT, on_signal);
@@ -170,6 +171,9 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     printf("  pressure range             %8.1f .. %.1f psi\n", st.p_min_pa / psi,
            st.p_max_pa / psi);
     printf("  ticks without a fresh load cell %lu, pressure %lu\n", st.t_stale, st.p_stale);
+    printf("  overruns %lu (deadlines skipped %lu, latest start %.3f ms late)%s%s\n",
+           r.timing.overruns, r.timing.skipped, (double)r.timing.max_late_ns * 1e-6,
+           r.timing.fault ? "; FAULT: " : "", r.timing.fault ? r.timing.fault_reason : "");
     double wall_s = (double)(hal_mono_ns() - st.t0_ns) * 1e-9;
     for (int k = 0; k < mb.n_bus; k++) {
         const struct mb_bus *b = &mb.bus[k];

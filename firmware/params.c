@@ -500,6 +500,11 @@ const struct param_def param_table[] = {
     INT("sim.csv_decimation", sim.csv_decimation, 10, 1, 1000000, RESTART,
         "write every n-th tick to the CSV log"),
     INT("sim.seed", sim.seed, 1, 0, 2147483647, RESTART, "sensor noise seed"),
+    INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
+        "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
+        "next deadline, no catch-up burst"),
+    REAL("rt.overrun_periods", rt_overrun_periods, 10, 0, 100000, Q_NONE, "", LIVE,
+         "the loop faults on one cycle this many periods late (0 = never)"),
 };
 const size_t param_count = sizeof param_table / sizeof param_table[0];
 

@@ -52,6 +52,8 @@ struct accum_config {
     double max_age_load_cell_s;
     double max_age_pressure_s;
     double max_age_speed_s;
+    int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
+    double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;
     struct heave_params heave; /* seed 001's rig */
     struct hal_modbus_cfg mb;  /* the Modbus backend's signals */

@@ -18,6 +18,7 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->hook = hook;
     r->user = user;
     r->write_errors = 0;
+    r->timing = (struct runner_timing){0};
 }
 
 static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
@@ -32,10 +33,36 @@ static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
 int runner_tick(struct runner *r)
 {
     struct hal *h = r->hal;
-    if (r->ticks == 0)
-        r->next_ns = h->clock.ops->now_ns(h->clock.be);
-    else
+    uint64_t before = h->clock.ops->now_ns(h->clock.be);
+    if (r->ticks == 0) {
+        r->next_ns = before;
+    } else {
         r->next_ns += r->period_ns;
+        struct runner_timing *tm = &r->timing;
+        if (before > r->next_ns) {
+            /* Late: start now, on the grid's latest deadline, with no burst to catch up. */
+            uint64_t late = before - r->next_ns;
+            uint64_t skip = late / r->period_ns;
+            r->next_ns += skip * r->period_ns;
+            tm->overruns++;
+            tm->skipped += (unsigned long)skip;
+            tm->consecutive++;
+            if (late > tm->max_late_ns)
+                tm->max_late_ns = late;
+            if (!tm->fault && r->lim.overrun_fault_count > 0 &&
+                tm->consecutive >= (unsigned long)r->lim.overrun_fault_count) {
+                tm->fault = true;
+                tm->fault_reason = "consecutive overruns";
+            }
+            if (!tm->fault && r->lim.overrun_fault_periods > 0.0 &&
+                (double)late >= r->lim.overrun_fault_periods * (double)r->period_ns) {
+                tm->fault = true;
+                tm->fault_reason = "cycle too late";
+            }
+        } else {
+            tm->consecutive = 0;
+        }
+    }
     if (h->clock.ops->wait_until(h->clock.be, r->next_ns) != 0)
         return -1;
     uint64_t now = h->clock.ops->now_ns(h->clock.be);
@@ -74,7 +101,8 @@ int runner_tick(struct runner *r)
         bool x_ok = xc.status == HAL_ABSENT || fresh(&xc, now, 1.0);
         r->started = ref_ok && t_ok && x_ok && rec.in.p_ok && spool.status == HAL_OK;
     }
-    rec.in.enable = r->enabled && r->started && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
+    rec.in.enable = r->enabled && r->started && !r->timing.fault &&
+                    fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
                     fresh(&sp.v_e, now, r->lim.max_age_speed_s) && spool.status == HAL_OK;
     rec.in.spool_track = spool.status == HAL_OK ? spool.value : NAN;
     rec.x_c_meas_m = xc.value;

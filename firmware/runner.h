@@ -15,6 +15,18 @@ struct runner_limits {
     double max_age_load_cell_s; /* older readings are stale */
     double max_age_pressure_s;
     double max_age_speed_s;
+    int overrun_fault_count;      /* consecutive overruns that fault the loop; 0 = never */
+    double overrun_fault_periods; /* one cycle this many periods late faults it; 0 = never */
+};
+
+/* The cycle's timing, kept by runner_tick (plain counters, no I/O). */
+struct runner_timing {
+    unsigned long overruns;    /* cycles that started after their deadline had passed */
+    unsigned long skipped;     /* deadlines skipped over (never caught up in a burst) */
+    unsigned long consecutive; /* overruns in a row now */
+    uint64_t max_late_ns;      /* the latest a cycle started after its deadline */
+    bool fault;                /* latched: too many in a row, or one too late */
+    const char *fault_reason;  /* "consecutive overruns" or "cycle too late", or NULL */
 };
 
 /* What one cycle saw and did; handed to the hook (logging, metrics). */
@@ -42,12 +54,17 @@ struct runner {
     runner_hook_fn hook;
     void *user;
     unsigned long write_errors;
+    struct runner_timing timing;
 };
 
 void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
                  const struct runner_limits *lim, runner_hook_fn hook, void *user);
 
-/* One cycle. Returns 0, or -1 if the clock failed. */
+/* One cycle. Returns 0, or -1 if the clock failed. A cycle that starts after its deadline is an
+ * overrun: the deadlines already past are skipped (the next cycle is on the period's grid, one
+ * period on), it is counted, and the loop faults (timing.fault, latched; the loops disabled, the
+ * valve output tracking its actual spool) after lim.overrun_fault_count in a row or on one
+ * lim.overrun_fault_periods periods late. */
 int runner_tick(struct runner *r);
 
 #endif

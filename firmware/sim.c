@@ -246,8 +246,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
 
     struct ctl_coef coef = cfg->ctl;
-    struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
-                                cfg->max_age_speed_s};
+    struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
+                                .max_age_pressure_s = cfg->max_age_pressure_s,
+                                .max_age_speed_s = cfg->max_age_speed_s};
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
 

@@ -28,6 +28,9 @@ set_tests_properties(test_closed_loop PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRE
 
 # The control step and the loop must not allocate: every malloc-family call is counted.
 accum_test(test_alloc)
+
+# The loop's overrun policy on an injected clock.
+accum_test(test_runner)
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 

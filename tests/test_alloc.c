@@ -118,7 +118,8 @@ static void test_loop_tick_allocates_nothing(void **st)
     struct hal h;
     hal_sim_bind(hs, &h);
     struct runner r;
-    struct runner_limits lim = {0.1, 0.02, 0.1};
+    struct runner_limits lim = {
+        .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};
     runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
     n_alloc = 0;
     counting = 1;

@@ -117,8 +117,9 @@ int main(int argc, char **argv)
     struct hal h;
     hal_sim_bind(hs, &h);
     struct runner r;
-    struct runner_limits lim = {cfg.max_age_load_cell_s, cfg.max_age_pressure_s,
-                                cfg.max_age_speed_s};
+    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
+                                .max_age_pressure_s = cfg.max_age_pressure_s,
+                                .max_age_speed_s = cfg.max_age_speed_s};
     runner_init(&r, &h, &cfg.ctl, &lim, NULL, NULL);
     static struct can_valve_dev valve;
     if (can_if && can_valve_dev_open(&valve, can_if, (uint8_t)node, err, sizeof err) != 0)
