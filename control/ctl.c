@@ -333,6 +333,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         p_ref = base + out->p_trim_pa;
         out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
     }
+    if (in->p_ref_override)
+        p_ref = in->p_ref_override_pa;
     out->fc_up_est_n = s->fc_up_n;
     out->fc_down_est_n = s->fc_down_n;
     double p_ref_lim = clampd(p_ref, c->p_ref_min_pa, c->p_ref_max_pa);

@@ -125,12 +125,14 @@ struct ctl_in {
     bool p_ok;
     double x_c_m; /* carriage position */
     bool x_ok;
-    double v_p_mps;     /* measured process speed */
-    double v_e_mps;     /* measured exit speed */
-    double v_p_ref_mps; /* process drive speed reference */
-    double v_e_ref_mps; /* exit drive speed reference */
-    bool v_ref_ok;      /* both references available */
-    bool enable;        /* false: output follows spool_track, loops track bumplessly */
+    double v_p_mps;      /* measured process speed */
+    double v_e_mps;      /* measured exit speed */
+    double v_p_ref_mps;  /* process drive speed reference */
+    double v_e_ref_mps;  /* exit drive speed reference */
+    bool v_ref_ok;       /* both references available */
+    bool enable;         /* false: output follows spool_track, loops track bumplessly */
+    bool p_ref_override; /* the supervisor's safe state: regulate p_ref_override_pa instead */
+    double p_ref_override_pa;
     double spool_track; /* spool command to follow while disabled; NAN: the valve's spool is
                            unknown (not under control): start from the model's feedforward */
 };

@@ -18,6 +18,8 @@ static const char *const friction_names[] = {"coulomb", "stribeck", "lugre", NUL
 static const char *const heave_load_names[] = {"anchored", "mass", NULL};
 static const char *const mb_bus_names[] = {"tcp", "rtu", NULL};
 static const char *const mb_parity_names[] = {"none", "even", "odd", NULL};
+static const char *const safe_names[] = {"hold", "ramp", "disable", NULL};
+static const char *const lc_reaction_names[] = {"degrade", "ramp", "disable", NULL};
 static const char *const mb_kind_names[] = {"holding", "input", NULL};
 static const char *const mb_dtype_names[] = {"int16", "uint16", "int32", "uint32", "float32", NULL};
 static const char *const mb_order_names[] = {"abcd", "cdab", "badc", "dcba", NULL};
@@ -500,6 +502,40 @@ const struct param_def param_table[] = {
     INT("sim.csv_decimation", sim.csv_decimation, 10, 1, 1000000, RESTART,
         "write every n-th tick to the CSV log"),
     INT("sim.seed", sim.seed, 1, 0, 2147483647, RESTART, "sensor noise seed"),
+    REAL("sup.load_cell.min", sup.load_cell.min, -200, -1e5, 1e5, Q_FORCE, "lbf", LIVE,
+         "supervisor: a load-cell reading below this is out of range"),
+    REAL("sup.load_cell.max", sup.load_cell.max, 4000, -1e5, 1e5, Q_FORCE, "lbf", LIVE,
+         "supervisor: a load-cell reading above this is out of range"),
+    REAL("sup.load_cell.rate_max", sup.load_cell.rate_max, 200000, 0, 1e9, Q_FRATE, "lbf/s", LIVE,
+         "supervisor: a faster change between two load-cell readings is implausible (0 = no "
+         "check; a broken wire drops 1166 lbf in one 1 ms sample, 1.2e6 lbf/s)"),
+    REAL("sup.pressure.min", sup.pressure.min, 20, -1000, 1e5, Q_PRESSURE, "psi", LIVE,
+         "supervisor: a pressure reading below this is out of range"),
+    REAL("sup.pressure.max", sup.pressure.max, 1500, -1000, 1e5, Q_PRESSURE, "psi", LIVE,
+         "supervisor: a pressure reading above this is out of range"),
+    REAL("sup.pressure.rate_max", sup.pressure.rate_max, 100000, 0, 1e9, Q_PRATE, "psi/s", LIVE,
+         "supervisor: a faster change between two pressure readings is implausible (0 = none)"),
+    REAL("sup.frozen_time", sup.frozen_s, 0.5, 0.01, 60, Q_TIME, "s", LIVE,
+         "supervisor: a reading unchanged this long while the valve moves is frozen"),
+    REAL("sup.frozen_spool", sup.frozen_spool, 0.05, 0.001, 10, Q_NONE, "", LIVE,
+         "supervisor: 'the valve moves': its spool travels this much (fraction of stroke) "
+         "meanwhile"),
+    ENUM("sup.on_load_cell", sup.on_load_cell, SUP_LC_DEGRADE, lc_reaction_names, LIVE,
+         "supervisor: a load-cell fault degrades to pressure-only regulation (degrade), or is a "
+         "FAULT that ramps to the safe pressure or disables the valve"),
+    ENUM("sup.on_pressure", sup.on_pressure, SUP_SAFE_HOLD, safe_names, LIVE,
+         "supervisor: safe state on a pressure-transmitter fault: hold (the spool that held the "
+         "last good pressure) or disable (ramp, which needs the pressure, disables)"),
+    ENUM("sup.on_overrun", sup.on_overrun, SUP_SAFE_RAMP, safe_names, LIVE,
+         "supervisor: safe state on an overrun fault: hold, ramp or disable"),
+    REAL("sup.safe_pressure", sup.safe_pressure_pa, 600, 0, 5000, Q_PRESSURE, "psi", LIVE,
+         "supervisor: the pressure the ramp safe state goes to"),
+    REAL("sup.ramp_rate", sup.ramp_rate_pas, 100, 0.1, 1e6, Q_PRATE, "psi/s", LIVE,
+         "supervisor: the ramp safe state's rate"),
+    REAL("sup.failsafe_spool", sup.failsafe_spool, 0, -1, 1, Q_NONE, "", LIVE,
+         "supervisor: the spool the disable safe state commands, -1..1 of stroke (0: centred)"),
+    BOOL("sup.auto_run", sup.auto_run, 1, LIVE,
+         "supervisor: go from STANDBY to RUN by itself once the inputs and the valve are up"),
     INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
         "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
         "next deadline, no catch-up burst"),
@@ -864,6 +900,18 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     /* The controller's model of the plant: the nominal geometry (its friction estimate is
      * separate, comp.*). */
     c->ctl.dt_s = c->hal.tick_s;
+    c->sup.dt_s = c->hal.tick_s;
+    c->sup.load_cell.max_age_s = c->max_age_load_cell_s;
+    c->sup.pressure.max_age_s = c->max_age_pressure_s;
+    if (!(c->sup.load_cell.min < c->sup.load_cell.max) ||
+        !(c->sup.pressure.min < c->sup.pressure.max)) {
+        snprintf(err, errlen,
+                 "sup.load_cell.min %g lbf must be below sup.load_cell.max %g lbf, and "
+                 "sup.pressure.min %g psi below sup.pressure.max %g psi",
+                 c->sup.load_cell.min / 4.4482216152605, c->sup.load_cell.max / 4.4482216152605,
+                 c->sup.pressure.min / 6894.757293168, c->sup.pressure.max / 6894.757293168);
+        return -1;
+    }
     c->ctl.model.n_spans = p->n_spans;
     c->ctl.model.m_c_kg = p->m_c_kg;
     c->ctl.model.a_cyl_m2 = p->a_cyl_m2;

@@ -11,6 +11,7 @@
 #include <stdio.h>
 
 #include "ctl.h"
+#include "supervisor.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
 #include "heave.h"
@@ -52,6 +53,7 @@ struct accum_config {
     double max_age_load_cell_s;
     double max_age_pressure_s;
     double max_age_speed_s;
+    struct sup_cfg sup;        /* the supervisor: plausibility limits, reactions */
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;

@@ -2,6 +2,7 @@
 #include "runner.h"
 
 #include <math.h>
+#include <stddef.h>
 
 void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
                  const struct runner_limits *lim, runner_hook_fn hook, void *user)
@@ -19,6 +20,12 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->user = user;
     r->write_errors = 0;
     r->timing = (struct runner_timing){0};
+    r->sup = NULL;
+}
+
+void runner_set_supervisor(struct runner *r, struct supervisor *s)
+{
+    r->sup = s;
 }
 
 static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
@@ -101,7 +108,7 @@ int runner_tick(struct runner *r)
         bool x_ok = xc.status == HAL_ABSENT || fresh(&xc, now, 1.0);
         r->started = ref_ok && t_ok && x_ok && rec.in.p_ok && spool.status == HAL_OK;
     }
-    rec.in.enable = r->enabled && r->started && !r->timing.fault &&
+    rec.in.enable = r->enabled && r->started && (r->sup || !r->timing.fault) &&
                     fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
                     fresh(&sp.v_e, now, r->lim.max_age_speed_s) && spool.status == HAL_OK;
     rec.in.spool_track = spool.status == HAL_OK ? spool.value : NAN;
@@ -110,7 +117,16 @@ int runner_tick(struct runner *r)
     rec.in.x_c_m = xc.value;
     rec.in.x_ok = rec.x_c_ok;
 
+    rec.in.p_ref_override = false;
+    rec.in.p_ref_override_pa = 0.0;
+    rec.sup_state = -1;
+    if (r->sup) {
+        sup_before(r->sup, now, &tc, &pc, &spool, r->timing.fault, r->started, &rec.in);
+        rec.sup_state = r->sup->state;
+    }
     ctl_step(r->coef, &r->st, &rec.in, &rec.out);
+    if (r->sup)
+        rec.out.spool_cmd = sup_after(r->sup, &rec.in, &rec.out);
     if (h->valve.ops->write(h->valve.be, rec.out.spool_cmd) != 0)
         r->write_errors++;
     if (r->hook)

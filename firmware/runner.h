@@ -10,6 +10,7 @@
 
 #include "ctl.h"
 #include "hal.h"
+#include "supervisor.h"
 
 struct runner_limits {
     double max_age_load_cell_s; /* older readings are stale */
@@ -37,6 +38,7 @@ struct runner_record {
     struct ctl_out out;
     double x_c_meas_m;
     bool x_c_ok;
+    int sup_state; /* enum sup_state, or -1 without a supervisor */
 };
 
 typedef void (*runner_hook_fn)(void *user, const struct runner_record *rec);
@@ -55,10 +57,14 @@ struct runner {
     void *user;
     unsigned long write_errors;
     struct runner_timing timing;
+    struct supervisor *sup; /* NULL: none (the loop's own start and overrun rules only) */
 };
 
 void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
                  const struct runner_limits *lim, runner_hook_fn hook, void *user);
+
+/* Puts the supervisor in the loop: it judges the inputs and owns the safe states. */
+void runner_set_supervisor(struct runner *r, struct supervisor *s);
 
 /* One cycle. Returns 0, or -1 if the clock failed. A cycle that starts after its deadline is an
  * overrun: the deadlines already past are skipped (the next cycle is on the period's grid, one

@@ -43,6 +43,7 @@ Q(Q_LEAKAGE, "leakage coefficient", {"m3/(s*Pa)", 1.0}, {"in3/(s*psi)", IN3 / PS
 Q(Q_VISCOUS, "viscous coefficient", {"N*s/m", 1.0}, {"lbf*s/in", LBF / INCH});
 Q(Q_PRATE, "pressure rate", {"Pa/s", 1.0}, {"MPa/s", 1e6}, {"bar/s", 1e5}, {"psi/s", PSI});
 Q(Q_SPOOL_RATE, "spool rate", {"1/s", 1.0});
+Q(Q_FRATE, "force rate", {"N/s", 1.0}, {"kN/s", 1e3}, {"lbf/s", LBF});
 Q(Q_PGAIN_P, "pressure-loop proportional gain", {"1/Pa", 1.0}, {"1/bar", 1e-5},
   {"1/psi", 1.0 / PSI});
 Q(Q_PGAIN_I, "pressure-loop integral gain", {"1/(Pa*s)", 1.0}, {"1/(bar*s)", 1e-5},

@@ -31,6 +31,9 @@ accum_test(test_alloc)
 
 # The loop's overrun policy on an injected clock.
 accum_test(test_runner)
+
+# The supervisor: faults injected on the sim backends, their detection, reactions and log.
+accum_test(test_supervisor)
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 

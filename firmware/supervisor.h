@@ -1,0 +1,143 @@
+/* supervisor.h - the controller's states, input plausibility, faults and safe states.
+ *
+ * States: INIT (inputs and valve coming up) -> STANDBY (ready; pressure regulation at the
+ * feedforward, no tension loop) -> RUN (the cascade), and FAULT. Every tick the supervisor
+ * judges the load cell and the pressure transmitter (NaN, range, rate of change, stale, frozen
+ * while the valve moves), the valve (its HAL reports a fault: heartbeat lost, EMCY, bus-off) and
+ * the loop's timing (overruns). Faults are latched until an operator acknowledges (sup_ack).
+ *
+ * Reactions: a load-cell fault degrades to pressure-only regulation with the compensation still
+ * on (an alarm stands; by sup.on_load_cell it can instead be a FAULT); a pressure-transmitter
+ * fault, a valve fault or an overrun fault enter FAULT with the safe state of that fault:
+ *   hold    - hold the last good pressure (closed loop if the pressure is good, else the spool
+ *             that feeds the leakage at the last good pressure, open loop);
+ *   ramp    - ramp the pressure reference to sup.safe_pressure at sup.ramp_rate (closed loop;
+ *             with no good pressure, disable instead);
+ *   disable - the valve to its fail-safe spool (sup.failsafe_spool), the loops off.
+ * A valve fault always disables (the valve no longer follows a set-point).
+ *
+ * Every change (a fault raised or cleared, a state change, an acknowledgement) is an event in a
+ * lock-free ring (single producer: the loop; single consumer: the logger). No allocation, no
+ * I/O. */
+#ifndef SUPERVISOR_H
+#define SUPERVISOR_H
+
+#include <stdatomic.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "ctl.h"
+#include "hal.h"
+
+enum sup_state { SUP_INIT, SUP_STANDBY, SUP_RUN, SUP_FAULT };
+
+enum sup_fault {
+    SUPF_LOAD_CELL_STALE,
+    SUPF_LOAD_CELL_NAN,
+    SUPF_LOAD_CELL_RANGE,
+    SUPF_LOAD_CELL_RATE,
+    SUPF_LOAD_CELL_FROZEN,
+    SUPF_PRESSURE_STALE,
+    SUPF_PRESSURE_NAN,
+    SUPF_PRESSURE_RANGE,
+    SUPF_PRESSURE_RATE,
+    SUPF_PRESSURE_FROZEN,
+    SUPF_VALVE,
+    SUPF_OVERRUN,
+    SUPF_COUNT
+};
+
+enum sup_safe { SUP_SAFE_HOLD, SUP_SAFE_RAMP, SUP_SAFE_DISABLE };
+enum sup_lc_reaction { SUP_LC_DEGRADE, SUP_LC_RAMP, SUP_LC_DISABLE };
+
+struct sup_signal_limits {
+    double min, max; /* plausible range, SI */
+    double rate_max; /* plausible rate of change between two readings, SI per s; 0 = none */
+    double max_age_s;
+};
+
+struct sup_cfg {
+    struct sup_signal_limits load_cell, pressure;
+    double frozen_s;     /* a reading unchanged this long while the valve moves is frozen */
+    double frozen_spool; /* ... "moves": the spool travels this much (fraction) meanwhile */
+    int on_load_cell;    /* enum sup_lc_reaction */
+    int on_pressure;     /* enum sup_safe: hold or disable */
+    int on_overrun;      /* enum sup_safe */
+    double safe_pressure_pa;
+    double ramp_rate_pas;  /* Pa/s */
+    double failsafe_spool; /* what disable commands, -1..1 (0: centred) */
+    bool auto_run;         /* STANDBY -> RUN by itself once ready (else by sup_mode) */
+    double dt_s;           /* the loop's period */
+};
+
+enum sup_event_kind { SUPE_RAISE, SUPE_CLEAR, SUPE_STATE, SUPE_ACK, SUPE_MODE };
+
+struct sup_event {
+    uint64_t t_ns;
+    int kind;     /* enum sup_event_kind */
+    int code;     /* the fault (RAISE, CLEAR) or the new state (STATE, MODE) */
+    double value; /* the reading that raised it, SI (NAN if none) */
+};
+
+#define SUP_RING 256 /* events; a power of two */
+
+struct supervisor {
+    struct sup_cfg cfg;
+    struct ctl_model model; /* for the open-loop hold spool */
+    int state;
+    int safe; /* enum sup_safe in FAULT */
+    bool latched[SUPF_COUNT];
+    bool active[SUPF_COUNT]; /* the condition holds now */
+    uint64_t raised_ns[SUPF_COUNT];
+    bool want_run; /* the operator's mode (or auto_run) */
+    /* plausibility state per signal: 0 load cell, 1 pressure */
+    struct sup_track {
+        double last;     /* last fresh reading */
+        uint64_t last_t; /* its sample time */
+        uint64_t changed_ns;
+        double spool_travel; /* since the reading last changed */
+        bool have;
+    } trk[2];
+    double spool_prev;
+    bool spool_have;
+    double p_good_pa; /* last good pressure */
+    double p_ref_last_pa;
+    double p_hold_pa; /* the reference held or ramped in FAULT */
+    /* the event ring */
+    struct sup_event ev[SUP_RING];
+    atomic_uint ev_head; /* written by the loop */
+    atomic_uint ev_tail; /* written by the consumer */
+    atomic_ulong ev_lost;
+    /* operator requests, set from another thread, taken at a tick boundary */
+    atomic_bool req_ack;
+    atomic_int req_mode; /* -1 none, 0 standby, 1 run */
+};
+
+void sup_init(struct supervisor *s, const struct sup_cfg *cfg, const struct ctl_model *m);
+
+/* Before the control step: judges the readings of this tick (now_ns, the load cell, the
+ * pressure, the valve's actual spool and status, the loop's overrun fault, whether the loops
+ * could start) and rewrites the controller's inputs for the state: t_ok, p_ok, enable and
+ * p_ref_override_pa. */
+void sup_before(struct supervisor *s, uint64_t now_ns, const struct hal_sample *load_cell,
+                const struct hal_sample *pressure, const struct hal_sample *spool,
+                bool overrun_fault, bool started, struct ctl_in *in);
+
+/* After the control step: the valve command for the state (the controller's, or the safe
+ * state's). */
+double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out);
+
+/* Operator requests (any thread): acknowledge the latched faults; ask for RUN or STANDBY. */
+void sup_ack(struct supervisor *s);
+void sup_mode(struct supervisor *s, bool run);
+
+/* Consumer side: the next event, or false if none. */
+bool sup_next_event(struct supervisor *s, struct sup_event *out);
+
+const char *sup_state_name(int state);
+const char *sup_fault_name(int fault);
+const char *sup_fault_reaction(const struct supervisor *s, int fault);
+/* One event as a log line (no newline). */
+int sup_event_format(const struct sup_event *e, char *buf, unsigned len);
+
+#endif

@@ -1,0 +1,331 @@
+/* The supervisor on the sim backends, with faults injected between the plant's sensors (or
+ * valve) and the loop: each fault is detected within its budget, leads to its reaction, and is
+ * in the event log; a latched fault clears only on an acknowledgement once its cause is gone. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "hal_sim.h"
+#include "params.h"
+#include "runner.h"
+#include "supervisor.h"
+
+#define PSI 6894.757293168
+#define LBF 4.4482216152605
+
+enum inj_kind { INJ_NONE, INJ_STALE, INJ_NAN, INJ_RANGE, INJ_FROZEN, INJ_VALVE_FAULT };
+
+/* An injector sits between a sim device and the loop and, from from_ns to to_ns, lies. */
+struct inj {
+    struct hal_sensor inner_sensor;
+    struct hal_valve inner_valve;
+    const struct hal *clock; /* the sim's, for the time */
+    int kind;
+    uint64_t from_ns, to_ns;
+    struct hal_sample held; /* the reading at from_ns */
+    bool have_held;
+};
+
+static bool inj_on(struct inj *j)
+{
+    uint64_t now = j->clock->clock.ops->now_ns(j->clock->clock.be);
+    return j->kind != INJ_NONE && now >= j->from_ns && now < j->to_ns;
+}
+
+static int inj_read(void *be, struct hal_sample *out)
+{
+    struct inj *j = be;
+    j->inner_sensor.ops->read(j->inner_sensor.be, out);
+    if (!inj_on(j)) {
+        j->have_held = false;
+        return 0;
+    }
+    if (!j->have_held) {
+        j->held = *out;
+        j->have_held = true;
+    }
+    switch (j->kind) {
+    case INJ_STALE:
+        *out = j->held; /* no new reading: its time stands still */
+        break;
+    case INJ_NAN:
+        out->value = NAN;
+        break;
+    case INJ_RANGE:
+        out->value = 1e5; /* N, over 20,000 lbf */
+        break;
+    case INJ_FROZEN:
+        out->value = j->held.value; /* fresh time stamps, the value stuck */
+        break;
+    }
+    return 0;
+}
+
+static int inj_valve_write(void *be, double cmd)
+{
+    struct inj *j = be;
+    return j->inner_valve.ops->write(j->inner_valve.be, cmd);
+}
+
+static int inj_valve_read(void *be, struct hal_sample *out)
+{
+    struct inj *j = be;
+    j->inner_valve.ops->read_actual(j->inner_valve.be, out);
+    if (inj_on(j))
+        out->status = HAL_FAULT; /* what the CAN HAL reports on a lost heartbeat */
+    return 0;
+}
+
+static const struct hal_sensor_ops inj_sensor_ops = {.read = inj_read};
+static const struct hal_valve_ops inj_valve_ops = {.write = inj_valve_write,
+                                                   .read_actual = inj_valve_read};
+
+/* One run's trace, per tick. */
+#define MAX_T 40000
+static struct trace {
+    int state[MAX_T];
+    int mode[MAX_T];
+    double spool_cmd[MAX_T];
+    double p_true_pa[MAX_T];
+    double p_ref_pa[MAX_T];
+} tr;
+static char events[64][128];
+static int n_events;
+static struct hal_sim *hs;
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    struct supervisor *s = user;
+    uint64_t k = rec->tick;
+    if (k < MAX_T) {
+        tr.state[k] = rec->sup_state;
+        tr.mode[k] = rec->out.mode;
+        tr.spool_cmd[k] = rec->out.spool_cmd;
+        tr.p_ref_pa[k] = rec->out.p_ref_pa;
+        struct hal_sim_truth t;
+        hal_sim_truth(hs, &t);
+        tr.p_true_pa[k] = t.p_c_pa;
+    }
+    struct sup_event e;
+    while (sup_next_event(s, &e))
+        if (n_events < 64)
+            sup_event_format(&e, events[n_events++], sizeof events[0]);
+}
+
+static struct accum_config cfg;
+static struct supervisor sup;
+
+/* Runs `ticks` of the roll change (A at 2 s) with an injection on `where` ("load_cell",
+ * "pressure", "valve", or NULL), calling ack at ack_tick (or never: -1) and raising the
+ * overrun fault at overrun_tick (or never). */
+static void run(const char *where, int kind, double from_s, double to_s, int ticks, int ack_tick,
+                int overrun_tick)
+{
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    assert_non_null(hs);
+    static struct hal h;
+    hal_sim_bind(hs, &h);
+    static struct inj j;
+    memset(&j, 0, sizeof j);
+    j.clock = &h;
+    j.kind = kind;
+    j.from_ns = (uint64_t)(from_s * 1e9);
+    j.to_ns = (uint64_t)(to_s * 1e9);
+    if (where && !strcmp(where, "load_cell")) {
+        j.inner_sensor = h.load_cell;
+        h.load_cell = (struct hal_sensor){&inj_sensor_ops, &j};
+    } else if (where && !strcmp(where, "pressure")) {
+        j.inner_sensor = h.pressure;
+        h.pressure = (struct hal_sensor){&inj_sensor_ops, &j};
+    } else if (where && !strcmp(where, "valve")) {
+        j.inner_valve = h.valve;
+        h.valve = (struct hal_valve){&inj_valve_ops, &j};
+    }
+    sup_init(&sup, &cfg.sup, &cfg.ctl.model);
+    struct runner r;
+    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
+                                .max_age_pressure_s = cfg.max_age_pressure_s,
+                                .max_age_speed_s = cfg.max_age_speed_s};
+    n_events = 0;
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
+    runner_set_supervisor(&r, &sup);
+    for (int k = 0; k < ticks; k++) {
+        if (k == ack_tick)
+            sup_ack(&sup);
+        if (k == overrun_tick)
+            r.timing.fault = true; /* as runner_tick latches it (test_runner shows when) */
+        assert_int_equal(runner_tick(&r), 0);
+    }
+    hal_sim_destroy(hs);
+}
+
+static bool logged(const char *what)
+{
+    for (int i = 0; i < n_events; i++)
+        if (strstr(events[i], what))
+            return true;
+    return false;
+}
+
+/* The first tick at or after `from` in state st, or -1. */
+static int first_state(int st, int from, int to)
+{
+    for (int k = from; k < to; k++)
+        if (tr.state[k] == st)
+            return k;
+    return -1;
+}
+
+static void test_clean_run(void **st)
+{
+    (void)st;
+    run(NULL, INJ_NONE, 0, 0, 12000, -1, -1);
+    assert_int_equal(tr.state[0], SUP_RUN); /* the sim's inputs are there from tick 0 */
+    assert_int_equal(first_state(SUP_FAULT, 0, 12000), -1);
+    assert_true(logged("STATE RUN"));
+    assert_false(logged("FAULT"));
+}
+
+/* A load-cell fault of each kind: detected within its budget; the loop goes on pressure-only
+ * (still RUN, the compensation on), with the event in the log. */
+static void load_cell_case(int kind, const char *event, int budget_ticks)
+{
+    int t0 = 5000; /* 5 s: the carriage is moving (A at 2 s) */
+    run("load_cell", kind, t0 * 1e-3, 30.0, 12000, -1, -1);
+    int k = -1;
+    for (int i = t0; i < 12000; i++)
+        if (tr.mode[i] == CTL_MODE_PRESSURE_ONLY) {
+            k = i;
+            break;
+        }
+    print_message("%s: pressure-only %d ticks after the injection\n", event, k - t0);
+    assert_true(k >= t0 && k - t0 <= budget_ticks);
+    assert_int_equal(first_state(SUP_FAULT, 0, 12000), -1); /* degraded, not stopped */
+    assert_int_equal(tr.state[11999], SUP_RUN);
+    assert_int_equal(tr.mode[11999], CTL_MODE_PRESSURE_ONLY);
+    assert_true(logged(event));
+    for (int i = 0; i < t0; i++)
+        assert_int_equal(tr.mode[i], CTL_MODE_CASCADE);
+}
+
+static void test_load_cell_stale(void **st)
+{
+    (void)st;
+    load_cell_case(INJ_STALE, "FAULT load_cell.stale", 101); /* max_age 0.1 s + 1 tick */
+}
+
+static void test_load_cell_nan(void **st)
+{
+    (void)st;
+    load_cell_case(INJ_NAN, "FAULT load_cell.nan", 1);
+}
+
+static void test_load_cell_range(void **st)
+{
+    (void)st;
+    load_cell_case(INJ_RANGE, "FAULT load_cell.range", 1);
+}
+
+static void test_load_cell_frozen(void **st)
+{
+    (void)st;
+    load_cell_case(INJ_FROZEN, "FAULT load_cell.frozen", 500 + 200); /* frozen_time + 0.2 s */
+}
+
+/* The pressure transmitter stale, the carriage at rest (before A): FAULT within max_age + 1
+ * tick; the safe state holds the last good pressure open loop (the spool that feeds the
+ * leakage there), and the true pressure stays within 20 psi of it for 0.5 s. */
+static void test_pressure_stale(void **st)
+{
+    (void)st;
+    int t0 = 1000;
+    run("pressure", INJ_STALE, t0 * 1e-3, 30.0, 2000, -1, -1);
+    int k = first_state(SUP_FAULT, 0, 2000);
+    print_message("pressure stale: FAULT %d ticks after the injection\n", k - t0);
+    assert_true(k >= t0 && k - t0 <= 21);
+    assert_true(logged("FAULT pressure.stale"));
+    assert_true(logged("STATE FAULT"));
+    double p_last = tr.p_true_pa[t0];
+    for (int i = k + 1; i < 1500; i++) {
+        assert_true(fabs(tr.spool_cmd[i] - tr.spool_cmd[k + 1]) < 1e-12); /* open loop, held */
+        assert_true(fabs(tr.p_true_pa[i] - p_last) < 20 * PSI);
+    }
+    assert_int_equal(tr.state[1999], SUP_FAULT); /* latched */
+}
+
+/* The valve's HAL reports a fault (the CAN HAL does on a lost heartbeat, an EMCY or bus-off):
+ * FAULT on the next tick, the valve commanded to its fail-safe spool. */
+static void test_valve_fault(void **st)
+{
+    (void)st;
+    int t0 = 5000;
+    run("valve", INJ_VALVE_FAULT, t0 * 1e-3, 30.0, 6000, -1, -1);
+    int k = first_state(SUP_FAULT, 0, 6000);
+    assert_true(k >= t0 && k - t0 <= 1);
+    assert_true(logged("FAULT valve"));
+    for (int i = k; i < 6000; i++) {
+        assert_true(tr.spool_cmd[i] == cfg.sup.failsafe_spool);
+        assert_int_equal(tr.mode[i], CTL_MODE_OFF);
+    }
+}
+
+/* An overrun fault: FAULT at once; the safe state ramps the pressure to sup.safe_pressure at
+ * sup.ramp_rate, closed loop. */
+static void test_overrun_ramps(void **st)
+{
+    (void)st;
+    int t0 = 1000; /* at rest */
+    run(NULL, INJ_NONE, 0, 0, 5000, -1, t0);
+    int k = first_state(SUP_FAULT, 0, 5000);
+    assert_int_equal(k, t0);
+    assert_true(logged("FAULT overrun"));
+    double p_safe = cfg.sup.safe_pressure_pa, rate = cfg.sup.ramp_rate_pas;
+    /* The reference moves at the ramp's rate... */
+    double dref = (tr.p_ref_pa[t0 + 500] - tr.p_ref_pa[t0 + 100]) / 0.4;
+    assert_true(fabs(dref + rate) < 0.02 * rate);
+    /* ... and the pressure arrives at the safe pressure: about 180 psi at 100 psi/s. */
+    assert_true(fabs(tr.p_true_pa[4999] - p_safe) < 10 * PSI);
+    assert_int_equal(tr.state[4999], SUP_FAULT);
+}
+
+/* A fault whose cause is gone stays latched until acknowledged; the ack clears it, back to RUN.
+ * An ack while the cause stands clears nothing. */
+static void test_latched_until_ack(void **st)
+{
+    (void)st;
+    /* The valve fault from 1 s to 1.5 s; an ack at 1.2 s (cause standing) and at 2 s. */
+    run("valve", INJ_VALVE_FAULT, 1.0, 1.5, 2000, 1200, -1);
+    assert_int_equal(tr.state[1600], SUP_FAULT);
+    assert_int_equal(tr.state[1999], SUP_FAULT); /* the ack at 1.2 s came too early */
+    assert_false(logged("CLEAR valve"));
+    run("valve", INJ_VALVE_FAULT, 1.0, 1.5, 3000, 2000, -1);
+    assert_int_equal(tr.state[1999], SUP_FAULT);
+    assert_int_equal(tr.state[2001], SUP_RUN);
+    assert_true(logged("ACK"));
+    assert_true(logged("CLEAR valve"));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_clean_run),         cmocka_unit_test(test_load_cell_stale),
+        cmocka_unit_test(test_load_cell_nan),     cmocka_unit_test(test_load_cell_range),
+        cmocka_unit_test(test_load_cell_frozen),  cmocka_unit_test(test_pressure_stale),
+        cmocka_unit_test(test_valve_fault),       cmocka_unit_test(test_overrun_ramps),
+        cmocka_unit_test(test_latched_until_ack),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
