@@ -7,10 +7,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "eventlog.h"
 #include "hal_can.h"
 #include "hal_clock.h"
 #include "hal_modbus.h"
 #include "runner.h"
+#include "supervisor.h"
 
 static volatile sig_atomic_t stop_flag;
 static void on_signal(int s)
@@ -145,13 +147,44 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
                                 cfg->max_age_speed_s, cfg->rt_overrun_count,
                                 cfg->rt_overrun_periods};
+    static struct supervisor sup;
+    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
+    static struct eventlog ev;
+    if (eventlog_open(&ev, cfg->events_path, &sup, err, errlen) != 0) {
+        free(st.rows);
+        hal_can_close(&can);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
+    char note[200];
+    snprintf(note, sizeof note, "accumctl run: start, valve node %d on %s, %g s", o->node,
+             o->can_if, o->seconds);
+    eventlog_note(&ev, note);
+    if (eventlog_start_thread(&ev, err, errlen) != 0) {
+        eventlog_close(&ev, NULL);
+        free(st.rows);
+        hal_can_close(&can);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
     struct runner r;
     runner_init(&r, &h, &cfg->ctl, &lim, hook, &st);
+    runner_set_supervisor(&r, &sup);
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
     int rc = 0;
-    for (long k = 0; k < ticks && !stop_flag; k++) {
+    /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then
+     * the run ends. */
+    const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
+    long k_stop = -1;
+    for (long k = 0; k < ticks || k_stop >= 0; k++) {
+        if (stop_flag && k_stop < 0) {
+            sup_shutdown(&sup);
+            k_stop = k;
+        }
+        if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&sup) || k - k_stop > shutdown_ticks))
+            break;
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);
             rc = 1;
@@ -174,6 +207,18 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     printf("  overruns %lu (deadlines skipped %lu, latest start %.3f ms late)%s%s\n",
            r.timing.overruns, r.timing.skipped, (double)r.timing.max_late_ns * 1e-6,
            r.timing.fault ? "; FAULT: " : "", r.timing.fault ? r.timing.fault_reason : "");
+    char faults[200] = "";
+    for (int f = 0; f < SUPF_COUNT; f++)
+        if (sup.latched[f]) {
+            size_t n = strlen(faults);
+            snprintf(faults + n, sizeof faults - n, "%s%s", n ? ", " : "", sup_fault_name(f));
+        }
+    printf("  supervisor %s%s%s%s\n", sup_state_name(sup.state),
+           faults[0] ? ", faults latched: " : "", faults,
+           k_stop >= 0 ? (sup_safe_reached(&sup) ? "; stopped at the safe pressure"
+                                                 : "; stopped (the safe pressure not reached "
+                                                   "within 10 s)")
+                       : "");
     double wall_s = (double)(hal_mono_ns() - st.t0_ns) * 1e-9;
     for (int k = 0; k < mb.n_bus; k++) {
         const struct mb_bus *b = &mb.bus[k];
@@ -188,6 +233,9 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     }
     hal_can_close(&can);
     hal_modbus_stop(&mb);
+    snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(sup.state));
+    eventlog_close(&ev, note); /* stops the thread, drains, notes */
+    printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, ev.lines, ev.faults);
     if (o->csv && write_csv(o->csv, &st, err, errlen) != 0)
         rc = 1;
     free(st.rows);

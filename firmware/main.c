@@ -50,6 +50,7 @@ static void sim_usage(FILE *out)
             "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
+            "                    [--events FILE]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
@@ -66,7 +67,9 @@ static void sim_usage(FILE *out)
                  "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
                  "  --summary-json F   summary as JSON\n"
                  "  --realtime         pace the simulation to the wall clock\n"
-                 "  --quiet            no printed summary\n");
+                 "  --quiet            no printed summary\n"
+                 "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
+                 "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n");
 }
 
 struct cli {
@@ -118,7 +121,7 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
         const char *a = argv[i];
         if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
             (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
-                          !strcmp(a, "--summary-json")))) {
+                          !strcmp(a, "--summary-json") || !strcmp(a, "--events")))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
@@ -138,6 +141,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 c->out.csv_path = v;
             else if (!strcmp(a, "--plot"))
                 c->out.plot_path = v;
+            else if (!strcmp(a, "--events"))
+                c->out.events_path = v;
             else
                 c->out.json_path = v;
         } else if (sim_opts && !strcmp(a, "--realtime")) {

@@ -1,6 +1,8 @@
 /* params.c - the parameter table and what is generated from it. */
 #include "params.h"
 
+#include "inject.h"
+
 #include <errno.h>
 #include <ini.h>
 #include <math.h>
@@ -502,6 +504,14 @@ const struct param_def param_table[] = {
     INT("sim.csv_decimation", sim.csv_decimation, 10, 1, 1000000, RESTART,
         "write every n-th tick to the CSV log"),
     INT("sim.seed", sim.seed, 1, 0, 2147483647, RESTART, "sensor noise seed"),
+    ENUM("sim.fault", sim.fault, 0, inj_kind_names, RESTART,
+         "a fault injected between the sim's devices and the loop: none, load_cell_stale, "
+         "load_cell_nan, load_cell_range, load_cell_frozen, pressure_stale, pressure_nan, "
+         "pressure_range, pressure_frozen, valve (its HAL reports a fault)"),
+    REAL("sim.fault_at", sim.fault_at_s, 5, 0, 1e6, Q_TIME, "s", RESTART,
+         "when the injected fault starts"),
+    REAL("sim.fault_for", sim.fault_for_s, 1e6, 0, 1e6, Q_TIME, "s", RESTART,
+         "how long the injected fault lasts"),
     REAL("sup.load_cell.min", sup.load_cell.min, -200, -1e5, 1e5, Q_FORCE, "lbf", LIVE,
          "supervisor: a load-cell reading below this is out of range"),
     REAL("sup.load_cell.max", sup.load_cell.max, 4000, -1e5, 1e5, Q_FORCE, "lbf", LIVE,
@@ -536,6 +546,8 @@ const struct param_def param_table[] = {
          "supervisor: the spool the disable safe state commands, -1..1 of stroke (0: centred)"),
     BOOL("sup.auto_run", sup.auto_run, 1, LIVE,
          "supervisor: go from STANDBY to RUN by itself once the inputs and the valve are up"),
+    STR("log.events", events_path, "accumctl-events.log", RESTART,
+        "accumctl run: the event log (faults, states, acknowledgements), appended to"),
     INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
         "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
         "next deadline, no catch-up burst"),

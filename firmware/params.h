@@ -32,6 +32,8 @@ struct sim_settings {
     double step_duration_s;   /* step: run length */
     int csv_decimation;       /* write every n-th tick */
     int seed;                 /* sensor noise seed */
+    int fault;                /* enum inj_kind: a fault injected on the sim's devices */
+    double fault_at_s, fault_for_s;
 };
 
 /* Everything the user can set. */
@@ -54,6 +56,7 @@ struct accum_config {
     double max_age_pressure_s;
     double max_age_speed_s;
     struct sup_cfg sup;        /* the supervisor: plausibility limits, reactions */
+    char events_path[256];     /* the event log of accumctl run */
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;

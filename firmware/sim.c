@@ -9,7 +9,9 @@
 #include <time.h>
 
 #include "hal_modbus.h"
+#include "eventlog.h"
 #include "hal_sim.h"
+#include "inject.h"
 #include "runner.h"
 
 #define PSI   6894.757293168
@@ -249,8 +251,24 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
+    static struct inj inj;
+    inj_bind(&inj, &h, cfg->sim.fault, cfg->sim.fault_at_s,
+             cfg->sim.fault_at_s + cfg->sim.fault_for_s);
+    static struct supervisor sup;
+    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
+    struct eventlog ev = {.fd = -1};
+    if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
+        if (x.csv)
+            fclose(x.csv);
+        hal_sim_destroy(hs);
+        return 1;
+    }
+    if (ev.fd >= 0)
+        eventlog_note(&ev, "accumctl sim: start (loop time 0 s)");
+    char faults[sizeof sum->faults] = "";
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
+    runner_set_supervisor(&r, &sup);
 
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
@@ -268,9 +286,28 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
             if (x.csv)
                 fclose(x.csv);
+            if (ev.fd >= 0)
+                eventlog_close(&ev, "accumctl sim: the clock failed");
             hal_sim_destroy(hs);
             return 1;
         }
+        /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
+         * to the summary. */
+        if (ev.fd >= 0) {
+            eventlog_drain(&ev);
+        } else {
+            struct sup_event e;
+            while (sup_next_event(&sup, &e)) {
+            }
+        }
+    }
+    for (int f = 0; f < SUPF_COUNT; f++)
+        if (sup.latched[f]) {
+            size_t n = strlen(faults);
+            snprintf(faults + n, sizeof faults - n, "%s%s", n ? ", " : "", sup_fault_name(f));
+        }
+    if (ev.fd >= 0) {
+        eventlog_close(&ev, "accumctl sim: end");
     }
     clock_gettime(CLOCK_MONOTONIC, &w1);
     int rc = 0;
@@ -282,6 +319,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     const struct plant_state *ps = hal_sim_plant(hs);
     memset(sum, 0, sizeof *sum);
     memcpy(sum->polled, polled, sizeof polled);
+    memcpy(sum->faults, faults, sizeof faults);
+    sum->final_state = sup_state_name(sup.state);
     sum->scenario = scenario_name(cfg->sim.scenario);
     sum->strategy = ctl_strategy_name(cfg->ctl.strategy);
     sum->t_ref_lbf = cfg->ctl.t_ref_n / LBF;
@@ -338,6 +377,9 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
     if (s->polled[0])
         fprintf(out, "  polled as over Modbus    %s\n", s->polled);
+    if (s->faults[0])
+        fprintf(out, "  supervisor               %s, faults latched: %s\n", s->final_state,
+                s->faults);
     fprintf(out, "  tension set-point        %9.1f lbf  (%.0f N)\n", s->t_ref_lbf,
             s->t_ref_lbf * LBF);
     fprintf(out, "  peak deviation           %9.1f lbf  (%.2f %% of set-point)\n", s->peak_dev_lbf,

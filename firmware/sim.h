@@ -13,6 +13,7 @@ struct sim_outputs {
     const char *json_path;
     const char *plot_path;
     bool realtime;
+    const char *events_path;   /* the supervisor's event log, or NULL */
     double win_t0_s, win_t1_s; /* if win_t1_s > win_t0_s: mean tensions over this window */
     double pre_t0_s, pre_t1_s; /* and over this one (a reference before it) */
 };
@@ -20,7 +21,9 @@ struct sim_outputs {
 struct sim_summary {
     const char *scenario;
     const char *strategy;
-    char polled[200]; /* the signals read as over Modbus (modbus.<signal>.enabled), or "" */
+    char polled[200];        /* the signals read as over Modbus (modbus.<signal>.enabled), or "" */
+    char faults[200];        /* the faults the supervisor raised, or "" */
+    const char *final_state; /* the supervisor's state at the end */
     double t_ref_lbf;
     double peak_dev_lbf, rms_dev_lbf, peak_dev_pct, rms_dev_pct;
     double peak_dev_meas_lbf; /* the same against the load cell's (noisy) reading */

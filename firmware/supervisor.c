@@ -7,9 +7,9 @@
 
 static const char *const state_names[] = {"INIT", "STANDBY", "RUN", "FAULT"};
 static const char *const fault_names[SUPF_COUNT] = {
-    "load_cell.stale",  "load_cell.nan",   "load_cell.range", "load_cell.rate",
-    "load_cell.frozen", "pressure.stale",  "pressure.nan",    "pressure.range",
-    "pressure.rate",    "pressure.frozen", "valve",           "overrun"};
+    "load_cell.stale", "load_cell.nan", "load_cell.range", "load_cell.rate", "load_cell.frozen",
+    "pressure.stale",  "pressure.nan",  "pressure.range",  "pressure.rate",  "pressure.frozen",
+    "valve",           "overrun",       "shutdown"};
 
 const char *sup_state_name(int state)
 {
@@ -42,6 +42,8 @@ static int safe_of(const struct supervisor *s, int f)
         return s->cfg.on_pressure;
     if (f == SUPF_VALVE)
         return SUP_SAFE_DISABLE;
+    if (f == SUPF_SHUTDOWN)
+        return SUP_SAFE_RAMP;
     return s->cfg.on_overrun;
 }
 
@@ -109,6 +111,7 @@ void sup_init(struct supervisor *s, const struct sup_cfg *cfg, const struct ctl_
     atomic_init(&s->ev_lost, 0);
     atomic_init(&s->req_ack, false);
     atomic_init(&s->req_mode, -1);
+    atomic_init(&s->req_shutdown, false);
 }
 
 void sup_ack(struct supervisor *s)
@@ -119,6 +122,23 @@ void sup_ack(struct supervisor *s)
 void sup_mode(struct supervisor *s, bool run)
 {
     atomic_store(&s->req_mode, run ? 1 : 0);
+}
+
+void sup_shutdown(struct supervisor *s)
+{
+    atomic_store(&s->req_shutdown, true);
+}
+
+bool sup_safe_reached(const struct supervisor *s)
+{
+    if (s->state != SUP_FAULT)
+        return false;
+    if (s->safe == SUP_SAFE_DISABLE)
+        return true;
+    if (s->safe == SUP_SAFE_RAMP)
+        return s->p_hold_pa == s->cfg.safe_pressure_pa && isfinite(s->p_good_pa) &&
+               fabs(s->p_good_pa - s->cfg.safe_pressure_pa) < 10.0 * 6894.757293168;
+    return false;
 }
 
 static void set_state(struct supervisor *s, uint64_t now, int st)
@@ -204,6 +224,7 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
     judge(s, now, 1, SUPF_PRESSURE_STALE, &s->cfg.pressure, pc, step);
     condition(s, now, SUPF_VALVE, spool->status == HAL_FAULT, NAN);
     condition(s, now, SUPF_OVERRUN, overrun_fault, NAN);
+    condition(s, now, SUPF_SHUTDOWN, atomic_load(&s->req_shutdown), NAN);
 
     if (ack) {
         push(s, now, SUPE_ACK, 0, NAN);

@@ -44,6 +44,7 @@ enum sup_fault {
     SUPF_PRESSURE_FROZEN,
     SUPF_VALVE,
     SUPF_OVERRUN,
+    SUPF_SHUTDOWN, /* SIGTERM: ramp to the safe state, then exit */
     SUPF_COUNT
 };
 
@@ -111,6 +112,7 @@ struct supervisor {
     /* operator requests, set from another thread, taken at a tick boundary */
     atomic_bool req_ack;
     atomic_int req_mode; /* -1 none, 0 standby, 1 run */
+    atomic_bool req_shutdown;
 };
 
 void sup_init(struct supervisor *s, const struct sup_cfg *cfg, const struct ctl_model *m);
@@ -130,6 +132,9 @@ double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl
 /* Operator requests (any thread): acknowledge the latched faults; ask for RUN or STANDBY. */
 void sup_ack(struct supervisor *s);
 void sup_mode(struct supervisor *s, bool run);
+/* Shutdown (async-signal-safe): ramp to the safe pressure; sup_safe_reached says when done. */
+void sup_shutdown(struct supervisor *s);
+bool sup_safe_reached(const struct supervisor *s);
 
 /* Consumer side: the next event, or false if none. */
 bool sup_next_event(struct supervisor *s, struct sup_event *out);

@@ -44,7 +44,8 @@ for b in can_vm_test can_valvesim accum_devsim qemu_exit; do cp "$tools/$b" root
 cp "$accumctl" root/bin/ || fail "no $accumctl"
 # The closed loop's configuration.
 # Every signal from one Modbus TCP slave at its poll rate, with a response timeout and a
-# reconnect for the emulated CPU (its hiccups pass 20 ms now and then); the pressure loop's gains
+# reconnect for the emulated CPU (its hiccups pass 20 ms now and then), and the loop's timing
+# and age limits relaxed for it (below); the pressure loop's gains
 # for a pressure read over a bus (a 200 Hz poll: the defaults are tuned for the in-process 1 kHz
 # transducer and ring with the poll's delay); a short roll change.
 {
@@ -54,6 +55,11 @@ cp "$accumctl" root/bin/ || fail "no $accumctl"
         printf 'response_timeout = 0.1\nreconnect = 0.05\n'
     done
     printf '[profile]\nt_start = 6\nbc = 5\noverspeed = 400ft/min\n'
+    # The emulated CPU breaks the loop's timing rules now and then (a cycle late, a poll
+    # 30 ms late): here they would put the supervisor in its safe state, which is not what
+    # this run measures, so they are relaxed (test_runner and test_supervisor test them).
+    printf '[rt]\noverrun_count = 0\noverrun_periods = 0\n'
+    printf '[sensor.pressure]\nmax_age = 0.1\n[sensor.load_cell]\nmax_age = 0.3\n'
 } >root/cl.ini
 # The shared libraries and the loader the dynamic binaries need.
 for b in root/bin/candump root/bin/can_vm_test root/bin/can_valvesim root/bin/accum_devsim root/bin/accumctl; do
@@ -147,10 +153,38 @@ grep -q "valve ACTIVE (phase 4, fault 'ok')" /tmp/cl_run.log || { echo "CL FAIL:
 st=$(sed -n 's/.*fresh load cell \([0-9]*\), pressure \([0-9]*\)/\1 \2/p' /tmp/cl_run.log)
 set -- $st
 [ -n "${2:-}" ] && [ "$1" -lt 4500 ] && [ "$2" -lt 4500 ] || { echo "CL FAIL: stale sensors ($st ticks of 45000)"; r5=1; }
-if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $r4 -eq 0 ] && [ $r5 -eq 0 ] && [ $d -eq 0 ]; then
+# kill -9 of the controller: the amplifier's heartbeat consumer (600 ms, set by the master at
+# bring-up) takes the valve to FAULT_HOLD, its fail-safe, and the event log is intact up to the
+# kill (complete lines, the start and the state changes there, no stop line).
+up() { cut -d' ' -f1 /proc/uptime; }
+r6=0
+u0=$(up)
+accum_devsim --config /cl.ini --can vcan0 --node 5 --port 1502 --seconds 10 >/tmp/k_ds.log 2>&1 &
+kd=$!
+sleep 0.5
+accumctl run --config /cl.ini --set log.events=/tmp/k_ev.log --can vcan0 --node 5 --seconds 30 \
+    >/tmp/k_run.log 2>&1 &
+kr=$!
+sleep 4
+kill -9 $kr
+u1=$(up)
+wait $kd
+sed 's/^/KILL /' /tmp/k_ds.log; sed 's/^/KILL ev: /' /tmp/k_ev.log
+tf=$(sed -n 's/^accum_devsim: valve ACTIVE -> FAULT_HOLD at \([0-9.]*\) s$/\1/p' /tmp/k_ds.log)
+lag=$(awk -v a="$tf" -v u0="$u0" -v u1="$u1" 'BEGIN { if (a == "") print "none"; else printf "%.2f", a - (u1 - u0) }')
+echo "KILL fail-safe $lag s after the kill"
+awk -v l="$lag" 'BEGIN { exit !(l != "none" && l >= -0.05 && l <= 1.5) }' ||
+    { echo "KILL FAIL: the valve did not reach FAULT_HOLD within 1.5 s of the kill ($lag)"; r6=1; }
+grep -q "accumctl run: start" /tmp/k_ev.log && grep -q "STATE RUN" /tmp/k_ev.log ||
+    { echo "KILL FAIL: the event log lacks the start or the RUN state"; r6=1; }
+grep -q "accumctl run: stop" /tmp/k_ev.log && { echo "KILL FAIL: a stop line after kill -9?"; r6=1; }
+[ -z "$(tail -c 1 /tmp/k_ev.log)" ] || { echo "KILL FAIL: the event log ends mid-line"; r6=1; }
+if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $r4 -eq 0 ] && [ $r5 -eq 0 ] && [ $d -eq 0 ] &&
+    [ $r6 -eq 0 ]; then
     echo "CANVM RESULT PASS"; qemu_exit 0
 else
-    echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 devsim=$r4 closed-loop=$r5 dump=$d"; qemu_exit 1
+    echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 devsim=$r4 closed-loop=$r5 dump=$d kill=$r6"
+    qemu_exit 1
 fi
 INIT
 chmod +x root/init
@@ -158,7 +192,7 @@ chmod +x root/init
 timeout 300 qemu-system-x86_64 -smp 2 -nographic -no-reboot -m 512 -nic none -kernel "$kern" -initrd initrd.gz \
     -append "console=ttyS0 quiet panic=-1" -device isa-debug-exit,iobase=0xf4,iosize=0x04 >console.log 2>&1
 rc=$?
-grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD|^DS|^CL" console.log
+grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD|^DS|^CL|^KILL" console.log
 [ $rc -eq 124 ] && fail "qemu did not finish within 300 s"
 [ $rc -eq 0 ] && fail "the guest powered off or panicked without reporting (console in $work/console.log)"
 grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (exit $rc)"

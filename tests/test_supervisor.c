@@ -12,79 +12,13 @@
 #include <string.h>
 
 #include "hal_sim.h"
+#include "inject.h"
 #include "params.h"
 #include "runner.h"
 #include "supervisor.h"
 
 #define PSI 6894.757293168
 #define LBF 4.4482216152605
-
-enum inj_kind { INJ_NONE, INJ_STALE, INJ_NAN, INJ_RANGE, INJ_FROZEN, INJ_VALVE_FAULT };
-
-/* An injector sits between a sim device and the loop and, from from_ns to to_ns, lies. */
-struct inj {
-    struct hal_sensor inner_sensor;
-    struct hal_valve inner_valve;
-    const struct hal *clock; /* the sim's, for the time */
-    int kind;
-    uint64_t from_ns, to_ns;
-    struct hal_sample held; /* the reading at from_ns */
-    bool have_held;
-};
-
-static bool inj_on(struct inj *j)
-{
-    uint64_t now = j->clock->clock.ops->now_ns(j->clock->clock.be);
-    return j->kind != INJ_NONE && now >= j->from_ns && now < j->to_ns;
-}
-
-static int inj_read(void *be, struct hal_sample *out)
-{
-    struct inj *j = be;
-    j->inner_sensor.ops->read(j->inner_sensor.be, out);
-    if (!inj_on(j)) {
-        j->have_held = false;
-        return 0;
-    }
-    if (!j->have_held) {
-        j->held = *out;
-        j->have_held = true;
-    }
-    switch (j->kind) {
-    case INJ_STALE:
-        *out = j->held; /* no new reading: its time stands still */
-        break;
-    case INJ_NAN:
-        out->value = NAN;
-        break;
-    case INJ_RANGE:
-        out->value = 1e5; /* N, over 20,000 lbf */
-        break;
-    case INJ_FROZEN:
-        out->value = j->held.value; /* fresh time stamps, the value stuck */
-        break;
-    }
-    return 0;
-}
-
-static int inj_valve_write(void *be, double cmd)
-{
-    struct inj *j = be;
-    return j->inner_valve.ops->write(j->inner_valve.be, cmd);
-}
-
-static int inj_valve_read(void *be, struct hal_sample *out)
-{
-    struct inj *j = be;
-    j->inner_valve.ops->read_actual(j->inner_valve.be, out);
-    if (inj_on(j))
-        out->status = HAL_FAULT; /* what the CAN HAL reports on a lost heartbeat */
-    return 0;
-}
-
-static const struct hal_sensor_ops inj_sensor_ops = {.read = inj_read};
-static const struct hal_valve_ops inj_valve_ops = {.write = inj_valve_write,
-                                                   .read_actual = inj_valve_read};
 
 /* One run's trace, per tick. */
 #define MAX_T 40000
@@ -120,12 +54,11 @@ static void hook(void *user, const struct runner_record *rec)
 
 static struct accum_config cfg;
 static struct supervisor sup;
+static int shutdown_tick = -1, safe_tick = -1;
 
-/* Runs `ticks` of the roll change (A at 2 s) with an injection on `where` ("load_cell",
- * "pressure", "valve", or NULL), calling ack at ack_tick (or never: -1) and raising the
- * overrun fault at overrun_tick (or never). */
-static void run(const char *where, int kind, double from_s, double to_s, int ticks, int ack_tick,
-                int overrun_tick)
+/* Runs `ticks` of the roll change (A at 2 s) with the injection `kind` (inject.h), calling ack at
+ * ack_tick (or never: -1) and raising the overrun fault at overrun_tick (or never). */
+static void run(int kind, double from_s, double to_s, int ticks, int ack_tick, int overrun_tick)
 {
     char err[256];
     config_defaults(&cfg);
@@ -139,21 +72,7 @@ static void run(const char *where, int kind, double from_s, double to_s, int tic
     static struct hal h;
     hal_sim_bind(hs, &h);
     static struct inj j;
-    memset(&j, 0, sizeof j);
-    j.clock = &h;
-    j.kind = kind;
-    j.from_ns = (uint64_t)(from_s * 1e9);
-    j.to_ns = (uint64_t)(to_s * 1e9);
-    if (where && !strcmp(where, "load_cell")) {
-        j.inner_sensor = h.load_cell;
-        h.load_cell = (struct hal_sensor){&inj_sensor_ops, &j};
-    } else if (where && !strcmp(where, "pressure")) {
-        j.inner_sensor = h.pressure;
-        h.pressure = (struct hal_sensor){&inj_sensor_ops, &j};
-    } else if (where && !strcmp(where, "valve")) {
-        j.inner_valve = h.valve;
-        h.valve = (struct hal_valve){&inj_valve_ops, &j};
-    }
+    inj_bind(&j, &h, kind, from_s, to_s);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     struct runner r;
     struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
@@ -167,7 +86,11 @@ static void run(const char *where, int kind, double from_s, double to_s, int tic
             sup_ack(&sup);
         if (k == overrun_tick)
             r.timing.fault = true; /* as runner_tick latches it (test_runner shows when) */
+        if (k == shutdown_tick)
+            sup_shutdown(&sup);
         assert_int_equal(runner_tick(&r), 0);
+        if (safe_tick < 0 && sup_safe_reached(&sup))
+            safe_tick = k;
     }
     hal_sim_destroy(hs);
 }
@@ -192,7 +115,7 @@ static int first_state(int st, int from, int to)
 static void test_clean_run(void **st)
 {
     (void)st;
-    run(NULL, INJ_NONE, 0, 0, 12000, -1, -1);
+    run(INJ_NONE, 0, 0, 12000, -1, -1);
     assert_int_equal(tr.state[0], SUP_RUN); /* the sim's inputs are there from tick 0 */
     assert_int_equal(first_state(SUP_FAULT, 0, 12000), -1);
     assert_true(logged("STATE RUN"));
@@ -204,7 +127,7 @@ static void test_clean_run(void **st)
 static void load_cell_case(int kind, const char *event, int budget_ticks)
 {
     int t0 = 5000; /* 5 s: the carriage is moving (A at 2 s) */
-    run("load_cell", kind, t0 * 1e-3, 30.0, 12000, -1, -1);
+    run(kind, t0 * 1e-3, 30.0, 12000, -1, -1);
     int k = -1;
     for (int i = t0; i < 12000; i++)
         if (tr.mode[i] == CTL_MODE_PRESSURE_ONLY) {
@@ -224,25 +147,26 @@ static void load_cell_case(int kind, const char *event, int budget_ticks)
 static void test_load_cell_stale(void **st)
 {
     (void)st;
-    load_cell_case(INJ_STALE, "FAULT load_cell.stale", 101); /* max_age 0.1 s + 1 tick */
+    load_cell_case(INJ_LOAD_CELL_STALE, "FAULT load_cell.stale", 101); /* max_age 0.1 s + 1 tick */
 }
 
 static void test_load_cell_nan(void **st)
 {
     (void)st;
-    load_cell_case(INJ_NAN, "FAULT load_cell.nan", 1);
+    load_cell_case(INJ_LOAD_CELL_NAN, "FAULT load_cell.nan", 1);
 }
 
 static void test_load_cell_range(void **st)
 {
     (void)st;
-    load_cell_case(INJ_RANGE, "FAULT load_cell.range", 1);
+    load_cell_case(INJ_LOAD_CELL_RANGE, "FAULT load_cell.range", 1);
 }
 
 static void test_load_cell_frozen(void **st)
 {
     (void)st;
-    load_cell_case(INJ_FROZEN, "FAULT load_cell.frozen", 500 + 200); /* frozen_time + 0.2 s */
+    load_cell_case(INJ_LOAD_CELL_FROZEN, "FAULT load_cell.frozen",
+                   500 + 200); /* frozen_time + 0.2 s */
 }
 
 /* The pressure transmitter stale, the carriage at rest (before A): FAULT within max_age + 1
@@ -252,7 +176,7 @@ static void test_pressure_stale(void **st)
 {
     (void)st;
     int t0 = 1000;
-    run("pressure", INJ_STALE, t0 * 1e-3, 30.0, 2000, -1, -1);
+    run(INJ_PRESSURE_STALE, t0 * 1e-3, 30.0, 2000, -1, -1);
     int k = first_state(SUP_FAULT, 0, 2000);
     print_message("pressure stale: FAULT %d ticks after the injection\n", k - t0);
     assert_true(k >= t0 && k - t0 <= 21);
@@ -272,7 +196,7 @@ static void test_valve_fault(void **st)
 {
     (void)st;
     int t0 = 5000;
-    run("valve", INJ_VALVE_FAULT, t0 * 1e-3, 30.0, 6000, -1, -1);
+    run(INJ_VALVE_FAULT, t0 * 1e-3, 30.0, 6000, -1, -1);
     int k = first_state(SUP_FAULT, 0, 6000);
     assert_true(k >= t0 && k - t0 <= 1);
     assert_true(logged("FAULT valve"));
@@ -288,7 +212,7 @@ static void test_overrun_ramps(void **st)
 {
     (void)st;
     int t0 = 1000; /* at rest */
-    run(NULL, INJ_NONE, 0, 0, 5000, -1, t0);
+    run(INJ_NONE, 0, 0, 5000, -1, t0);
     int k = first_state(SUP_FAULT, 0, 5000);
     assert_int_equal(k, t0);
     assert_true(logged("FAULT overrun"));
@@ -307,15 +231,32 @@ static void test_latched_until_ack(void **st)
 {
     (void)st;
     /* The valve fault from 1 s to 1.5 s; an ack at 1.2 s (cause standing) and at 2 s. */
-    run("valve", INJ_VALVE_FAULT, 1.0, 1.5, 2000, 1200, -1);
+    run(INJ_VALVE_FAULT, 1.0, 1.5, 2000, 1200, -1);
     assert_int_equal(tr.state[1600], SUP_FAULT);
     assert_int_equal(tr.state[1999], SUP_FAULT); /* the ack at 1.2 s came too early */
     assert_false(logged("CLEAR valve"));
-    run("valve", INJ_VALVE_FAULT, 1.0, 1.5, 3000, 2000, -1);
+    run(INJ_VALVE_FAULT, 1.0, 1.5, 3000, 2000, -1);
     assert_int_equal(tr.state[1999], SUP_FAULT);
     assert_int_equal(tr.state[2001], SUP_RUN);
     assert_true(logged("ACK"));
     assert_true(logged("CLEAR valve"));
+}
+
+/* SIGTERM's path: the shutdown ramps to the safe pressure; it is reached after the ramp's
+ * time, and the event says why. */
+static void test_shutdown_ramps_to_safe(void **st)
+{
+    (void)st;
+    shutdown_tick = 1000;
+    safe_tick = -1;
+    run(INJ_NONE, 0, 0, 5000, -1, -1);
+    shutdown_tick = -1;
+    assert_true(logged("FAULT shutdown"));
+    double ramp_s = (tr.p_ref_pa[999] - cfg.sup.safe_pressure_pa) / cfg.sup.ramp_rate_pas;
+    print_message("shutdown: safe after %d ticks (ramp %.2f s)\n", safe_tick - 1000, ramp_s);
+    assert_true(safe_tick > 1000);
+    assert_true((safe_tick - 1000) * 1e-3 >= ramp_s - 0.01);
+    assert_true((safe_tick - 1000) * 1e-3 <= ramp_s + 1.0);
 }
 
 int main(void)
@@ -325,7 +266,7 @@ int main(void)
         cmocka_unit_test(test_load_cell_nan),     cmocka_unit_test(test_load_cell_range),
         cmocka_unit_test(test_load_cell_frozen),  cmocka_unit_test(test_pressure_stale),
         cmocka_unit_test(test_valve_fault),       cmocka_unit_test(test_overrun_ramps),
-        cmocka_unit_test(test_latched_until_ack),
+        cmocka_unit_test(test_latched_until_ack), cmocka_unit_test(test_shutdown_ramps_to_safe),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

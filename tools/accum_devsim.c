@@ -39,6 +39,19 @@ static void on_signal(int s)
     stop = 1;
 }
 
+/* The amplifier's state changes, with the time since the start (the controller's loss shows
+ * as ACTIVE -> FAULT_HOLD when its heartbeat stops). */
+static void report_state(const struct can_valve_dev *v, int *last, uint64_t t0_ns)
+{
+    if (v->v.state == *last)
+        return;
+    if (*last >= 0)
+        printf("accum_devsim: valve %s -> %s at %.3f s\n", d408_state_name(*last),
+               d408_state_name(v->v.state), (double)(hal_mono_ns() - t0_ns) * 1e-9);
+    fflush(stdout);
+    *last = v->v.state;
+}
+
 int main(int argc, char **argv)
 {
     static struct accum_config cfg;
@@ -159,6 +172,7 @@ int main(int argc, char **argv)
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
     bool held = can_if != NULL;
     uint64_t t_open_ns = hal_mono_ns();
+    int last_state = -1;
     for (long k = 0; k < ticks && !stop; k++) {
         if (held) {
             /* Waiting for the controller: the amplifier runs, the plant stays where it is. */
@@ -181,6 +195,7 @@ int main(int argc, char **argv)
             /* the sensors still read, the plant's initial state */
         } else if (can_if) {
             can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
+            report_state(&valve, &last_state, t_open_ns);
             h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
             uint64_t now = h.clock.ops->now_ns(h.clock.be);
             if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)

@@ -1,0 +1,122 @@
+/* eventlog.c - see eventlog.h. */
+#include "eventlog.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+static void put(struct eventlog *l, const char *text, bool sync)
+{
+    char line[256], stamp[32];
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    struct tm tm;
+    gmtime_r(&ts.tv_sec, &tm);
+    strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%S", &tm);
+    int n = snprintf(line, sizeof line, "%s.%03ldZ %s\n", stamp, ts.tv_nsec / 1000000, text);
+    if (n < 0)
+        return;
+    if ((size_t)n >= sizeof line)
+        n = sizeof line - 1;
+    const char *p = line;
+    while (n > 0) {
+        ssize_t w = write(l->fd, p, (size_t)n);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0) {
+            l->write_errors++;
+            return;
+        }
+        p += w;
+        n -= (int)w;
+    }
+    l->lines++;
+    if (sync && fdatasync(l->fd) != 0)
+        l->write_errors++;
+}
+
+int eventlog_open(struct eventlog *l, const char *path, struct supervisor *s, char *err,
+                  size_t errlen)
+{
+    memset(l, 0, sizeof *l);
+    l->sup = s;
+    atomic_init(&l->stop, false);
+    l->fd = open(path, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0640);
+    if (l->fd < 0) {
+        snprintf(err, errlen, "event log %s: %s", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int eventlog_drain(struct eventlog *l)
+{
+    struct sup_event e;
+    int n = 0;
+    while (sup_next_event(l->sup, &e)) {
+        char text[160];
+        sup_event_format(&e, text, sizeof text);
+        bool fault = e.kind == SUPE_RAISE || (e.kind == SUPE_STATE && e.code == SUP_FAULT);
+        if (e.kind == SUPE_RAISE) {
+            size_t k = strlen(text);
+            snprintf(text + k, sizeof text - k, " -> %s", sup_fault_reaction(l->sup, e.code));
+            l->faults++;
+        }
+        put(l, text, fault);
+        n++;
+    }
+    unsigned long lost = atomic_exchange(&l->sup->ev_lost, 0);
+    if (lost) {
+        char text[80];
+        snprintf(text, sizeof text, "%lu events lost (the ring was full)", lost);
+        put(l, text, true);
+    }
+    return n;
+}
+
+void eventlog_note(struct eventlog *l, const char *text)
+{
+    put(l, text, true);
+}
+
+static void *logger(void *arg)
+{
+    struct eventlog *l = arg;
+    while (!atomic_load(&l->stop)) {
+        eventlog_drain(l);
+        struct timespec ts = {0, 5000000};
+        nanosleep(&ts, NULL);
+    }
+    return NULL;
+}
+
+int eventlog_start_thread(struct eventlog *l, char *err, size_t errlen)
+{
+    int rc = pthread_create(&l->thread, NULL, logger, l);
+    if (rc != 0) {
+        snprintf(err, errlen, "event log thread: %s", strerror(rc));
+        return -1;
+    }
+    l->threaded = true;
+    return 0;
+}
+
+void eventlog_close(struct eventlog *l, const char *last_note)
+{
+    if (l->threaded) {
+        atomic_store(&l->stop, true);
+        pthread_join(l->thread, NULL);
+        l->threaded = false;
+    }
+    if (l->fd >= 0) {
+        eventlog_drain(l);
+        if (last_note)
+            put(l, last_note, false);
+        fdatasync(l->fd);
+        close(l->fd);
+        l->fd = -1;
+    }
+}
