@@ -46,6 +46,9 @@ void ctl_init(struct ctl_state *s)
 {
     pid_reset(&s->tension);
     pid_reset(&s->pressure);
+    s->e_t_last = 0.0;
+    s->e_p_last = 0.0;
+    s->k_sched_last = 1.0;
     s->v_hat_prev = 0.0;
     s->a_hat = 0.0;
     s->v_p_filt = 0.0;
@@ -234,6 +237,22 @@ static double predict(const struct ctl_coef *c, struct ctl_state *s, const struc
     return (v_p - v_e) / (double)c->model.n_spans;
 }
 
+void ctl_retune(const struct ctl_coef *o, const struct ctl_coef *n, struct ctl_state *s)
+{
+    /* u = ff + kp e + integ + d: keep u where it is with the new kp and kd. */
+    s->tension.integ += (o->tension.kp - n->tension.kp) * s->e_t_last;
+    if (o->tension.kd != 0.0)
+        s->tension.d_filt *= n->tension.kd / o->tension.kd;
+    else
+        s->tension.d_filt = 0.0;
+    double k = s->k_sched_last > 0.0 ? s->k_sched_last : 1.0;
+    s->pressure.integ += (o->pressure.kp - n->pressure.kp) * k * s->e_p_last;
+    if (o->pressure.kd != 0.0)
+        s->pressure.d_filt *= n->pressure.kd / o->pressure.kd;
+    else
+        s->pressure.d_filt = 0.0;
+}
+
 void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
               struct ctl_out *out)
 {
@@ -303,6 +322,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             tc.ki = 0.0;
         out->p_trim_pa =
             pid_step(&tc, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
+        s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
         out->sat_tension = s->tension.saturated;
         /* Adaptation: during steady motion the trim is friction the estimate lacks; move it
          * (not copy: the integrator gives up what the estimate takes, so the reference does not
@@ -374,11 +394,13 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
      * flow at dp_ref), turned into a spool position through the square-root law. */
     struct pid_coef pc = c->pressure;
     double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+    s->k_sched_last = 1.0;
     if (full && c->sched) {
         double k = ctl_gain_schedule(c, x);
         pc.kp *= k;
         pc.ki *= k;
         pc.kd *= k;
+        s->k_sched_last = k;
     }
     double r_up = 1.0, r_dn = 1.0;
     bool lin = full && c->lin;
@@ -411,6 +433,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     } else if (lin) {
         track_q = in->spool_track >= 0.0 ? in->spool_track * r_up : in->spool_track * r_dn;
     }
+    s->e_p_last = p_on ? p_sp - in->p_meas_pa : 0.0;
     double u = pid_step(&pc, &s->pressure, dt, p_sp, in->p_meas_pa, ff, p_on,
                         in->enable ? s->pressure.prev_out : track_q);
     if (lin)

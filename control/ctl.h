@@ -168,16 +168,23 @@ struct ctl_state {
     int last_dir;    /* direction of the last predicted motion: +1 up, -1 down, 0 none yet */
     double fc_up_n;  /* adapted Coulomb estimates (start from the coefficients) */
     double fc_down_n;
-    double p_base_prev; /* last feedforward + compensation, for its rate */
-    double dp_base;     /* its filtered rate, Pa/s */
-    double p_m, dp_m;   /* reference model: pressure and rate */
-    double ddp_m;       /* its acceleration */
+    double p_base_prev;  /* last feedforward + compensation, for its rate */
+    double dp_base;      /* its filtered rate, Pa/s */
+    double p_m, dp_m;    /* reference model: pressure and rate */
+    double ddp_m;        /* its acceleration */
+    double e_t_last;     /* the tension loop's last error, N */
+    double e_p_last;     /* the pressure loop's last error, Pa */
+    double k_sched_last; /* the pressure gains' last schedule factor */
     bool primed;
 };
 
 /* 0 if usable, else -1 with a message naming the coefficient and its limit. */
 int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen);
 void ctl_init(struct ctl_state *s);
+/* Live tuning, between two steps: from coefficients old to new without a step in the outputs.
+ * The proportional change is taken up by the integrators at the last errors, the derivative
+ * terms rescaled; a set-point change is not a gain change and still acts. */
+void ctl_retune(const struct ctl_coef *old_c, const struct ctl_coef *new_c, struct ctl_state *s);
 void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
               struct ctl_out *out);
 

@@ -1,6 +1,9 @@
 /* eventlog.c - see eventlog.h. */
 #include "eventlog.h"
 
+#include "params.h"
+#include "units.h"
+
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -59,6 +62,21 @@ int eventlog_drain(struct eventlog *l)
     while (sup_next_event(l->sup, &e)) {
         char text[160];
         sup_event_format(&e, text, sizeof text);
+        if (e.kind == SUPE_SET && e.code >= 0 && (size_t)e.code < param_count) {
+            /* The parameter by name, in its display unit. */
+            const struct param_def *p = &param_table[e.code];
+            char val[64];
+            if (p->type == PT_REAL)
+                snprintf(val, sizeof val, "%.6g %s", e.value / unit_scale(p->q, p->unit), p->unit);
+            else if (p->type == PT_ENUM)
+                snprintf(val, sizeof val, "%s", p->enum_names[(int)e.value]);
+            else if (p->type == PT_BOOL)
+                snprintf(val, sizeof val, "%s", e.value != 0.0 ? "on" : "off");
+            else
+                snprintf(val, sizeof val, "%g", e.value);
+            snprintf(text, sizeof text, "%.3f SET %s = %s (operator)", (double)e.t_ns * 1e-9,
+                     p->name, val);
+        }
         bool fault = e.kind == SUPE_RAISE || (e.kind == SUPE_STATE && e.code == SUP_FAULT);
         if (e.kind == SUPE_RAISE) {
             size_t k = strlen(text);

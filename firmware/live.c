@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "ctlsock.h"
 #include "eventlog.h"
 #include "hal_can.h"
 #include "hal_clock.h"
@@ -32,6 +33,8 @@ struct live_stats {
     double p_min_pa, p_max_pa;
     struct live_row *rows; /* the --csv log, allocated before the loop */
     unsigned long n_rows, max_rows, decimation;
+    struct ctlsock *cs; /* the command socket's status */
+    const struct runner *r;
 };
 
 struct live_row {
@@ -68,6 +71,8 @@ static void hook(void *user, const struct runner_record *rec)
 {
     struct live_stats *s = user;
     s->ticks++;
+    if (s->cs)
+        ctlsock_publish(s->cs, rec, s->r);
     if (!rec->in.t_ok)
         s->t_stale++;
     if (!rec->in.p_ok)
@@ -167,9 +172,21 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         hal_modbus_stop(&mb);
         return 1;
     }
+    static struct ctlsock cs;
+    if (ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen) != 0 ||
+        ctlsock_listen(&cs, err, errlen) != 0) {
+        ctlsock_close(&cs);
+        eventlog_close(&ev, "accumctl run: the command socket failed");
+        free(st.rows);
+        hal_can_close(&can);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
     struct runner r;
-    runner_init(&r, &h, &cfg->ctl, &lim, hook, &st);
+    runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
     runner_set_supervisor(&r, &sup);
+    st.cs = &cs;
+    st.r = &r;
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
@@ -185,6 +202,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         }
         if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&sup) || k - k_stop > shutdown_ticks))
             break;
+        ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);
             rc = 1;
@@ -231,6 +249,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
             atomic_load(&b->st.reconnects));
     }
+    ctlsock_close(&cs);
     hal_can_close(&can);
     hal_modbus_stop(&mb);
     snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(sup.state));

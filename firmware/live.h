@@ -1,6 +1,7 @@
 /* live.h - the controller on real devices: the Modbus backend's sensors, the valve on SocketCAN
- * (CiA 408) and the wall clock, for a given time, with a summary at the end. The first form of
- * `accumctl run`; the real-time scheduling, the supervisor and live tuning come with issue 6. */
+ * (CiA 408) and the wall clock, for a given time, with a summary at the end: `accumctl run`,
+ * with the supervisor, its event log (log.events) and the command socket (sock.path). Real-time
+ * scheduling (SCHED_FIFO, mlockall) is still to come. */
 #ifndef LIVE_H
 #define LIVE_H
 

@@ -8,6 +8,7 @@
 
 #include "params.h"
 #include "identify.h"
+#include "ctlsock.h"
 #include "live.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
@@ -37,6 +38,9 @@ static void usage(FILE *out)
             "           error counts (commissioning)\n"
             "  run      the controller on real devices: Modbus sensors, the valve on SocketCAN,\n"
             "           the wall clock (--can IFNAME; see accumctl run --help)\n"
+            "  status | get NAME | set NAME VALUE | ack | mode run|standby | log [N]\n"
+            "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
+            "           its command socket (default: sock.path, accumctl.sock)\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -50,7 +54,7 @@ static void sim_usage(FILE *out)
             "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
-            "                    [--events FILE]\n"
+            "                    [--events FILE] [--socket PATH]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
@@ -69,7 +73,9 @@ static void sim_usage(FILE *out)
                  "  --realtime         pace the simulation to the wall clock\n"
                  "  --quiet            no printed summary\n"
                  "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
-                 "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n");
+                 "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
+                 "  --socket PATH      serve the command socket there (accumctl status, get,\n"
+                 "                     set, ack, mode, log --socket PATH), with --realtime\n");
 }
 
 struct cli {
@@ -120,8 +126,9 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
-            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
-                          !strcmp(a, "--summary-json") || !strcmp(a, "--events")))) {
+            (sim_opts &&
+             (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
+              !strcmp(a, "--summary-json") || !strcmp(a, "--events") || !strcmp(a, "--socket")))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
@@ -143,6 +150,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 c->out.plot_path = v;
             else if (!strcmp(a, "--events"))
                 c->out.events_path = v;
+            else if (!strcmp(a, "--socket"))
+                c->out.socket_path = v;
             else
                 c->out.json_path = v;
         } else if (sim_opts && !strcmp(a, "--realtime")) {
@@ -495,6 +504,41 @@ static int cmd_tune(int argc, char **argv)
     return rc;
 }
 
+/* The operator's commands, over the command socket of a running controller. */
+static int cmd_socket(int argc, char **argv)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    const char *path = d.sock_path;
+    char line[512];
+    snprintf(line, sizeof line, "%s", argv[1]);
+    int words = 0;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--socket")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            path = argv[++i];
+            continue;
+        }
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+            return 0;
+        }
+        size_t n = strlen(line);
+        snprintf(line + n, sizeof line - n, " %s", argv[i]);
+        words++;
+    }
+    const char *cmd = argv[1];
+    int need = !strcmp(cmd, "get") || !strcmp(cmd, "mode") ? 1 : !strcmp(cmd, "set") ? 2 : 0;
+    int most = !strcmp(cmd, "log") ? 1 : need;
+    if (words < need || words > most) {
+        fprintf(stderr, "accumctl: %s takes %d argument%s, got %d (see accumctl --help)\n", cmd,
+                most, most == 1 ? "" : "s", words);
+        return 2;
+    }
+    return ctlsock_client(path, line);
+}
+
 static int cmd_run(int argc, char **argv)
 {
     char *rest[2 + 2 * MAX_SETS + 8];
@@ -533,8 +577,11 @@ static int cmd_run(int argc, char **argv)
                    "Runs the controller on real devices for S seconds (60 by default): the\n"
                    "sensors from the Modbus backend (modbus.<signal>.*), the valve a CiA 408\n"
                    "amplifier on SocketCAN interface IFNAME at node N (5 by default), the loop\n"
-                   "on the wall clock at sim.tick. Prints a summary at the end. (Real-time\n"
-                   "scheduling, the supervisor and live tuning are still to come.)\n"
+                   "on the wall clock at sim.tick, under the supervisor (its events appended to\n"
+                   "log.events), operated through the command socket sock.path (accumctl\n"
+                   "status, get, set, ack, mode, log). SIGTERM or SIGINT ramps to the safe\n"
+                   "pressure, then it stops. Prints a summary at the end. (Real-time\n"
+                   "scheduling is still to come.)\n"
                    "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
                    "               loop measured and commanded (kept in memory, written at\n"
                    "               the end)\n");
@@ -664,6 +711,9 @@ int main(int argc, char **argv)
         return cmd_tune(argc, argv);
     if (!strcmp(cmd, "modbus-read"))
         return cmd_modbus_read(argc, argv);
+    if (!strcmp(cmd, "status") || !strcmp(cmd, "get") || !strcmp(cmd, "set") ||
+        !strcmp(cmd, "ack") || !strcmp(cmd, "mode") || !strcmp(cmd, "log"))
+        return cmd_socket(argc, argv);
     if (!strcmp(cmd, "run"))
         return cmd_run(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {

@@ -548,6 +548,12 @@ const struct param_def param_table[] = {
          "supervisor: go from STANDBY to RUN by itself once the inputs and the valve are up"),
     STR("log.events", events_path, "accumctl-events.log", RESTART,
         "accumctl run: the event log (faults, states, acknowledgements), appended to"),
+    STR("sock.path", sock_path, "accumctl.sock", RESTART,
+        "the command socket of accumctl run (status, get, set, ack, mode, log)"),
+    STR("sock.owner", sock_owner, "", RESTART,
+        "the command socket's owner (a user name; empty: the daemon's)"),
+    STR("sock.group", sock_group, "", RESTART,
+        "the command socket's group (a group name; empty: the daemon's); mode 0660"),
     INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
         "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
         "next deadline, no catch-up burst"),
@@ -743,6 +749,11 @@ int param_set_assignment(struct accum_config *c, const char *assignment, char *e
     memcpy(name, assignment, n);
     name[n] = '\0';
     return param_set(c, name, eq + 1, err, errlen);
+}
+
+double param_value_si(const struct accum_config *c, const struct param_def *p)
+{
+    return p->type == PT_STRING ? 0.0 : load(c, p);
 }
 
 void param_format(const struct accum_config *c, const struct param_def *p, char *buf, size_t len)

@@ -55,8 +55,10 @@ struct accum_config {
     double max_age_load_cell_s;
     double max_age_pressure_s;
     double max_age_speed_s;
-    struct sup_cfg sup;        /* the supervisor: plausibility limits, reactions */
-    char events_path[256];     /* the event log of accumctl run */
+    struct sup_cfg sup;    /* the supervisor: plausibility limits, reactions */
+    char events_path[256]; /* the event log of accumctl run */
+    char sock_path[108];   /* the command socket */
+    char sock_owner[64], sock_group[64];
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;
@@ -98,6 +100,9 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
 
 /* "name=value" form of param_set. */
 int param_set_assignment(struct accum_config *c, const char *assignment, char *err, size_t errlen);
+
+/* The current value, SI (enumerations and booleans as their index; strings 0). */
+double param_value_si(const struct accum_config *c, const struct param_def *p);
 
 /* Formats the current value in the parameter's display unit, e.g. "780 psi". */
 void param_format(const struct accum_config *c, const struct param_def *p, char *buf, size_t len);

@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include "hal_modbus.h"
+#include "ctlsock.h"
 #include "eventlog.h"
 #include "hal_sim.h"
 #include "inject.h"
@@ -20,6 +21,8 @@
 #define FTMIN (0.3048 / 60.0)
 
 struct sim_ctx {
+    struct ctlsock *cs; /* the command socket, or NULL */
+    const struct runner *r;
     struct hal_sim *hs;
     FILE *csv;
     int decimation;
@@ -54,6 +57,8 @@ struct sim_ctx {
 static void hook(void *user, const struct runner_record *rec)
 {
     struct sim_ctx *x = user;
+    if (x->cs)
+        ctlsock_publish(x->cs, rec, x->r);
     struct hal_sim_truth tr;
     hal_sim_truth(x->hs, &tr);
     double t = (double)rec->t_ns * 1e-9;
@@ -251,6 +256,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
+    int rc_early = 0;
     static struct inj inj;
     inj_bind(&inj, &h, cfg->sim.fault, cfg->sim.fault_at_s,
              cfg->sim.fault_at_s + cfg->sim.fault_for_s);
@@ -269,6 +275,35 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
+    static struct ctlsock cs;
+    if (o->socket_path) {
+        if (cfg->sim.scenario == SCN_STEP) {
+            snprintf(err, errlen,
+                     "--socket: not with the step scenario (it steps the set-point "
+                     "itself)");
+            rc_early = 2;
+        } else if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
+            rc_early = 1;
+        } else {
+            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
+            if (ctlsock_listen(&cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_early = 1;
+            } else {
+                r.coef = ctlsock_coef(&cs);
+                x.cs = &cs;
+                x.r = &r;
+            }
+        }
+        if (rc_early) {
+            if (ev.fd >= 0)
+                eventlog_close(&ev, "accumctl sim: the command socket failed");
+            if (x.csv)
+                fclose(x.csv);
+            hal_sim_destroy(hs);
+            return rc_early;
+        }
+    }
 
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
@@ -282,8 +317,12 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             x.t_ref_n = coef.t_ref_n;
             stepped = true;
         }
+        if (x.cs)
+            ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
+            if (x.cs)
+                ctlsock_close(&cs);
             if (x.csv)
                 fclose(x.csv);
             if (ev.fd >= 0)
@@ -301,6 +340,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
     }
+    if (x.cs)
+        ctlsock_close(&cs);
     for (int f = 0; f < SUPF_COUNT; f++)
         if (sup.latched[f]) {
             size_t n = strlen(faults);

@@ -67,6 +67,11 @@ static void push(struct supervisor *s, uint64_t t, int kind, int code, double va
     atomic_store_explicit(&s->ev_head, h + 1, memory_order_release);
 }
 
+void sup_note(struct supervisor *s, uint64_t t_ns, int kind, int code, double value)
+{
+    push(s, t_ns, kind, code, value);
+}
+
 bool sup_next_event(struct supervisor *s, struct sup_event *out)
 {
     unsigned t = atomic_load_explicit(&s->ev_tail, memory_order_relaxed);
@@ -92,6 +97,8 @@ int sup_event_format(const struct sup_event *e, char *buf, unsigned len)
         return snprintf(buf, len, "%.3f ACK", t);
     case SUPE_MODE:
         return snprintf(buf, len, "%.3f MODE %s requested", t, e->code ? "run" : "standby");
+    case SUPE_SET:
+        return snprintf(buf, len, "%.3f SET parameter %d = %g (SI)", t, e->code, e->value);
     }
     return snprintf(buf, len, "%.3f ?", t);
 }

@@ -71,12 +71,12 @@ struct sup_cfg {
     double dt_s;           /* the loop's period */
 };
 
-enum sup_event_kind { SUPE_RAISE, SUPE_CLEAR, SUPE_STATE, SUPE_ACK, SUPE_MODE };
+enum sup_event_kind { SUPE_RAISE, SUPE_CLEAR, SUPE_STATE, SUPE_ACK, SUPE_MODE, SUPE_SET };
 
 struct sup_event {
     uint64_t t_ns;
     int kind;     /* enum sup_event_kind */
-    int code;     /* the fault (RAISE, CLEAR) or the new state (STATE, MODE) */
+    int code;     /* the fault (RAISE, CLEAR), the new state (STATE, MODE), the parameter (SET) */
     double value; /* the reading that raised it, SI (NAN if none) */
 };
 
@@ -135,6 +135,10 @@ void sup_mode(struct supervisor *s, bool run);
 /* Shutdown (async-signal-safe): ramp to the safe pressure; sup_safe_reached says when done. */
 void sup_shutdown(struct supervisor *s);
 bool sup_safe_reached(const struct supervisor *s);
+
+/* Loop side: an event of the loop's own (an operator's set taken at a tick boundary: SUPE_SET,
+ * code the parameter's index in param_table, value its new value in SI). */
+void sup_note(struct supervisor *s, uint64_t t_ns, int kind, int code, double value);
 
 /* Consumer side: the next event, or false if none. */
 bool sup_next_event(struct supervisor *s, struct sup_event *out);

@@ -34,11 +34,15 @@ accum_test(test_runner)
 
 # The supervisor: faults injected on the sim backends, their detection, reactions and log.
 accum_test(test_supervisor)
+
+# Live tuning: bumpless sets during a run, refusals, the command handler.
+accum_test(test_live)
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
+add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
 
 # The CAN backend on a real kernel CAN stack: Debian's kernel under qemu with vcan (this

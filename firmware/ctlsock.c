@@ -1,0 +1,421 @@
+/* ctlsock.c - see ctlsock.h. */
+#include "ctlsock.h"
+
+#include <errno.h>
+#include <grp.h>
+#include <poll.h>
+#include <stdarg.h>
+#include <pwd.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <time.h>
+#include <unistd.h>
+
+int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supervisor *sup,
+                 const char *events_path, char *err, size_t errlen)
+{
+    memset(cs, 0, sizeof *cs);
+    cs->cfg = malloc(sizeof *cs->cfg);
+    if (!cs->cfg) {
+        snprintf(err, errlen, "command socket: out of memory");
+        return -1;
+    }
+    *cs->cfg = *cfg;
+    cs->coef[0] = cfg->ctl;
+    cs->active = 0;
+    cs->sup = sup;
+    cs->events_path = events_path;
+    cs->fd = -1;
+    atomic_init(&cs->pending, false);
+    atomic_init(&cs->applied_tick, 0);
+    atomic_init(&cs->stop, false);
+    atomic_init(&cs->st.seq, 0);
+    return 0;
+}
+
+const struct ctl_coef *ctlsock_coef(const struct ctlsock *cs)
+{
+    return &cs->coef[cs->active];
+}
+
+void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup)
+{
+    if (!atomic_load_explicit(&cs->pending, memory_order_acquire))
+        return;
+    int next = !cs->active;
+    cs->coef[next] = cs->coef_staged;
+    ctl_retune(&cs->coef[cs->active], &cs->coef[next], &r->st);
+    r->coef = &cs->coef[next];
+    cs->active = next;
+    r->lim = cs->lim_staged;
+    if (sup) {
+        sup->cfg = cs->sup_staged;
+        sup_note(sup, r->next_ns, SUPE_SET, cs->staged_param, cs->staged_value);
+    }
+    atomic_store_explicit(&cs->applied_tick, (unsigned long)r->ticks, memory_order_relaxed);
+    atomic_store_explicit(&cs->pending, false, memory_order_release);
+}
+
+void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const struct runner *r)
+{
+    struct ctl_status *s = &cs->st;
+    unsigned q = atomic_load_explicit(&s->seq, memory_order_relaxed);
+    atomic_store_explicit(&s->seq, q + 1, memory_order_relaxed);
+    atomic_thread_fence(memory_order_release);
+    s->t_s = (double)rec->t_ns * 1e-9;
+    s->t_meas_n = rec->in.t_meas_n;
+    s->p_meas_pa = rec->in.p_meas_pa;
+    s->p_ref_pa = rec->out.p_ref_pa;
+    s->spool_cmd = rec->out.spool_cmd;
+    s->state = rec->sup_state;
+    s->mode = rec->out.mode;
+    s->t_ok = rec->in.t_ok;
+    s->p_ok = rec->in.p_ok;
+    s->ticks = (unsigned long)r->ticks + 1;
+    s->overruns = r->timing.overruns;
+    atomic_store_explicit(&s->seq, q + 2, memory_order_release);
+}
+
+static void read_status(struct ctlsock *cs, struct ctl_status *out)
+{
+    for (int tries = 0; tries < 1000; tries++) {
+        unsigned a = atomic_load_explicit(&cs->st.seq, memory_order_acquire);
+        if (a & 1u)
+            continue;
+        out->t_s = cs->st.t_s;
+        out->t_meas_n = cs->st.t_meas_n;
+        out->p_meas_pa = cs->st.p_meas_pa;
+        out->p_ref_pa = cs->st.p_ref_pa;
+        out->spool_cmd = cs->st.spool_cmd;
+        out->state = cs->st.state;
+        out->mode = cs->st.mode;
+        out->t_ok = cs->st.t_ok;
+        out->p_ok = cs->st.p_ok;
+        out->ticks = cs->st.ticks;
+        out->overruns = cs->st.overruns;
+        atomic_thread_fence(memory_order_acquire);
+        if (atomic_load_explicit(&cs->st.seq, memory_order_relaxed) == a)
+            return;
+    }
+}
+
+static void sleep_ms(int ms)
+{
+    struct timespec ts = {ms / 1000, (long)(ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+/* Appends printf-style text to out. */
+static void add(char *out, size_t len, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
+static void add(char *out, size_t len, const char *fmt, ...)
+{
+    size_t n = strlen(out);
+    if (n >= len)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(out + n, len - n, fmt, ap);
+    va_end(ap);
+}
+
+static void cmd_set(struct ctlsock *cs, const char *name, const char *value, char *out, size_t len)
+{
+    const struct param_def *p = param_find(name);
+    if (!p) {
+        add(out, len, "error: %s: unknown parameter ('accumctl params' lists them)\n", name);
+        return;
+    }
+    if (!(p->flags & PF_LIVE)) {
+        add(out, len, "error: %s is restart-only: set it in the configuration and restart\n", name);
+        return;
+    }
+    static struct accum_config scratch; /* the server thread's alone */
+    scratch = *cs->cfg;
+    char err[256];
+    if (param_set(&scratch, name, value, err, sizeof err) != 0 ||
+        config_finalize(&scratch, err, sizeof err) != 0) {
+        add(out, len, "error: %s\n", err);
+        return;
+    }
+    /* Hand it to the loop: wait (here, not in the loop) for the last change to be taken. */
+    for (int i = 0; i < 1000 && atomic_load(&cs->pending); i++)
+        sleep_ms(1);
+    if (atomic_load(&cs->pending)) {
+        add(out, len, "error: the loop has not taken the last change (is it running?)\n");
+        return;
+    }
+    cs->coef_staged = scratch.ctl;
+    cs->sup_staged = scratch.sup;
+    cs->lim_staged = (struct runner_limits){.max_age_load_cell_s = scratch.max_age_load_cell_s,
+                                            .max_age_pressure_s = scratch.max_age_pressure_s,
+                                            .max_age_speed_s = scratch.max_age_speed_s,
+                                            .overrun_fault_count = scratch.rt_overrun_count,
+                                            .overrun_fault_periods = scratch.rt_overrun_periods};
+    cs->staged_param = (int)(p - param_table);
+    cs->staged_value = param_value_si(&scratch, p);
+    atomic_store_explicit(&cs->pending, true, memory_order_release);
+    *cs->cfg = scratch;
+    cs->sets++;
+    int i = 0;
+    for (; i < 2000 && atomic_load(&cs->pending); i++)
+        sleep_ms(1);
+    char buf[128];
+    param_format(cs->cfg, p, buf, sizeof buf);
+    if (atomic_load(&cs->pending))
+        add(out, len, "ok %s = %s (staged; the loop has not taken it yet)\n", name, buf);
+    else
+        add(out, len, "ok %s = %s (applied at tick %lu)\n", name, buf,
+            atomic_load(&cs->applied_tick));
+}
+
+static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
+{
+    FILE *f = cs->events_path ? fopen(cs->events_path, "r") : NULL;
+    if (!f) {
+        add(out, len, "error: no event log (%s)\n", cs->events_path ? strerror(errno) : "none");
+        return;
+    }
+    /* The last n lines, through a ring of line starts. */
+    static char lines[64][200];
+    int count = 0;
+    while (fgets(lines[count % 64], sizeof lines[0], f))
+        count++;
+    fclose(f);
+    if (n > 64)
+        n = 64;
+    int from = count > n ? count - n : 0;
+    for (int i = from; i < count; i++)
+        add(out, len, "%s", lines[i % 64]);
+    add(out, len, "ok %d of %d lines\n", count - from, count);
+}
+
+void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
+{
+    char cmd[32] = "", a[128] = "", b[128] = "";
+    out[0] = '\0';
+    int n = sscanf(line, "%31s %127s %127s", cmd, a, b);
+    cs->commands++;
+    if (n < 1) {
+        add(out, len, "error: empty command\n");
+    } else if (!strcmp(cmd, "status")) {
+        struct ctl_status s;
+        memset(&s, 0, sizeof s);
+        s.state = -1;
+        read_status(cs, &s);
+        const double lbf = 4.4482216152605, psi = 6894.757293168;
+        add(out, len, "state %s\nmode %s\n", sup_state_name(s.state), ctl_mode_name(s.mode));
+        char faults[256] = "";
+        for (int f = 0; f < SUPF_COUNT; f++)
+            if (cs->sup && cs->sup->latched[f])
+                add(faults, sizeof faults, "%s%s", faults[0] ? ", " : "", sup_fault_name(f));
+        add(out, len, "faults %s\n", faults[0] ? faults : "none");
+        add(out, len, "tension %.1f lbf%s\npressure %.1f psi%s\npressure reference %.1f psi\n",
+            s.t_meas_n / lbf, s.t_ok ? "" : " (not valid)", s.p_meas_pa / psi,
+            s.p_ok ? "" : " (not valid)", s.p_ref_pa / psi);
+        add(out, len, "spool %.5f\nticks %lu\noverruns %lu\nloop time %.3f s\n", s.spool_cmd,
+            s.ticks, s.overruns, s.t_s);
+        add(out, len, "ok\n");
+    } else if (!strcmp(cmd, "get")) {
+        const struct param_def *p = n >= 2 ? param_find(a) : NULL;
+        if (!p) {
+            add(out, len, "error: get %s: unknown parameter ('accumctl params' lists them)\n",
+                n >= 2 ? a : "(no name)");
+        } else {
+            char buf[160];
+            param_format(cs->cfg, p, buf, sizeof buf);
+            add(out, len, "%s = %s\nok\n", a, buf);
+        }
+    } else if (!strcmp(cmd, "set")) {
+        if (n < 3)
+            add(out, len, "error: usage: set NAME VALUE\n");
+        else
+            cmd_set(cs, a, b, out, len);
+    } else if (!strcmp(cmd, "ack")) {
+        if (cs->sup)
+            sup_ack(cs->sup);
+        add(out, len, "ok acknowledged (faults whose cause is gone clear at the next tick)\n");
+    } else if (!strcmp(cmd, "mode")) {
+        if (n < 2 || (strcmp(a, "run") && strcmp(a, "standby"))) {
+            add(out, len, "error: mode %s: must be run or standby\n", n >= 2 ? a : "(none)");
+        } else {
+            if (cs->sup)
+                sup_mode(cs->sup, !strcmp(a, "run"));
+            add(out, len, "ok mode %s requested\n", a);
+        }
+    } else if (!strcmp(cmd, "log")) {
+        int k = n >= 2 ? atoi(a) : 20;
+        cmd_log(cs, k > 0 ? k : 20, out, len);
+    } else {
+        add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log)\n", cmd);
+    }
+}
+
+static void serve(struct ctlsock *cs, int c)
+{
+    char line[512];
+    size_t n = 0;
+    struct pollfd p = {c, POLLIN, 0};
+    while (n < sizeof line - 1) {
+        if (poll(&p, 1, 1000) <= 0)
+            break;
+        ssize_t r = read(c, line + n, sizeof line - 1 - n);
+        if (r <= 0)
+            break;
+        n += (size_t)r;
+        if (memchr(line, '\n', n))
+            break;
+    }
+    line[n] = '\0';
+    char *nl = strchr(line, '\n');
+    if (nl)
+        *nl = '\0';
+    static char reply[16384];
+    ctlsock_command(cs, line, reply, sizeof reply);
+    size_t len = strlen(reply), off = 0;
+    while (off < len) {
+        ssize_t w = write(c, reply + off, len - off);
+        if (w <= 0)
+            break;
+        off += (size_t)w;
+    }
+}
+
+static void *server(void *arg)
+{
+    struct ctlsock *cs = arg;
+    while (!atomic_load(&cs->stop)) {
+        struct pollfd p = {cs->fd, POLLIN, 0};
+        if (poll(&p, 1, 100) <= 0)
+            continue;
+        int c = accept(cs->fd, NULL, NULL);
+        if (c < 0)
+            continue;
+        serve(cs, c);
+        close(c);
+    }
+    return NULL;
+}
+
+int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = cs->cfg;
+    struct sockaddr_un sa = {.sun_family = AF_UNIX};
+    if (strlen(cfg->sock_path) >= sizeof sa.sun_path) {
+        snprintf(err, errlen, "sock.path %s: longer than %zu characters", cfg->sock_path,
+                 sizeof sa.sun_path - 1);
+        return -1;
+    }
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", cfg->sock_path);
+    snprintf(cs->path, sizeof cs->path, "%s", cfg->sock_path);
+    cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (cs->fd < 0) {
+        snprintf(err, errlen, "command socket: %s", strerror(errno));
+        return -1;
+    }
+    unlink(sa.sun_path); /* a stale socket of an earlier run */
+    if (bind(cs->fd, (struct sockaddr *)&sa, sizeof sa) != 0 || listen(cs->fd, 4) != 0) {
+        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+        close(cs->fd);
+        cs->fd = -1;
+        return -1;
+    }
+    uid_t uid = (uid_t)-1;
+    gid_t gid = (gid_t)-1;
+    if (cfg->sock_owner[0]) {
+        struct passwd *pw = getpwnam(cfg->sock_owner);
+        if (!pw) {
+            snprintf(err, errlen, "sock.owner %s: no such user", cfg->sock_owner);
+            goto fail;
+        }
+        uid = pw->pw_uid;
+    }
+    if (cfg->sock_group[0]) {
+        struct group *gr = getgrnam(cfg->sock_group);
+        if (!gr) {
+            snprintf(err, errlen, "sock.group %s: no such group", cfg->sock_group);
+            goto fail;
+        }
+        gid = gr->gr_gid;
+    }
+    if (chmod(sa.sun_path, 0660) != 0 ||
+        ((uid != (uid_t)-1 || gid != (gid_t)-1) && chown(sa.sun_path, uid, gid) != 0)) {
+        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+        goto fail;
+    }
+    int rc = pthread_create(&cs->thread, NULL, server, cs);
+    if (rc != 0) {
+        snprintf(err, errlen, "command socket thread: %s", strerror(rc));
+        goto fail;
+    }
+    cs->running = true;
+    return 0;
+fail:
+    close(cs->fd);
+    cs->fd = -1;
+    unlink(sa.sun_path);
+    return -1;
+}
+
+void ctlsock_close(struct ctlsock *cs)
+{
+    if (cs->running) {
+        atomic_store(&cs->stop, true);
+        pthread_join(cs->thread, NULL);
+        cs->running = false;
+    }
+    if (cs->fd >= 0) {
+        close(cs->fd);
+        cs->fd = -1;
+        unlink(cs->path);
+    }
+    free(cs->cfg);
+    cs->cfg = NULL;
+}
+
+int ctlsock_client(const char *path, const char *line)
+{
+    struct sockaddr_un sa = {.sun_family = AF_UNIX};
+    if (strlen(path) >= sizeof sa.sun_path) {
+        fprintf(stderr, "accumctl: --socket %s: longer than %zu characters\n", path,
+                sizeof sa.sun_path - 1);
+        return 2;
+    }
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
+        fprintf(stderr, "accumctl: --socket %s: %s (is accumctl run going?)\n", path,
+                strerror(errno));
+        if (fd >= 0)
+            close(fd);
+        return 2;
+    }
+    size_t len = strlen(line);
+    if (write(fd, line, len) != (ssize_t)len || write(fd, "\n", 1) != 1) {
+        fprintf(stderr, "accumctl: --socket %s: %s\n", path, strerror(errno));
+        close(fd);
+        return 2;
+    }
+    static char buf[16384];
+    size_t n = 0;
+    for (;;) {
+        ssize_t r = read(fd, buf + n, sizeof buf - 1 - n);
+        if (r <= 0)
+            break;
+        n += (size_t)r;
+        if (n == sizeof buf - 1)
+            break;
+    }
+    close(fd);
+    buf[n] = '\0';
+    fputs(buf, stdout);
+    /* The last line says. */
+    char *last = buf;
+    for (char *p = buf; *p; p++)
+        if (*p == '\n' && p[1])
+            last = p + 1;
+    return strncmp(last, "ok", 2) == 0 ? 0 : 1;
+}

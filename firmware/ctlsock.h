@@ -1,0 +1,82 @@
+/* ctlsock.h - live tuning and operation: the command socket and its hand-over to the loop.
+ *
+ * A Unix domain socket (mode 0660, owner and group from sock.owner / sock.group) takes one
+ * command per connection, a line of text, and answers with lines whose last is "ok ..." or
+ * "error: ...":
+ *   status              state, mode, faults, measurements, reference, spool, ticks, overruns
+ *   get NAME            a parameter's value in its display unit
+ *   set NAME VALUE      a live parameter (accumctl params says which), checked against the
+ *                       parameter table and the cross-parameter limits; restart-only ones are
+ *                       refused. Applied at a tick boundary, bumplessly (ctl_retune).
+ *   ack                 acknowledge the latched faults
+ *   mode run|standby
+ *   log [N]             the event log's last N lines (20)
+ * The server thread owns its own copy of the configuration; the loop sees a change only
+ * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
+ * never locks, waits or allocates for it. */
+#ifndef CTLSOCK_H
+#define CTLSOCK_H
+
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdbool.h>
+
+#include "params.h"
+#include "runner.h"
+#include "supervisor.h"
+
+/* What the loop publishes each tick for `status` (a seqlock: the loop never waits). */
+struct ctl_status {
+    atomic_uint seq;
+    double t_s, t_meas_n, p_meas_pa, p_ref_pa, spool_cmd;
+    int state, mode;
+    bool t_ok, p_ok;
+    unsigned long ticks, overruns;
+};
+
+struct ctlsock {
+    /* loop side */
+    struct ctl_coef coef[2];
+    int active;
+    struct ctl_coef coef_staged;
+    struct sup_cfg sup_staged;
+    struct runner_limits lim_staged;
+    int staged_param;    /* its index in param_table, for the event */
+    double staged_value; /* its value, SI (numeric parameters) */
+    atomic_bool pending;
+    atomic_ulong applied_tick;
+    struct ctl_status st;
+    /* server side */
+    struct accum_config *cfg; /* the server's copy */
+    struct supervisor *sup;
+    const char *events_path;
+    char path[108];
+    int fd;
+    pthread_t thread;
+    bool running;
+    atomic_bool stop;
+    unsigned long commands, sets;
+};
+
+/* Takes the configuration the loop starts with; the loop's coefficients are ctlsock_coef(). */
+int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supervisor *sup,
+                 const char *events_path, char *err, size_t errlen);
+const struct ctl_coef *ctlsock_coef(const struct ctlsock *cs);
+
+/* Binds the socket (cfg's sock.path, sock.owner, sock.group) and starts its thread. */
+int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen);
+void ctlsock_close(struct ctlsock *cs); /* stops the thread, removes the socket, frees */
+
+/* Loop side, at a tick boundary: takes a staged change (bumplessly). */
+void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup);
+/* Loop side, from the hook: publishes the status. */
+void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const struct runner *r);
+
+/* The server's work for one command line (exposed for tests): writes the reply to out. */
+void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t outlen);
+
+/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error, 2 no
+ * server. */
+int ctlsock_client(const char *path, const char *line);
+
+#endif

@@ -1,0 +1,240 @@
+/* Live tuning through the command handler, on the sim backends: an operator's set during the
+ * roll change is applied at a tick boundary and is bumpless (the spool command steps by less
+ * than 1 % of stroke and 15 % of what the same change without ctl_retune steps it by);
+ * restart-only parameters and bad values are refused and change nothing; get, status, mode. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "ctlsock.h"
+#include "hal_sim.h"
+#include "params.h"
+#include "runner.h"
+#include "supervisor.h"
+
+#define MAX_T 45000
+#define PSI   6894.757293168
+
+static double spool[MAX_T], e_p[MAX_T], e_t[MAX_T];
+static bool quiet_sensors; /* noise off, so that a step is the change's and not the noise's */
+static struct accum_config cfg;
+static struct supervisor sup;
+static struct ctlsock cs;
+static struct runner r;
+static struct hal_sim *hs;
+static struct hal h;
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    (void)user;
+    if (rec->tick < MAX_T) {
+        spool[rec->tick] = rec->out.spool_cmd;
+        e_p[rec->tick] = r.st.e_p_last;
+        e_t[rec->tick] = r.st.e_t_last;
+    }
+    ctlsock_publish(&cs, rec, &r);
+}
+
+static void start(void)
+{
+    char err[256];
+    config_defaults(&cfg);
+    if (quiet_sensors) {
+        cfg.hal.pressure.noise_sd = 0.0;
+        cfg.hal.load_cell.noise_sd = 0.0;
+        cfg.hal.pressure.resolution = 0.0;
+        cfg.hal.load_cell.resolution = 0.0;
+    }
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    assert_non_null(hs);
+    hal_sim_bind(hs, &h);
+    sup_init(&sup, &cfg.sup, &cfg.ctl.model);
+    assert_int_equal(ctlsock_init(&cs, &cfg, &sup, NULL, err, sizeof err), 0);
+    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
+                                .max_age_pressure_s = cfg.max_age_pressure_s,
+                                .max_age_speed_s = cfg.max_age_speed_s};
+    runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, NULL);
+    runner_set_supervisor(&r, &sup);
+}
+
+static void stop(void)
+{
+    ctlsock_close(&cs);
+    hal_sim_destroy(hs);
+}
+
+static void tick(void)
+{
+    ctlsock_tick(&cs, &r, &sup);
+    assert_int_equal(runner_tick(&r), 0);
+}
+
+static void tick_plain(void)
+{
+    assert_int_equal(runner_tick(&r), 0);
+}
+
+/* The operator's command runs in its own thread (as the socket's does) while the loop ticks. */
+struct cmd_job {
+    const char *line;
+    char reply[4096];
+    atomic_bool done;
+};
+
+static void *cmd_thread(void *arg)
+{
+    struct cmd_job *j = arg;
+    ctlsock_command(&cs, j->line, j->reply, sizeof j->reply);
+    atomic_store(&j->done, true);
+    return NULL;
+}
+
+static void command_while_ticking(const char *line, char *reply, size_t len)
+{
+    static struct cmd_job j;
+    j.line = line;
+    atomic_store(&j.done, false);
+    pthread_t th;
+    assert_int_equal(pthread_create(&th, NULL, cmd_thread, &j), 0);
+    while (!atomic_load(&j.done) && r.ticks < MAX_T - 1)
+        tick();
+    pthread_join(th, NULL);
+    snprintf(reply, len, "%s", j.reply);
+}
+
+/* Three runs of the same roll change, identical up to tick k (the sim is deterministic; the
+ * sensors without noise, so that what steps is the change and not the noise): C with no
+ * change, A with the operator's set taken at k through ctl_retune, B with the same gains swapped
+ * in raw at k. k is where the loop's error is largest in the roll change's start (2 to 8 s: AB
+ * and the start of BC), the worst moment for a change. At k, A stays with C: it differs by less
+ * than 1 % of stroke and by less than 15 % of B's step (what remains is the new gain acting
+ * on the error's change over that one tick, not a step of the change itself). */
+static double run_to(const char *line, int how, unsigned long k)
+{
+    start();
+    while (r.ticks < k)
+        tick_plain();
+    char reply[4096];
+    if (how == 1) {
+        ctlsock_command(&cs, line, reply, sizeof reply); /* staged: the loop is not running */
+        assert_non_null(strstr(reply, "ok "));
+    } else if (how == 2) {
+        ctlsock_command(&cs, line, reply, sizeof reply);
+        static struct ctl_coef raw;
+        raw = cs.coef_staged;
+        r.coef = &raw; /* no ctl_retune */
+        atomic_store(&cs.pending, false);
+    }
+    tick(); /* tick k: A takes the change here */
+    if (how == 1)
+        assert_int_equal(atomic_load(&cs.applied_tick), k);
+    double v = spool[k];
+    stop();
+    return v;
+}
+
+static void bumpless_case(const char *line, const double *err)
+{
+    quiet_sensors = true;
+    start();
+    while (r.ticks < 8000)
+        tick_plain();
+    stop();
+    unsigned long k = 2000;
+    for (unsigned long i = 2000; i < 8000; i++)
+        if (fabs(err[i]) > fabs(err[k]))
+            k = i;
+    double c = run_to(line, 0, k), a = run_to(line, 1, k), b = run_to(line, 2, k);
+    quiet_sensors = false;
+    print_message("%s at tick %lu: spool %.6f unchanged, %.6f bumpless (step %.2e), %.6f raw "
+                  "(step %.2e)\n",
+                  line, k, c, a, fabs(a - c), b, fabs(b - c));
+    assert_true(fabs(a - c) < 1e-2);               /* the stated bound: 1 % of stroke */
+    assert_true(fabs(a - c) < 0.15 * fabs(b - c)); /* and 15 % of the raw swap's step */
+    assert_true(fabs(b - c) > 2e-3);               /* which is a real step */
+}
+
+static void test_pressure_gain_bumpless(void **st)
+{
+    (void)st;
+    bumpless_case("set pid.kp 0.011", e_p);
+}
+
+static void test_tension_gain_bumpless(void **st)
+{
+    (void)st;
+    bumpless_case("set tension.kp 0.5", e_t);
+}
+
+/* A set while the loop runs (the command in its own thread, as the socket's): taken at a tick
+ * boundary, the reply says which, and the event log has it. */
+static void test_set_while_running(void **st)
+{
+    (void)st;
+    start();
+    while (r.ticks < 3000)
+        tick();
+    char reply[4096];
+    command_while_ticking("set pid.ki 0.02", reply, sizeof reply);
+    assert_non_null(strstr(reply, "ok pid.ki = 0.02 1/(psi*s) (applied at tick "));
+    assert_true(cs.coef[cs.active].pressure.ki != cfg.ctl.pressure.ki);
+    bool seen = false;
+    struct sup_event e;
+    while (sup_next_event(&sup, &e))
+        seen |= e.kind == SUPE_SET && !strcmp(param_table[e.code].name, "pid.ki");
+    assert_true(seen);
+    stop();
+}
+
+static void test_refusals_change_nothing(void **st)
+{
+    (void)st;
+    start();
+    for (int i = 0; i < 100; i++)
+        tick();
+    char reply[4096];
+    ctlsock_command(&cs, "set plant.leakage 0.01", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: plant.leakage is restart-only"));
+    ctlsock_command(&cs, "set pid.kp -1", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: pid.kp: -1 1/psi is out of range"));
+    ctlsock_command(&cs, "set no.such 1", reply, sizeof reply);
+    assert_non_null(strstr(reply, "unknown parameter"));
+    ctlsock_command(&cs, "set sup.load_cell.min 9000", reply, sizeof reply);
+    assert_non_null(strstr(reply, "must be below sup.load_cell.max"));
+    ctlsock_command(&cs, "frobnicate", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: unknown command"));
+    assert_false(atomic_load(&cs.pending));
+    assert_true(cs.coef[cs.active].pressure.kp == cfg.ctl.pressure.kp);
+    ctlsock_command(&cs, "get pid.kp", reply, sizeof reply);
+    assert_non_null(strstr(reply, "pid.kp = 0.0022 1/psi\nok"));
+    ctlsock_command(&cs, "status", reply, sizeof reply);
+    assert_non_null(strstr(reply, "state RUN\nmode cascade\nfaults none\n"));
+    ctlsock_command(&cs, "mode standby", reply, sizeof reply);
+    tick();
+    ctlsock_command(&cs, "status", reply, sizeof reply);
+    assert_non_null(strstr(reply, "state STANDBY"));
+    stop();
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_pressure_gain_bumpless),
+        cmocka_unit_test(test_tension_gain_bumpless),
+        cmocka_unit_test(test_set_while_running),
+        cmocka_unit_test(test_refusals_change_nothing),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
