@@ -10,6 +10,7 @@
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
 #   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
+#   ./run.sh bench-rt        the loop's wake-up latency beside cyclictest's (rt-tests)
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
@@ -93,6 +94,11 @@ bench-fieldbus)
     ./build/tools/bench_modbus
     ./build/tools/bench_can
     ;;
+bench-rt)
+    install_missing "${PKGS_BUILD[@]}" rt-tests
+    build build
+    tools/bench_rt.sh build/firmware/accumctl "${2:-20}"
+    ;;
 test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
@@ -105,7 +111,7 @@ test)
     (cd build-asan && ctest --output-on-failure)
     ;;
 *)
-    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|bench-rt|deps|build" >&2
     exit 2
     ;;
 esac

@@ -77,6 +77,12 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
     s->p_ok = rec->in.p_ok;
     s->ticks = (unsigned long)r->ticks + 1;
     s->overruns = r->timing.overruns;
+    const struct runner_stats *t = &r->stats;
+    s->lat_mean_ns = t->latency.n ? t->latency.sum_ns / (double)t->latency.n : 0.0;
+    s->lat_max_ns = (double)t->latency.max_ns;
+    s->exec_mean_ns = t->exec.n ? t->exec.sum_ns / (double)t->exec.n : 0.0;
+    s->exec_max_ns = (double)t->exec.max_ns;
+    s->period_max_ns = (double)t->period.max_ns;
     atomic_store_explicit(&s->seq, q + 2, memory_order_release);
 }
 
@@ -97,6 +103,11 @@ static void read_status(struct ctlsock *cs, struct ctl_status *out)
         out->p_ok = cs->st.p_ok;
         out->ticks = cs->st.ticks;
         out->overruns = cs->st.overruns;
+        out->lat_mean_ns = cs->st.lat_mean_ns;
+        out->lat_max_ns = cs->st.lat_max_ns;
+        out->exec_mean_ns = cs->st.exec_mean_ns;
+        out->exec_max_ns = cs->st.exec_max_ns;
+        out->period_max_ns = cs->st.period_max_ns;
         atomic_thread_fence(memory_order_acquire);
         if (atomic_load_explicit(&cs->st.seq, memory_order_relaxed) == a)
             return;
@@ -218,6 +229,11 @@ void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len
             s.p_ok ? "" : " (not valid)", s.p_ref_pa / psi);
         add(out, len, "spool %.5f\nticks %lu\noverruns %lu\nloop time %.3f s\n", s.spool_cmd,
             s.ticks, s.overruns, s.t_s);
+        add(out, len,
+            "wake-up latency mean %.1f us, max %.1f us\nexecution mean %.1f us, max %.1f us\n"
+            "period max %.1f us\n",
+            s.lat_mean_ns * 1e-3, s.lat_max_ns * 1e-3, s.exec_mean_ns * 1e-3, s.exec_max_ns * 1e-3,
+            s.period_max_ns * 1e-3);
         add(out, len, "ok\n");
     } else if (!strcmp(cmd, "get")) {
         const struct param_def *p = n >= 2 ? param_find(a) : NULL;

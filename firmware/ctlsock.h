@@ -32,6 +32,7 @@ struct ctl_status {
     int state, mode;
     bool t_ok, p_ok;
     unsigned long ticks, overruns;
+    double lat_mean_ns, lat_max_ns, exec_mean_ns, exec_max_ns, period_max_ns;
 };
 
 struct ctlsock {

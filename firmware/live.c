@@ -12,6 +12,7 @@
 #include "hal_can.h"
 #include "hal_clock.h"
 #include "hal_modbus.h"
+#include "rt.h"
 #include "runner.h"
 #include "supervisor.h"
 
@@ -109,6 +110,107 @@ static void hook(void *user, const struct runner_record *rec)
     }
 }
 
+static void print_figure(const char *name, const struct rt_figure *f)
+{
+    if (f->n == 0) {
+        printf("  %-22s no samples\n", name);
+        return;
+    }
+    printf("  %-22s min %8.1f  mean %8.1f  p99 %8.1f  p99.9 %8.1f  max %8.1f us\n", name,
+           (double)f->min_ns * 1e-3, f->sum_ns / (double)f->n * 1e-3,
+           rt_figure_quantile(f, 0.99) * 1e-3, rt_figure_quantile(f, 0.999) * 1e-3,
+           (double)f->max_ns * 1e-3);
+}
+
+/* The loop's timing: min, mean, p99, max, and the wake-up latency's histogram (its non-empty
+ * bins, 1 us wide, up to 2 ms). */
+static void print_timing(const struct runner *r, unsigned long minflt, unsigned long majflt,
+                         bool histogram)
+{
+    print_figure("wake-up latency", &r->stats.latency);
+    print_figure("period", &r->stats.period);
+    print_figure("execution", &r->stats.exec);
+    printf("  page faults in the loop after its first second: %lu minor, %lu major\n", minflt,
+           majflt);
+    if (!histogram)
+        return;
+    printf("  wake-up latency histogram (us: cycles):");
+    int shown = 0;
+    for (int i = 0; i <= RT_HIST_US; i++)
+        if (r->stats.latency.hist[i]) {
+            printf("%s %d%s: %lu", shown % 8 ? "," : "\n   ", i, i == RT_HIST_US ? "+" : "",
+                   r->stats.latency.hist[i]);
+            shown++;
+        }
+    printf("\n");
+}
+
+/* The bare loop: no devices, the wall clock, the control step on no inputs. */
+static int null_read(void *be, struct hal_sample *o)
+{
+    (void)be;
+    *o = (struct hal_sample){.value = NAN, .t_ns = 0, .status = HAL_ABSENT};
+    return 0;
+}
+static int null_speeds(void *be, struct hal_line_speeds *o)
+{
+    (void)be;
+    struct hal_sample x = {.value = NAN, .t_ns = 0, .status = HAL_ABSENT};
+    *o = (struct hal_line_speeds){x, x, x, x};
+    return 0;
+}
+static int null_write(void *be, double cmd)
+{
+    (void)be;
+    (void)cmd;
+    return 0;
+}
+static const struct hal_sensor_ops null_sensor = {.read = null_read};
+static const struct hal_speeds_ops null_speed_ops = {.read = null_speeds};
+static const struct hal_valve_ops null_valve = {.write = null_write, .read_actual = null_read};
+
+int live_check_rt(const struct accum_config *cfg, double seconds, char *err, size_t errlen)
+{
+    char msg[512];
+    int rc = rt_setup(&cfg->rt, msg, sizeof msg);
+    printf("check-rt: %s\n", msg);
+    if (rc != 0) {
+        snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", msg);
+        return 1;
+    }
+    struct hal h;
+    hal_wall_clock_bind(&h);
+    h.load_cell = (struct hal_sensor){&null_sensor, NULL};
+    h.pressure = (struct hal_sensor){&null_sensor, NULL};
+    h.position = (struct hal_sensor){&null_sensor, NULL};
+    h.speeds = (struct hal_speeds){&null_speed_ops, NULL};
+    h.valve = (struct hal_valve){&null_valve, NULL};
+    struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
+                                .max_age_pressure_s = cfg->max_age_pressure_s,
+                                .max_age_speed_s = cfg->max_age_speed_s};
+    static struct runner r;
+    runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL);
+    long ticks = (long)(seconds / cfg->hal.tick_s), warm = (long)(1.0 / cfg->hal.tick_s);
+    unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
+    signal(SIGINT, on_signal);
+    for (long k = 0; k < ticks + warm && !stop_flag; k++) {
+        if (k == warm) {
+            rt_page_faults(&mn0, &mj0);
+            runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL); /* the figures from here */
+        }
+        if (runner_tick(&r) != 0) {
+            snprintf(err, errlen, "the clock failed at tick %ld", k);
+            return 1;
+        }
+    }
+    rt_page_faults(&mn1, &mj1);
+    printf("check-rt: %lu cycles of %.3f ms on the bare loop (after 1 s of warm-up), overruns "
+           "%lu\n",
+           (unsigned long)r.ticks, cfg->hal.tick_s * 1e3, r.timing.overruns);
+    print_timing(&r, mn1 - mn0, mj1 - mj0, true);
+    return 0;
+}
+
 int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
 {
     static struct hal_modbus mb;
@@ -182,7 +284,19 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         hal_modbus_stop(&mb);
         return 1;
     }
-    struct runner r;
+    char rtmsg[512];
+    if (rt_setup(&cfg->rt, rtmsg, sizeof rtmsg) != 0) {
+        snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", rtmsg);
+        ctlsock_close(&cs);
+        eventlog_close(&ev, "accumctl run: the real-time set-up failed");
+        free(st.rows);
+        hal_can_close(&can);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
+    printf("run: real-time: %s\n", rtmsg);
+    fflush(stdout);
+    static struct runner r;
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
     runner_set_supervisor(&r, &sup);
     st.cs = &cs;
@@ -195,6 +309,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
      * the run ends. */
     const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
     long k_stop = -1;
+    unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     for (long k = 0; k < ticks || k_stop >= 0; k++) {
         if (stop_flag && k_stop < 0) {
             sup_shutdown(&sup);
@@ -202,6 +317,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         }
         if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&sup) || k - k_stop > shutdown_ticks))
             break;
+        if (k == (long)(1.0 / cfg->hal.tick_s))
+            rt_page_faults(&mn0, &mj0);
         ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);
@@ -225,6 +342,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     printf("  overruns %lu (deadlines skipped %lu, latest start %.3f ms late)%s%s\n",
            r.timing.overruns, r.timing.skipped, (double)r.timing.max_late_ns * 1e-6,
            r.timing.fault ? "; FAULT: " : "", r.timing.fault ? r.timing.fault_reason : "");
+    rt_page_faults(&mn1, &mj1);
+    print_timing(&r, mn0 ? mn1 - mn0 : 0, mj0 ? mj1 - mj0 : 0, false);
     char faults[200] = "";
     for (int f = 0; f < SUPF_COUNT; f++)
         if (sup.latched[f]) {

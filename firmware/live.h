@@ -19,4 +19,9 @@ struct live_opts {
 /* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */
 int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen);
 
+/* accumctl run --check-rt: the real-time set-up, then the bare loop (no devices) for seconds
+ * after 1 s of warm-up; prints its timing (latency, period, execution: min, mean, p99, max, the
+ * latency histogram) and its page faults. */
+int live_check_rt(const struct accum_config *cfg, double seconds, char *err, size_t errlen);
+
 #endif

@@ -544,7 +544,12 @@ static int cmd_run(int argc, char **argv)
     char *rest[2 + 2 * MAX_SETS + 8];
     int n = 0;
     struct live_opts o = {.node = 5, .seconds = 60.0};
+    bool check_rt = false, seconds_given = false;
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        if (i >= 2 && !strcmp(argv[i], "--check-rt")) {
+            check_rt = true;
+            continue;
+        }
         if (i >= 2 && (!strcmp(argv[i], "--seconds") || !strcmp(argv[i], "--can") ||
                        !strcmp(argv[i], "--node") || !strcmp(argv[i], "--csv"))) {
             if (!need_arg(argc, argv, i))
@@ -564,6 +569,7 @@ static int cmd_run(int argc, char **argv)
                 o.node = (int)node;
             } else {
                 o.seconds = strtod(v, &end);
+                seconds_given = true;
                 if (*end || !(o.seconds > 0.0 && o.seconds <= 86400.0)) {
                     fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 86400\n", v);
                     return 2;
@@ -573,7 +579,8 @@ static int cmd_run(int argc, char **argv)
         }
         if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
             printf("usage: accumctl run --can IFNAME [--node N] [--seconds S] [--config FILE]\n"
-                   "                    [--set name=value]... [--csv FILE]\n\n"
+                   "                    [--set name=value]... [--csv FILE]\n"
+                   "       accumctl run --check-rt [--seconds S] [--config FILE] [--set ...]\n\n"
                    "Runs the controller on real devices for S seconds (60 by default): the\n"
                    "sensors from the Modbus backend (modbus.<signal>.*), the valve a CiA 408\n"
                    "amplifier on SocketCAN interface IFNAME at node N (5 by default), the loop\n"
@@ -582,12 +589,28 @@ static int cmd_run(int argc, char **argv)
                    "status, get, set, ack, mode, log). SIGTERM or SIGINT ramps to the safe\n"
                    "pressure, then it stops. Prints a summary at the end. (Real-time\n"
                    "scheduling is still to come.)\n"
+                   "  --check-rt   the real-time set-up (rt.*), then the bare loop, no devices,\n"
+                   "               for S seconds (10) after 1 s of warm-up: wake-up latency,\n"
+                   "               period and execution time (min, mean, p99, max), the\n"
+                   "               latency histogram, page faults\n"
                    "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
                    "               loop measured and commanded (kept in memory, written at\n"
                    "               the end)\n");
             return 0;
         }
         rest[n++] = argv[i];
+    }
+    if (check_rt) {
+        static struct accum_config rcfg;
+        int rc = config_from(n, rest, &rcfg);
+        if (rc)
+            return rc;
+        char err[512];
+        if (live_check_rt(&rcfg, seconds_given ? o.seconds : 10.0, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            return 1;
+        }
+        return 0;
     }
     if (!o.can_if) {
         fprintf(stderr, "accumctl: run needs --can IFNAME (the valve's CAN interface)\n");

@@ -21,6 +21,7 @@ static const char *const heave_load_names[] = {"anchored", "mass", NULL};
 static const char *const mb_bus_names[] = {"tcp", "rtu", NULL};
 static const char *const mb_parity_names[] = {"none", "even", "odd", NULL};
 static const char *const safe_names[] = {"hold", "ramp", "disable", NULL};
+static const char *const policy_names[] = {"other", "fifo", NULL};
 static const char *const lc_reaction_names[] = {"degrade", "ramp", "disable", NULL};
 static const char *const mb_kind_names[] = {"holding", "input", NULL};
 static const char *const mb_dtype_names[] = {"int16", "uint16", "int32", "uint32", "float32", NULL};
@@ -554,6 +555,17 @@ const struct param_def param_table[] = {
         "the command socket's owner (a user name; empty: the daemon's)"),
     STR("sock.group", sock_group, "", RESTART,
         "the command socket's group (a group name; empty: the daemon's); mode 0660"),
+    ENUM("rt.policy", rt.policy, 1, policy_names, RESTART,
+         "accumctl run: scheduling of the loop's thread: fifo (SCHED_FIFO at rt.priority) or "
+         "other"),
+    INT("rt.priority", rt.priority, 80, 1, 99, RESTART, "accumctl run: the SCHED_FIFO priority"),
+    INT("rt.cpu", rt.cpu, -1, -1, 1023, RESTART,
+        "accumctl run: the CPU the loop runs on (-1: any; isolate it with isolcpus)"),
+    BOOL("rt.lock_memory", rt.lock_memory, 1, RESTART,
+         "accumctl run: mlockall, the stack and the heap prefaulted before the start"),
+    BOOL("rt.require", rt.require, 0, RESTART,
+         "accumctl run: refuse to run when FIFO, the CPU or the memory lock cannot be had "
+         "(off: say so and run)"),
     INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
         "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
         "next deadline, no catch-up burst"),

@@ -11,6 +11,7 @@
 #include <stdio.h>
 
 #include "ctl.h"
+#include "rt.h"
 #include "supervisor.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
@@ -59,6 +60,7 @@ struct accum_config {
     char events_path[256]; /* the event log of accumctl run */
     char sock_path[108];   /* the command socket */
     char sock_owner[64], sock_group[64];
+    struct rt_cfg rt;          /* accumctl run's real-time set-up */
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;

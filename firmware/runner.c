@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
                  const struct runner_limits *lim, runner_hook_fn hook, void *user)
@@ -20,12 +21,40 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->user = user;
     r->write_errors = 0;
     r->timing = (struct runner_timing){0};
+    memset(&r->stats, 0, sizeof r->stats);
+    r->last_wake_ns = 0;
     r->sup = NULL;
 }
 
 void runner_set_supervisor(struct runner *r, struct supervisor *s)
 {
     r->sup = s;
+}
+
+void rt_figure_add(struct rt_figure *f, uint64_t ns)
+{
+    if (f->n == 0 || ns < f->min_ns)
+        f->min_ns = ns;
+    if (ns > f->max_ns)
+        f->max_ns = ns;
+    f->sum_ns += (double)ns;
+    f->n++;
+    uint64_t us = ns / 1000;
+    f->hist[us < RT_HIST_US ? us : RT_HIST_US]++;
+}
+
+double rt_figure_quantile(const struct rt_figure *f, double q)
+{
+    if (f->n == 0)
+        return 0.0;
+    double want = q * (double)f->n;
+    unsigned long acc = 0;
+    for (int i = 0; i <= RT_HIST_US; i++) {
+        acc += f->hist[i];
+        if ((double)acc >= want)
+            return i < RT_HIST_US ? (i + 1) * 1000.0 : (double)f->max_ns;
+    }
+    return (double)f->max_ns;
 }
 
 static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
@@ -73,6 +102,10 @@ int runner_tick(struct runner *r)
     if (h->clock.ops->wait_until(h->clock.be, r->next_ns) != 0)
         return -1;
     uint64_t now = h->clock.ops->now_ns(h->clock.be);
+    rt_figure_add(&r->stats.latency, now > r->next_ns ? now - r->next_ns : 0);
+    if (r->ticks > 0)
+        rt_figure_add(&r->stats.period, now - r->last_wake_ns);
+    r->last_wake_ns = now;
 
     struct hal_sample tc, pc, xc, spool;
     struct hal_line_speeds sp;
@@ -131,6 +164,8 @@ int runner_tick(struct runner *r)
         r->write_errors++;
     if (r->hook)
         r->hook(r->user, &rec);
+    uint64_t end = h->clock.ops->now_ns(h->clock.be);
+    rt_figure_add(&r->stats.exec, end > now ? end - now : 0);
     r->ticks++;
     return 0;
 }

@@ -30,6 +30,25 @@ struct runner_timing {
     const char *fault_reason;  /* "consecutive overruns" or "cycle too late", or NULL */
 };
 
+/* One timing figure's statistics: min, mean, max and a histogram in 1 us bins. */
+#define RT_HIST_US 2000
+struct rt_figure {
+    uint64_t min_ns, max_ns;
+    double sum_ns;
+    unsigned long n;
+    unsigned long hist[RT_HIST_US + 1]; /* [i]: i us .. i+1 us; the last: beyond */
+};
+
+struct runner_stats {
+    struct rt_figure latency; /* wake-up: how late after its deadline the cycle started */
+    struct rt_figure period;  /* from one cycle's start to the next */
+    struct rt_figure exec;    /* the cycle's own time: read, control, write, hook */
+};
+
+void rt_figure_add(struct rt_figure *f, uint64_t ns);
+/* The value (ns) below which a fraction q of the samples lie, from the histogram. */
+double rt_figure_quantile(const struct rt_figure *f, double q);
+
 /* What one cycle saw and did; handed to the hook (logging, metrics). */
 struct runner_record {
     uint64_t tick;
@@ -57,6 +76,8 @@ struct runner {
     void *user;
     unsigned long write_errors;
     struct runner_timing timing;
+    struct runner_stats stats;
+    uint64_t last_wake_ns;
     struct supervisor *sup; /* NULL: none (the loop's own start and overrun rules only) */
 };
 

@@ -1,5 +1,6 @@
 /* The control step and the whole loop tick allocate nothing: malloc, calloc, realloc and free
- * are wrapped at link time and counted. */
+ * are wrapped at link time and counted. After the real-time set-up (memory locked, stack and
+ * heap prefaulted) the loop takes no page fault either. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -12,6 +13,7 @@
 #include "ctl.h"
 #include "hal_sim.h"
 #include "params.h"
+#include "rt.h"
 #include "runner.h"
 
 static volatile unsigned long n_alloc;
@@ -130,12 +132,57 @@ static void test_loop_tick_allocates_nothing(void **st)
     hal_sim_destroy(hs);
 }
 
+/* After start (the real-time set-up, then a second of warm-up), 10,000 cycles of the loop:
+ * no allocation and no page fault. Under AddressSanitizer mlockall would lock its shadow
+ * memory (terabytes), so there the memory is not locked and only the prefaulting stands. */
+static void test_no_page_faults_after_start(void **st)
+{
+    (void)st;
+    char err[256], msg[512];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct rt_cfg rc = {.policy = 0, .cpu = -1, .lock_memory = true};
+#if defined(__SANITIZE_ADDRESS__)
+    rc.lock_memory = false;
+#endif
+    assert_int_equal(rt_setup(&rc, msg, sizeof msg), 0);
+    print_message("rt_setup: %s\n", msg);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 5.378e6, err, sizeof err);
+    assert_non_null(hs);
+    struct hal h;
+    hal_sim_bind(hs, &h);
+    static struct runner r;
+    struct runner_limits lim = {
+        .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
+    for (int i = 0; i < 1000; i++) /* the first second */
+        assert_int_equal(runner_tick(&r), 0);
+    unsigned long mn0, mj0, mn1, mj1;
+    rt_page_faults(&mn0, &mj0);
+    n_alloc = 0;
+    counting = 1;
+    for (int i = 0; i < 10000; i++) /* through the roll change's start */
+        assert_int_equal(runner_tick(&r), 0);
+    counting = 0;
+    rt_page_faults(&mn1, &mj1);
+    print_message("10,000 cycles: %lu allocations, %lu minor and %lu major page faults\n",
+                  (unsigned long)n_alloc, mn1 - mn0, mj1 - mj0);
+    assert_true(n_alloc == 0);
+    assert_true(mn1 - mn0 == 0);
+    assert_true(mj1 - mj0 == 0);
+    hal_sim_destroy(hs);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_wrap_counts),
         cmocka_unit_test(test_ctl_step_allocates_nothing),
         cmocka_unit_test(test_loop_tick_allocates_nothing),
+        cmocka_unit_test(test_no_page_faults_after_start),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
