@@ -16,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev gnuplot-nox)
+PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox)
 PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus qemu-system-x86 busybox-static)
 
 install_missing() {

@@ -3,6 +3,12 @@
 #include <math.h>
 #include <signal.h>
 #include <errno.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <time.h>
+#ifdef ACCUM_HAVE_SYSTEMD
+#include <systemd/sd-daemon.h>
+#endif
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -35,6 +41,7 @@ struct live_stats {
     struct live_row *rows; /* the --csv log, allocated before the loop */
     unsigned long n_rows, max_rows, decimation;
     struct ctlsock *cs; /* the command socket's status */
+    atomic_ulong alive; /* ticks, for the watchdog thread */
     const struct runner *r;
 };
 
@@ -72,6 +79,7 @@ static void hook(void *user, const struct runner_record *rec)
 {
     struct live_stats *s = user;
     s->ticks++;
+    atomic_store_explicit(&s->alive, s->ticks, memory_order_relaxed);
     if (s->cs)
         ctlsock_publish(s->cs, rec, s->r);
     if (!rec->in.t_ok)
@@ -211,6 +219,41 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
     return 0;
 }
 
+/* Under systemd: READY once the loop runs, then WATCHDOG (and STATUS) every 250 ms while the
+ * loop's cycle count advances; a loop that hangs stops the pings and systemd restarts it (the
+ * valve meanwhile goes to its fail-safe on its heartbeat timeout). Its own thread: the loop
+ * does no I/O for it. */
+struct notifier {
+    struct live_stats *st;
+    const struct supervisor *sup;
+    atomic_bool stop;
+    pthread_t th;
+    bool running;
+};
+
+static void *notify_thread(void *arg)
+{
+    struct notifier *n = arg;
+    unsigned long last = 0;
+    bool ready = false;
+    while (!atomic_load(&n->stop)) {
+        struct timespec ts = {0, 250000000L};
+        nanosleep(&ts, NULL);
+        unsigned long now = atomic_load_explicit(&n->st->alive, memory_order_relaxed);
+        if (now == last)
+            continue; /* the loop has not moved: no ping */
+        last = now;
+#ifdef ACCUM_HAVE_SYSTEMD
+        char msg[160];
+        snprintf(msg, sizeof msg, "%sWATCHDOG=1\nSTATUS=%s, %lu cycles", ready ? "" : "READY=1\n",
+                 sup_state_name(n->sup->state), now);
+        sd_notify(0, msg);
+#endif
+        ready = true;
+    }
+    return NULL;
+}
+
 int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
 {
     static struct hal_modbus mb;
@@ -301,6 +344,12 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     runner_set_supervisor(&r, &sup);
     st.cs = &cs;
     st.r = &r;
+    atomic_init(&st.alive, 0);
+    static struct notifier nt;
+    nt.st = &st;
+    nt.sup = &sup;
+    atomic_init(&nt.stop, false);
+    nt.running = pthread_create(&nt.th, NULL, notify_thread, &nt) == 0;
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
@@ -310,7 +359,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
     long k_stop = -1;
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
-    for (long k = 0; k < ticks || k_stop >= 0; k++) {
+    for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
         if (stop_flag && k_stop < 0) {
             sup_shutdown(&sup);
             k_stop = k;
@@ -368,6 +417,13 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
             atomic_load(&b->st.reconnects));
     }
+    if (nt.running) {
+        atomic_store(&nt.stop, true);
+        pthread_join(nt.th, NULL);
+    }
+#ifdef ACCUM_HAVE_SYSTEMD
+    sd_notify(0, "STOPPING=1");
+#endif
     ctlsock_close(&cs);
     hal_can_close(&can);
     hal_modbus_stop(&mb);

@@ -5,6 +5,7 @@
 #ifndef LIVE_H
 #define LIVE_H
 
+#include <stdbool.h>
 #include <stddef.h>
 
 #include "params.h"
@@ -14,6 +15,7 @@ struct live_opts {
     int node;           /* the valve's CANopen node id */
     double seconds;
     const char *csv; /* a log of the run, every sim.csv_decimation-th tick, or NULL */
+    bool forever;    /* until SIGTERM (the daemon), not for seconds */
 };
 
 /* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */

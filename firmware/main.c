@@ -550,6 +550,10 @@ static int cmd_run(int argc, char **argv)
             check_rt = true;
             continue;
         }
+        if (i >= 2 && !strcmp(argv[i], "--forever")) {
+            o.forever = true;
+            continue;
+        }
         if (i >= 2 && (!strcmp(argv[i], "--seconds") || !strcmp(argv[i], "--can") ||
                        !strcmp(argv[i], "--node") || !strcmp(argv[i], "--csv"))) {
             if (!need_arg(argc, argv, i))
@@ -579,7 +583,7 @@ static int cmd_run(int argc, char **argv)
         }
         if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
             printf("usage: accumctl run --can IFNAME [--node N] [--seconds S] [--config FILE]\n"
-                   "                    [--set name=value]... [--csv FILE]\n"
+                   "                    [--set name=value]... [--csv FILE] [--forever]\n"
                    "       accumctl run --check-rt [--seconds S] [--config FILE] [--set ...]\n\n"
                    "Runs the controller on real devices for S seconds (60 by default): the\n"
                    "sensors from the Modbus backend (modbus.<signal>.*), the valve a CiA 408\n"
@@ -589,6 +593,8 @@ static int cmd_run(int argc, char **argv)
                    "status, get, set, ack, mode, log). SIGTERM or SIGINT ramps to the safe\n"
                    "pressure, then it stops. Prints a summary at the end. (Real-time\n"
                    "scheduling is still to come.)\n"
+                   "  --forever    run until SIGTERM (the daemon; under systemd it sends READY,\n"
+                   "               WATCHDOG while the loop cycles, STATUS)\n"
                    "  --check-rt   the real-time set-up (rt.*), then the bare loop, no devices,\n"
                    "               for S seconds (10) after 1 s of warm-up: wake-up latency,\n"
                    "               period and execution time (min, mean, p99, max), the\n"

@@ -20,6 +20,7 @@ static void add(char *msg, size_t len, const char *text)
     snprintf(msg + n, len - n, "%s%s", n ? "; " : "", text);
 }
 
+#if !defined(__SANITIZE_ADDRESS__)
 /* Touch the stack the loop will use, so its pages are there (and locked) before the start. */
 static void __attribute__((noinline)) prefault_stack(void)
 {
@@ -27,6 +28,7 @@ static void __attribute__((noinline)) prefault_stack(void)
     for (size_t i = 0; i < sizeof buf; i += 4096)
         buf[i] = 0;
 }
+#endif
 
 int rt_setup(const struct rt_cfg *c, char *msg, size_t len)
 {
