@@ -34,6 +34,7 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
     atomic_init(&cs->applied_tick, 0);
     atomic_init(&cs->stop, false);
     atomic_init(&cs->st.seq, 0);
+    pthread_mutex_init(&cs->cmd_lock, NULL);
     return 0;
 }
 
@@ -86,7 +87,7 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
     atomic_store_explicit(&s->seq, q + 2, memory_order_release);
 }
 
-static void read_status(struct ctlsock *cs, struct ctl_status *out)
+void ctlsock_status(struct ctlsock *cs, struct ctl_status *out)
 {
     for (int tries = 0; tries < 1000; tries++) {
         unsigned a = atomic_load_explicit(&cs->st.seq, memory_order_acquire);
@@ -204,7 +205,16 @@ static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
     add(out, len, "ok %d of %d lines\n", count - from, count);
 }
 
+static void command(struct ctlsock *cs, const char *line, char *out, size_t len);
+
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
+{
+    pthread_mutex_lock(&cs->cmd_lock);
+    command(cs, line, out, len);
+    pthread_mutex_unlock(&cs->cmd_lock);
+}
+
+static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
 {
     char cmd[32] = "", a[128] = "", b[128] = "";
     out[0] = '\0';
@@ -216,7 +226,7 @@ void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len
         struct ctl_status s;
         memset(&s, 0, sizeof s);
         s.state = -1;
-        read_status(cs, &s);
+        ctlsock_status(cs, &s);
         const double lbf = 4.4482216152605, psi = 6894.757293168;
         add(out, len, "state %s\nmode %s\n", sup_state_name(s.state), ctl_mode_name(s.mode));
         char faults[256] = "";

@@ -57,6 +57,7 @@ struct ctlsock {
     bool running;
     atomic_bool stop;
     unsigned long commands, sets;
+    pthread_mutex_t cmd_lock; /* one command at a time (the socket's and the HMI's threads) */
 };
 
 /* Takes the configuration the loop starts with; the loop's coefficients are ctlsock_coef(). */
@@ -75,6 +76,9 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
 
 /* The server's work for one command line (exposed for tests): writes the reply to out. */
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t outlen);
+
+/* The latest status the loop published (any thread). */
+void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
 
 /* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error, 2 no
  * server. */

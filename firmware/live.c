@@ -15,6 +15,7 @@
 
 #include "ctlsock.h"
 #include "eventlog.h"
+#include "hmi.h"
 #include "hal_can.h"
 #include "hal_clock.h"
 #include "hal_modbus.h"
@@ -339,6 +340,15 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     }
     printf("run: real-time: %s\n", rtmsg);
     fflush(stdout);
+    static struct hmi hm;
+    if (cfg->hmi_enabled && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
+        ctlsock_close(&cs);
+        eventlog_close(&ev, "accumctl run: the HMI server failed");
+        free(st.rows);
+        hal_can_close(&can);
+        hal_modbus_stop(&mb);
+        return 1;
+    }
     static struct runner r;
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
     runner_set_supervisor(&r, &sup);
@@ -424,6 +434,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
 #ifdef ACCUM_HAVE_SYSTEMD
     sd_notify(0, "STOPPING=1");
 #endif
+    hmi_stop(&hm);
     ctlsock_close(&cs);
     hal_can_close(&can);
     hal_modbus_stop(&mb);

@@ -9,6 +9,7 @@
 #include "params.h"
 #include "identify.h"
 #include "ctlsock.h"
+#include "hmi.h"
 #include "live.h"
 #include "hal_modbus.h"
 #include "hal_sim.h"
@@ -54,7 +55,7 @@ static void sim_usage(FILE *out)
             "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
-            "                    [--events FILE] [--socket PATH]\n"
+            "                    [--events FILE] [--socket PATH [--hmi]]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
@@ -75,7 +76,8 @@ static void sim_usage(FILE *out)
                  "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
                  "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
                  "  --socket PATH      serve the command socket there (accumctl status, get,\n"
-                 "                     set, ack, mode, log --socket PATH), with --realtime\n");
+                 "                     set, ack, mode, log --socket PATH), with --realtime\n"
+                 "  --hmi              with --socket: the HMI tags on Modbus TCP too (hmi.*)\n");
 }
 
 struct cli {
@@ -154,6 +156,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 c->out.socket_path = v;
             else
                 c->out.json_path = v;
+        } else if (sim_opts && !strcmp(a, "--hmi")) {
+            c->out.hmi = true;
         } else if (sim_opts && !strcmp(a, "--realtime")) {
             c->out.realtime = true;
         } else if (sim_opts && !strcmp(a, "--quiet")) {
@@ -216,11 +220,24 @@ static int cmd_sim(int argc, char **argv)
 
 static int cmd_params(int argc, char **argv)
 {
+    char *rest[MAX_SETS * 2 + 4];
+    int n = 0;
+    bool map = false;
+    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
+        if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
+            map = true;
+            continue;
+        }
+        rest[n++] = argv[i];
+    }
     static struct accum_config cfg;
-    int rc = config_from(argc, argv, &cfg);
+    int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
-    params_print(&cfg, stdout);
+    if (map)
+        hmi_print_map(&cfg, stdout);
+    else
+        params_print(&cfg, stdout);
     return 0;
 }
 

@@ -555,6 +555,13 @@ const struct param_def param_table[] = {
         "the command socket's owner (a user name; empty: the daemon's)"),
     STR("sock.group", sock_group, "", RESTART,
         "the command socket's group (a group name; empty: the daemon's); mode 0660"),
+    BOOL("hmi.enabled", hmi_enabled, 1, RESTART,
+         "accumctl run: serve the HMI tags over Modbus TCP (accumctl params --modbus-map)"),
+    STR("hmi.host", hmi_host, "127.0.0.1", RESTART,
+        "the HMI server's address (loopback unless set; 0.0.0.0: every interface)"),
+    INT("hmi.port", hmi_port, 5020, 1, 65535, RESTART, "the HMI server's TCP port"),
+    BOOL("hmi.write", hmi_write, 0, RESTART,
+         "the HMI may write the live parameters (off: writes answer ILLEGAL FUNCTION)"),
     ENUM("rt.policy", rt.policy, 1, policy_names, RESTART,
          "accumctl run: scheduling of the loop's thread: fifo (SCHED_FIFO at rt.priority) or "
          "other"),

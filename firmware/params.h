@@ -60,7 +60,10 @@ struct accum_config {
     char events_path[256]; /* the event log of accumctl run */
     char sock_path[108];   /* the command socket */
     char sock_owner[64], sock_group[64];
-    struct rt_cfg rt;          /* accumctl run's real-time set-up */
+    struct rt_cfg rt;            /* accumctl run's real-time set-up */
+    bool hmi_enabled, hmi_write; /* the HMI tags' Modbus TCP server */
+    char hmi_host[64];
+    int hmi_port;
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;

@@ -11,6 +11,7 @@
 #include "hal_modbus.h"
 #include "ctlsock.h"
 #include "eventlog.h"
+#include "hmi.h"
 #include "hal_sim.h"
 #include "inject.h"
 #include "runner.h"
@@ -276,6 +277,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
     static struct ctlsock cs;
+    static struct hmi hm;
     if (o->socket_path) {
         if (cfg->sim.scenario == SCN_STEP) {
             snprintf(err, errlen,
@@ -287,6 +289,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         } else {
             snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
             if (ctlsock_listen(&cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_early = 1;
+            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
                 ctlsock_close(&cs);
                 rc_early = 1;
             } else {
@@ -321,8 +326,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
-            if (x.cs)
+            if (x.cs) {
+                hmi_stop(&hm);
                 ctlsock_close(&cs);
+            }
             if (x.csv)
                 fclose(x.csv);
             if (ev.fd >= 0)
@@ -340,8 +347,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
     }
-    if (x.cs)
+    if (x.cs) {
+        hmi_stop(&hm);
         ctlsock_close(&cs);
+    }
     for (int f = 0; f < SUPF_COUNT; f++)
         if (sup.latched[f]) {
             size_t n = strlen(faults);

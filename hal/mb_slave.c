@@ -45,6 +45,33 @@ static int serve_one(struct mb_slave *s, modbus_t *ctx, uint8_t *q, int len)
     default:
         break;
     }
+    int h = modbus_get_header_length(ctx);
+    int fc = len > h ? q[h] : 0;
+    if (fc == 5 || fc == 6 || fc == 15 || fc == 16 || fc == 22 || fc == 23) {
+        int ex = MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
+        if (s->on_write && (fc == 6 || fc == 16) && len >= h + 5) {
+            int addr = (q[h + 1] << 8) | q[h + 2];
+            uint16_t w[125];
+            int n = 0;
+            if (fc == 6) {
+                w[0] = (uint16_t)((q[h + 3] << 8) | q[h + 4]);
+                n = 1;
+            } else if (len >= h + 6) {
+                n = (q[h + 3] << 8) | q[h + 4];
+                if (n < 1 || n > 123 || len < h + 6 + 2 * n)
+                    n = 0;
+                for (int i = 0; i < n; i++)
+                    w[i] = (uint16_t)((q[h + 6 + 2 * i] << 8) | q[h + 7 + 2 * i]);
+            }
+            ex = n > 0 ? s->on_write(s->write_user, addr, w, n)
+                       : MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+        }
+        if (ex != 0) {
+            modbus_reply_exception(ctx, q, (unsigned)ex);
+            atomic_fetch_add(&s->replies, 1);
+            return 0;
+        }
+    }
     pthread_mutex_lock(&s->lock);
     int rc = modbus_reply(ctx, q, len, (modbus_mapping_t *)s->map);
     pthread_mutex_unlock(&s->lock);

@@ -20,7 +20,12 @@ struct mb_slave {
     int port;
     char device[128];
     int baud;
-    int unit_id;          /* RTU: the address it answers; TCP: any */
+    int unit_id; /* RTU: the address it answers; TCP: any */
+    /* Writes (FC 5, 6, 15, 16, 22, 23): refused with ILLEGAL FUNCTION unless on_write is set;
+     * then FC 16 is offered to it (address, words) and FC 6 as one word, and it answers 0 to
+     * accept (the bank takes the words) or a Modbus exception code to refuse. */
+    int (*on_write)(void *user, int address, const uint16_t *words, int n);
+    void *write_user;
     pthread_mutex_t lock; /* guards the bank */
     void *map;            /* modbus_mapping_t */
     atomic_int fault;     /* enum mb_fault */

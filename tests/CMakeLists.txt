@@ -44,6 +44,7 @@ target_link_options(test_alloc PRIVATE
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
 add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
+add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
 
 # The CAN backend on a real kernel CAN stack: Debian's kernel under qemu with vcan (this

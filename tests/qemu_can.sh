@@ -57,8 +57,9 @@ cp "$accumctl" root/bin/ || fail "no $accumctl"
     printf '[profile]\nt_start = 6\nbc = 5\noverspeed = 400ft/min\n'
     # The emulated CPU breaks the loop's timing rules now and then (a cycle late, a poll
     # 30 ms late): here they would put the supervisor in its safe state, which is not what
-    # this run measures, so they are relaxed (test_runner and test_supervisor test them).
-    printf '[rt]\noverrun_count = 0\noverrun_periods = 0\n'
+    # this run measures, so they are relaxed (test_runner and test_supervisor test them); and
+    # SCHED_FIFO on an emulated CPU buys nothing and can starve the I/O threads.
+    printf '[rt]\noverrun_count = 0\noverrun_periods = 0\npolicy = other\n'
     printf '[sensor.pressure]\nmax_age = 0.1\n[sensor.load_cell]\nmax_age = 0.3\n'
 } >root/cl.ini
 # The shared libraries and the loader the dynamic binaries need.
