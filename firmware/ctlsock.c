@@ -35,6 +35,7 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
     atomic_init(&cs->stop, false);
     atomic_init(&cs->st.seq, 0);
     pthread_mutex_init(&cs->cmd_lock, NULL);
+    atomic_init(&cs->reload_req, false);
     return 0;
 }
 
@@ -310,10 +311,59 @@ static void serve(struct ctlsock *cs, int c)
     }
 }
 
+void ctlsock_request_reload(struct ctlsock *cs)
+{
+    atomic_store(&cs->reload_req, true);
+}
+
+int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
+{
+    out[0] = '\0';
+    if (!cs->reload) {
+        add(out, len, "reload: no configuration source\n");
+        return -1;
+    }
+    static struct accum_config fresh; /* the server thread's alone */
+    if (cs->reload(&fresh) != 0) {
+        add(out, len, "reload: the configuration did not load; nothing changed\n");
+        return -1;
+    }
+    pthread_mutex_lock(&cs->cmd_lock);
+    cs->reloads++;
+    int n = 0;
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        char was[160], now[160];
+        param_format(cs->cfg, p, was, sizeof was);
+        param_format(&fresh, p, now, sizeof now);
+        if (!strcmp(was, now))
+            continue;
+        if (!(p->flags & PF_LIVE) || p->type == PT_STRING) {
+            add(out, len, "reload: %s changed (%s -> %s): restart-only, at the next start\n",
+                p->name, was, now);
+            continue;
+        }
+        char reply[512] = "";
+        cmd_set(cs, p->name, now, reply, sizeof reply);
+        add(out, len, "reload: %s", reply);
+        if (!strncmp(reply, "ok", 2))
+            n++;
+    }
+    pthread_mutex_unlock(&cs->cmd_lock);
+    add(out, len, "reload: %d live parameter%s set\n", n, n == 1 ? "" : "s");
+    return n;
+}
+
 static void *server(void *arg)
 {
     struct ctlsock *cs = arg;
     while (!atomic_load(&cs->stop)) {
+        if (atomic_exchange(&cs->reload_req, false)) {
+            static char report[8192];
+            ctlsock_reload(cs, report, sizeof report);
+            fputs(report, stdout);
+            fflush(stdout);
+        }
         struct pollfd p = {cs->fd, POLLIN, 0};
         if (poll(&p, 1, 100) <= 0)
             continue;

@@ -58,6 +58,12 @@ struct ctlsock {
     atomic_bool stop;
     unsigned long commands, sets;
     pthread_mutex_t cmd_lock; /* one command at a time (the socket's and the HMI's threads) */
+    /* SIGHUP: builds the configuration again from its sources (preset, file, --set); the server
+     * thread then sets every live parameter that changed, as `set` does, and reports the
+     * restart-only ones that changed. */
+    int (*reload)(struct accum_config *out);
+    atomic_bool reload_req;
+    unsigned long reloads;
 };
 
 /* Takes the configuration the loop starts with; the loop's coefficients are ctlsock_coef(). */
@@ -76,6 +82,12 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
 
 /* The server's work for one command line (exposed for tests): writes the reply to out. */
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t outlen);
+
+/* Asks the server thread to reload (async-signal-safe: an atomic store). */
+void ctlsock_request_reload(struct ctlsock *cs);
+/* The reload itself, in the calling thread; the report to out. Returns the number of live
+ * parameters set, or -1 if the configuration did not load (nothing changed). */
+int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 
 /* The latest status the loop published (any thread). */
 void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);

@@ -23,11 +23,16 @@
 #include "runner.h"
 #include "supervisor.h"
 
-static volatile sig_atomic_t stop_flag;
+static volatile sig_atomic_t stop_flag, hup_flag;
 static void on_signal(int s)
 {
     (void)s;
     stop_flag = 1;
+}
+static void on_hup(int s)
+{
+    (void)s;
+    hup_flag = 1;
 }
 
 /* What the summary needs, gathered by the runner's hook: plain arithmetic, no I/O. */
@@ -354,6 +359,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     runner_set_supervisor(&r, &sup);
     st.cs = &cs;
     st.r = &r;
+    cs.reload = o->reload;
+    signal(SIGHUP, on_hup);
     atomic_init(&st.alive, 0);
     static struct notifier nt;
     nt.st = &st;
@@ -378,6 +385,10 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             break;
         if (k == (long)(1.0 / cfg->hal.tick_s))
             rt_page_faults(&mn0, &mj0);
+        if (hup_flag) {
+            hup_flag = 0;
+            ctlsock_request_reload(&cs); /* the server thread does it */
+        }
         ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);

@@ -16,6 +16,7 @@ struct live_opts {
     double seconds;
     const char *csv; /* a log of the run, every sim.csv_decimation-th tick, or NULL */
     bool forever;    /* until SIGTERM (the daemon), not for seconds */
+    int (*reload)(struct accum_config *out); /* SIGHUP: the configuration again */
 };
 
 /* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */

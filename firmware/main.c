@@ -188,6 +188,16 @@ static int config_from(int argc, char **argv, struct accum_config *cfg)
     return build_config(&c, cfg);
 }
 
+/* SIGHUP's reload: the same sources again (preset, --config file, each --set). */
+static struct cli reload_cli;
+static int reload_config(struct accum_config *out)
+{
+    int rc = build_config(&reload_cli, out);
+    if (rc == 0 && reload_cli.out.socket_path) /* sim --socket's path stands for sock.path */
+        snprintf(out->sock_path, sizeof out->sock_path, "%s", reload_cli.out.socket_path);
+    return rc;
+}
+
 static int cmd_sim(int argc, char **argv)
 {
     struct cli c;
@@ -200,6 +210,8 @@ static int cmd_sim(int argc, char **argv)
     if (rc)
         return rc;
     cfg.hal.realtime = c.out.realtime;
+    reload_cli = c;
+    c.out.reload = reload_config;
     struct sim_summary sum;
     char err[512];
     rc = sim_run(&cfg, &c.out, &sum, err, sizeof err);
@@ -608,7 +620,9 @@ static int cmd_run(int argc, char **argv)
                    "on the wall clock at sim.tick, under the supervisor (its events appended to\n"
                    "log.events), operated through the command socket sock.path (accumctl\n"
                    "status, get, set, ack, mode, log). SIGTERM or SIGINT ramps to the safe\n"
-                   "pressure, then it stops. Prints a summary at the end. (Real-time\n"
+                   "pressure, then it stops; SIGHUP reloads the configuration (the live\n"
+                   "parameters that changed are set, the restart-only ones reported). Prints a "
+                   "summary at the end. (Real-time\n"
                    "scheduling is still to come.)\n"
                    "  --forever    run until SIGTERM (the daemon; under systemd it sends READY,\n"
                    "               WATCHDOG while the loop cycles, STATUS)\n"
@@ -640,9 +654,14 @@ static int cmd_run(int argc, char **argv)
         return 2;
     }
     static struct accum_config cfg;
-    int rc = config_from(n, rest, &cfg);
+    memset(&reload_cli, 0, sizeof reload_cli);
+    int rc = parse_common(n, rest, &reload_cli, 0);
     if (rc)
         return rc;
+    rc = build_config(&reload_cli, &cfg);
+    if (rc)
+        return rc;
+    o.reload = reload_config;
     if (!cfg.mb.sig[MBS_PRESSURE].enabled || !cfg.mb.sig[MBS_LOAD_CELL].enabled) {
         fprintf(stderr, "accumctl: modbus.pressure.enabled and modbus.load_cell.enabled must be "
                         "on: the loops need both\n");

@@ -3,6 +3,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
@@ -20,6 +21,13 @@
 #define LBF   4.4482216152605
 #define INCH  0.0254
 #define FTMIN (0.3048 / 60.0)
+
+static volatile sig_atomic_t hup_flag;
+static void on_hup(int s)
+{
+    (void)s;
+    hup_flag = 1;
+}
 
 struct sim_ctx {
     struct ctlsock *cs; /* the command socket, or NULL */
@@ -298,6 +306,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                 r.coef = ctlsock_coef(&cs);
                 x.cs = &cs;
                 x.r = &r;
+                cs.reload = o->reload;
+                signal(SIGHUP, on_hup);
             }
         }
         if (rc_early) {
@@ -321,6 +331,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
             x.t_ref_n = coef.t_ref_n;
             stepped = true;
+        }
+        if (x.cs && hup_flag) {
+            hup_flag = 0;
+            ctlsock_request_reload(&cs);
         }
         if (x.cs)
             ctlsock_tick(&cs, &r, &sup);

@@ -13,9 +13,10 @@ struct sim_outputs {
     const char *json_path;
     const char *plot_path;
     bool realtime;
-    const char *events_path; /* the supervisor's event log, or NULL */
-    const char *socket_path; /* the command socket (live tuning), or NULL */
-    bool hmi;                /* with socket_path: the HMI tags too (hmi.*) */
+    const char *events_path;                 /* the supervisor's event log, or NULL */
+    const char *socket_path;                 /* the command socket (live tuning), or NULL */
+    bool hmi;                                /* with socket_path: the HMI tags too (hmi.*) */
+    int (*reload)(struct accum_config *out); /* SIGHUP with socket_path: the config again */
 
     double win_t0_s, win_t1_s; /* if win_t1_s > win_t0_s: mean tensions over this window */
     double pre_t0_s, pre_t1_s; /* and over this one (a reference before it) */

@@ -16,6 +16,14 @@
 #include <time.h>
 #include <unistd.h>
 
+void hal_can_attach(struct hal_can *c, int fd, const char *name, const struct c408_master_cfg *cfg)
+{
+    memset(c, 0, sizeof *c);
+    snprintf(c->ifname, sizeof c->ifname, "%s", name);
+    c->fd = fd;
+    c408_master_init(&c->m, cfg, hal_mono_ns());
+}
+
 int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
                  char *err, unsigned errlen)
 {

@@ -28,6 +28,10 @@ int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master
                  char *err, unsigned errlen);
 void hal_can_close(struct hal_can *c);
 
+/* The same backend on a socket already open that carries struct can_frame datagrams (a test's
+ * socketpair standing in for the bus, where the kernel has no CAN); the HAL owns fd then. */
+void hal_can_attach(struct hal_can *c, int fd, const char *name, const struct c408_master_cfg *cfg);
+
 /* One tick of the master at time now_ns (the runner's clock) with set-point spool. */
 int hal_can_tick(struct hal_can *c, uint64_t now_ns, double spool);
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The command socket of a running controller (accumctl sim --realtime --socket, the same server
 # accumctl run serves): mode 0660; status, get, set (applied, then read back), the refusals
-# (restart-only, out of range, unknown) with their exit codes, mode, ack, log; and no server.
+# (restart-only, out of range, unknown) with their exit codes, mode, ack, log; SIGHUP's reload
+# of the configuration file; and no server.
 # usage: ctlsock.sh ACCUMCTL WORK_DIR
 set -u
 a=$1
@@ -54,6 +55,26 @@ check 0 "ok acknowledged" -- ack
 sleep 0.2
 check 0 "SET pid.kp = 0.003 1/psi (operator)" -- log 20
 check 0 "STATE STANDBY" -- log
+kill $sim
+wait $sim 2>/dev/null
+# SIGHUP: the configuration file read again; a live parameter that changed is set (bumplessly,
+# logged), a restart-only one is reported and left.
+printf 'pid.kp = 0.0025\n' >"$w/t.ini"
+"$a" sim --realtime --scenario hold --set sim.hold_time=20 --config "$w/t.ini" --socket "$sock" \
+    --events "$ev" --quiet >"$w/hup.out" &
+sim=$!
+for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
+sleep 0.3
+check 0 "pid.kp = 0.0025 1/psi" -- get pid.kp
+printf 'pid.kp = 0.0035\nplant.leakage = 0.006\n' >"$w/t.ini"
+kill -HUP $sim
+sleep 0.5
+check 0 "pid.kp = 0.0035 1/psi" -- get pid.kp
+check 0 "SET pid.kp = 0.0035 1/psi (operator)" -- log
+check 0 "plant.leakage = 0.005" -- get plant.leakage
+if grep -q "reload: plant.leakage changed .*restart-only" "$w/hup.out" &&
+    grep -q "reload: 1 live parameter set" "$w/hup.out"; then pass=$((pass + 1)); else
+    fails=$((fails + 1)); echo "FAIL: the reload's report:"; sed 's/^/    /' "$w/hup.out"; fi
 kill $sim
 wait $sim 2>/dev/null
 check 2 "is accumctl run going?" -- status

@@ -10,8 +10,14 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <linux/can.h>
+#include <linux/can/error.h>
 
 #include "hal_sim.h"
+#include "hal_can.h"
 #include "inject.h"
 #include "params.h"
 #include "runner.h"
@@ -259,6 +265,72 @@ static void test_shutdown_ramps_to_safe(void **st)
     assert_true((safe_tick - 1000) * 1e-3 <= ramp_s + 1.0);
 }
 
+/* CAN bus-off through the CAN valve HAL itself: its socket is one end of a socketpair (this
+ * kernel has no CAN; qemu_can runs the same HAL on vcan), the sensors are the sim's. An error
+ * frame with CAN_ERR_BUSOFF arrives: the HAL's master faults (C408_BUS), read_actual() says
+ * HAL_FAULT, and the supervisor enters FAULT on that tick with the valve disabled (its
+ * fail-safe spool) and the event in the log. */
+static void test_can_bus_off(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    assert_non_null(hs);
+    static struct hal h;
+    hal_sim_bind(hs, &h);
+    int sv[2];
+    assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
+    static struct hal_can can;
+    struct c408_master_cfg cc = {.node = 5,
+                                 .own_node = 1,
+                                 .producer_hb_ms = 50,
+                                 .own_hb_ms = 50,
+                                 .consumer_hb_ms = 600,
+                                 .valve_hb_timeout_ms = 400,
+                                 .control_mode = 1,
+                                 .step_timeout_s = 0.3,
+                                 .sync = true};
+    hal_can_attach(&can, sv[0], "socketpair", &cc);
+    hal_can_bind(&can, &h);
+    sup_init(&sup, &cfg.sup, &cfg.ctl.model);
+    struct runner r;
+    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
+                                .max_age_pressure_s = cfg.max_age_pressure_s,
+                                .max_age_speed_s = cfg.max_age_speed_s};
+    n_events = 0;
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
+    runner_set_supervisor(&r, &sup);
+    for (int k = 0; k < 100; k++)
+        assert_int_equal(runner_tick(&r), 0);
+    assert_int_equal(tr.state[99], SUP_INIT); /* the valve not brought up: nobody answers */
+    assert_int_equal(first_state(SUP_FAULT, 0, 100), -1);
+    struct can_frame ef;
+    memset(&ef, 0, sizeof ef);
+    ef.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+    ef.can_dlc = CAN_ERR_DLC;
+    assert_int_equal(write(sv[1], &ef, sizeof ef), (ssize_t)sizeof ef);
+    for (int k = 100; k < 200; k++)
+        assert_int_equal(runner_tick(&r), 0);
+    /* The frame is read in tick 100's valve write; read_actual() says so at tick 101. */
+    int k = first_state(SUP_FAULT, 100, 200);
+    print_message("bus-off: FAULT at tick %d (the frame arrived before tick 100)\n", k);
+    assert_true(k >= 100 && k <= 101);
+    assert_int_equal(can.bus_off, 1);
+    assert_int_equal(can.m.fault, C408_BUS);
+    assert_true(logged("FAULT valve"));
+    for (int i = k; i < 200; i++)
+        assert_true(tr.spool_cmd[i] == cfg.sup.failsafe_spool);
+    hal_can_close(&can);
+    close(sv[1]);
+    hal_sim_destroy(hs);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -267,6 +339,7 @@ int main(void)
         cmocka_unit_test(test_load_cell_frozen),  cmocka_unit_test(test_pressure_stale),
         cmocka_unit_test(test_valve_fault),       cmocka_unit_test(test_overrun_ramps),
         cmocka_unit_test(test_latched_until_ack), cmocka_unit_test(test_shutdown_ramps_to_safe),
+        cmocka_unit_test(test_can_bus_off),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
