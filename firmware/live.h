@@ -1,7 +1,7 @@
 /* live.h - the controller on real devices: the Modbus backend's sensors, the valve on SocketCAN
  * (CiA 408) and the wall clock, for a given time, with a summary at the end: `accumctl run`,
- * with the supervisor, its event log (log.events) and the command socket (sock.path). Real-time
- * scheduling (SCHED_FIFO, mlockall) is still to come. */
+ * with the supervisor, its event log (log.events), the command socket (sock.path), the HMI tags
+ * (hmi.*) and the real-time set-up (rt.*). */
 #ifndef LIVE_H
 #define LIVE_H
 

@@ -41,6 +41,13 @@ fail:
     return -1;
 }
 
+void can_valve_dev_attach(struct can_valve_dev *d, int fd, uint8_t node)
+{
+    memset(d, 0, sizeof *d);
+    d->fd = fd;
+    c408_valve_init(&d->v, node);
+}
+
 void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
 {
     struct co_frame rx[32], tx[16];

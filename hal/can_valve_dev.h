@@ -19,6 +19,9 @@ struct can_valve_dev {
  * interface). */
 int can_valve_dev_open(struct can_valve_dev *d, const char *ifname, uint8_t node, char *err,
                        size_t errlen);
+/* The same device on a socket already open that carries struct can_frame datagrams (a test's
+ * socketpair standing in for the bus); it owns fd then. */
+void can_valve_dev_attach(struct can_valve_dev *d, int fd, uint8_t node);
 void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s);
 void can_valve_dev_close(struct can_valve_dev *d);
 

@@ -17,7 +17,9 @@
 #include <linux/can/error.h>
 
 #include "hal_sim.h"
+#include "can_valve_dev.h"
 #include "hal_can.h"
+#include "hal_clock.h"
 #include "inject.h"
 #include "params.h"
 #include "runner.h"
@@ -331,6 +333,91 @@ static void test_can_bus_off(void **st)
     hal_sim_destroy(hs);
 }
 
+/* The valve's heartbeat lost, through the CAN valve HAL itself: the master and the simulated
+ * amplifier on the two ends of a socketpair bring the valve up (the supervisor reaches RUN), then
+ * the amplifier stops (its heartbeat with it). Within the master's heartbeat timeout (400 ms)
+ * and a tick, the HAL reports the fault and the supervisor is in FAULT with the fail-safe
+ * spool, the event in the log. Runs on the wall clock for the protocol's timers (about 1 s). */
+static void test_can_heartbeat_lost(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    assert_non_null(hs);
+    static struct hal h;
+    hal_sim_bind(hs, &h);
+    int sv[2];
+    assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
+    static struct hal_can can;
+    static struct can_valve_dev dev;
+    struct c408_master_cfg cc = {.node = 5,
+                                 .own_node = 1,
+                                 .producer_hb_ms = 50,
+                                 .own_hb_ms = 50,
+                                 .consumer_hb_ms = 600,
+                                 .valve_hb_timeout_ms = 400,
+                                 .control_mode = 1,
+                                 .step_timeout_s = 0.3,
+                                 .sync = true};
+    hal_can_attach(&can, sv[0], "socketpair", &cc);
+    hal_can_bind(&can, &h);
+    can_valve_dev_attach(&dev, sv[1], 5);
+    sup_init(&sup, &cfg.sup, &cfg.ctl.model);
+    struct runner r;
+    struct runner_limits lim = {.max_age_load_cell_s = 100,
+                                .max_age_pressure_s = 100,
+                                .max_age_speed_s = 100}; /* the sim's sensors: no staleness here */
+    n_events = 0;
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
+    runner_set_supervisor(&r, &sup);
+    int k = 0, k_run = -1, k_stop = -1, k_fault = -1;
+    uint64_t t_stop = 0, t_fault = 0;
+    struct timespec nap = {0, 500000}; /* 0.5 ms of wall time per tick */
+    for (; k < MAX_T && k_fault < 0; k++) {
+        if (k_stop < 0) {
+            can_valve_dev_tick(&dev, hal_mono_ns(), 0.001);
+        } else {
+            /* The bus goes on taking the master's frames; nobody answers. */
+            struct can_frame f;
+            while (recv(sv[1], &f, sizeof f, MSG_DONTWAIT) > 0) {
+            }
+        }
+        assert_int_equal(runner_tick(&r), 0);
+        if (k_run < 0 && tr.state[k] == SUP_RUN)
+            k_run = k;
+        if (k_run >= 0 && k_stop < 0 && k >= k_run + 200) {
+            k_stop = k; /* the amplifier stops: no more heartbeat */
+            t_stop = hal_mono_ns();
+        }
+        if (k_stop >= 0 && tr.state[k] == SUP_FAULT) {
+            k_fault = k;
+            t_fault = hal_mono_ns();
+        }
+        if ((double)(hal_mono_ns() - t_stop) * 1e-9 > 3.0 && k_stop >= 0)
+            break;
+        nanosleep(&nap, NULL);
+    }
+    print_message("CAN heartbeat: RUN at tick %d, amplifier stopped at %d, FAULT at %d (%.0f ms "
+                  "after), master fault '%s'\n",
+                  k_run, k_stop, k_fault, (double)(t_fault - t_stop) * 1e-6,
+                  c408_fault_name(can.m.fault));
+    assert_true(k_run >= 0);
+    assert_true(k_fault > k_stop);
+    assert_int_equal(can.m.fault, C408_HEARTBEAT_LOST);
+    assert_true((double)(t_fault - t_stop) * 1e-6 < 400.0 + 200.0);
+    assert_true(logged("FAULT valve"));
+    assert_true(tr.spool_cmd[k_fault] == cfg.sup.failsafe_spool);
+    hal_can_close(&can);
+    close(sv[1]);
+    hal_sim_destroy(hs);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -339,7 +426,7 @@ int main(void)
         cmocka_unit_test(test_load_cell_frozen),  cmocka_unit_test(test_pressure_stale),
         cmocka_unit_test(test_valve_fault),       cmocka_unit_test(test_overrun_ramps),
         cmocka_unit_test(test_latched_until_ack), cmocka_unit_test(test_shutdown_ramps_to_safe),
-        cmocka_unit_test(test_can_bus_off),
+        cmocka_unit_test(test_can_bus_off),       cmocka_unit_test(test_can_heartbeat_lost),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
