@@ -268,15 +268,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
 
     if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
         return 1;
-    struct c408_master_cfg cc = {.node = (uint8_t)o->node,
-                                 .own_node = 1,
-                                 .producer_hb_ms = 50,
-                                 .own_hb_ms = 50,
-                                 .consumer_hb_ms = 600,
-                                 .valve_hb_timeout_ms = 400,
-                                 .control_mode = 1,
-                                 .step_timeout_s = 0.3,
-                                 .sync = true};
+    struct c408_master_cfg cc = c408_master_defaults((uint8_t)o->node);
     char msg[256];
     if (hal_can_open(&can, o->can_if, &cc, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "--can %s: %s", o->can_if, msg);

@@ -247,6 +247,19 @@ const char *c408_fault_name(int fault)
     return fault >= 0 && fault <= C408_BUS ? fault_names[fault] : "?";
 }
 
+struct c408_master_cfg c408_master_defaults(uint8_t node)
+{
+    return (struct c408_master_cfg){.node = node,
+                                    .own_node = 1,
+                                    .producer_hb_ms = 50,
+                                    .own_hb_ms = 50,
+                                    .consumer_hb_ms = 600,
+                                    .valve_hb_timeout_ms = 400,
+                                    .control_mode = 1,
+                                    .step_timeout_s = 0.3,
+                                    .sync = true};
+}
+
 void c408_master_init(struct c408_master *m, const struct c408_master_cfg *cfg, uint64_t now)
 {
     memset(m, 0, sizeof *m);

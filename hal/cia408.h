@@ -126,6 +126,10 @@ struct c408_master {
     unsigned long frames_rx, frames_tx, emcy_count;
 };
 
+/* The controller's own settings for the valve at node: our node 1, heartbeats of 50 ms both
+ * ways, the valve faults after 600 ms without ours and we after 400 ms without its, spool open
+ * loop, 0.3 s per bring-up step, SYNC before each RPDO. */
+struct c408_master_cfg c408_master_defaults(uint8_t node);
 void c408_master_init(struct c408_master *m, const struct c408_master_cfg *cfg, uint64_t now);
 /* One tick: consume received frames, emit frames to send (up to max_tx). Returns the number
  * to send. */

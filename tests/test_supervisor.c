@@ -289,15 +289,7 @@ static void test_can_bus_off(void **st)
     int sv[2];
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;
-    struct c408_master_cfg cc = {.node = 5,
-                                 .own_node = 1,
-                                 .producer_hb_ms = 50,
-                                 .own_hb_ms = 50,
-                                 .consumer_hb_ms = 600,
-                                 .valve_hb_timeout_ms = 400,
-                                 .control_mode = 1,
-                                 .step_timeout_s = 0.3,
-                                 .sync = true};
+    struct c408_master_cfg cc = c408_master_defaults(5); /* as accumctl run's */
     hal_can_attach(&can, sv[0], "socketpair", &cc);
     hal_can_bind(&can, &h);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
@@ -356,15 +348,7 @@ static void test_can_heartbeat_lost(void **st)
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;
     static struct can_valve_dev dev;
-    struct c408_master_cfg cc = {.node = 5,
-                                 .own_node = 1,
-                                 .producer_hb_ms = 50,
-                                 .own_hb_ms = 50,
-                                 .consumer_hb_ms = 600,
-                                 .valve_hb_timeout_ms = 400,
-                                 .control_mode = 1,
-                                 .step_timeout_s = 0.3,
-                                 .sync = true};
+    struct c408_master_cfg cc = c408_master_defaults(5); /* as accumctl run's */
     hal_can_attach(&can, sv[0], "socketpair", &cc);
     hal_can_bind(&can, &h);
     can_valve_dev_attach(&dev, sv[1], 5);
