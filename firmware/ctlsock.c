@@ -75,6 +75,10 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
     s->spool_cmd = rec->out.spool_cmd;
     s->state = rec->sup_state;
     s->mode = rec->out.mode;
+    unsigned faults = 0;
+    for (int f = 0; r->sup && f < SUPF_COUNT; f++)
+        faults |= r->sup->latched[f] ? 1u << f : 0u;
+    s->faults = faults;
     s->t_ok = rec->in.t_ok;
     s->p_ok = rec->in.p_ok;
     s->ticks = (unsigned long)r->ticks + 1;
@@ -101,6 +105,7 @@ void ctlsock_status(struct ctlsock *cs, struct ctl_status *out)
         out->spool_cmd = cs->st.spool_cmd;
         out->state = cs->st.state;
         out->mode = cs->st.mode;
+        out->faults = cs->st.faults;
         out->t_ok = cs->st.t_ok;
         out->p_ok = cs->st.p_ok;
         out->ticks = cs->st.ticks;
@@ -232,7 +237,7 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
         add(out, len, "state %s\nmode %s\n", sup_state_name(s.state), ctl_mode_name(s.mode));
         char faults[256] = "";
         for (int f = 0; f < SUPF_COUNT; f++)
-            if (cs->sup && cs->sup->latched[f])
+            if (s.faults & (1u << f))
                 add(faults, sizeof faults, "%s%s", faults[0] ? ", " : "", sup_fault_name(f));
         add(out, len, "faults %s\n", faults[0] ? faults : "none");
         add(out, len, "tension %.1f lbf%s\npressure %.1f psi%s\npressure reference %.1f psi\n",

@@ -30,6 +30,7 @@ struct ctl_status {
     atomic_uint seq;
     double t_s, t_meas_n, p_meas_pa, p_ref_pa, spool_cmd;
     int state, mode;
+    unsigned faults; /* bit f: fault f latched */
     bool t_ok, p_ok;
     unsigned long ticks, overruns;
     double lat_mean_ns, lat_max_ns, exec_mean_ns, exec_max_ns, period_max_ns;

@@ -97,11 +97,7 @@ static void refresh(struct hmi *h)
     memset(ir, 0, sizeof ir);
     ir[IR_STATE] = (uint16_t)(s.state < 0 ? 0 : s.state);
     ir[IR_MODE] = (uint16_t)s.mode;
-    unsigned long bits = 0;
-    for (int f = 0; f < SUPF_COUNT; f++)
-        if (h->cs->sup && h->cs->sup->latched[f])
-            bits |= 1UL << f;
-    put_u32(&ir[IR_FAULTS], bits);
+    put_u32(&ir[IR_FAULTS], s.faults);
     put_f32(&ir[IR_TENSION], s.t_meas_n / lbf);
     put_f32(&ir[IR_PRESSURE], s.p_meas_pa / psi);
     put_f32(&ir[IR_P_REF], s.p_ref_pa / psi);

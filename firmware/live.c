@@ -231,11 +231,21 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
  * does no I/O for it. */
 struct notifier {
     struct live_stats *st;
-    const struct supervisor *sup;
+    struct ctlsock *cs; /* the loop's published status */
     atomic_bool stop;
     pthread_t th;
     bool running;
 };
+
+#ifdef ACCUM_HAVE_SYSTEMD
+static int status_state(struct ctlsock *cs)
+{
+    struct ctl_status s;
+    memset(&s, 0, sizeof s);
+    ctlsock_status(cs, &s);
+    return s.state;
+}
+#endif
 
 static void *notify_thread(void *arg)
 {
@@ -252,7 +262,7 @@ static void *notify_thread(void *arg)
 #ifdef ACCUM_HAVE_SYSTEMD
         char msg[160];
         snprintf(msg, sizeof msg, "%sWATCHDOG=1\nSTATUS=%s, %lu cycles", ready ? "" : "READY=1\n",
-                 sup_state_name(n->sup->state), now);
+                 sup_state_name(status_state(n->cs)), now);
         sd_notify(0, msg);
 #endif
         ready = true;
@@ -270,10 +280,10 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         return 1;
     struct c408_master_cfg cc = c408_master_defaults((uint8_t)o->node);
     char msg[256];
+    const char *why = NULL; /* the event log's last line on a failed start */
     if (hal_can_open(&can, o->can_if, &cc, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "--can %s: %s", o->can_if, msg);
-        hal_modbus_stop(&mb);
-        return 1;
+        goto fail_modbus;
     }
     hal_wall_clock_bind(&h);
     hal_modbus_bind(&mb, &h);
@@ -287,9 +297,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         st.rows = calloc(st.max_rows, sizeof *st.rows);
         if (!st.rows) {
             snprintf(err, errlen, "--csv: no memory for %lu rows", st.max_rows);
-            hal_can_close(&can);
-            hal_modbus_stop(&mb);
-            return 1;
+            goto fail_can;
         }
     }
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
@@ -298,53 +306,32 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     static struct supervisor sup;
     sup_init(&sup, &cfg->sup, &cfg->ctl.model);
     static struct eventlog ev;
-    if (eventlog_open(&ev, cfg->events_path, &sup, err, errlen) != 0) {
-        free(st.rows);
-        hal_can_close(&can);
-        hal_modbus_stop(&mb);
-        return 1;
-    }
+    if (eventlog_open(&ev, cfg->events_path, &sup, err, errlen) != 0)
+        goto fail_can;
     char note[200];
     snprintf(note, sizeof note, "accumctl run: start, valve node %d on %s, %g s", o->node,
              o->can_if, o->seconds);
     eventlog_note(&ev, note);
-    if (eventlog_start_thread(&ev, err, errlen) != 0) {
-        eventlog_close(&ev, NULL);
-        free(st.rows);
-        hal_can_close(&can);
-        hal_modbus_stop(&mb);
-        return 1;
-    }
+    if (eventlog_start_thread(&ev, err, errlen) != 0)
+        goto fail_log;
     static struct ctlsock cs;
     if (ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen) != 0 ||
         ctlsock_listen(&cs, err, errlen) != 0) {
-        ctlsock_close(&cs);
-        eventlog_close(&ev, "accumctl run: the command socket failed");
-        free(st.rows);
-        hal_can_close(&can);
-        hal_modbus_stop(&mb);
-        return 1;
+        why = "accumctl run: the command socket failed";
+        goto fail_sock;
     }
     char rtmsg[512];
     if (rt_setup(&cfg->rt, rtmsg, sizeof rtmsg) != 0) {
         snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", rtmsg);
-        ctlsock_close(&cs);
-        eventlog_close(&ev, "accumctl run: the real-time set-up failed");
-        free(st.rows);
-        hal_can_close(&can);
-        hal_modbus_stop(&mb);
-        return 1;
+        why = "accumctl run: the real-time set-up failed";
+        goto fail_sock;
     }
     printf("run: real-time: %s\n", rtmsg);
     fflush(stdout);
     static struct hmi hm;
     if (cfg->hmi_enabled && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
-        ctlsock_close(&cs);
-        eventlog_close(&ev, "accumctl run: the HMI server failed");
-        free(st.rows);
-        hal_can_close(&can);
-        hal_modbus_stop(&mb);
-        return 1;
+        why = "accumctl run: the HMI server failed";
+        goto fail_sock;
     }
     static struct runner r;
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
@@ -356,7 +343,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     atomic_init(&st.alive, 0);
     static struct notifier nt;
     nt.st = &st;
-    nt.sup = &sup;
+    nt.cs = &cs;
     atomic_init(&nt.stop, false);
     nt.running = pthread_create(&nt.th, NULL, notify_thread, &nt) == 0;
     signal(SIGINT, on_signal);
@@ -448,4 +435,15 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
         rc = 1;
     free(st.rows);
     return rc;
+
+fail_sock:
+    ctlsock_close(&cs);
+fail_log:
+    eventlog_close(&ev, why);
+fail_can:
+    free(st.rows);
+    hal_can_close(&can);
+fail_modbus:
+    hal_modbus_stop(&mb);
+    return 1;
 }

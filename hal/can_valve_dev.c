@@ -33,7 +33,7 @@ int can_valve_dev_open(struct can_valve_dev *d, const char *ifname, uint8_t node
         snprintf(err, errlen, "bind to '%s': %s", ifname, strerror(errno));
         goto fail;
     }
-    c408_valve_init(&d->v, node);
+    can_valve_dev_attach(d, d->fd, node);
     return 0;
 fail:
     close(d->fd);

@@ -65,8 +65,7 @@ int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master
         close(fd);
         return -1;
     }
-    c->fd = fd;
-    c408_master_init(&c->m, cfg, hal_mono_ns());
+    hal_can_attach(c, fd, ifname, cfg);
     return 0;
 }
 

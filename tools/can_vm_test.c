@@ -21,16 +21,8 @@ int main(int argc, char **argv)
     }
     double seconds = atof(argv[2]);
     const char *expect = argv[3];
-    /* Emulation runs timers late by tens of ms: generous timeouts (function, not latency). */
-    struct c408_master_cfg cfg = {.node = 5,
-                                  .own_node = 1,
-                                  .producer_hb_ms = 50,
-                                  .own_hb_ms = 50,
-                                  .consumer_hb_ms = 600,
-                                  .valve_hb_timeout_ms = 400,
-                                  .control_mode = 1,
-                                  .step_timeout_s = 0.3,
-                                  .sync = true};
+    /* Emulation runs timers late by tens of ms: the defaults are generous enough. */
+    struct c408_master_cfg cfg = c408_master_defaults(5); /* accumctl run's */
     static struct hal_can c;
     char err[256];
     if (hal_can_open(&c, argv[1], &cfg, err, sizeof err) != 0) {
