@@ -31,6 +31,18 @@ int pid_coef_check(const struct pid_coef *c)
 double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, double sp, double meas,
                 double ff, bool enabled, double track)
 {
+    if (!isfinite(meas) || !isfinite(sp) || !isfinite(ff)) {
+        /* No usable input (a NaN reading): nothing to integrate or differentiate, and nothing
+         * non-finite may enter the state, where it would stay for good (the filtered derivative
+         * feeds on itself). The state holds; the output is the tracking value if disabled (the
+         * last output if that is not finite either), the last output if enabled. */
+        double u =
+            !enabled && isfinite(track) ? clampd(track, c->out_min, c->out_max) : s->prev_out;
+        if (s->primed)
+            s->prev_out = u;
+        s->saturated = false;
+        return u;
+    }
     if (!s->primed) {
         s->prev_meas = meas;
         s->prev_out = clampd(track, c->out_min, c->out_max);

@@ -10,7 +10,9 @@
  *  - output limits [out_min, out_max] and a rate limit (units of output per second, 0 = none);
  *  - bumpless enable: while disabled the output follows a tracking value and the integrator is
  *    set so that enabling continues from it;
- *  - a saturation flag: set when the output or its rate was limited on this step.
+ *  - a saturation flag: set when the output or its rate was limited on this step;
+ *  - a non-finite measurement, set-point or feedforward (a NaN reading) leaves the state as it
+ *    was: the output is the tracking value (disabled) or the last output (enabled).
  */
 #ifndef PID_H
 #define PID_H

@@ -27,6 +27,7 @@ struct channel {
 
 struct hal_sim {
     struct plant_params pp;
+    struct plant_friction fr0; /* the friction at creation, for hal_sim_set_friction_scale */
     struct plant_state ps;
     struct profile prof;
     struct hal_sim_config cfg;
@@ -202,6 +203,7 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
         return NULL;
     }
     s->pp = *pp;
+    s->fr0 = pp->fr;
     s->prof = *prof;
     s->cfg = *cfg;
     s->tick_ns = (uint64_t)llround(cfg->tick_s * 1e9);
@@ -387,4 +389,31 @@ void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out)
 const struct plant_state *hal_sim_plant(const struct hal_sim *s)
 {
     return &s->ps;
+}
+
+const struct plant_params *hal_sim_params(const struct hal_sim *s)
+{
+    return &s->pp;
+}
+
+void hal_sim_set_profile(struct hal_sim *s, const struct profile *prof)
+{
+    s->prof = *prof;
+    /* The reference held over the next tick is the new profile's at this tick's time. */
+    s->v_e_ref_now = profile_exit_ref(&s->prof, (double)s->now_ns * 1e-9);
+}
+
+int hal_sim_set_friction_scale(struct hal_sim *s, double scale)
+{
+    if (!(scale > 0.0 && scale <= 10.0))
+        return -1;
+    struct plant_friction *f = &s->pp.fr;
+    const struct plant_friction *f0 = &s->fr0;
+    f->coulomb_up_n = f0->coulomb_up_n * scale;
+    f->static_up_n = f0->static_up_n * scale;
+    f->viscous_up_nspm = f0->viscous_up_nspm * scale;
+    f->coulomb_down_n = f0->coulomb_down_n * scale;
+    f->static_down_n = f0->static_down_n * scale;
+    f->viscous_down_nspm = f0->viscous_down_nspm * scale;
+    return 0;
 }

@@ -74,6 +74,18 @@ void hal_sim_bind(struct hal_sim *s, struct hal *h);
 
 void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out);
 const struct plant_state *hal_sim_plant(const struct hal_sim *s);
+/* The plant's parameters as the simulation runs them (with the friction scale applied). */
+const struct plant_params *hal_sim_params(const struct hal_sim *s);
+
+/* Long runs (the soak): a new line-speed profile from now on, its times absolute on the sim's
+ * clock (so a profile built for t_start_s = now + lead starts its roll change lead s from now).
+ * The process speed reference becomes prof->v_p_mps and the exit reference follows the new
+ * profile from this tick; the drives follow both through their lag. Call between ticks. */
+void hal_sim_set_profile(struct hal_sim *s, const struct profile *prof);
+/* Scales the plant's friction, all of it, up and down (Coulomb, breakaway, viscous), to scale x
+ * the friction the simulation was created with: a drift (wear, temperature) the controller is
+ * not told of. Returns 0, or -1 (nothing changed) unless 0 < scale <= 10. Call between ticks. */
+int hal_sim_set_friction_scale(struct hal_sim *s, double scale);
 /* With cfg.realtime: pace the simulation from now on, as if it had been started now (for a plant
  * that waits, held in its initial state, before it runs). */
 void hal_sim_repace(struct hal_sim *s);

@@ -54,3 +54,22 @@ if(NOT ACCUM_SANITIZE)
            $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can $<TARGET_FILE:accumctl>)
   set_tests_properties(qemu_can PROPERTIES TIMEOUT 600)
 endif()
+
+# What the soak needs and found: a NaN reading no longer poisons a PID; the sim's profile and
+# friction changed during a run.
+accum_test(test_long_run)
+
+# The simulated soak, shortened: 2 h of roll changes, drift and dropouts, every stability
+# criterion checked (accum_soak --check exits 1 naming the criterion that failed).
+add_test(NAME soak_short COMMAND accum_soak --hours 2 --period-min 30 --dropouts-per-hour 12
+         --check)
+set_tests_properties(soak_short PROPERTIES TIMEOUT 600)
+
+# A few simulated minutes of the soak under valgrind memcheck: no error, no leak (normal build
+# only: the sanitizers' runtime and valgrind do not mix). Without valgrind the test fails.
+if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
+  add_test(NAME soak_valgrind COMMAND sh -c
+           "command -v valgrind >/dev/null || { echo 'soak_valgrind: valgrind is not installed (Debian: apt-get install valgrind)' >&2; exit 1; }; exec valgrind --tool=memcheck --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect \"$0\" --hours 0.2 --period-min 6 --rc-every-min 4 --dropouts-per-hour 60"
+           $<TARGET_FILE:accum_soak>)
+  set_tests_properties(soak_valgrind PROPERTIES TIMEOUT 900)
+endif()

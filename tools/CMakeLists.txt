@@ -15,7 +15,10 @@ add_executable(can_vm_test can_vm_test.c)
 target_link_libraries(can_vm_test PRIVATE hal)
 # qemu_exit runs as the VM's last step and is linked static; the sanitizers cannot link static,
 # and the qemu test runs in the normal build only.
-if(NOT ACCUM_SANITIZE)
+if(NOT ACCUM_SANITIZE AND NOT ACCUM_FUZZ AND NOT ACCUM_TSAN)
   add_executable(qemu_exit qemu_exit.c)
   target_link_options(qemu_exit PRIVATE -static)
 endif()
+# The simulated soak (issue 7): hours of line operation, figures per period, a verdict.
+add_executable(accum_soak accum_soak.c)
+target_link_libraries(accum_soak PRIVATE accumfw)

@@ -1,0 +1,936 @@
+/* accum_soak - the simulated soak (issue 7): hours of line operation at full simulation speed,
+ * the real loop (runner_tick with the supervisor and the fault injector on the sim HAL, 1 kHz in
+ * lock-step, the default `full` strategy) run continuously for the whole duration:
+ *
+ *  - a roll change every --rc-every-min minutes, one after another, each on a profile of its own
+ *    (its stop time BC varied, seeded), handed to the sim with hal_sim_set_profile;
+ *  - the process speed drifting a few % (a cosine over 6 h plus a bounded seeded random walk),
+ *    changed between roll changes (both drives' references together);
+ *  - the plant's friction drifting (a sine over 24 h plus a bounded random walk, +-20 % by
+ *    default), which the controller is not told of (hal_sim_set_friction_scale);
+ *  - sensor dropouts injected at seeded random times: the load cell stale or NaN, the pressure
+ *    stale, some shorter than the loop's age limit (ridden through, no fault), some longer (the
+ *    supervisor raises its fault); an "operator" acknowledges once the cause has cleared, as a
+ *    line operator would, and puts the mode back to run if it is not there.
+ *
+ * Per period it prints a row of figures, and at the end the verdict on each stability
+ * criterion; --check makes a failed criterion exit 1. A program that prints figures, not a timed
+ * test: the same seed gives the same figures (except the wall time and the RSS). SI inside. */
+#include <errno.h>
+#include <fcntl.h>
+#include <inttypes.h>
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "hal_sim.h"
+#include "inject.h"
+#include "params.h"
+#include "rng.h"
+#include "runner.h"
+#include "supervisor.h"
+
+#define LBF   4.4482216152605
+#define INCH  0.0254
+#define FTMIN (0.3048 / 60.0)
+
+/* The run's fixed choices (not options). */
+#define RC_LEAD_S        15.0   /* from a slot's start (the speed change) to point A */
+#define BC_VAR_S         5.0    /* the stop time BC varies by +- this */
+#define SPEED_PERIOD_S   21600. /* the speed drift's cosine: 6 h */
+#define FRIC_PERIOD_S    86400. /* the friction drift's sine: 24 h */
+#define OP_DELAY_MIN_S   2.0    /* the operator acknowledges 2 .. 10 s after the cause cleared */
+#define OP_DELAY_MAX_S   10.0
+#define OP_RETRY_S       5.0  /* ... and again after this if the ack cleared nothing */
+#define EXPLAIN_AFTER_S  0.5  /* a fault raised up to this after a dropout ends is its own */
+#define GUARD_S          5.0  /* a roll change this close after an incident is "disturbed" */
+#define SPACING_S        20.0 /* the least time between one incident's end and the next */
+#define STEADY_SKIP_S    10.0 /* steady running: from this after the start */
+#define RC_GROWTH_LIMIT  1.25 /* last period / first period, peak and RMS */
+#define RSS_GROWTH_KIB   64L  /* after the first period */
+#define X_DRIFT_LIMIT_IN 1.0  /* carriage position at each point A against the start */
+
+struct opts {
+    double hours, period_min, rc_every_min, dropouts_per_hour;
+    double speed_drift, friction_drift; /* fractions */
+    uint64_t seed;
+    const char *csv;
+    bool check;
+    bool verbose;
+};
+
+enum drop_kind { D_LC_STALE_SHORT, D_LC_STALE_LONG, D_LC_NAN, D_P_STALE_SHORT, D_P_STALE_LONG };
+static const char *const drop_names[] = {"load_cell stale (short)", "load_cell stale (long)",
+                                         "load_cell NaN", "pressure stale (short)",
+                                         "pressure stale (long)"};
+
+/* One dropout and what followed it, until the line is back in RUN with nothing latched. */
+struct incident {
+    bool armed, resolved;
+    int kind;     /* enum drop_kind */
+    int sig;      /* 0 load cell, 1 pressure */
+    int primary;  /* the fault it must raise, or -1 (ridden through) */
+    bool faulted; /* the primary fault was raised */
+    uint64_t from_ns, to_ns, resolved_ns;
+};
+
+/* Per report period. */
+struct period {
+    int rc, rc_clean;
+    double peak_clean_n, sq_clean;
+    unsigned long n_clean;
+    double peak_all_n;
+    double steady_sq;
+    unsigned long steady_n;
+    int drops_short, drops_long;
+    int faults_inj, faults_sec, faults_unexp, missed;
+    unsigned long lc_degraded_ticks, fault_ticks, unexplained_ticks;
+    double x_dev_max_m;
+    unsigned long substeps, events;
+    double fc_up_est, fc_down_est, fc_up_plant, fc_down_plant;
+    double v_p_mps, fscale;
+    long rss_kib;
+    double wall_s;
+};
+
+/* One roll change being measured. */
+struct rc_meas {
+    bool active, disturbed;
+    double a_s, end_s;
+    double peak_n, peak_t, sq;
+    unsigned long n;
+    bool after_fault; /* the first after a FAULT */
+};
+
+struct soak {
+    struct hal_sim *hs;
+    const struct supervisor *sup;
+    double t_ref_n, x_start_m;
+    struct rc_meas rc;
+    struct period cur;
+    bool in_incident;        /* an incident under way, or within GUARD_S after it */
+    bool seen_run;           /* the supervisor has reached RUN once */
+    bool prev_clean;         /* the last roll change was not disturbed (or there was none) */
+    bool fault_since_rc;     /* the supervisor was in FAULT since the last roll change began */
+    double after_fault_peak; /* the worst roll change after a FAULT, N */
+    int n_after_fault;
+    double x_meas_m; /* the position transducer's last reading */
+    double fc_up, fc_down;
+};
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: accum_soak [--hours H] [--period-min M] [--rc-every-min M] [--seed N]\n"
+            "                  [--dropouts-per-hour K] [--speed-drift PCT] [--friction-drift PCT]\n"
+            "                  [--csv FILE] [--check] [--verbose] [--help]\n"
+            "\n"
+            "A simulated soak: H hours (default 24, fractional allowed) of line operation on the\n"
+            "sim HAL at full simulation speed, the real loop with the supervisor and the fault\n"
+            "injector, the default strategy (full). A roll change every M minutes (default 4),\n"
+            "the process speed drifting (default +-3 %%), the plant's friction drifting (default\n"
+            "+-20 %%), sensor dropouts (default 6 an hour: load cell stale or NaN, pressure\n"
+            "stale, some shorter than the age limit, some longer) with an operator acknowledging\n"
+            "the faults once their cause has cleared. One row of figures per report period\n"
+            "(--period-min, default 60), then the verdict on each stability criterion:\n"
+            "  the last period's peak and RMS tension deviation (clean roll changes) within\n"
+            "  %.0f %% of the first period's; RSS growth after the first period <= %ld KiB; no\n"
+            "  unexpected fault, no missed dropout, no unexplained degraded tick, no loop error\n"
+            "  counter above 0; the carriage back within %.1f in of its start at every point A.\n"
+            "--csv FILE writes the rows as CSV. --check exits 1 if a criterion fails. --verbose\n"
+            "prints each dropout, acknowledgement and supervisor event on stderr.\n"
+            "The same --seed gives the same figures (except the wall time and the RSS).\n"
+            "Exit status: 0, 1 (a criterion failed with --check, or a runtime error), 2 (usage).\n",
+            100.0 * (RC_GROWTH_LIMIT - 1.0), RSS_GROWTH_KIB, X_DRIFT_LIMIT_IN);
+}
+
+static int bad(const char *opt, const char *val, const char *limit)
+{
+    fprintf(stderr, "accum_soak: %s %s: %s\n", opt, val, limit);
+    return -1;
+}
+
+static int num(const char *opt, const char *val, double lo, double hi, bool lo_open, double *out)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(val, &end);
+    char lim[128];
+    snprintf(lim, sizeof lim, "must be a number %s %.10g and <= %.10g", lo_open ? ">" : ">=", lo,
+             hi);
+    if (end == val || *end != '\0' || errno != 0 || !isfinite(v))
+        return bad(opt, val, lim);
+    if ((lo_open ? !(v > lo) : !(v >= lo)) || !(v <= hi))
+        return bad(opt, val, lim);
+    *out = v;
+    return 0;
+}
+
+static int parse(int argc, char **argv, struct opts *o)
+{
+    *o = (struct opts){.hours = 24.0,
+                       .period_min = 60.0,
+                       .rc_every_min = 4.0,
+                       .dropouts_per_hour = 6.0,
+                       .speed_drift = 0.03,
+                       .friction_drift = 0.20,
+                       .seed = 1};
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            usage(stdout);
+            exit(0);
+        }
+        if (strcmp(a, "--check") == 0) {
+            o->check = true;
+            continue;
+        }
+        if (strcmp(a, "--verbose") == 0) {
+            o->verbose = true;
+            continue;
+        }
+        static const char *const with_value[] = {
+            "--hours",       "--period-min",     "--rc-every-min", "--seed", "--dropouts-per-hour",
+            "--speed-drift", "--friction-drift", "--csv"};
+        bool known = false;
+        for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++)
+            known |= strcmp(a, with_value[k]) == 0;
+        if (!known) {
+            fprintf(stderr, "accum_soak: %s: unknown option (--help lists them)\n", a);
+            return -1;
+        }
+        if (i + 1 >= argc) {
+            fprintf(stderr, "accum_soak: %s: needs a value\n", a);
+            return -1;
+        }
+        const char *v = argv[++i];
+        double d;
+        if (strcmp(a, "--hours") == 0) {
+            if (num(a, v, 0.0, 240.0, true, &o->hours) != 0)
+                return -1;
+        } else if (strcmp(a, "--period-min") == 0) {
+            if (num(a, v, 0.0, 1440.0, true, &o->period_min) != 0)
+                return -1;
+        } else if (strcmp(a, "--rc-every-min") == 0) {
+            if (num(a, v, 0.0, 1440.0, true, &o->rc_every_min) != 0)
+                return -1;
+        } else if (strcmp(a, "--dropouts-per-hour") == 0) {
+            if (num(a, v, 0.0, 60.0, false, &o->dropouts_per_hour) != 0)
+                return -1;
+        } else if (strcmp(a, "--speed-drift") == 0) {
+            if (num(a, v, 0.0, 10.0, false, &d) != 0)
+                return -1;
+            o->speed_drift = d / 100.0;
+        } else if (strcmp(a, "--friction-drift") == 0) {
+            if (num(a, v, 0.0, 50.0, false, &d) != 0)
+                return -1;
+            o->friction_drift = d / 100.0;
+        } else if (strcmp(a, "--seed") == 0) {
+            if (num(a, v, 0.0, 2147483647.0, false, &d) != 0)
+                return -1;
+            if (d != floor(d))
+                return bad(a, v, "must be a whole number 0 .. 2147483647");
+            o->seed = (uint64_t)d;
+        } else {
+            o->csv = v;
+        }
+    }
+    double total_min = o->hours * 60.0;
+    double n = total_min / o->period_min;
+    if (fabs(n - floor(n + 0.5)) > 1e-6 || floor(n + 0.5) < 1.0) {
+        char v[64], lim[160];
+        snprintf(v, sizeof v, "%g", o->period_min);
+        snprintf(lim, sizeof lim,
+                 "must divide the run (--hours %g = %g min) into a whole number of periods",
+                 o->hours, total_min);
+        return bad("--period-min", v, lim);
+    }
+    if (o->rc_every_min > o->period_min) {
+        char v[64], lim[128];
+        snprintf(v, sizeof v, "%g", o->rc_every_min);
+        snprintf(lim, sizeof lim, "must be <= --period-min (%g): a roll change in every period",
+                 o->period_min);
+        return bad("--rc-every-min", v, lim);
+    }
+    if (o->check && floor(n + 0.5) < 2.0) {
+        fprintf(stderr,
+                "accum_soak: --check needs at least 2 periods to compare the first with the "
+                "last (--hours %g, --period-min %g gives 1)\n",
+                o->hours, o->period_min);
+        return -1;
+    }
+    return 0;
+}
+
+/* The resident set, KiB, from /proc/self/status (no stdio: nothing allocated). */
+static long rss_kib(void)
+{
+    int fd = open("/proc/self/status", O_RDONLY);
+    if (fd < 0)
+        return -1;
+    char buf[4096];
+    ssize_t n = read(fd, buf, sizeof buf - 1);
+    close(fd);
+    if (n <= 0)
+        return -1;
+    buf[n] = '\0';
+    const char *p = strstr(buf, "VmRSS:");
+    return p ? strtol(p + 6, NULL, 10) : -1;
+}
+
+static double wall_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double uniform(struct rng *r, double lo, double hi)
+{
+    return lo + (hi - lo) * rng_uniform(r);
+}
+
+static void hook(void *user, const struct runner_record *rec)
+{
+    struct soak *x = user;
+    struct hal_sim_truth tr;
+    hal_sim_truth(x->hs, &tr);
+    double t = (double)rec->t_ns * 1e-9;
+    double d = fabs(tr.t_loadcell_n - x->t_ref_n);
+    struct rc_meas *m = &x->rc;
+    bool in_rc = m->active && t >= m->a_s && t <= m->end_s;
+    if (in_rc) {
+        if (d > m->peak_n) {
+            m->peak_n = d;
+            m->peak_t = t;
+        }
+        m->sq += d * d;
+        m->n++;
+        m->disturbed |= x->in_incident;
+    } else if (!x->in_incident && t >= STEADY_SKIP_S) {
+        x->cur.steady_sq += d * d;
+        x->cur.steady_n++;
+    }
+    if (rec->sup_state == SUP_RUN)
+        x->seen_run = true;
+    if (x->seen_run) {
+        bool fault = rec->sup_state == SUP_FAULT;
+        bool degraded = rec->sup_state == SUP_RUN && rec->out.mode != CTL_MODE_CASCADE;
+        x->cur.fault_ticks += fault;
+        x->fault_since_rc |= fault;
+        x->cur.lc_degraded_ticks += degraded;
+        if ((fault || degraded || rec->sup_state != SUP_RUN) && !x->in_incident)
+            x->cur.unexplained_ticks++;
+    }
+    if (rec->x_c_ok)
+        x->x_meas_m = rec->x_c_meas_m;
+    x->fc_up = rec->out.fc_up_est_n;
+    x->fc_down = rec->out.fc_down_est_n;
+}
+
+static void rc_finish(struct soak *x)
+{
+    struct rc_meas *m = &x->rc;
+    if (!m->active)
+        return;
+    m->active = false;
+    x->prev_clean = !m->disturbed;
+    if (m->after_fault) {
+        x->n_after_fault++;
+        if (m->peak_n > x->after_fault_peak)
+            x->after_fault_peak = m->peak_n;
+    }
+    struct period *p = &x->cur;
+    p->rc++;
+    if (m->peak_n > p->peak_all_n)
+        p->peak_all_n = m->peak_n;
+    if (!m->disturbed) {
+        p->rc_clean++;
+        if (m->peak_n > p->peak_clean_n)
+            p->peak_clean_n = m->peak_n;
+        p->sq_clean += m->sq;
+        p->n_clean += m->n;
+    }
+}
+
+static double p_peak(const struct period *p)
+{
+    return p->peak_clean_n / LBF;
+}
+static double p_rms(const struct period *p)
+{
+    return p->n_clean ? sqrt(p->sq_clean / (double)p->n_clean) / LBF : 0.0;
+}
+static double p_steady(const struct period *p)
+{
+    return p->steady_n ? sqrt(p->steady_sq / (double)p->steady_n) / LBF : 0.0;
+}
+
+static void print_header(FILE *f)
+{
+    fprintf(f,
+            "%3s %6s %3s %3s %8s %7s %8s %7s %5s %5s %5s %5s %5s %7s %7s %5s %6s %6s %6s %6s %6s "
+            "%10s %7s %7s %8s %6s\n",
+            "per", "end_h", "rc", "cln", "peak_lbf", "rms_lbf", "peakall", "std_rms", "d_sh",
+            "d_lg", "f_inj", "f_sec", "f_unx", "lcdeg_s", "fault_s", "unexp", "fcu_x", "fcd_x",
+            "fcu_e", "vp_fpm", "fric_x", "substeps", "events", "xdev_in", "rss_kib", "wall_s");
+}
+
+static void print_row(FILE *f, int k, double end_h, const struct period *p, double dt)
+{
+    fprintf(f,
+            "%3d %6.2f %3d %3d %8.2f %7.3f %8.2f %7.3f %5d %5d %5d %5d %5d %7.2f %7.2f %5lu %6.3f "
+            "%6.3f %6.0f %6.1f %6.3f %10lu %7lu %7.3f %8ld %6.2f\n",
+            k + 1, end_h, p->rc, p->rc_clean, p_peak(p), p_rms(p), p->peak_all_n / LBF, p_steady(p),
+            p->drops_short, p->drops_long, p->faults_inj, p->faults_sec, p->faults_unexp,
+            (double)p->lc_degraded_ticks * dt, (double)p->fault_ticks * dt, p->unexplained_ticks,
+            p->fc_up_est / p->fc_up_plant, p->fc_down_est / p->fc_down_plant, p->fc_up_est / LBF,
+            p->v_p_mps / FTMIN, p->fscale, p->substeps, p->events, p->x_dev_max_m / INCH,
+            p->rss_kib, p->wall_s);
+}
+
+static void csv_row(FILE *f, int k, double end_h, const struct period *p, double dt)
+{
+    fprintf(f,
+            "%d,%.4f,%d,%d,%.3f,%.4f,%.3f,%.4f,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%lu,%.4f,%.4f,%.1f,%.1f,"
+            "%.1f,%.1f,%.3f,%.4f,%lu,%lu,%.4f,%ld,%.3f\n",
+            k + 1, end_h, p->rc, p->rc_clean, p_peak(p), p_rms(p), p->peak_all_n / LBF, p_steady(p),
+            p->drops_short, p->drops_long, p->faults_inj, p->faults_sec, p->faults_unexp, p->missed,
+            (double)p->lc_degraded_ticks * dt, (double)p->fault_ticks * dt, p->unexplained_ticks,
+            p->fc_up_est / p->fc_up_plant, p->fc_down_est / p->fc_down_plant, p->fc_up_est / LBF,
+            p->fc_down_est / LBF, p->fc_up_plant / LBF, p->fc_down_plant / LBF, p->v_p_mps / FTMIN,
+            p->fscale, p->substeps, p->events, p->x_dev_max_m / INCH, p->rss_kib, p->wall_s);
+}
+
+static bool is_lc_fault(int f)
+{
+    return f >= SUPF_LOAD_CELL_STALE && f <= SUPF_LOAD_CELL_FROZEN;
+}
+static bool is_p_fault(int f)
+{
+    return f >= SUPF_PRESSURE_STALE && f <= SUPF_PRESSURE_FROZEN;
+}
+
+static bool any_latched(const struct supervisor *s)
+{
+    for (int f = 0; f < SUPF_COUNT; f++)
+        if (s->latched[f])
+            return true;
+    return false;
+}
+
+int main(int argc, char **argv)
+{
+    struct opts o;
+    if (parse(argc, argv, &o) != 0)
+        return 2;
+
+    static struct accum_config cfg;
+    char err[512];
+    config_defaults(&cfg);
+    cfg.sim.seed = (int)o.seed;
+    if (config_finalize(&cfg, err, sizeof err) != 0) {
+        fprintf(stderr, "accum_soak: %s\n", err);
+        return 2;
+    }
+    const double dt = cfg.hal.tick_s;
+    const uint64_t tick_ns = (uint64_t)llround(dt * 1e9);
+    const double slot_s = o.rc_every_min * 60.0;
+    const double period_s = o.period_min * 60.0;
+    const uint64_t n_periods = (uint64_t)llround(o.hours * 60.0 / o.period_min);
+    const uint64_t slot_ticks = (uint64_t)llround(slot_s / dt);
+    const uint64_t period_ticks = (uint64_t)llround(period_s / dt);
+    const uint64_t sec_ticks = (uint64_t)llround(1.0 / dt);
+    const uint64_t n_ticks = n_periods * period_ticks;
+    const double v0 = cfg.rc.v_process_mps;
+    const double bc0 = cfg.rc.bc_s;
+    const int n_spans = cfg.plant.n_spans;
+
+    /* The longest roll change the drift can ask for must fit its slot, and its rise the travel. */
+    {
+        struct roll_change_params rc = cfg.rc;
+        rc.v_process_mps = v0 * (1.0 + o.speed_drift);
+        rc.bc_s = bc0 + BC_VAR_S;
+        rc.t_start_s = RC_LEAD_S;
+        rc.count = 1;
+        struct profile pr;
+        if (profile_roll_change(&rc, n_spans, &pr, err, sizeof err) != 0) {
+            fprintf(stderr, "accum_soak: %s\n", err);
+            return 2;
+        }
+        if (pr.t_end_s > slot_s) {
+            fprintf(stderr,
+                    "accum_soak: --rc-every-min %g: a roll change with its %.0f s lead-in takes up "
+                    "to %.1f s (%.2f min) at the drift's highest speed; must be >= %.2f\n",
+                    o.rc_every_min, RC_LEAD_S, pr.t_end_s, pr.t_end_s / 60.0, pr.t_end_s / 60.0);
+            return 2;
+        }
+        double top = cfg.sim.x_start_m + profile_max_rise(&pr, n_spans);
+        if (top > cfg.plant.travel_m) {
+            fprintf(stderr,
+                    "accum_soak: --speed-drift %g: the carriage would rise to %.1f in, above "
+                    "plant.travel = %.1f in\n",
+                    100.0 * o.speed_drift, top / INCH, cfg.plant.travel_m / INCH);
+            return 2;
+        }
+    }
+
+    FILE *csv = NULL;
+    if (o.csv) {
+        csv = fopen(o.csv, "w");
+        if (!csv) {
+            fprintf(stderr, "accum_soak: %s: cannot write CSV: %s\n", o.csv, strerror(errno));
+            return 1;
+        }
+        fprintf(csv, "period,end_h,roll_changes,clean,peak_lbf,rms_lbf,peak_all_lbf,steady_rms_lbf,"
+                     "dropouts_short,dropouts_long,faults_injected,faults_secondary,faults_"
+                     "unexpected,missed,"
+                     "lc_degraded_s,fault_s,unexplained_ticks,fc_up_ratio,fc_down_ratio,"
+                     "fc_up_est_lbf,fc_down_est_lbf,fc_up_plant_lbf,fc_down_plant_lbf,v_p_ftmin,"
+                     "friction_scale,plant_substeps,plant_events,x_dev_max_in,rss_kib,wall_s\n");
+    }
+
+    /* The run's own randomness (speeds, stop times, friction, dropouts): seeded, apart from the
+     * sensors' noise (cfg.hal.seed). */
+    struct rng rs;
+    rng_seed(&rs, o.seed * 7919u + 17u);
+    double v_walk = 0.0, f_walk = 0.0;
+    const double v_walk_max = 0.5 * o.speed_drift, v_cos = 0.5 * o.speed_drift;
+    const double f_walk_max = 0.25 * o.friction_drift, f_sin = 0.75 * o.friction_drift;
+
+    /* The first slot's profile, the sim created on it. */
+    struct roll_change_params rcp = cfg.rc;
+    rcp.count = 1;
+    rcp.v_process_mps = v0 * (1.0 + v_cos);
+    rcp.bc_s = bc0 + uniform(&rs, -BC_VAR_S, BC_VAR_S);
+    rcp.t_start_s = RC_LEAD_S;
+    struct profile pr;
+    if (profile_roll_change(&rcp, n_spans, &pr, err, sizeof err) != 0) {
+        fprintf(stderr, "accum_soak: %s\n", err);
+        if (csv)
+            fclose(csv);
+        return 2;
+    }
+    double p0 =
+        (cfg.plant.m_c_kg * cfg.plant.g_mps2 + n_spans * cfg.ctl.t_ref_n) / cfg.plant.a_cyl_m2;
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    if (!hs) {
+        fprintf(stderr, "accum_soak: %s\n", err);
+        if (csv)
+            fclose(csv);
+        return 2;
+    }
+    static struct hal h;
+    hal_sim_bind(hs, &h);
+    /* Two injectors, off until a dropout arms one: the load cell's and the pressure's. */
+    static struct inj inj_lc, inj_p;
+    inj_bind(&inj_lc, &h, INJ_LOAD_CELL_STALE, 0.0, 0.0);
+    inj_bind(&inj_p, &h, INJ_PRESSURE_STALE, 0.0, 0.0);
+    static struct supervisor sup;
+    sup_init(&sup, &cfg.sup, &cfg.ctl.model);
+    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
+                                .max_age_pressure_s = cfg.max_age_pressure_s,
+                                .max_age_speed_s = cfg.max_age_speed_s,
+                                .overrun_fault_count = cfg.rt_overrun_count,
+                                .overrun_fault_periods = cfg.rt_overrun_periods};
+    static struct soak x;
+    x.hs = hs;
+    x.sup = &sup;
+    x.t_ref_n = cfg.ctl.t_ref_n;
+    x.x_start_m = cfg.sim.x_start_m;
+    x.x_meas_m = cfg.sim.x_start_m;
+    x.prev_clean = true;
+    static struct runner r;
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &x);
+    runner_set_supervisor(&r, &sup);
+
+    const struct plant_state *ps = hal_sim_plant(hs);
+    const struct plant_params *pp = hal_sim_params(hs);
+    printf("accum_soak: %g h simulated, a report every %g min, a roll change every %g min, "
+           "seed %" PRIu64 "\n",
+           o.hours, o.period_min, o.rc_every_min, o.seed);
+    printf("  strategy %s, %s plant, loop %.0f Hz lock-step; process speed %.0f ft/min +-%.1f %%, "
+           "friction x1 +-%.0f %%, %g dropouts an hour\n",
+           ctl_strategy_name(cfg.ctl.strategy),
+           cfg.plant.model == PLANT_SPANS ? "34-span" : "averaged", 1.0 / dt, v0 / FTMIN,
+           100.0 * o.speed_drift, 100.0 * o.friction_drift, o.dropouts_per_hour);
+    printf(
+        "  peak/rms: true load-cell span tension deviation over the clean roll changes (A to "
+        "G + settling) ended in the period;\n"
+        "  peakall: every roll change; std_rms: steady running; d_sh/d_lg: dropouts ridden "
+        "through / long enough to fault;\n"
+        "  f_inj/f_sec/f_unx: faults raised by a dropout / by its safe state before the line was "
+        "back / neither; lcdeg_s, fault_s: time degraded "
+        "(pressure-only) and in FAULT;\n"
+        "  unexp: degraded or FAULT ticks outside any incident; fcu_x/fcd_x: friction estimate "
+        "/ plant's, up/down; fcu_e: estimate, lbf;\n"
+        "  fric_x: plant friction scale; xdev_in: carriage at point A against its start\n\n");
+    print_header(stdout);
+    fflush(stdout);
+
+    struct incident inc = {0};
+    const double mean_gap_s = o.dropouts_per_hour > 0.0 ? 3600.0 / o.dropouts_per_hour : 0.0;
+    double next_drop_s = mean_gap_s > 0.0 ? -mean_gap_s * log(1.0 - rng_uniform(&rs)) : INFINITY;
+    uint64_t ack_at_ns = UINT64_MAX; /* the operator's next acknowledgement */
+    int acks = 0, acks_void = 0, acks_stuck = 0, mode_requests = 0;
+    unsigned long secondary_total = 0;
+    int printed_secondary = 0;
+    int drops[5] = {0};
+    unsigned long unexpected_total = 0, missed_total = 0, injected_total = 0;
+    unsigned long unexplained_total = 0;
+    long rss_first = -1, rss_max_after = -1;
+    struct period first = {0}, last = {0};
+    double x_dev_max_all = 0.0, x_dev_after_disturbed = 0.0;
+    int recentred = 0;
+    unsigned long substeps0 = 0, events0 = 0;
+    double wall0 = wall_now(), wall_p = wall0;
+    int printed_unexpected = 0;
+    uint64_t rc_done = 0;
+
+    for (uint64_t k = 0; k < n_ticks; k++) {
+        const uint64_t now_ns = k * tick_ns; /* this tick's time */
+        const double t = (double)now_ns * 1e-9;
+        if (k % slot_ticks == 0) {
+            /* A new slot: the speed drifts (both drives' references together), then its roll
+             * change after RC_LEAD_S. */
+            if (k > 0) {
+                v_walk += uniform(&rs, -0.1, 0.1) * v_walk_max;
+                v_walk = v_walk > v_walk_max ? v_walk_max
+                                             : (v_walk < -v_walk_max ? -v_walk_max : v_walk);
+                rcp.v_process_mps =
+                    v0 * (1.0 + v_cos * cos(2.0 * M_PI * t / SPEED_PERIOD_S) + v_walk);
+                rcp.bc_s = bc0 + uniform(&rs, -BC_VAR_S, BC_VAR_S);
+                rcp.t_start_s = t + RC_LEAD_S;
+                rcp.ef_s = 0.0; /* EF as long as the nominal return takes */
+                int bad_rc = profile_roll_change(&rcp, n_spans, &pr, err, sizeof err);
+                /* The line ends the payback where the carriage is home: a roll change that
+                 * was disturbed (a fault stopping the carriage) left it off its start, and
+                 * this one's EF makes up the measured offset, as far as the slot allows. */
+                double off = x.x_meas_m - x.x_start_m;
+                if (bad_rc == 0 && fabs(off) > 0.05 * INCH) {
+                    double room = t + slot_s - 1.0 - pr.t_end_s;
+                    double ef = pr.ef_s + off * n_spans / rcp.overspeed_mps;
+                    ef = ef > pr.ef_s + room ? pr.ef_s + room : ef;
+                    ef = ef < 0.25 * pr.ef_s ? 0.25 * pr.ef_s : ef;
+                    rcp.ef_s = ef;
+                    bad_rc = profile_roll_change(&rcp, n_spans, &pr, err, sizeof err);
+                    recentred++;
+                }
+                if (bad_rc != 0) {
+                    fprintf(stderr, "accum_soak: at %.0f s: %s\n", t, err);
+                    hal_sim_destroy(hs);
+                    if (csv)
+                        fclose(csv);
+                    return 1;
+                }
+                hal_sim_set_profile(hs, &pr);
+                f_walk += uniform(&rs, -0.1, 0.1) * f_walk_max;
+                f_walk = f_walk > f_walk_max ? f_walk_max
+                                             : (f_walk < -f_walk_max ? -f_walk_max : f_walk);
+            }
+            rc_finish(&x);
+            x.rc = (struct rc_meas){.active = true, .a_s = pr.t_rc_start_s[0], .end_s = pr.t_end_s};
+            /* One that starts with the carriage off its start (a disturbed one before it) runs on
+             * other conditions, and makes up the offset: not clean either. */
+            x.rc.disturbed = fabs(x.x_meas_m - x.x_start_m) > X_DRIFT_LIMIT_IN * INCH;
+            /* Nor one after a FAULT since the last: the cascade came back with the carriage at
+             * rest, and what it picked up then stays until the motion (see the README). */
+            x.rc.after_fault = x.fault_since_rc;
+            x.rc.disturbed |= x.rc.after_fault;
+            x.fault_since_rc = false;
+        }
+        if (k % sec_ticks == 0)
+            hal_sim_set_friction_scale(hs,
+                                       1.0 + f_sin * sin(2.0 * M_PI * t / FRIC_PERIOD_S) + f_walk);
+        if (x.rc.active && fabs(t - x.rc.a_s) < 0.5 * dt) {
+            double dev = fabs(ps->x_c_m - x.x_start_m);
+            if (x.prev_clean && dev > x.cur.x_dev_max_m)
+                x.cur.x_dev_max_m = dev;
+            if (!x.prev_clean && dev > x_dev_after_disturbed)
+                x_dev_after_disturbed = dev;
+        }
+
+        /* A dropout: armed when due and the last incident is over. */
+        if ((!inc.armed || inc.resolved) && t >= next_drop_s) {
+            int kind = (int)(rng_uniform(&rs) * 5.0);
+            double age = kind <= D_LC_NAN ? cfg.max_age_load_cell_s : cfg.max_age_pressure_s;
+            double len = 0.0;
+            switch (kind) {
+            case D_LC_STALE_SHORT:
+            case D_P_STALE_SHORT:
+                len = uniform(&rs, 0.2, 0.8) * age; /* inside the age limit: ridden through */
+                break;
+            case D_LC_STALE_LONG:
+                len = uniform(&rs, 2.0, 30.0) * age;
+                break;
+            case D_P_STALE_LONG:
+                len = uniform(&rs, 2.0, 25.0) * age;
+                break;
+            default: /* NaN: any length faults at once */
+                len = uniform(&rs, 0.001, 1.0);
+                break;
+            }
+            inc = (struct incident){.armed = true,
+                                    .kind = kind,
+                                    .sig = kind <= D_LC_NAN ? 0 : 1,
+                                    .from_ns = now_ns,
+                                    .to_ns = now_ns + (uint64_t)llround(len * 1e9)};
+            inc.primary = kind == D_LC_STALE_LONG  ? SUPF_LOAD_CELL_STALE
+                          : kind == D_LC_NAN       ? SUPF_LOAD_CELL_NAN
+                          : kind == D_P_STALE_LONG ? SUPF_PRESSURE_STALE
+                                                   : -1;
+            struct inj *j = inc.sig == 0 ? &inj_lc : &inj_p;
+            j->kind = kind == D_LC_NAN ? INJ_LOAD_CELL_NAN
+                                       : (inc.sig == 0 ? INJ_LOAD_CELL_STALE : INJ_PRESSURE_STALE);
+            j->from_ns = inc.from_ns;
+            j->to_ns = inc.to_ns;
+            j->have_held = false;
+            drops[kind]++;
+            if (o.verbose)
+                fprintf(stderr, "%.3f s: dropout %s for %.3f s (state %s)\n", t, drop_names[kind],
+                        len, sup_state_name(sup.state));
+            if (inc.primary < 0)
+                x.cur.drops_short++;
+            else
+                x.cur.drops_long++;
+            next_drop_s += -mean_gap_s * log(1.0 - rng_uniform(&rs));
+        }
+        /* The operator: once the cause is gone, acknowledge (after a while, as a person would),
+         * again if that cleared nothing, and ask for RUN if the line is not there. */
+        bool cause_gone = !inc.armed || inc.resolved || now_ns >= inc.to_ns;
+        if (cause_gone && any_latched(&sup)) {
+            if (ack_at_ns == UINT64_MAX)
+                ack_at_ns =
+                    now_ns + (uint64_t)llround(uniform(&rs, OP_DELAY_MIN_S, OP_DELAY_MAX_S) * 1e9);
+            else if (now_ns >= ack_at_ns) {
+                sup_ack(&sup);
+                acks++;
+                if (o.verbose)
+                    fprintf(stderr, "%.3f s: operator ack\n", t);
+                ack_at_ns = now_ns + (uint64_t)llround(OP_RETRY_S * 1e9);
+            }
+        } else if (cause_gone && sup.state == SUP_STANDBY && !sup.want_run) {
+            sup_mode(&sup, true);
+            mode_requests++;
+        } else if (cause_gone && sup.state == SUP_RUN && ack_at_ns != UINT64_MAX) {
+            ack_at_ns = UINT64_MAX;
+        }
+        if (inc.armed && !inc.resolved && now_ns >= inc.to_ns && !any_latched(&sup) &&
+            sup.state == SUP_RUN) {
+            inc.resolved = true;
+            inc.resolved_ns = now_ns;
+            if (inc.primary >= 0 && !inc.faulted) {
+                missed_total++;
+                x.cur.missed++;
+                fprintf(stderr, "accum_soak: %.3f s: %s of %.3f s raised no %s\n",
+                        (double)inc.from_ns * 1e-9, drop_names[inc.kind],
+                        (double)(inc.to_ns - inc.from_ns) * 1e-9, sup_fault_name(inc.primary));
+            }
+            /* The next one no sooner than SPACING_S from now. */
+            if (next_drop_s < t + SPACING_S)
+                next_drop_s = t + SPACING_S;
+        }
+        x.in_incident = inc.armed && (!inc.resolved ||
+                                      now_ns < inc.resolved_ns + (uint64_t)llround(GUARD_S * 1e9));
+
+        if (runner_tick(&r) != 0) {
+            fprintf(stderr, "accum_soak: the sim clock failed at tick %" PRIu64 "\n", k);
+            hal_sim_destroy(hs);
+            if (csv)
+                fclose(csv);
+            return 1;
+        }
+        /* The supervisor's events: a fault raised is the dropout's own, or unexpected. A
+         * cleared fault whose acknowledgement came when nothing was latched counts too. */
+        struct sup_event e;
+        while (sup_next_event(&sup, &e)) {
+            if (e.kind == SUPE_ACK && any_latched(&sup)) {
+                /* The operator acknowledged with the dropout over, and a fault stayed. */
+                if (inc.armed && !inc.resolved && inc.primary >= 0)
+                    acks_stuck++;
+                else
+                    acks_void++;
+            }
+            if (o.verbose) {
+                char line[160];
+                sup_event_format(&e, line, sizeof line);
+                fprintf(stderr, "  event %s\n", line);
+            }
+            if (e.kind != SUPE_RAISE)
+                continue;
+            bool same = inc.armed && ((inc.sig == 0 && is_lc_fault(e.code)) ||
+                                      (inc.sig == 1 && is_p_fault(e.code)));
+            bool in_win = e.t_ns >= inc.from_ns &&
+                          e.t_ns <= inc.to_ns + (uint64_t)llround(EXPLAIN_AFTER_S * 1e9);
+            /* ... or within GUARD_S of the line's return (a slack strip snapping back). */
+            bool under_way =
+                inc.armed && inc.primary >= 0 && e.t_ns >= inc.from_ns &&
+                (!inc.resolved || e.t_ns < inc.resolved_ns + (uint64_t)llround(GUARD_S * 1e9));
+            if (under_way && inc.resolved)
+                inc.resolved = false; /* the incident goes on until the line is back again */
+            if (same && in_win && inc.primary >= 0) {
+                x.cur.faults_inj++;
+                injected_total++;
+                if (e.code == inc.primary)
+                    inc.faulted = true;
+            } else if (under_way) {
+                /* Raised by the dropout's safe state, before the line was back: a consequence
+                 * of the dropout, counted apart. */
+                x.cur.faults_sec++;
+                secondary_total++;
+                if (o.verbose || printed_secondary++ < 10)
+                    fprintf(stderr,
+                            "accum_soak: %.3f s: secondary fault %s (value %g) during the "
+                            "incident of a %s at %.3f s for %.3f s\n",
+                            (double)e.t_ns * 1e-9, sup_fault_name(e.code), e.value,
+                            drop_names[inc.kind], (double)inc.from_ns * 1e-9,
+                            (double)(inc.to_ns - inc.from_ns) * 1e-9);
+            } else {
+                x.cur.faults_unexp++;
+                unexpected_total++;
+                if (printed_unexpected++ < 20)
+                    fprintf(stderr,
+                            "accum_soak: %.3f s: unexpected fault %s (value %g; last dropout: %s "
+                            "at %.3f s for %.3f s)\n",
+                            (double)e.t_ns * 1e-9, sup_fault_name(e.code), e.value,
+                            inc.armed ? drop_names[inc.kind] : "none", (double)inc.from_ns * 1e-9,
+                            (double)(inc.to_ns - inc.from_ns) * 1e-9);
+            }
+        }
+        const double t_after = (double)(now_ns + tick_ns) * 1e-9;
+        if (x.rc.active && t >= x.rc.end_s) {
+            if (o.verbose)
+                fprintf(stderr,
+                        "%.3f s: roll change from %.3f s: peak %.2f lbf at A + %.3f s, RMS %.3f "
+                        "lbf%s\n",
+                        t, x.rc.a_s, x.rc.peak_n / LBF, x.rc.peak_t - x.rc.a_s,
+                        x.rc.n ? sqrt(x.rc.sq / (double)x.rc.n) / LBF : 0.0,
+                        x.rc.disturbed ? " (disturbed)" : "");
+            rc_finish(&x);
+            rc_done++;
+        }
+        if ((k + 1) % period_ticks == 0) {
+            struct period *p = &x.cur;
+            int pk = (int)((k + 1) / period_ticks) - 1;
+            p->substeps = ps->substeps - substeps0;
+            p->events = ps->events - events0;
+            substeps0 = ps->substeps;
+            events0 = ps->events;
+            p->fc_up_est = x.fc_up;
+            p->fc_down_est = x.fc_down;
+            p->fc_up_plant = pp->fr.coulomb_up_n;
+            p->fc_down_plant = pp->fr.coulomb_down_n;
+            p->v_p_mps = pr.v_p_mps;
+            p->fscale = pp->fr.coulomb_up_n / (cfg.plant.fr.coulomb_up_n);
+            p->rss_kib = rss_kib();
+            double w = wall_now();
+            p->wall_s = w - wall_p;
+            wall_p = w;
+            unexplained_total += p->unexplained_ticks;
+            if (p->x_dev_max_m > x_dev_max_all)
+                x_dev_max_all = p->x_dev_max_m;
+            print_row(stdout, pk, t_after / 3600.0, p, dt);
+            fflush(stdout);
+            if (csv)
+                csv_row(csv, pk, t_after / 3600.0, p, dt);
+            if (pk == 0) {
+                first = *p;
+                rss_first = p->rss_kib;
+            } else if (p->rss_kib > rss_max_after) {
+                rss_max_after = p->rss_kib;
+            }
+            last = *p;
+            memset(p, 0, sizeof *p);
+        }
+    }
+    double wall_total = wall_now() - wall0;
+    int rc_exit = 0;
+    if (csv && fclose(csv) != 0) {
+        fprintf(stderr, "accum_soak: %s: write failed: %s\n", o.csv, strerror(errno));
+        rc_exit = 1;
+    }
+
+    /* The verdict. */
+    const double sim_s = (double)n_ticks * dt;
+    printf("\n%" PRIu64 " ticks, %.1f h simulated in %.1f s wall (%.0fx real time); %" PRIu64
+           " roll changes; dropouts: %d + %d load cell stale (short + long), %d load cell NaN, "
+           "%d + %d pressure stale; %d acks, %d mode requests\n",
+           n_ticks, sim_s / 3600.0, wall_total, wall_total > 0 ? sim_s / wall_total : 0.0, rc_done,
+           drops[D_LC_STALE_SHORT], drops[D_LC_STALE_LONG], drops[D_LC_NAN], drops[D_P_STALE_SHORT],
+           drops[D_P_STALE_LONG], acks, mode_requests);
+    int fails = 0;
+    char why[256];
+#define VERDICT(ok, ...)                                                                           \
+    do {                                                                                           \
+        snprintf(why, sizeof why, __VA_ARGS__);                                                    \
+        printf("  %-4s %s\n", (ok) ? "ok" : "FAIL", why);                                          \
+        if (!(ok)) {                                                                               \
+            fails++;                                                                               \
+            if (o.check)                                                                           \
+                fprintf(stderr, "accum_soak: criterion failed: %s\n", why);                        \
+        }                                                                                          \
+    } while (0)
+    bool have_rc = first.rc_clean > 0 && last.rc_clean > 0;
+    VERDICT(have_rc, "clean roll changes in the first and the last period: %d and %d (> 0)",
+            first.rc_clean, last.rc_clean);
+    if (have_rc) {
+        double rp = p_peak(&last) / p_peak(&first), rr = p_rms(&last) / p_rms(&first);
+        VERDICT(rp <= RC_GROWTH_LIMIT,
+                "peak tension deviation: first period %.2f lbf, last %.2f lbf (x%.3f, limit x%.2f)",
+                p_peak(&first), p_peak(&last), rp, RC_GROWTH_LIMIT);
+        VERDICT(rr <= RC_GROWTH_LIMIT,
+                "RMS tension deviation: first period %.3f lbf, last %.3f lbf (x%.3f, limit x%.2f)",
+                p_rms(&first), p_rms(&last), rr, RC_GROWTH_LIMIT);
+    }
+    if (n_periods > 1) {
+        long g = rss_max_after - rss_first;
+        VERDICT(rss_first > 0 && g <= RSS_GROWTH_KIB,
+                "RSS: %ld KiB after the first period, at most %ld KiB after it (growth %ld KiB, "
+                "limit %ld)",
+                rss_first, rss_max_after, g, RSS_GROWTH_KIB);
+    }
+    VERDICT(unexpected_total == 0,
+            "unexpected faults (not raised by a dropout, or by one inside the age limit): %lu "
+            "(limit 0); faults raised by the dropouts: %lu",
+            unexpected_total, injected_total);
+    VERDICT(missed_total == 0, "long dropouts that raised no fault: %lu (limit 0)", missed_total);
+    VERDICT(r.write_errors == 0 && r.timing.overruns == 0 && !r.timing.fault &&
+                atomic_load(&sup.ev_lost) == 0 && acks_void == 0,
+            "loop counters: valve write errors %lu, overruns %lu, events lost %lu, "
+            "acknowledgements that left a fault latched %d (limit 0 each)",
+            r.write_errors, r.timing.overruns, (unsigned long)atomic_load(&sup.ev_lost), acks_void);
+    VERDICT(unexplained_total == 0, "degraded or FAULT ticks outside an incident: %lu (limit 0)",
+            unexplained_total);
+    VERDICT(sup.state == SUP_RUN && !any_latched(&sup), "the end: supervisor %s, %s latched",
+            sup_state_name(sup.state), any_latched(&sup) ? "faults" : "nothing");
+    VERDICT(x_dev_max_all / INCH <= X_DRIFT_LIMIT_IN,
+            "carriage at point A after a clean roll change: at most %.3f in from its start "
+            "(limit %.1f in); after a disturbed one %.2f in, made up at the next (%d EFs "
+            "adjusted)",
+            x_dev_max_all / INCH, X_DRIFT_LIMIT_IN, x_dev_after_disturbed / INCH, recentred);
+    printf("  note: secondary faults (raised during a dropout's incident by its safe state, "
+           "before the line was back): %lu; acknowledgements during them that left a fault "
+           "latched: %d%s\n",
+           secondary_total, acks_stuck, secondary_total ? " (listed on stderr)" : "");
+    printf("  note: roll changes that began after a FAULT (not clean): %d, the worst peak %.2f "
+           "lbf\n",
+           x.n_after_fault, x.after_fault_peak / LBF);
+    printf(
+        "  friction estimate / plant at the end: up %.3f, down %.3f (first period: %.3f, %.3f)\n",
+        last.fc_up_est / last.fc_up_plant, last.fc_down_est / last.fc_down_plant,
+        first.fc_up_est / first.fc_up_plant, first.fc_down_est / first.fc_down_plant);
+    printf("  plant events per roll change: first period %.1f, last %.1f\n",
+           first.rc ? (double)first.events / first.rc : 0.0,
+           last.rc ? (double)last.events / last.rc : 0.0);
+    printf("%s: %d criteria failed\n", fails ? "FAIL" : "PASS", fails);
+    hal_sim_destroy(hs);
+    if (rc_exit)
+        return rc_exit;
+    return o.check && fails ? 1 : 0;
+}
