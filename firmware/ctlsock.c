@@ -1,6 +1,7 @@
 /* ctlsock.c - see ctlsock.h. */
 #include "ctlsock.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <grp.h>
 #include <poll.h>
@@ -64,10 +65,8 @@ void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup)
 
 void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const struct runner *r)
 {
-    struct ctl_status *s = &cs->st;
-    unsigned q = atomic_load_explicit(&s->seq, memory_order_relaxed);
-    atomic_store_explicit(&s->seq, q + 1, memory_order_relaxed);
-    atomic_thread_fence(memory_order_release);
+    struct ctl_status now, *s = &now;
+    memset(&now, 0, sizeof now);
     s->t_s = (double)rec->t_ns * 1e-9;
     s->t_meas_n = rec->in.t_meas_n;
     s->p_meas_pa = rec->in.p_meas_pa;
@@ -89,35 +88,32 @@ void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const 
     s->exec_mean_ns = t->exec.n ? t->exec.sum_ns / (double)t->exec.n : 0.0;
     s->exec_max_ns = (double)t->exec.max_ns;
     s->period_max_ns = (double)t->period.max_ns;
-    atomic_store_explicit(&s->seq, q + 2, memory_order_release);
+    uint64_t w[CTL_STATUS_WORDS] = {0};
+    memcpy(w, &now, sizeof now);
+    struct ctl_status_pub *pub = &cs->st;
+    unsigned q = atomic_load_explicit(&pub->seq, memory_order_relaxed);
+    atomic_store_explicit(&pub->seq, q + 1, memory_order_relaxed);
+    atomic_thread_fence(memory_order_release);
+    for (size_t i = 0; i < CTL_STATUS_WORDS; i++)
+        atomic_store_explicit(&pub->w[i], w[i], memory_order_relaxed);
+    atomic_store_explicit(&pub->seq, q + 2, memory_order_release);
 }
 
 void ctlsock_status(struct ctlsock *cs, struct ctl_status *out)
 {
+    struct ctl_status_pub *pub = &cs->st;
+    uint64_t w[CTL_STATUS_WORDS];
     for (int tries = 0; tries < 1000; tries++) {
-        unsigned a = atomic_load_explicit(&cs->st.seq, memory_order_acquire);
+        unsigned a = atomic_load_explicit(&pub->seq, memory_order_acquire);
         if (a & 1u)
             continue;
-        out->t_s = cs->st.t_s;
-        out->t_meas_n = cs->st.t_meas_n;
-        out->p_meas_pa = cs->st.p_meas_pa;
-        out->p_ref_pa = cs->st.p_ref_pa;
-        out->spool_cmd = cs->st.spool_cmd;
-        out->state = cs->st.state;
-        out->mode = cs->st.mode;
-        out->faults = cs->st.faults;
-        out->t_ok = cs->st.t_ok;
-        out->p_ok = cs->st.p_ok;
-        out->ticks = cs->st.ticks;
-        out->overruns = cs->st.overruns;
-        out->lat_mean_ns = cs->st.lat_mean_ns;
-        out->lat_max_ns = cs->st.lat_max_ns;
-        out->exec_mean_ns = cs->st.exec_mean_ns;
-        out->exec_max_ns = cs->st.exec_max_ns;
-        out->period_max_ns = cs->st.period_max_ns;
+        for (size_t i = 0; i < CTL_STATUS_WORDS; i++)
+            w[i] = atomic_load_explicit(&pub->w[i], memory_order_relaxed);
         atomic_thread_fence(memory_order_acquire);
-        if (atomic_load_explicit(&cs->st.seq, memory_order_relaxed) == a)
+        if (atomic_load_explicit(&pub->seq, memory_order_relaxed) == a) {
+            memcpy(out, w, sizeof *out);
             return;
+        }
     }
 }
 
@@ -220,14 +216,67 @@ void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len
     pthread_mutex_unlock(&cs->cmd_lock);
 }
 
+/* The next word of *p into buf; false if it does not fit (buf then holds its start). */
+static bool next_word(const char **p, char *buf, size_t size)
+{
+    const char *s = *p;
+    while (*s && isspace((unsigned char)*s))
+        s++;
+    size_t n = 0;
+    while (s[n] && !isspace((unsigned char)s[n]))
+        n++;
+    *p = s + n;
+    snprintf(buf, size, "%.*s", (int)(n < size ? n : size - 1), s);
+    return n < size;
+}
+
+/* Splits a command line into the command, its first argument and the rest (a value may hold a
+ * space: "set p_ref 5.4 MPa"). Returns the number of parts present, or -1 with the reply
+ * written if a part is too long. */
+static int split_command(const char *line, char *cmd, size_t cmd_size, char *a, size_t a_size,
+                         char *rest, size_t rest_size, char *out, size_t len)
+{
+    const char *p = line;
+    if (!next_word(&p, cmd, cmd_size)) {
+        add(out, len, "error: command '%s...' is longer than %zu characters\n", cmd, cmd_size - 1);
+        return -1;
+    }
+    if (!next_word(&p, a, a_size)) {
+        add(out, len, "error: %s: argument '%s...' is longer than %zu characters\n", cmd, a,
+            a_size - 1);
+        return -1;
+    }
+    while (*p && isspace((unsigned char)*p))
+        p++;
+    size_t n = strlen(p);
+    while (n > 0 && isspace((unsigned char)p[n - 1]))
+        n--;
+    if (n >= rest_size) {
+        add(out, len, "error: %s %s: value longer than %zu characters\n", cmd, a, rest_size - 1);
+        return -1;
+    }
+    snprintf(rest, rest_size, "%.*s", (int)n, p);
+    return !cmd[0] ? 0 : !a[0] ? 1 : !rest[0] ? 2 : 3;
+}
+
 static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
 {
     char cmd[32] = "", a[128] = "", b[128] = "";
     out[0] = '\0';
-    int n = sscanf(line, "%31s %127s %127s", cmd, a, b);
     cs->commands++;
-    if (n < 1) {
+    int n = split_command(line, cmd, sizeof cmd, a, sizeof a, b, sizeof b, out, len);
+    /* the most parts each command takes */
+    int most = !strcmp(cmd, "set")                                                  ? 3
+               : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") ? 2
+                                                                                    : 1;
+    if (n < 0) {
+        return;
+    } else if (n < 1) {
         add(out, len, "error: empty command\n");
+    } else if (n > most && (!strcmp(cmd, "status") || !strcmp(cmd, "ack") || !strcmp(cmd, "get") ||
+                            !strcmp(cmd, "mode") || !strcmp(cmd, "log"))) {
+        add(out, len, "error: %s: unexpected '%s' (%s takes %d argument%s)\n", cmd,
+            most == 1 ? a : b, cmd, most - 1, most == 2 ? "" : "s");
     } else if (!strcmp(cmd, "status")) {
         struct ctl_status s;
         memset(&s, 0, sizeof s);
@@ -279,8 +328,13 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
             add(out, len, "ok mode %s requested\n", a);
         }
     } else if (!strcmp(cmd, "log")) {
-        int k = n >= 2 ? atoi(a) : 20;
-        cmd_log(cs, k > 0 ? k : 20, out, len);
+        char *end = NULL;
+        errno = 0;
+        long k = n >= 2 ? strtol(a, &end, 10) : 20;
+        if (n >= 2 && (end == a || *end || errno || k < 1 || k > 64))
+            add(out, len, "error: log %s: N must be a whole number 1 .. 64\n", a);
+        else
+            cmd_log(cs, (int)k, out, len);
     } else {
         add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log)\n", cmd);
     }
@@ -302,14 +356,26 @@ static void serve(struct ctlsock *cs, int c)
             break;
     }
     line[n] = '\0';
-    char *nl = strchr(line, '\n');
-    if (nl)
-        *nl = '\0';
+    char *nl = memchr(line, '\n', n);
     static char reply[16384];
-    ctlsock_command(cs, line, reply, sizeof reply);
+    /* Only a whole line is a command: a line cut by its length, by a client that stopped
+     * writing (1 s) or hung up mid-line could be a different one ("set pid.kp 0.00" of
+     * "set pid.kp 0.003"). */
+    if (nl) {
+        *nl = '\0';
+        ctlsock_command(cs, line, reply, sizeof reply);
+    } else if (n == sizeof line - 1) {
+        snprintf(reply, sizeof reply, "error: command longer than %zu characters\n",
+                 sizeof line - 2);
+    } else if (n > 0) {
+        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
+    } else {
+        snprintf(reply, sizeof reply, "error: empty command\n");
+    }
     size_t len = strlen(reply), off = 0;
     while (off < len) {
-        ssize_t w = write(c, reply + off, len - off);
+        /* not write(): a client gone before its answer would raise SIGPIPE in the controller */
+        ssize_t w = send(c, reply + off, len - off, MSG_NOSIGNAL);
         if (w <= 0)
             break;
         off += (size_t)w;

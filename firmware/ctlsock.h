@@ -25,15 +25,22 @@
 #include "runner.h"
 #include "supervisor.h"
 
-/* What the loop publishes each tick for `status` (a seqlock: the loop never waits). */
+/* What the loop publishes each tick for `status`. */
 struct ctl_status {
-    atomic_uint seq;
     double t_s, t_meas_n, p_meas_pa, p_ref_pa, spool_cmd;
     int state, mode;
     unsigned faults; /* bit f: fault f latched */
     bool t_ok, p_ok;
     unsigned long ticks, overruns;
     double lat_mean_ns, lat_max_ns, exec_mean_ns, exec_max_ns, period_max_ns;
+};
+
+/* Its publication: a seqlock over atomic words (the loop never waits, and no access is a data
+ * race: the words are copied with relaxed atomic loads and stores). */
+#define CTL_STATUS_WORDS ((sizeof(struct ctl_status) + 7) / 8)
+struct ctl_status_pub {
+    atomic_uint seq;
+    _Atomic uint64_t w[CTL_STATUS_WORDS];
 };
 
 struct ctlsock {
@@ -47,7 +54,7 @@ struct ctlsock {
     double staged_value; /* its value, SI (numeric parameters) */
     atomic_bool pending;
     atomic_ulong applied_tick;
-    struct ctl_status st;
+    struct ctl_status_pub st;
     /* server side */
     struct accum_config *cfg; /* the server's copy */
     struct supervisor *sup;

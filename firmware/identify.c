@@ -80,8 +80,12 @@ int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *
         return -1;
     }
     char line[4096];
+    errno = 0;
     if (!fgets(line, sizeof line, f)) {
-        snprintf(err, errlen, "%s: empty file (expected a header row)", path);
+        if (ferror(f)) /* a directory, an I/O error: not an empty log */
+            snprintf(err, errlen, "%s: cannot read log: %s", path, strerror(errno ? errno : EIO));
+        else
+            snprintf(err, errlen, "%s: empty file (expected a header row)", path);
         fclose(f);
         return -1;
     }

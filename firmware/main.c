@@ -1,10 +1,14 @@
 /* main.c - accumctl: one program, subcommands. Exit status: 0 ok, 1 runtime failure,
  * 2 bad usage or a bad parameter (the message names the parameter and its limit). */
+#include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "params.h"
 #include "identify.h"
@@ -90,6 +94,23 @@ struct cli {
     int quiet;
 };
 
+/* The configuration is a regular file: a FIFO would block the start (or a SIGHUP's reload)
+ * until something writes to it, a device such as /dev/zero would never end. Returns 0, or -1
+ * with the message in err. */
+static int config_is_file(const char *path, char *err, size_t errlen)
+{
+    struct stat st;
+    if (stat(path, &st) != 0 || S_ISREG(st.st_mode) || S_ISDIR(st.st_mode))
+        return 0; /* opening it says what is wrong, if anything */
+    snprintf(err, errlen, "%s: cannot read config: not a regular file (%s)", path,
+             S_ISFIFO(st.st_mode)   ? "a FIFO"
+             : S_ISSOCK(st.st_mode) ? "a socket"
+             : S_ISCHR(st.st_mode)  ? "a character device"
+             : S_ISBLK(st.st_mode)  ? "a block device"
+                                    : "not a file");
+    return -1;
+}
+
 /* Returns 0, or 2 after printing the error. */
 static int build_config(const struct cli *c, struct accum_config *cfg)
 {
@@ -97,7 +118,8 @@ static int build_config(const struct cli *c, struct accum_config *cfg)
     config_defaults(cfg);
     if (c->preset && config_apply_preset(cfg, c->preset, err, sizeof err) != 0)
         goto bad;
-    if (c->config && config_load_ini(cfg, c->config, err, sizeof err) != 0)
+    if (c->config && (config_is_file(c->config, err, sizeof err) != 0 ||
+                      config_load_ini(cfg, c->config, err, sizeof err) != 0))
         goto bad;
     if (c->scenario && param_set(cfg, "sim.scenario", c->scenario, err, sizeof err) != 0) {
         snprintf(err, sizeof err, "--scenario %s: not one of roll-change, hold, step", c->scenario);
@@ -112,6 +134,40 @@ static int build_config(const struct cli *c, struct accum_config *cfg)
 bad:
     fprintf(stderr, "accumctl: %s\n", err);
     return 2;
+}
+
+/* An output written only at the end of the work (the run's CSV, the plot, the JSON summary):
+ * a path that cannot be written is refused before the work, not after it. A file made for the
+ * check is removed again. Returns 0, or 1 after printing the error. */
+static int check_output(const char *opt, const char *path)
+{
+    if (!path)
+        return 0;
+    bool existed = access(path, F_OK) == 0;
+    FILE *f = fopen(path, "a");
+    if (!f) {
+        fprintf(stderr, "accumctl: %s %s: cannot write: %s\n", opt, path, strerror(errno));
+        return 1;
+    }
+    fclose(f);
+    if (!existed)
+        remove(path);
+    return 0;
+}
+
+/* A number of seconds: plain decimal (strtod alone would take 0x10 for 16), finite, in
+ * (0, max]. Returns 0 with *out, or -1. */
+static int parse_seconds(const char *v, double max, double *out)
+{
+    char *end;
+    double x = strtod(v, &end);
+    if (end == v || *end || !(x > 0.0 && x <= max))
+        return -1;
+    for (const char *c = v; *c; c++)
+        if (!strchr("0123456789.eE+-", *c))
+            return -1;
+    *out = x;
+    return 0;
 }
 
 static int need_arg(int argc, char **argv, int i)
@@ -209,6 +265,21 @@ static int cmd_sim(int argc, char **argv)
     rc = build_config(&c, &cfg);
     if (rc)
         return rc;
+    /* The plot's paths go into a gnuplot script between single quotes. */
+    const char *quoted = c.out.plot_path && strchr(c.out.plot_path, '\'') ? c.out.plot_path
+                         : c.out.plot_path && c.out.csv_path && strchr(c.out.csv_path, '\'')
+                             ? c.out.csv_path
+                             : NULL;
+    if (quoted) {
+        fprintf(stderr, "accumctl: %s: a path with a ' cannot be plotted (gnuplot quotes it)\n",
+                quoted);
+        return 2;
+    }
+    if (check_output("--plot", c.out.plot_path) || check_output("--summary-json", c.out.json_path))
+        return 1;
+    /* A command-socket client that hangs up before its answer must not end the controller. */
+    if (c.out.socket_path)
+        signal(SIGPIPE, SIG_IGN);
     cfg.hal.realtime = c.out.realtime;
     reload_cli = c;
     c.out.reload = reload_config;
@@ -554,15 +625,27 @@ static int cmd_socket(int argc, char **argv)
             return 0;
         }
         size_t n = strlen(line);
+        if (n + 1 + strlen(argv[i]) >= sizeof line) {
+            fprintf(stderr, "accumctl: %s: the command is longer than %zu characters\n", argv[1],
+                    sizeof line - 1);
+            return 2;
+        }
         snprintf(line + n, sizeof line - n, " %s", argv[i]);
         words++;
     }
     const char *cmd = argv[1];
     int need = !strcmp(cmd, "get") || !strcmp(cmd, "mode") ? 1 : !strcmp(cmd, "set") ? 2 : 0;
-    int most = !strcmp(cmd, "log") ? 1 : need;
+    /* set's value may be written with a space before its unit: set p_ref 5.4 MPa */
+    int most = !strcmp(cmd, "log") ? 1 : !strcmp(cmd, "set") ? 3 : need;
     if (words < need || words > most) {
-        fprintf(stderr, "accumctl: %s takes %d argument%s, got %d (see accumctl --help)\n", cmd,
-                most, most == 1 ? "" : "s", words);
+        if (!strcmp(cmd, "set"))
+            fprintf(stderr,
+                    "accumctl: set takes 2 arguments, NAME VALUE (the value may be followed by "
+                    "its unit: set p_ref 5.4 MPa), got %d\n",
+                    words);
+        else
+            fprintf(stderr, "accumctl: %s takes %d argument%s, got %d (see accumctl --help)\n", cmd,
+                    most, most == 1 ? "" : "s", words);
         return 2;
     }
     return ctlsock_client(path, line);
@@ -601,9 +684,8 @@ static int cmd_run(int argc, char **argv)
                 }
                 o.node = (int)node;
             } else {
-                o.seconds = strtod(v, &end);
                 seconds_given = true;
-                if (*end || !(o.seconds > 0.0 && o.seconds <= 86400.0)) {
+                if (parse_seconds(v, 86400.0, &o.seconds) != 0) {
                     fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 86400\n", v);
                     return 2;
                 }
@@ -666,6 +748,11 @@ static int cmd_run(int argc, char **argv)
                         "on: the loops need both\n");
         return 2;
     }
+    /* The CSV is written at the end: a run of hours must not find out then. */
+    if (check_output("--csv", o.csv))
+        return 1;
+    /* A command-socket client that hangs up before its answer must not end the controller. */
+    signal(SIGPIPE, SIG_IGN);
     char err[512];
     if (live_run(&cfg, &o, err, sizeof err) != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
@@ -683,9 +770,7 @@ static int cmd_modbus_read(int argc, char **argv)
         if (i >= 2 && !strcmp(argv[i], "--seconds")) {
             if (!need_arg(argc, argv, i))
                 return 2;
-            char *end;
-            seconds = strtod(argv[++i], &end);
-            if (*end || !(seconds > 0.0 && seconds <= 3600.0)) {
+            if (parse_seconds(argv[++i], 3600.0, &seconds) != 0) {
                 fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 3600\n", argv[i]);
                 return 2;
             }

@@ -798,13 +798,57 @@ void param_format(const struct accum_config *c, const struct param_def *p, char 
     }
 }
 
+/* inih's reader, in place of its fgets: it counts the lines, and a line longer than the
+ * parser's buffer or with a NUL byte in it ends the read with an error. (With fgets, inih takes
+ * the rest of a long line for a line of its own, so the tail of a long comment can be read as a
+ * setting; and a NUL ends a line early, unseen: what follows it is lost.) */
+struct ini_reader {
+    FILE *f;
+    int line;     /* the lines read so far: the current one */
+    int bad_line; /* the first line too long or with a NUL byte; 0 if none */
+    const char *why;
+    int max; /* too long: the longest line the parser takes */
+};
+
+static char *ini_read_line(char *str, int num, void *stream)
+{
+    struct ini_reader *r = stream;
+    if (r->bad_line)
+        return NULL;
+    int n = 0, c = EOF;
+    while (n < num - 1 && (c = getc(r->f)) != EOF) {
+        if (c == '\0') {
+            r->bad_line = r->line + 1;
+            r->why = "a NUL byte in the line";
+            return NULL;
+        }
+        str[n++] = (char)c;
+        if (c == '\n')
+            break;
+    }
+    if (n == 0)
+        return NULL;
+    str[n] = '\0';
+    r->line++;
+    if (n == num - 1 && str[n - 1] != '\n') {
+        int next = getc(r->f); /* the newline just past the buffer is still the same line */
+        if (next != '\n' && next != EOF) {
+            r->bad_line = r->line;
+            r->why = "line too long";
+            r->max = num - 1;
+            return NULL;
+        }
+    }
+    return str;
+}
+
 struct ini_ctx {
     struct accum_config *c;
     char *err;
     size_t errlen;
     const char *path;
-    int failed;
-    int line;
+    int failed; /* the line of the first value refused, 0 if none */
+    const struct ini_reader *rd;
 };
 
 static int cfg_ini_handler(void *user, const char *section, const char *name, const char *value
@@ -816,7 +860,7 @@ static int cfg_ini_handler(void *user, const char *section, const char *name, co
 {
     struct ini_ctx *x = user;
 #if INI_HANDLER_LINENO
-    x->line = lineno;
+    (void)lineno;
 #endif
     if (x->failed)
         return 0;
@@ -827,8 +871,8 @@ static int cfg_ini_handler(void *user, const char *section, const char *name, co
         snprintf(full, sizeof full, "%s", name);
     char msg[400];
     if (param_set(x->c, full, value, msg, sizeof msg) != 0) {
-        snprintf(x->err, x->errlen, "%s: %s", x->path, msg);
-        x->failed = 1;
+        snprintf(x->err, x->errlen, "%s:%d: %s", x->path, x->rd->line, msg);
+        x->failed = x->rd->line;
         return 0;
     }
     return 1;
@@ -841,20 +885,36 @@ int config_load_ini(struct accum_config *c, const char *path, char *err, size_t 
         snprintf(err, errlen, "%s: cannot open config: %s", path, strerror(errno));
         return -1;
     }
-    struct ini_ctx x = {c, err, errlen, path, 0, 0};
-    int rc = ini_parse_file(f, cfg_ini_handler, &x);
+    int rc = config_load_ini_stream(c, f, path, err, errlen);
     fclose(f);
-    if (x.failed) {
-        /* Prefix the line number when the parser reports it. */
-        if (rc > 0) {
-            char tmp[512];
-            snprintf(tmp, sizeof tmp, "%s:%d: %s", path, rc, err + strlen(path) + 2);
-            snprintf(err, errlen, "%s", tmp);
-        }
+    return rc;
+}
+
+int config_load_ini_stream(struct accum_config *c, FILE *f, const char *path, char *err,
+                           size_t errlen)
+{
+    struct ini_reader rd = {f, 0, 0, NULL, 0};
+    struct ini_ctx x = {c, err, errlen, path, 0, &rd};
+    errno = 0;
+    int rc = ini_parse_stream(ini_read_line, &rd, cfg_ini_handler, &x);
+    if (ferror(f)) {
+        /* The parser takes a read error for the end of the file (a directory, an I/O error):
+         * what was read is not the whole configuration. */
+        snprintf(err, errlen, "%s: cannot read config: %s", path, strerror(errno ? errno : EIO));
         return -1;
     }
+    if (x.failed && !(rc > 0 && rc < x.failed)) /* the first error; its message has its line */
+        return -1;
     if (rc > 0) {
         snprintf(err, errlen, "%s:%d: syntax error (expected [section] or name = value)", path, rc);
+        return -1;
+    }
+    if (rd.bad_line) {
+        if (rd.max)
+            snprintf(err, errlen, "%s:%d: %s (at most %d characters a line)", path, rd.bad_line,
+                     rd.why, rd.max);
+        else
+            snprintf(err, errlen, "%s:%d: %s", path, rd.bad_line, rd.why);
         return -1;
     }
     if (rc < 0) {

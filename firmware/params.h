@@ -116,6 +116,10 @@ void param_format(const struct accum_config *c, const struct param_def *p, char 
  * Returns 0, or -1 with "FILE:LINE: message". */
 int config_load_ini(struct accum_config *c, const char *path, char *err, size_t errlen);
 
+/* The same from an open stream (a file, or memory for the fuzzer); path names it in messages. */
+int config_load_ini_stream(struct accum_config *c, FILE *f, const char *path, char *err,
+                           size_t errlen);
+
 /* Applies a named preset (alcoa, alcoa-hard-breakaway). */
 int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen);
 void config_list_presets(FILE *out);

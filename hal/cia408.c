@@ -183,10 +183,12 @@ void co_emcy(struct co_frame *f, uint8_t node, uint16_t code, uint8_t reg)
 
 int co_emcy_of(const struct co_frame *f, uint8_t node, uint16_t *code, uint8_t *reg)
 {
-    if (f->id != (uint32_t)(CO_EMCY + node) || f->len != 8)
+    /* CiA 301 has 8 bytes; a shorter EMCY that still carries its error code is a fault report
+     * all the same, not a frame to drop. */
+    if (f->id != (uint32_t)(CO_EMCY + node) || f->len < 2 || f->len > 8)
         return -1;
     *code = get16(&f->data[0]);
-    *reg = f->data[2];
+    *reg = f->len >= 3 ? f->data[2] : 0;
     return 0;
 }
 
@@ -240,11 +242,12 @@ static const char *const fault_names[] = {"ok",
                                           "valve heartbeat lost",
                                           "EMCY from the valve",
                                           "valve in a fault state",
-                                          "CAN bus error"};
+                                          "CAN bus error",
+                                          "valve left OPERATIONAL (heartbeat state)"};
 
 const char *c408_fault_name(int fault)
 {
-    return fault >= 0 && fault <= C408_BUS ? fault_names[fault] : "?";
+    return fault >= 0 && fault <= C408_NOT_OPERATIONAL ? fault_names[fault] : "?";
 }
 
 struct c408_master_cfg c408_master_defaults(uint8_t node)
@@ -305,6 +308,12 @@ int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame 
         if (co_heartbeat_of(f, node, &hb) == 0) {
             m->hb_rx_ns = now;
             m->hb_seen = true;
+            m->hb_state = hb;
+            /* Running, the valve beats OPERATIONAL; anything else (a boot-up: it reset;
+             * pre-operational, stopped, or no NMT state at all) means it no longer takes the
+             * set-points. */
+            if (m->phase == C408_RUN && hb != HB_OPERATIONAL)
+                go_fault(m, C408_NOT_OPERATIONAL);
         } else if (co_emcy_of(f, node, &code, &reg) == 0) {
             m->emcy_count++;
             if (code != 0x0000) {
@@ -453,7 +462,11 @@ static void valve_fault(struct c408_valve *v, uint16_t code, struct co_frame *tx
 
 double c408_valve_target(const struct c408_valve *v)
 {
-    return v->state == D408_ACTIVE ? d408_raw_to_spool(v->setpoint_raw) : 0.0;
+    if (v->state != D408_ACTIVE)
+        return 0.0;
+    /* An amplifier limits its set-point to the stroke: 16384 is 100 %, the int16 reaches 200 %. */
+    double s = d408_raw_to_spool(v->setpoint_raw);
+    return s > 1.0 ? 1.0 : (s < -1.0 ? -1.0 : s);
 }
 
 int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struct co_frame *rx,

@@ -91,7 +91,8 @@ enum c408_fault {
     C408_HEARTBEAT_LOST,
     C408_EMCY,
     C408_DEVICE_FAULT,
-    C408_BUS
+    C408_BUS,
+    C408_NOT_OPERATIONAL /* the valve's heartbeat, running, says other than OPERATIONAL */
 };
 
 struct c408_master_cfg {
@@ -118,6 +119,7 @@ struct c408_master {
     uint64_t hb_rx_ns;   /* last valve heartbeat */
     uint64_t hb_tx_ns;   /* last own heartbeat */
     bool hb_seen;
+    uint8_t hb_state;     /* HB_*: the state byte of the last valve heartbeat */
     uint16_t status_word; /* last from TPDO1 */
     int valve_state;      /* enum d408_state */
     int16_t actual_raw;

@@ -76,6 +76,42 @@ void hal_can_close(struct hal_can *c)
     c->fd = -1;
 }
 
+int hal_can_take(struct hal_can *c, const struct can_frame *f, struct co_frame *out)
+{
+    if (f->can_id & CAN_ERR_FLAG) {
+        if (f->can_id & CAN_ERR_BUSOFF) {
+            c->bus_off++;
+            c->bus_fault = true;
+        }
+        if ((f->can_id & CAN_ERR_CRTL) &&
+            (f->data[1] & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE))) {
+            c->error_passive++;
+            c->bus_fault = true;
+        }
+        if (f->can_id & CAN_ERR_RESTARTED)
+            c->restarted++;
+        return 0;
+    }
+    if (f->can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG))
+        return 0;
+    out->id = f->can_id & CAN_SFF_MASK;
+    out->len = f->can_dlc > 8 ? 8 : f->can_dlc;
+    memcpy(out->data, f->data, 8);
+    return 1;
+}
+
+int hal_can_step(struct hal_can *c, uint64_t now, double spool, const struct co_frame *rx, int n_rx,
+                 struct co_frame *tx, int max_tx)
+{
+    c->rx_frames += (unsigned long)n_rx;
+    c->m.setpoint = spool;
+    if (c->bus_fault && c->m.phase != C408_FAULT) {
+        c->m.phase = C408_FAULT;
+        c->m.fault = C408_BUS;
+    }
+    return c408_master_step(&c->m, now, rx, n_rx, tx, max_tx);
+}
+
 int hal_can_tick(struct hal_can *c, uint64_t now, double spool)
 {
     struct co_frame rx[32], tx[16];
@@ -91,34 +127,9 @@ int hal_can_tick(struct hal_can *c, uint64_t now, double spool)
         }
         if (r != (ssize_t)sizeof f)
             continue;
-        if (f.can_id & CAN_ERR_FLAG) {
-            if (f.can_id & CAN_ERR_BUSOFF) {
-                c->bus_off++;
-                c->bus_fault = true;
-            }
-            if ((f.can_id & CAN_ERR_CRTL) &&
-                (f.data[1] & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE))) {
-                c->error_passive++;
-                c->bus_fault = true;
-            }
-            if (f.can_id & CAN_ERR_RESTARTED)
-                c->restarted++;
-            continue;
-        }
-        if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG))
-            continue;
-        rx[n_rx].id = f.can_id & CAN_SFF_MASK;
-        rx[n_rx].len = f.can_dlc > 8 ? 8 : f.can_dlc;
-        memcpy(rx[n_rx].data, f.data, 8);
-        n_rx++;
+        n_rx += hal_can_take(c, &f, &rx[n_rx]);
     }
-    c->rx_frames += (unsigned long)n_rx;
-    c->m.setpoint = spool;
-    if (c->bus_fault && c->m.phase != C408_FAULT) {
-        c->m.phase = C408_FAULT;
-        c->m.fault = C408_BUS;
-    }
-    int n_tx = c408_master_step(&c->m, now, rx, n_rx, tx, 16);
+    int n_tx = hal_can_step(c, now, spool, rx, n_rx, tx, 16);
     for (int i = 0; i < n_tx; i++) {
         struct can_frame f;
         memset(&f, 0, sizeof f);

@@ -32,6 +32,17 @@ void hal_can_close(struct hal_can *c);
  * socketpair standing in for the bus, where the kernel has no CAN); the HAL owns fd then. */
 void hal_can_attach(struct hal_can *c, int fd, const char *name, const struct c408_master_cfg *cfg);
 
+/* A frame as read from the socket: an error frame is counted (bus-off and error-passive set
+ * bus_fault) and gives 0; an extended or remote frame is dropped (0); a data frame is copied to
+ * out with its length clamped to 8 (1). Exposed for the fuzzer. */
+struct can_frame;
+int hal_can_take(struct hal_can *c, const struct can_frame *f, struct co_frame *out);
+
+/* The master's part of a tick on frames already taken: a bus fault faults it, then its step.
+ * Returns the number of frames to send. */
+int hal_can_step(struct hal_can *c, uint64_t now_ns, double spool, const struct co_frame *rx,
+                 int n_rx, struct co_frame *tx, int max_tx);
+
 /* One tick of the master at time now_ns (the runner's clock) with set-point spool. */
 int hal_can_tick(struct hal_can *c, uint64_t now_ns, double spool);
 

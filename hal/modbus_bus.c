@@ -131,6 +131,36 @@ static bool count_error(struct mb_bus *b, struct mb_signal *s, int e)
     return true; /* a reset connection, a broken pipe, a bad frame */
 }
 
+int mb_signal_decode(struct mb_signal *s, const uint16_t *words, uint16_t status_reg,
+                     uint16_t heartbeat_reg, uint64_t now_ns, double *value)
+{
+    double raw;
+    int status = HAL_OK;
+    *value = NAN;
+    if (regmap_decode_raw(&s->map, words, &raw) != 0 || (status_reg & s->map.status_bad)) {
+        status = HAL_BAD;
+        tick_stat(&s->st.bad_values);
+    } else {
+        *value = regmap_to_si(&s->map, raw);
+        if (!isfinite(*value)) { /* a float too large for its scale */
+            *value = NAN;
+            status = HAL_BAD;
+            tick_stat(&s->st.bad_values);
+        }
+    }
+    if (s->map.heartbeat_address >= 0) {
+        if (!s->hb_seen || heartbeat_reg != s->hb_last) {
+            s->hb_last = heartbeat_reg;
+            s->hb_changed_ns = now_ns;
+            s->hb_seen = true;
+        } else if ((double)(now_ns - s->hb_changed_ns) * 1e-9 > s->heartbeat_timeout_s) {
+            status = HAL_FAULT; /* the device answers but its firmware has stopped */
+            tick_stat(&s->st.heartbeat_faults);
+        }
+    }
+    return status;
+}
+
 static int read_regs(modbus_t *ctx, int kind, int addr, int n, uint16_t *dst)
 {
     return kind == REG_INPUT ? modbus_read_input_registers(ctx, addr, n, dst)
@@ -156,25 +186,8 @@ static void poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
         goto fail;
     tick_stat(&s->st.ok);
     tick_stat(&b->st.ok);
-    double raw;
-    int status = HAL_OK;
-    double v = NAN;
-    if (regmap_decode_raw(&s->map, w, &raw) != 0 || (stat & s->map.status_bad)) {
-        status = HAL_BAD;
-        tick_stat(&s->st.bad_values);
-    } else {
-        v = regmap_to_si(&s->map, raw);
-    }
-    if (s->map.heartbeat_address >= 0) {
-        if (!s->hb_seen || hb != s->hb_last) {
-            s->hb_last = hb;
-            s->hb_changed_ns = now;
-            s->hb_seen = true;
-        } else if ((double)(now - s->hb_changed_ns) * 1e-9 > s->heartbeat_timeout_s) {
-            status = HAL_FAULT; /* the device answers but its firmware has stopped */
-            tick_stat(&s->st.heartbeat_faults);
-        }
-    }
+    double v;
+    int status = mb_signal_decode(s, w, stat, hb, now, &v);
     /* The measurement time: the middle of the exchange. */
     publish(s, v, t0 + (mb_now_ns() - t0) / 2, status);
     return;

@@ -85,6 +85,13 @@ int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen);
 void mb_bus_stop(struct mb_bus *b);
 
 /* Loop side: the latest value, lock-free; HAL_NO_DATA before the first. */
+/* The I/O thread's decoding of one poll's registers (exposed for the fuzzer and tests): the
+ * value's words, the status register (0 if unmapped) and the heartbeat register at now_ns.
+ * Returns the status (HAL_OK; HAL_BAD for a non-number, a bad status bit or a value that is not
+ * finite after scaling; HAL_FAULT for a heartbeat stuck longer than its timeout), *value in SI
+ * (NaN unless HAL_OK or HAL_FAULT with a good value). Counts bad values and heartbeat faults. */
+int mb_signal_decode(struct mb_signal *s, const uint16_t *words, uint16_t status_reg,
+                     uint16_t heartbeat_reg, uint64_t now_ns, double *value);
 void mb_signal_read(const struct mb_signal *s, struct hal_sample *out);
 
 /* The monotonic clock the timestamps are on. */

@@ -247,8 +247,10 @@ static void deriv(const struct ctx *c, int mode, const double *y, double *dy)
 
 /* deriv() reads only the first c->ny entries, all written just before; GCC cannot see that
  * through the runtime length and warns about the unused tail of the arrays. */
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 static void rk4(const struct ctx *c, int mode, const double *y0, double h, double *y1)
 {
     double k1[NY_MAX], k2[NY_MAX], k3[NY_MAX], k4[NY_MAX], yt[NY_MAX];
@@ -271,7 +273,9 @@ static void rk4(const struct ctx *c, int mode, const double *y0, double h, doubl
     if (mode == 0)
         y1[IV] = 0.0;
 }
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
+#endif
 
 /* Breakaway margin while stuck: > 0 once the applied force exceeds the static friction in the
  * direction it pushes (LuGre: any force away from a stop). *dir receives that direction. At an

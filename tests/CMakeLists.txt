@@ -42,6 +42,9 @@ target_link_options(test_alloc PRIVATE
 
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
+# Bad inputs (config files, CLI values, output files, logs, socket commands), the README's table.
+add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/bad_inputs)
 add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
@@ -49,7 +52,7 @@ add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh
 
 # The CAN backend on a real kernel CAN stack: Debian's kernel under qemu with vcan (this
 # machine's kernel has no CAN). Normal build only: the sanitizer runtimes are not in the VM.
-if(NOT ACCUM_SANITIZE)
+if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
   add_test(NAME qemu_can COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/qemu_can.sh
            $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can $<TARGET_FILE:accumctl>)
   set_tests_properties(qemu_can PROPERTIES TIMEOUT 600)

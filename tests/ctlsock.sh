@@ -46,7 +46,8 @@ check 1 "plant.leakage is restart-only" -- set plant.leakage 0.01
 check 1 "pid.kp: -1 1/psi is out of range" -- set pid.kp -1
 check 1 "unknown parameter" -- get no.such
 check 1 "must be run or standby" -- mode sideways
-check 2 "set takes 2 arguments, got 1" -- set pid.kp
+check 2 "set takes 2 arguments, NAME VALUE" -- set pid.kp
+check 0 "ok pid.kp = 0.0031 1/psi" -- set pid.kp 0.0031 1/psi
 check 0 "ok mode standby requested" -- mode standby
 sleep 0.2
 check 0 "state STANDBY" -- status

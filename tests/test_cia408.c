@@ -183,11 +183,32 @@ static void test_setpoint_reaches_spool(void **st)
     assert_true(fabs(B.v.actual + 0.25) < 0.01);
 }
 
+/* The amplifier limits a set-point to the stroke: an RPDO of 32767 (200 % in the profile's
+ * 16384 = 100 %) moves the spool to 100 %, no further (found by fuzz_can). */
+static void test_setpoint_beyond_stroke(void **st);
+
 static void run_to(struct bus *b, int phase)
 {
     bus_init(b);
     for (int k = 0; k < 300 && b->m.phase != phase && b->m.phase != C408_FAULT; k++)
         bus_tick(b, true);
+}
+
+static void test_setpoint_beyond_stroke(void **st)
+{
+    (void)st;
+    run_to(&B, C408_RUN);
+    assert_int_equal(B.v.state, D408_ACTIVE);
+    struct co_frame f, out[16];
+    co_rpdo1(&f, 5, CW_D | CW_H | CW_M, 32767);
+    c408_valve_step(&B.v, B.t, 0.001, &f, 1, out, 16);
+    assert_true(c408_valve_target(&B.v) == 1.0);
+    co_rpdo1(&f, 5, CW_D | CW_H | CW_M, -32768);
+    c408_valve_step(&B.v, B.t, 0.001, &f, 1, out, 16);
+    assert_true(c408_valve_target(&B.v) == -1.0);
+    co_rpdo1(&f, 5, CW_D | CW_H | CW_M, 8192);
+    c408_valve_step(&B.v, B.t, 0.001, &f, 1, out, 16);
+    assert_true(c408_valve_target(&B.v) == 0.5);
 }
 
 static void test_valve_heartbeat_lost(void **st)
@@ -302,18 +323,93 @@ static void test_can_open_refuses_clearly(void **st)
     assert_true(strstr(err, "no CAN support") != NULL || strstr(err, "no interface accumtest0"));
 }
 
+/* One tick of the master alone, given one received frame. */
+static void master_rx(struct bus *b, const struct co_frame *f)
+{
+    struct co_frame out[16];
+    b->t += 1000000ULL;
+    c408_master_step(&b->m, b->t, f, f ? 1 : 0, out, 16);
+}
+
+static struct co_frame raw_frame(uint32_t id, uint8_t len, const uint8_t *data)
+{
+    struct co_frame f = {.id = id, .len = len};
+    memcpy(f.data, data, len);
+    return f;
+}
+
+/* Malformed and unexpected frames from the valve, running: a TPDO with a short DLC or for
+ * another node is not taken; an EMCY without its 8 bytes but with its code is a fault all the
+ * same; a heartbeat whose state is not OPERATIONAL (boot-up, pre-operational, an unknown
+ * byte) is a fault. During the bring-up, an SDO answer for another object does not advance
+ * it (the request times out, is resent, and ends in an SDO timeout); one with a short DLC is
+ * not taken either. */
+static void test_malformed_frames(void **st)
+{
+    (void)st;
+    static const uint8_t fault_sw[8] = {0x03, 0x00, 0x00, 0x40}; /* FAULT_HOLD, spool 1.0 */
+    run_to(&B, C408_RUN);
+    assert_int_equal(B.m.phase, C408_RUN);
+    int16_t act = B.m.actual_raw;
+    unsigned long rx = B.m.frames_rx;
+    struct co_frame f = raw_frame(0x185, 2, fault_sw); /* TPDO1, DLC 2 of 4 */
+    master_rx(&B, &f);
+    f = raw_frame(0x186, 4, fault_sw); /* TPDO1 of node 6 */
+    master_rx(&B, &f);
+    assert_int_equal(B.m.frames_rx, rx + 2);
+    assert_int_equal(B.m.phase, C408_RUN);
+    assert_int_equal(B.m.valve_state, D408_ACTIVE);
+    assert_int_equal(B.m.actual_raw, act);
+    f = raw_frame(0x085, 0, fault_sw); /* EMCY, DLC 0: no code to report */
+    master_rx(&B, &f);
+    assert_int_equal(B.m.phase, C408_RUN);
+    static const uint8_t emcy[2] = {0x10, 0x42}; /* 0x4210 device temperature, DLC 2 */
+    f = raw_frame(0x085, 2, emcy);
+    master_rx(&B, &f);
+    assert_int_equal(B.m.fault, C408_EMCY);
+    assert_int_equal(B.m.emcy_code, 0x4210);
+
+    static const uint8_t states[3] = {HB_BOOT, HB_PREOP, 0x42};
+    for (int k = 0; k < 3; k++) {
+        run_to(&B, C408_RUN);
+        assert_int_equal(B.m.phase, C408_RUN);
+        f = raw_frame(0x705, 1, &states[k]);
+        master_rx(&B, &f);
+        assert_int_equal(B.m.fault, C408_NOT_OPERATIONAL);
+        assert_int_equal(B.m.hb_state, states[k]);
+        assert_string_equal(c408_fault_name(B.m.fault), "valve left OPERATIONAL (heartbeat state)");
+    }
+
+    /* The bring-up: the first request is the download of 0x6042 sub 0. */
+    bus_init(&B);
+    master_rx(&B, NULL);
+    assert_int_equal(B.m.phase, C408_SDO);
+    assert_int_equal(B.m.step, 1);
+    static const uint8_t wrong[8] = {0x60, 0x43, 0x60, 0x00}; /* confirms 0x6043 instead */
+    static const uint8_t right[8] = {0x60, 0x42, 0x60, 0x00};
+    for (int k = 0; k < 1000 && B.m.phase != C408_FAULT; k++) {
+        f = k % 2 ? raw_frame(0x585, 8, wrong) : raw_frame(0x585, 4, right);
+        master_rx(&B, &f);
+        assert_true(B.m.step <= 1); /* never past the first object */
+    }
+    assert_int_equal(B.m.fault, C408_SDO_TIMEOUT);
+    assert_int_equal(B.m.retries, 3);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_frames),
         cmocka_unit_test(test_bring_up_frame_by_frame),
         cmocka_unit_test(test_setpoint_reaches_spool),
+        cmocka_unit_test(test_setpoint_beyond_stroke),
         cmocka_unit_test(test_valve_heartbeat_lost),
         cmocka_unit_test(test_emcy),
         cmocka_unit_test(test_sdo_retry_then_timeout),
         cmocka_unit_test(test_sdo_abort_named),
         cmocka_unit_test(test_master_heartbeat_lost),
         cmocka_unit_test(test_can_open_refuses_clearly),
+        cmocka_unit_test(test_malformed_frames),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

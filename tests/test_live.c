@@ -228,9 +228,56 @@ static void test_refusals_change_nothing(void **st)
     stop();
 }
 
+/* The command line's parts: a value may hold a space before its unit (it used to be cut at the
+ * space, so "5.4 MPa" became 5.4 in the display unit); extra words, overlong words and a bad
+ * log count are refused by name. */
+static void test_command_parsing(void **st)
+{
+    (void)st;
+    start();
+    for (int i = 0; i < 100; i++)
+        tick();
+    char reply[4096];
+    ctlsock_command(&cs, "set pid.kp 0.0031 1/psi", reply, sizeof reply);
+    assert_non_null(strstr(reply, "ok "));
+    assert_true(fabs(cs.coef_staged.pressure.kp - 0.0031 / PSI) < 1e-15);
+    tick();
+    ctlsock_command(&cs, "  set   tension.ki   1.6  ", reply, sizeof reply);
+    assert_non_null(strstr(reply, "ok "));
+    tick();
+    ctlsock_command(&cs, "get pid.kp extra", reply, sizeof reply);
+    assert_string_equal(reply, "error: get: unexpected 'extra' (get takes 1 argument)\n");
+    ctlsock_command(&cs, "status now", reply, sizeof reply);
+    assert_string_equal(reply, "error: status: unexpected 'now' (status takes 0 arguments)\n");
+    ctlsock_command(&cs, "log 0", reply, sizeof reply);
+    assert_string_equal(reply, "error: log 0: N must be a whole number 1 .. 64\n");
+    ctlsock_command(&cs, "log 99999999999999999999", reply, sizeof reply);
+    assert_non_null(strstr(reply, "N must be a whole number 1 .. 64"));
+    ctlsock_command(&cs, "log ten", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: log ten: N must be"));
+    char line[400];
+    memset(line, 'x', 40);
+    line[40] = '\0';
+    ctlsock_command(&cs, line, reply, sizeof reply);
+    assert_non_null(strstr(reply, "is longer than 31 characters"));
+    snprintf(line, sizeof line, "get ");
+    memset(line + 4, 'a', 200);
+    line[204] = '\0';
+    ctlsock_command(&cs, line, reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: get: argument 'aaa"));
+    assert_non_null(strstr(reply, "is longer than 127 characters"));
+    ctlsock_command(&cs, "set pid.kp", reply, sizeof reply);
+    assert_string_equal(reply, "error: usage: set NAME VALUE\n");
+    ctlsock_command(&cs, "\t \r", reply, sizeof reply);
+    assert_string_equal(reply, "error: empty command\n");
+    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.0031 / PSI) < 1e-15);
+    stop();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_command_parsing),
         cmocka_unit_test(test_pressure_gain_bumpless),
         cmocka_unit_test(test_tension_gain_bumpless),
         cmocka_unit_test(test_set_while_running),

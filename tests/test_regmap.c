@@ -10,6 +10,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "hal.h"
+#include "modbus_bus.h"
 #include "regmap.h"
 
 static struct regmap map(int dtype, int order)
@@ -105,6 +107,45 @@ static void test_nan_is_bad(void **st)
     assert_int_equal(regmap_decode_raw(&m, inf_w, &raw), -1);
 }
 
+/* A number that is finite as read but not after scaling (a float32 near its maximum times a
+ * large scale) is a bad value, not an infinity handed to the loop; a heartbeat register that
+ * stops changing faults the signal after its timeout (mb_signal_decode, the I/O thread's). */
+static void test_decode_signal(void **st)
+{
+    (void)st;
+    struct regmap m = map(DT_FLOAT32, ORD_ABCD);
+    m.scale = 1e300;
+    m.unit_si = 1e9;
+    static struct mb_signal s;
+    mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
+    uint16_t big[2] = {0x7F7F, 0xFFFF}; /* 3.4e38 */
+    double v;
+    assert_int_equal(mb_signal_decode(&s, big, 0, 0, 0, &v), HAL_BAD);
+    assert_true(isnan(v));
+    assert_int_equal(atomic_load(&s.st.bad_values), 1);
+    uint16_t one[2] = {0x3F80, 0x0000}; /* 1.0 */
+    m.scale = 1e9;
+    mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 0, 0, &v), HAL_OK);
+    assert_true(v == 1e18);
+    /* the status register's bad bits */
+    m.status_address = 10;
+    m.status_bad = 0x3;
+    mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
+    assert_int_equal(mb_signal_decode(&s, one, 0x4, 0, 0, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0x2, 0, 0, &v), HAL_BAD);
+    /* the heartbeat: changing is alive; the same value for more than 0.5 s is a fault */
+    m.heartbeat_address = 11;
+    mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
+    uint64_t ms = 1000000;
+    assert_int_equal(mb_signal_decode(&s, one, 0, 7, 0, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 100 * ms, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 600 * ms, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 601 * ms, &v), HAL_FAULT);
+    assert_int_equal(atomic_load(&s.st.heartbeat_faults), 1);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 9, 700 * ms, &v), HAL_OK);
+}
+
 static void test_scale_offset_unit(void **st)
 {
     (void)st;
@@ -145,7 +186,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_known_patterns), cmocka_unit_test(test_round_trip_all),
         cmocka_unit_test(test_nan_is_bad),     cmocka_unit_test(test_scale_offset_unit),
-        cmocka_unit_test(test_bad_maps),
+        cmocka_unit_test(test_bad_maps),       cmocka_unit_test(test_decode_signal),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

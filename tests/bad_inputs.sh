@@ -1,0 +1,286 @@
+#!/usr/bin/env bash
+# Bad inputs, tried: configuration files (missing, a directory, unreadable, a FIFO, a device,
+# truncated, over-long lines, NUL bytes, garbage), command-line values of each kind, output
+# files that cannot be written, identify's logs, and the command socket (malformed lines,
+# clients that send nothing or hang up early). Each answers with its exit status and a message
+# naming the value and the limit; nothing hangs (every call under timeout), and the server
+# answers the next client. The README's bad-input table lists these cases by name.
+# usage: bad_inputs.sh ACCUMCTL WORK_DIR
+set -u
+a=$1
+w=$2
+rm -rf "$w"
+mkdir -p "$w"
+cd "$w" || exit 1
+pass=0
+fails=0
+ok() { pass=$((pass + 1)); }
+bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+# expect NAME STATUS "FRAGMENT"... -- ARGS...: accumctl ARGS exits STATUS, printing each fragment.
+expect() {
+    local name=$1 want=$2
+    shift 2
+    local frags=()
+    while [ "$1" != "--" ]; do frags+=("$1"); shift; done
+    shift
+    local out rc
+    out=$(timeout 60 "$a" "$@" 2>&1 </dev/null)
+    rc=$?
+    local good=1
+    [ "$rc" -eq "$want" ] || good=0
+    for f in "${frags[@]}"; do grep -qF -- "$f" <<<"$out" || good=0; done
+    if [ $good -eq 1 ]; then ok; else
+        bad "$name: accumctl $* -> status $rc (want $want), output:"
+        echo "$out" | head -20 | sed 's/^/    /'
+    fi
+}
+# value NAME PARAM WANT -- ARGS...: accumctl params ARGS shows PARAM = WANT (nothing lost).
+value() {
+    local name=$1 param=$2 want=$3
+    shift 4
+    local got
+    got=$(timeout 60 "$a" params "$@" 2>/dev/null | awk -v p="$param" '$1 == p { print $2 " " $3 }')
+    [ "$got" = "$want" ] && ok || bad "$name: $param is '$got', want '$want'"
+}
+
+## configuration files
+expect cfg_missing 2 "/nonexistent/accum.ini: cannot open config: No such file or directory" -- \
+    params --config /nonexistent/accum.ini
+mkdir -p cfgdir.ini
+expect cfg_directory 2 "cfgdir.ini: cannot read config: Is a directory" -- params --config cfgdir.ini
+printf 'pid.kp = 0.003\n' >unreadable.ini
+chmod 000 unreadable.ini
+if [ "$(id -u)" -ne 0 ]; then
+    expect cfg_unreadable 2 "unreadable.ini: cannot open config: Permission denied" -- \
+        params --config "$w/unreadable.ini"
+elif command -v setpriv >/dev/null && setpriv --reuid=65534 --regid=65534 --clear-groups "$a" \
+    --help >/dev/null 2>&1; then
+    # root reads a mode-000 file: try it as nobody.
+    out=$(timeout 60 setpriv --reuid=65534 --regid=65534 --clear-groups "$a" params \
+        --config "$w/unreadable.ini" 2>&1)
+    rc=$?
+    [ $rc -eq 2 ] && grep -qF "unreadable.ini: cannot open config: Permission denied" <<<"$out" &&
+        ok || bad "cfg_unreadable: as nobody: status $rc: $out"
+else
+    echo "bad_inputs: SKIP cfg_unreadable: root, and no setpriv to drop to nobody"
+fi
+rm -f cfg.fifo
+mkfifo cfg.fifo
+expect cfg_fifo 2 "cfg.fifo: cannot read config: not a regular file (a FIFO)" -- \
+    params --config cfg.fifo
+expect cfg_device 2 "/dev/zero: cannot read config: not a regular file (a character device)" -- \
+    params --config /dev/zero
+printf 'pid.kp' >cut_key.ini
+expect cfg_cut_in_key 2 "cut_key.ini:1: syntax error (expected [section] or name = value)" -- \
+    params --config cut_key.ini
+printf '[pid\nkp = 0.003\n' >cut_section.ini
+expect cfg_section_no_bracket 2 "cut_section.ini:1: syntax error" -- params --config cut_section.ini
+printf 'pid.kp\npid.kp = -1\n' >two_errors.ini
+expect cfg_first_error_line 2 "two_errors.ini:1: syntax error" -- params --config two_errors.ini
+printf 'pid.kp =\n' >empty_value.ini
+expect cfg_empty_value 2 "empty_value.ini:1: pid.kp: empty value" -- params --config empty_value.ini
+printf 'sim.fault =\n' >empty_enum.ini
+expect cfg_empty_enum 2 "empty_enum.ini:1: sim.fault: '' is not one of: none," -- \
+    params --config empty_enum.ini
+printf 'pid.kp = 0.00' >cut_value.ini # cut mid-number: a valid number, taken as written
+value cfg_cut_in_value pid.kp "0 1/psi" -- --config cut_value.ini
+# A comment longer than the parser's line: its tail must not be read as a setting.
+printf '# %s pid.kp = 0.009\n' "$(printf 'x%.0s' $(seq 197))" >long_comment.ini
+expect cfg_long_comment 2 "long_comment.ini:1: line too long (at most 199 characters a line)" -- \
+    params --config long_comment.ini
+printf 'p_ref = 780%188s\n' '' >line199.ini
+value cfg_line_199 p_ref "780 psi" -- --config line199.ini
+printf 'modbus.pressure.host = %s\n' "$(printf 'a%.0s' $(seq 100))" >long_string.ini
+expect cfg_long_string 2 "modbus.pressure.host: 'aaaa" "is 100 characters, at most 63" -- \
+    params --config long_string.ini
+printf '\0pid.kp = 0.005\n' >nul_start.ini
+expect cfg_nul_byte 2 "nul_start.ini:1: a NUL byte in the line" -- params --config nul_start.ini
+printf 'pid.kp = 0.005\0 junk\n' >nul_mid.ini
+expect cfg_nul_mid_line 2 "nul_mid.ini:1: a NUL byte in the line" -- params --config nul_mid.ini
+printf '\xde\xad\xbe\xef\x01\x02\xff = \xfe\n' >garbage.ini
+expect cfg_garbage 2 "garbage.ini:1:" "unknown parameter" -- params --config garbage.ini
+printf 'pid.kp = 0.004\r\n[tension]\r\nki = 3\r\n' >crlf.ini
+value cfg_crlf pid.kp "0.004 1/psi" -- --config crlf.ini
+value cfg_crlf_section tension.ki "3 psi/(lbf*s)" -- --config crlf.ini
+printf 'pid.kp = 0.004\npid.kp = 0.005\n' >dup.ini
+value cfg_duplicate_key pid.kp "0.005 1/psi" -- --config dup.ini
+printf '[nosuch]\nkp = 1\n' >unknown_section.ini
+expect cfg_unknown_section 2 "unknown_section.ini:2: nosuch.kp: unknown parameter" -- \
+    params --config unknown_section.ini
+printf 'pid.kp = 0.004;comment\n' >inline_comment.ini
+expect cfg_comment_no_space 2 "pid.kp: unit ';comment' is not a" "(accepted: 1/Pa, 1/bar, 1/psi)" -- \
+    params --config inline_comment.ini
+: >empty.ini
+value cfg_empty_file pid.kp "0.0022 1/psi" -- --config empty.ini
+
+## command-line values
+expect cli_real_huge 2 "p_ref: '1e999' is not a finite number" -- params --set p_ref=1e999
+expect cli_real_nan 2 "p_ref: 'nan' is not a finite number" -- params --set p_ref=nan
+expect cli_real_inf 2 "p_ref: 'inf' is not a finite number" -- params --set p_ref=inf
+expect cli_real_hex 2 "p_ref: '0x10' is not a decimal number" -- params --set p_ref=0x10
+expect cli_real_empty 2 "p_ref: empty value" -- params --set p_ref=
+expect cli_real_negative 2 "p_ref: -780 psi is out of range: must be >= 200 psi" -- \
+    params --set p_ref=-780
+expect cli_real_bad_unit 2 "p_ref: unit 'psix' is not a pressure unit" "psi)" -- \
+    params --set p_ref=780psix
+expect cli_real_tiny 2 "p_ref: '1e-400' is not a finite number" -- params --set p_ref=1e-400
+expect cli_int_hex 2 "sim.csv_decimation: '0x10' is not a whole number" -- \
+    params --set sim.csv_decimation=0x10
+expect cli_int_exponent 2 "sim.csv_decimation: '1e3' is not a whole number" -- \
+    params --set sim.csv_decimation=1e3
+expect cli_int_overflow 2 "sim.csv_decimation: '99999999999999999999' is not a whole number" -- \
+    params --set sim.csv_decimation=99999999999999999999
+expect cli_int_negative 2 "sim.csv_decimation: -1 is out of range: must be >= 1 (range 1 .. " -- \
+    params --set sim.csv_decimation=-1
+expect cli_bool_bad 2 "hmi.write: 'maybe' is not a boolean (use on/off, true/false, 1/0)" -- \
+    params --set hmi.write=maybe
+expect cli_no_name 2 "'=5': expected name=value" -- params --set =5
+expect cli_missing_config_arg 2 "--config needs a value" -- params --config
+expect cli_missing_preset_arg 2 "--preset needs a value" -- sim --preset
+expect cli_missing_csv_arg 2 "--csv needs a value" -- sim --csv
+expect cli_missing_socket_arg 2 "--socket needs a value" -- status --socket
+expect cli_unknown_option_params 2 "unknown option '--frobnicate' (see accumctl params --help)" -- \
+    params --frobnicate
+expect cli_unknown_option_identify 2 "unknown option '--frobnicate' (see accumctl identify --help)" \
+    -- identify --frobnicate x.csv
+expect cli_seconds_nan 2 "--seconds nan: must be a number in 0 .. 86400" -- \
+    run --can vcan0 --seconds nan
+expect cli_seconds_huge 2 "--seconds 1e999: must be a number in 0 .. 86400" -- \
+    run --can vcan0 --seconds 1e999
+expect cli_seconds_hex 2 "--seconds 0x10: must be a number in 0 .. 86400" -- \
+    run --can vcan0 --seconds 0x10
+expect cli_seconds_empty 2 "--seconds : must be a number in 0 .. 86400" -- \
+    run --can vcan0 --seconds ""
+expect cli_seconds_garbage 2 "--seconds 5s: must be a number in 0 .. 86400" -- \
+    run --can vcan0 --seconds 5s
+expect cli_modbus_seconds_hex 2 "--seconds 0x10: must be a number in 0 .. 3600" -- \
+    modbus-read --seconds 0x10
+expect cli_node_hex 2 "--node 0x5: a CANopen node id is 1 .. 127" -- run --can vcan0 --node 0x5
+expect cli_node_empty 2 "--node : a CANopen node id is 1 .. 127" -- run --can vcan0 --node ""
+expect cli_loop_bad 2 "--loop both3: not one of pressure, both" -- tune --loop both3
+expect cli_col_unknown 2 "--col foo=bar: unknown key (time, position, velocity" -- \
+    identify --col foo=bar x.csv
+expect cli_col_no_eq 2 "--col time: expected KEY=COLUMN" -- identify --col time x.csv
+expect cli_socket_log_n 2 "log takes 1 argument, got 2" -- log 1 2 --socket "$w/none.sock"
+
+## output files
+H=(sim --scenario hold --set sim.hold_time=1 --quiet)
+expect out_csv_no_dir 1 "/nonexistent/dir/x.csv: cannot write CSV: No such file or directory" -- \
+    "${H[@]}" --csv /nonexistent/dir/x.csv
+expect out_csv_is_dir 1 "cfgdir.ini: cannot write CSV: Is a directory" -- "${H[@]}" --csv cfgdir.ini
+expect out_json_no_dir 1 "--summary-json /nonexistent/dir/x.json: cannot write: No such file" -- \
+    "${H[@]}" --summary-json /nonexistent/dir/x.json
+expect out_json_is_dir 1 "--summary-json cfgdir.ini: cannot write: Is a directory" -- \
+    "${H[@]}" --summary-json cfgdir.ini
+expect out_plot_is_dir 1 "--plot cfgdir.ini: cannot write: Is a directory" -- \
+    "${H[@]}" --plot cfgdir.ini
+expect out_plot_quote 2 "it's.png: a path with a ' cannot be plotted" -- "${H[@]}" --plot "it's.png"
+[ ! -e "it's.png.csv" ] && ok || bad "out_plot_quote: a CSV was written for the refused plot"
+expect out_events_is_dir 1 "event log cfgdir.ini: Is a directory" -- "${H[@]}" --events cfgdir.ini
+expect out_run_csv_no_dir 1 "--csv /nonexistent/dir/run.csv: cannot write: No such file" -- \
+    run --can vcan0 --set modbus.pressure.enabled=on --set modbus.load_cell.enabled=on \
+    --csv /nonexistent/dir/run.csv
+: >a_file
+expect out_paper_not_dir 1 "a_file/table1.dat: Not a directory" -- paper --out a_file
+expect out_paper_no_dir 1 "/nonexistent/dir/p: cannot create: No such file or directory" -- \
+    paper --out /nonexistent/dir/p
+
+## identify's logs
+expect id_missing 2 "/nonexistent.csv: cannot open log: No such file or directory" -- \
+    identify /nonexistent.csv
+: >empty.csv
+expect id_empty 2 "empty.csv: empty file (expected a header row)" -- identify empty.csv
+expect id_directory 2 "cfgdir.ini: cannot read log: Is a directory" -- identify cfgdir.ini
+"$a" sim --scenario hold --set sim.hold_time=2 --set sim.csv_decimation=1 --csv full.csv --quiet
+head -c 20000 full.csv >cut.csv
+line=$(wc -l <cut.csv)
+expect id_truncated 2 "cut.csv:$((line + 1)): " "fields, the position column is number 18" -- \
+    identify cut.csv
+head -c 400 /dev/urandom | tr -d '\n' >garbage.csv
+expect id_garbage 2 "garbage.csv: no time column 'time_s' in the header" -- identify garbage.csv
+printf 'time_s\n' >header_only.csv
+expect id_header_only 2 "header_only.csv: no position column 'x_meas_in' in the header" -- \
+    identify header_only.csv
+
+## the command socket
+command -v socat >/dev/null || { echo "bad_inputs: FAIL: socat missing (package socat)"; exit 1; }
+sock=$w/b.sock
+rm -f "$sock"
+"$a" sim --realtime --scenario hold --set sim.hold_time=60 --socket "$sock" --events "$w/ev.log" \
+    --quiet >"$w/sim.out" 2>&1 &
+sim=$!
+for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
+[ -S "$sock" ] || { echo "bad_inputs: FAIL: no socket at $sock"; kill $sim; exit 1; }
+sleep 0.3
+# raw NAME "FRAGMENT" TEXT: TEXT sent as it is (with its newline or without); the answer has
+# FRAGMENT.
+raw() {
+    local out
+    out=$(printf '%s' "$3" | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+    grep -qF -- "$2" <<<"$out" && ok || { bad "$1: answer:"; echo "$out" | sed 's/^/    /'; }
+}
+getp() { timeout 10 "$a" get "$1" --socket "$sock" 2>&1 | head -1; }
+alive() { # the server still answers
+    local out
+    out=$(timeout 10 "$a" status --socket "$sock" 2>&1)
+    grep -q "^state RUN" <<<"$out" && ok || { bad "$1: the server no longer answers: $out"; }
+}
+raw sock_empty_line "error: empty command" $'\n'
+raw sock_blank_line "error: empty command" $'   \t \n'
+raw sock_unknown "error: unknown command 'frobnicate' (status, get, set, ack, mode, log)" \
+    $'frobnicate\n'
+raw sock_long_command "error: command 'xxxx" "$(printf 'x%.0s' $(seq 40))"$'\n'
+raw sock_long_name "is longer than 127 characters" "get $(printf 'x%.0s' $(seq 300))"$'\n'
+raw sock_set_no_value "error: usage: set NAME VALUE" $'set pid.kp\n'
+raw sock_set_restart_only "error: plant.leakage is restart-only" $'set plant.leakage 0.01\n'
+raw sock_set_out_of_range "error: pid.kp: 5 1/psi is out of range: must be <= 0.1 1/psi" \
+    $'set pid.kp 5\n'
+raw sock_get_unknown "error: get nosuch: unknown parameter" $'get nosuch\n'
+raw sock_get_no_name "error: get (no name): unknown parameter" $'get\n'
+raw sock_mode_bad "error: mode sideways: must be run or standby" $'mode sideways\n'
+raw sock_mode_none "error: mode (none): must be run or standby" $'mode\n'
+raw sock_log_word "error: log abc: N must be a whole number 1 .. 64" $'log abc\n'
+raw sock_log_zero "error: log 0: N must be a whole number 1 .. 64" $'log 0\n'
+raw sock_log_negative "error: log -3: N must be a whole number 1 .. 64" $'log -3\n'
+raw sock_extra_word "error: get: unexpected 'extra'" $'get pid.kp extra\n'
+# A value longer than the server's word is refused, not cut to 0.
+raw sock_long_value "longer than 127 characters" "set pid.kp 0.$(printf '0%.0s' $(seq 140))3"$'\n'
+raw sock_long_value_kept "pid.kp = 0.0022 1/psi" $'get pid.kp\n'
+# A unit after a space is kept: 5 kN, not 5 lbf.
+raw sock_value_with_space "ok t_ref = 1124.04 lbf" $'set t_ref 5 kN\n'
+# A line longer than the server reads: refused whole, not its first 511 characters run.
+raw sock_line_too_long "error: command longer than 510 characters" \
+    "set pid.kp 0.003$(printf ' %.0s' $(seq 600))junk"$'\n'
+raw sock_line_too_long_kept "pid.kp = 0.0022 1/psi" $'get pid.kp\n'
+# A line without its newline (the client hung up mid-line) is not run.
+raw sock_no_newline "error: incomplete command (no newline): 'set pid.kp 0.00'" 'set pid.kp 0.00'
+raw sock_no_newline_kept "pid.kp = 0.0022 1/psi" $'get pid.kp\n'
+# Clients that connect and send nothing: hang up at once, or stay silent past the server's 1 s.
+timeout 10 socat -u /dev/null "UNIX-CONNECT:$sock" >/dev/null 2>&1
+alive sock_hangup_silent
+out=$( (sleep 2) | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+grep -qF "error: empty command" <<<"$out" && ok || bad "sock_idle_client: answer: $out"
+alive sock_idle_client_next
+# A client that sends a command and hangs up before the answer: the controller must live on.
+# (close() without shutdown(), the line without its newline: the server reads on to the
+# hang-up, and its answer always meets a closed socket. socat shuts its side down first, and
+# the answer can slip in before its close.)
+command -v python3 >/dev/null || { echo "bad_inputs: FAIL: python3 missing"; kill $sim; exit 1; }
+for text in status 'log 64'; do
+    timeout 10 python3 -c 'import socket, sys
+s = socket.socket(socket.AF_UNIX)
+s.connect(sys.argv[1])
+s.sendall(sys.argv[2].encode())
+s.close()' "$sock" "$text"
+done
+sleep 0.3
+if kill -0 $sim 2>/dev/null; then ok; else
+    wait $sim
+    bad "sock_hangup_before_answer: the controller died (status $?): $(cat "$w/sim.out")"
+fi
+alive sock_hangup_before_answer_next
+kill $sim 2>/dev/null
+wait $sim 2>/dev/null
+
+echo "bad_inputs: $pass passed, $fails failed"
+[ $fails -eq 0 ]
