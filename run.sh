@@ -5,19 +5,30 @@
 #                    simulated plant (the full strategy, then the paper's practice), print the
 #                    summaries, write out/roll-change*.{csv,json,png}
 #   ./run.sh test    install what is missing, build (warnings as errors) and run every test, in
-#                    the normal build and in the AddressSanitizer + UBSan build; check formatting
+#                    the normal build and in the AddressSanitizer + UBSan build; the threads'
+#                    exchanges under ThreadSanitizer; each fuzzer for FUZZ_SECONDS (60) with
+#                    clang's libFuzzer; check formatting
 #   ./run.sh paper   the papers' figures recomputed from the presets, with plots (out/paper/)
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
 #   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
 #   ./run.sh bench-rt        the loop's wake-up latency beside cyclictest's (rt-tests)
+#   ./run.sh soak [HOURS]    the simulated soak: HOURS (default 24) of roll changes, drifting speed
+#                    and friction and sensor dropouts at full simulation speed; figures per hour,
+#                    the stability verdict (out/soak.csv)
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
 cd "$(dirname "$0")"
 
 PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox)
-PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus qemu-system-x86 busybox-static)
+PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus qemu-system-x86 busybox-static
+           valgrind clang libclang-rt-14-dev)
+
+# The tests whose threads meet the loop's: the Modbus I/O threads (test_modbus, modbus_devsim),
+# the command socket's server (test_live, ctlsock, fuzz_ctlsock), the HMI server (hmi), the
+# event logger (test_supervisor).
+TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|test_supervisor)$'
 
 install_missing() {
     local missing=()
@@ -99,6 +110,12 @@ bench-rt)
     build build
     tools/bench_rt.sh build/firmware/accumctl "${2:-20}"
     ;;
+soak)
+    install_missing "${PKGS_BUILD[@]}"
+    build build
+    mkdir -p out
+    ./build/tools/accum_soak --hours "${2:-24}" --check --csv out/soak.csv
+    ;;
 test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
@@ -109,9 +126,16 @@ test)
     echo "== AddressSanitizer + UndefinedBehaviorSanitizer build =="
     build build-asan -DACCUM_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
     (cd build-asan && ctest --output-on-failure)
+    echo "== ThreadSanitizer build: the I/O threads, the command socket and the HMI beside the loop =="
+    build build-tsan -DACCUM_TSAN=ON
+    (cd build-tsan && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+        ctest --output-on-failure -R "$TSAN_TESTS")
+    echo "== fuzzers (clang, libFuzzer, ASan + UBSan), ${FUZZ_SECONDS:-60} s each =="
+    CC=clang build build-fuzz -DACCUM_FUZZ=ON -DACCUM_TESTS=OFF
+    fuzz/run.sh build-fuzz "${FUZZ_SECONDS:-60}"
     ;;
 *)
-    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|bench-rt|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|bench-rt|soak|deps|build" >&2
     exit 2
     ;;
 esac
