@@ -302,6 +302,32 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
     }
 }
 
+double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
+{
+    /* Hold without a good pressure, open loop: the spool that passes the leakage at the last
+     * good pressure, and the oil the carriage's motion moves. The line asks the carriage to move
+     * at (v_p - v_e)/N (eq. 4) and each cylinder at half that (the 2:1 reeving): with only the
+     * leakage fed, a rising carriage would stop and slacken the strip, and a descending one
+     * could not push its oil out, so the pressure and the tension would climb to the supply's. The
+     * drives' references give the motion (free of the encoders' noise); the measured speeds if
+     * the references are missing; at rest, none. */
+    const struct ctl_model *m = &s->model;
+    double p = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
+    if (!isfinite(p))
+        return s->cfg.failsafe_spool;
+    double v_c = 0.0;
+    if (in->v_ref_ok && isfinite(in->v_p_ref_mps) && isfinite(in->v_e_ref_mps))
+        v_c = (in->v_p_ref_mps - in->v_e_ref_mps) / m->n_spans;
+    else if (isfinite(in->v_p_mps) && isfinite(in->v_e_mps))
+        v_c = (in->v_p_mps - in->v_e_mps) / m->n_spans;
+    double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c; /* into each cylinder */
+    double dp = q >= 0.0 ? m->p_s_pa - p : p - m->p_r_pa;
+    if (!(dp > 0.0))
+        return s->cfg.failsafe_spool;
+    double u = q / (m->k_q * sqrt(dp));
+    return u > 1.0 ? 1.0 : (u < -1.0 ? -1.0 : u);
+}
+
 double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out)
 {
     if (s->state != SUP_FAULT) {
@@ -316,15 +342,7 @@ double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl
     }
     if (s->safe == SUP_SAFE_DISABLE)
         return s->cfg.failsafe_spool;
-    if (!in->p_ref_override) {
-        /* Hold without a good pressure: the spool that feeds the leakage at the last good
-         * pressure, open loop. */
-        const struct ctl_model *m = &s->model;
-        double p = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
-        double dp = m->p_s_pa - p;
-        if (!isfinite(p) || !(dp > 0.0))
-            return s->cfg.failsafe_spool;
-        return m->c_m * (p - m->p_r_pa) / (m->k_q * sqrt(dp));
-    }
+    if (!in->p_ref_override)
+        return sup_hold_spool(s, in);
     return out->spool_cmd;
 }

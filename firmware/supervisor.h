@@ -130,6 +130,10 @@ void sup_before(struct supervisor *s, uint64_t now_ns, const struct hal_sample *
 double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out);
 
 /* Operator requests (any thread): acknowledge the latched faults; ask for RUN or STANDBY. */
+/* The spool of the hold safe state without a good pressure (open loop): the leakage at the last
+ * good pressure plus the flow of the carriage's motion, from the line speeds in `in`. */
+double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in);
+
 void sup_ack(struct supervisor *s);
 void sup_mode(struct supervisor *s, bool run);
 /* Shutdown (async-signal-safe): ramp to the safe pressure; sup_safe_reached says when done. */

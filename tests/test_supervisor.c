@@ -29,13 +29,14 @@
 #define LBF 4.4482216152605
 
 /* One run's trace, per tick. */
-#define MAX_T 40000
+#define MAX_T 80000
 static struct trace {
     int state[MAX_T];
     int mode[MAX_T];
     double spool_cmd[MAX_T];
     double p_true_pa[MAX_T];
     double p_ref_pa[MAX_T];
+    double t_true_n[MAX_T];
 } tr;
 static char events[64][128];
 static int n_events;
@@ -53,6 +54,7 @@ static void hook(void *user, const struct runner_record *rec)
         struct hal_sim_truth t;
         hal_sim_truth(hs, &t);
         tr.p_true_pa[k] = t.p_c_pa;
+        tr.t_true_n[k] = t.t_loadcell_n;
     }
     struct sup_event e;
     while (sup_next_event(s, &e))
@@ -196,6 +198,51 @@ static void test_pressure_stale(void **st)
         assert_true(fabs(tr.p_true_pa[i] - p_last) < 20 * PSI);
     }
     assert_int_equal(tr.state[1999], SUP_FAULT); /* latched */
+}
+
+/* The pressure transmitter lost while the carriage moves: the hold feeds the motion's flow as well
+ * as the leakage, so the strip neither goes slack (rising, BC) nor is pulled toward the supply
+ * pressure (descending, EF). Before, with the leakage alone, the rising carriage stopped and the
+ * tension fell to 0 lbf, and the descending one drove it to about 9,800 lbf (found by the soak).
+ * Over 3 s of hold from the middle of each stretch: the tension within 250 lbf of the set-point,
+ * the pressure within 80 psi of where it was. */
+static void hold_while_moving(const char *what, double at_s)
+{
+    int t0 = (int)(at_s * 1e3);
+    run(INJ_PRESSURE_STALE, at_s, 60.0, t0 + 3000, -1, -1);
+    int k = first_state(SUP_FAULT, t0, t0 + 100);
+    assert_true(k >= t0);
+    double t_min = INFINITY, t_max = -INFINITY, dp_max = 0.0;
+    for (int i = k; i < t0 + 3000; i++) {
+        t_min = fmin(t_min, tr.t_true_n[i]);
+        t_max = fmax(t_max, tr.t_true_n[i]);
+        dp_max = fmax(dp_max, fabs(tr.p_true_pa[i] - tr.p_true_pa[t0]));
+        assert_int_equal(tr.state[i], SUP_FAULT);
+    }
+    print_message("pressure stale %s at %.1f s: tension %.1f .. %.1f lbf over 3 s of hold, "
+                  "pressure within %.1f psi\n",
+                  what, at_s, t_min / LBF, t_max / LBF, dp_max / PSI);
+    assert_true(t_min > cfg.ctl.t_ref_n - 250 * LBF);
+    assert_true(t_max < cfg.ctl.t_ref_n + 250 * LBF);
+    assert_true(dp_max < 80 * PSI);
+}
+
+static void test_pressure_stale_moving(void **st)
+{
+    (void)st;
+    char err[256];
+    struct accum_config c;
+    config_defaults(&c);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    /* breakpoints: A (1), B (2), C (3), D (4), E (5), F (6) */
+    double b = pr.t_s[2], cc = pr.t_s[3], e = pr.t_s[5], f = pr.t_s[6];
+    print_message("B %.1f s, C %.1f s, E %.1f s, F %.1f s\n", b, cc, e, f);
+    double at_ef = fmin(e + 10.0, 0.5 * (e + f));
+    assert_true(at_ef + 3.5 < MAX_T * 1e-3 && at_ef + 3.0 < f);
+    hold_while_moving("rising (BC)", 0.5 * (b + cc));
+    hold_while_moving("descending (EF)", at_ef);
 }
 
 /* The valve's HAL reports a fault (the CAN HAL does on a lost heartbeat, an EMCY or bus-off):
@@ -405,12 +452,19 @@ static void test_can_heartbeat_lost(void **st)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_clean_run),         cmocka_unit_test(test_load_cell_stale),
-        cmocka_unit_test(test_load_cell_nan),     cmocka_unit_test(test_load_cell_range),
-        cmocka_unit_test(test_load_cell_frozen),  cmocka_unit_test(test_pressure_stale),
-        cmocka_unit_test(test_valve_fault),       cmocka_unit_test(test_overrun_ramps),
-        cmocka_unit_test(test_latched_until_ack), cmocka_unit_test(test_shutdown_ramps_to_safe),
-        cmocka_unit_test(test_can_bus_off),       cmocka_unit_test(test_can_heartbeat_lost),
+        cmocka_unit_test(test_clean_run),
+        cmocka_unit_test(test_load_cell_stale),
+        cmocka_unit_test(test_load_cell_nan),
+        cmocka_unit_test(test_load_cell_range),
+        cmocka_unit_test(test_load_cell_frozen),
+        cmocka_unit_test(test_pressure_stale),
+        cmocka_unit_test(test_pressure_stale_moving),
+        cmocka_unit_test(test_valve_fault),
+        cmocka_unit_test(test_overrun_ramps),
+        cmocka_unit_test(test_latched_until_ack),
+        cmocka_unit_test(test_shutdown_ramps_to_safe),
+        cmocka_unit_test(test_can_bus_off),
+        cmocka_unit_test(test_can_heartbeat_lost),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
