@@ -43,6 +43,8 @@ double pid_step(const struct pid_coef *c, struct pid_state *s, double dt_s, doub
         s->saturated = false;
         return u;
     }
+    if (!isfinite(track)) /* nothing non-finite enters the state through the tracking value */
+        track = s->primed ? s->prev_out : 0.0;
     if (!s->primed) {
         s->prev_meas = meas;
         s->prev_out = clampd(track, c->out_min, c->out_max);

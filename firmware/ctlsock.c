@@ -345,8 +345,15 @@ static void serve(struct ctlsock *cs, int c)
     char line[512];
     size_t n = 0;
     struct pollfd p = {c, POLLIN, 0};
+    /* One second for the whole line, not per read: a client trickling a byte at a time must not
+     * hold the server (and the other operators, and SIGHUP's reload) for minutes. */
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
     while (n < sizeof line - 1) {
-        if (poll(&p, 1, 1000) <= 0)
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        long left_ms =
+            1000 - (long)((t1.tv_sec - t0.tv_sec) * 1000 + (t1.tv_nsec - t0.tv_nsec) / 1000000);
+        if (left_ms <= 0 || poll(&p, 1, (int)left_ms) <= 0)
             break;
         ssize_t r = read(c, line + n, sizeof line - 1 - n);
         if (r <= 0)
@@ -361,7 +368,10 @@ static void serve(struct ctlsock *cs, int c)
     /* Only a whole line is a command: a line cut by its length, by a client that stopped
      * writing (1 s) or hung up mid-line could be a different one ("set pid.kp 0.00" of
      * "set pid.kp 0.003"). */
-    if (nl) {
+    if (nl && memchr(line, '\0', (size_t)(nl - line))) {
+        /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
+        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
+    } else if (nl) {
         *nl = '\0';
         ctlsock_command(cs, line, reply, sizeof reply);
     } else if (n == sizeof line - 1) {

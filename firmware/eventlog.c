@@ -80,7 +80,7 @@ int eventlog_drain(struct eventlog *l)
         bool fault = e.kind == SUPE_RAISE || (e.kind == SUPE_STATE && e.code == SUP_FAULT);
         if (e.kind == SUPE_RAISE) {
             size_t k = strlen(text);
-            snprintf(text + k, sizeof text - k, " -> %s", sup_fault_reaction(l->sup, e.code));
+            snprintf(text + k, sizeof text - k, " -> %s", sup_reaction_name(e.reaction));
             l->faults++;
         }
         put(l, text, fault);

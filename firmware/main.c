@@ -625,9 +625,15 @@ static int cmd_socket(int argc, char **argv)
             return 0;
         }
         size_t n = strlen(line);
-        if (n + 1 + strlen(argv[i]) >= sizeof line) {
+        /* the server takes a line of at most 510 characters and its newline */
+        if (n + 1 + strlen(argv[i]) > sizeof line - 2) {
             fprintf(stderr, "accumctl: %s: the command is longer than %zu characters\n", argv[1],
-                    sizeof line - 1);
+                    sizeof line - 2);
+            return 2;
+        }
+        if (strpbrk(argv[i], "\r\n")) {
+            fprintf(stderr, "accumctl: %s: a line break in '%s' (one command is one line)\n",
+                    argv[1], argv[i]);
             return 2;
         }
         snprintf(line + n, sizeof line - n, " %s", argv[i]);

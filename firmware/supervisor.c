@@ -47,12 +47,16 @@ static int safe_of(const struct supervisor *s, int f)
     return s->cfg.on_overrun;
 }
 
-const char *sup_fault_reaction(const struct supervisor *s, int fault)
+const char *sup_reaction_name(int k)
 {
     static const char *const safe_names[] = {"hold the pressure", "ramp to the safe pressure",
                                              "disable the valve"};
-    int k = safe_of(s, fault);
-    return k < 0 ? "pressure-only regulation (alarm)" : safe_names[k];
+    return k < 0 || k > SUP_SAFE_DISABLE ? "pressure-only regulation (alarm)" : safe_names[k];
+}
+
+const char *sup_fault_reaction(const struct supervisor *s, int fault)
+{
+    return sup_reaction_name(safe_of(s, fault));
 }
 
 static void push(struct supervisor *s, uint64_t t, int kind, int code, double value)
@@ -63,7 +67,10 @@ static void push(struct supervisor *s, uint64_t t, int kind, int code, double va
         atomic_fetch_add_explicit(&s->ev_lost, 1, memory_order_relaxed);
         return;
     }
-    s->ev[h % SUP_RING] = (struct sup_event){t, kind, code, value};
+    /* The reaction is taken now, in the loop: the logger thread must not read the configuration,
+     * which the loop changes (a live set), and it is this moment's reaction that applies. */
+    int reaction = kind == SUPE_RAISE ? safe_of(s, code) : -1;
+    s->ev[h % SUP_RING] = (struct sup_event){t, kind, code, value, reaction};
     atomic_store_explicit(&s->ev_head, h + 1, memory_order_release);
 }
 
@@ -309,8 +316,8 @@ double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
      * at (v_p - v_e)/N (eq. 4) and each cylinder at half that (the 2:1 reeving): with only the
      * leakage fed, a rising carriage would stop and slacken the strip, and a descending one
      * could not push its oil out, so the pressure and the tension would climb to the supply's. The
-     * drives' references give the motion (free of the encoders' noise); the measured speeds if
-     * the references are missing; at rest, none. */
+     * drives' references give the motion (free of the encoders' noise). Without fresh
+     * references, the leakage alone: a stale measured speed would be fed open loop for good. */
     const struct ctl_model *m = &s->model;
     double p = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
     if (!isfinite(p))
@@ -318,8 +325,6 @@ double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
     double v_c = 0.0;
     if (in->v_ref_ok && isfinite(in->v_p_ref_mps) && isfinite(in->v_e_ref_mps))
         v_c = (in->v_p_ref_mps - in->v_e_ref_mps) / m->n_spans;
-    else if (isfinite(in->v_p_mps) && isfinite(in->v_e_mps))
-        v_c = (in->v_p_mps - in->v_e_mps) / m->n_spans;
     double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c; /* into each cylinder */
     double dp = q >= 0.0 ? m->p_s_pa - p : p - m->p_r_pa;
     if (!(dp > 0.0))

@@ -78,6 +78,8 @@ struct sup_event {
     int kind;     /* enum sup_event_kind */
     int code;     /* the fault (RAISE, CLEAR), the new state (STATE, MODE), the parameter (SET) */
     double value; /* the reading that raised it, SI (NAN if none) */
+    int reaction; /* RAISE: the reaction in force when it was raised (enum sup_safe), -1 an
+                     alarm (pressure-only regulation); else -1 */
 };
 
 #define SUP_RING 256 /* events; a power of two */
@@ -150,6 +152,8 @@ bool sup_next_event(struct supervisor *s, struct sup_event *out);
 const char *sup_state_name(int state);
 const char *sup_fault_name(int fault);
 const char *sup_fault_reaction(const struct supervisor *s, int fault);
+/* The name of an event's reaction (sup_event.reaction). */
+const char *sup_reaction_name(int reaction);
 /* One event as a log line (no newline). */
 int sup_event_format(const struct sup_event *e, char *buf, unsigned len);
 

@@ -67,6 +67,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             spool = 0.5 * spool + 0.25; /* any set-point */
             int n_tx = hal_can_step(&c, now, spool, rx, n_rx, tx, 16);
             check_tx(tx, n_tx, 16);
+            if (c.m.phase == C408_FAULT)
+                for (int i = 0; i < n_tx; i++)
+                    if (tx[i].id == (uint32_t)(CO_RPDO1 + node)) {
+                        /* faulted: the valve held disabled, the spool at its fail-safe */
+                        FUZZ_CHECK(!(tx[i].data[0] & CW_M));
+                        FUZZ_CHECK(tx[i].data[2] == 0 && tx[i].data[3] == 0);
+                    }
             FUZZ_CHECK(c.m.phase >= C408_RESET && c.m.phase <= C408_FAULT);
             FUZZ_CHECK(c.m.fault >= C408_OK && strcmp(c408_fault_name(c.m.fault), "?"));
             FUZZ_CHECK(c.m.valve_state >= D408_INIT && c.m.valve_state <= D408_UNKNOWN);

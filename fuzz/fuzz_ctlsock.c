@@ -85,8 +85,23 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         before = *cs.cfg;
         ctlsock_command(&cs, line, reply, sizeof reply);
         FUZZ_CHECK(last_line_ok(reply));
-        if (!strncmp(reply, "error: ", 7))
+        if (!strncmp(reply, "error: ", 7)) {
             FUZZ_CHECK(!memcmp(cs.cfg, &before, sizeof before));
+        } else if (!strncmp(reply, "ok ", 3) && strncmp(line, "mode", 4) &&
+                   strncmp(line, "ack", 3)) {
+            /* a set changes its own parameter and no other */
+            const char *name = reply + 3;
+            size_t nlen = strcspn(name, " ");
+            for (size_t i = 0; i < param_count; i++) {
+                const struct param_def *p = &param_table[i];
+                if (strlen(p->name) == nlen && !strncmp(p->name, name, nlen))
+                    continue;
+                char was[300], now[300];
+                param_format(&before, p, was, sizeof was);
+                param_format(cs.cfg, p, now, sizeof now);
+                FUZZ_CHECK(!strcmp(was, now));
+            }
+        }
     }
     return 0;
 }

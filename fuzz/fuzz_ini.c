@@ -11,13 +11,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     static struct accum_config c, again;
     config_defaults(&c);
-    /* fmemopen refuses an empty buffer: keep one byte past the input */
+    /* fmemopen refuses an empty buffer: an empty input is read from /dev/null */
     char *buf = malloc(size + 1);
     if (!buf)
         return 0;
     memcpy(buf, data, size);
     buf[size] = '\0';
-    FILE *f = fmemopen(buf, size ? size : 1, "r");
+    FILE *f = size ? fmemopen(buf, size, "r") : fopen("/dev/null", "r");
     FUZZ_CHECK(f != NULL);
     char err[512] = "";
     int rc = config_load_ini_stream(&c, f, "fuzz.ini", err, sizeof err);

@@ -162,6 +162,10 @@ expect cli_col_unknown 2 "--col foo=bar: unknown key (time, position, velocity" 
     identify --col foo=bar x.csv
 expect cli_col_no_eq 2 "--col time: expected KEY=COLUMN" -- identify --col time x.csv
 expect cli_socket_log_n 2 "log takes 1 argument, got 2" -- log 1 2 --socket "$w/none.sock"
+expect cli_socket_line_break 2 "a line break in" -- set pid.kp $'0.003\nmode standby' \
+    --socket "$w/none.sock"
+expect cli_socket_too_long 2 "the command is longer than 510 characters" -- \
+    set pid.kp "$(printf '1%.0s' $(seq 520))" --socket "$w/none.sock"
 
 ## output files
 H=(sim --scenario hold --set sim.hold_time=1 --quiet)
@@ -226,6 +230,10 @@ alive() { # the server still answers
     grep -q "^state RUN" <<<"$out" && ok || { bad "$1: the server no longer answers: $out"; }
 }
 raw sock_empty_line "error: empty command" $'\n'
+# A NUL byte would end the command early ("set pid.kp 0.00" of "set pid.kp 0.00\0" "3"): refused.
+out=$(printf 'set pid.kp 0.00\0003\n' | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+grep -qF "error: a NUL byte in the command" <<<"$out" && ok ||
+    { bad "sock_nul_byte: answer:"; echo "$out" | sed 's/^/    /'; }
 raw sock_blank_line "error: empty command" $'   \t \n'
 raw sock_unknown "error: unknown command 'frobnicate' (status, get, set, ack, mode, log)" \
     $'frobnicate\n'
@@ -261,6 +269,21 @@ alive sock_hangup_silent
 out=$( (sleep 2) | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
 grep -qF "error: empty command" <<<"$out" && ok || bad "sock_idle_client: answer: $out"
 alive sock_idle_client_next
+# A client that trickles "status\n" a byte every 0.4 s: the line must come whole within the
+# server's 1 s (not 1 s a read, which let one client hold the server for minutes).
+out=$(timeout 10 /usr/bin/python3 -c 'import socket, sys, time
+s = socket.socket(socket.AF_UNIX)
+s.connect(sys.argv[1])
+try:
+    for b in b"status\n":
+        s.send(bytes([b]))
+        time.sleep(0.4)
+except OSError:
+    pass
+print(s.recv(4096).decode(errors="replace"))' "$sock" 2>&1)
+grep -qF "error: incomplete command (no newline): 'st" <<<"$out" && ok ||
+    bad "sock_trickle: answer: $out"
+alive sock_trickle_next
 # A client that sends a command and hangs up before the answer: the controller must live on.
 # (close() without shutdown(), the line without its newline: the server reads on to the
 # hang-up, and its answer always meets a closed socket. socat shuts its side down first, and

@@ -69,6 +69,33 @@ static void test_pid_nan_measurement(void **st)
     assert_true(isfinite(u) && isfinite(s.integ) && isfinite(s.d_filt));
 }
 
+/* A NaN tracking value (a caller's bug, or a track taken from a failed device) never enters the
+ * state either: disabled, the output holds the last one; unprimed, it starts from 0. */
+static void test_pid_nan_track(void **st)
+{
+    (void)st;
+    struct pid_coef c = {.kp = 1.0,
+                         .ki = 10.0,
+                         .kd = 0.0,
+                         .d_filter_s = 0.0,
+                         .out_min = -100.0,
+                         .out_max = 100.0,
+                         .rate_max = 0.0,
+                         .t_track_s = 0.01};
+    struct pid_state s;
+    pid_reset(&s);
+    double u = pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, false, NAN);
+    assert_true(u == 0.0);
+    for (int i = 0; i < 100; i++)
+        pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, true, 0.0);
+    double held = s.prev_out;
+    for (int i = 0; i < 10; i++)
+        assert_true(pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, false, NAN) == held);
+    assert_true(isfinite(s.integ) && isfinite(s.prev_out));
+    u = pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, true, 0.0);
+    assert_true(isfinite(u) && fabs(u - held) < 0.01);
+}
+
 /* The cascade (strategy full): the load cell NaN for 0.2 s (the supervisor takes t_ok away),
  * then good again: the pressure reference and the spool stay finite and the tension loop comes
  * back where it was. */
@@ -189,6 +216,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_pid_nan_measurement),
+        cmocka_unit_test(test_pid_nan_track),
         cmocka_unit_test(test_cascade_recovers_from_nan_load_cell),
         cmocka_unit_test(test_set_profile_absolute_times),
         cmocka_unit_test(test_friction_scale),

@@ -46,14 +46,15 @@
 #define FRIC_PERIOD_S    86400. /* the friction drift's sine: 24 h */
 #define OP_DELAY_MIN_S   2.0    /* the operator acknowledges 2 .. 10 s after the cause cleared */
 #define OP_DELAY_MAX_S   10.0
-#define OP_RETRY_S       5.0  /* ... and again after this if the ack cleared nothing */
-#define EXPLAIN_AFTER_S  0.5  /* a fault raised up to this after a dropout ends is its own */
-#define GUARD_S          5.0  /* a roll change this close after an incident is "disturbed" */
-#define SPACING_S        20.0 /* the least time between one incident's end and the next */
-#define STEADY_SKIP_S    10.0 /* steady running: from this after the start */
-#define RC_GROWTH_LIMIT  1.25 /* last period / first period, peak and RMS */
-#define RSS_GROWTH_KIB   64L  /* after the first period */
-#define X_DRIFT_LIMIT_IN 1.0  /* carriage position at each point A against the start */
+#define OP_RETRY_S       5.0   /* ... and again after this if the ack cleared nothing */
+#define EXPLAIN_AFTER_S  0.5   /* a fault raised up to this after a dropout ends is its own */
+#define QUIET_END_S      300.0 /* no dropout in the run's last 5 min: the line ends settled */
+#define GUARD_S          5.0   /* a roll change this close after an incident is "disturbed" */
+#define SPACING_S        20.0  /* the least time between one incident's end and the next */
+#define STEADY_SKIP_S    10.0  /* steady running: from this after the start */
+#define RC_GROWTH_LIMIT  1.25  /* last period / first period, peak and RMS */
+#define RSS_GROWTH_KIB   64L   /* after the first period */
+#define X_DRIFT_LIMIT_IN 1.0   /* carriage position at each point A against the start */
 
 struct opts {
     double hours, period_min, rc_every_min, dropouts_per_hour;
@@ -135,7 +136,8 @@ static void usage(FILE *f)
             "injector, the default strategy (full). A roll change every M minutes (default 4),\n"
             "the process speed drifting (default +-3 %%), the plant's friction drifting (default\n"
             "+-20 %%), sensor dropouts (default 6 an hour: load cell stale or NaN, pressure\n"
-            "stale, some shorter than the age limit, some longer) with an operator acknowledging\n"
+            "stale, some shorter than the age limit, some longer; none in the last 5 min, so\n"
+            "that the line ends settled) with an operator acknowledging\n"
             "the faults once their cause has cleared. One row of figures per report period\n"
             "(--period-min, default 60), then the verdict on each stability criterion:\n"
             "  the last period's peak and RMS tension deviation (clean roll changes) within\n"
@@ -657,7 +659,8 @@ int main(int argc, char **argv)
         }
 
         /* A dropout: armed when due and the last incident is over. */
-        if ((!inc.armed || inc.resolved) && t >= next_drop_s) {
+        if ((!inc.armed || inc.resolved) && t >= next_drop_s &&
+            t < (double)n_ticks * dt - QUIET_END_S) {
             int kind = (int)(rng_uniform(&rs) * 5.0);
             double age = kind <= D_LC_NAN ? cfg.max_age_load_cell_s : cfg.max_age_pressure_s;
             double len = 0.0;
