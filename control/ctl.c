@@ -434,8 +434,10 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         track_q = in->spool_track >= 0.0 ? in->spool_track * r_up : in->spool_track * r_dn;
     }
     s->e_p_last = p_on ? p_sp - in->p_meas_pa : 0.0;
+    /* Enabled, the loop continues from its last output; on its first step (enabled from the
+     * start) it has none and starts from the tracking value like a disabled one. */
     double u = pid_step(&pc, &s->pressure, dt, p_sp, in->p_meas_pa, ff, p_on,
-                        in->enable ? s->pressure.prev_out : track_q);
+                        in->enable && s->pressure.primed ? s->pressure.prev_out : track_q);
     if (lin)
         u = u >= 0.0 ? u / r_up : u / r_dn;
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);

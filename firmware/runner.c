@@ -17,6 +17,7 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->ticks = 0;
     r->enabled = true;
     r->started = false;
+    r->ran = false;
     r->hook = hook;
     r->user = user;
     r->write_errors = 0;
@@ -144,7 +145,13 @@ int runner_tick(struct runner *r)
     rec.in.enable = r->enabled && r->started && (r->sup || !r->timing.fault) &&
                     fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
                     fresh(&sp.v_e, now, r->lim.max_age_speed_s) && spool.status == HAL_OK;
-    rec.in.spool_track = spool.status == HAL_OK ? spool.value : NAN;
+    /* While disabled the loops follow the valve's spool, to take over from it bumplessly; but
+     * before their first start the spool is the amplifier's fail-safe centre, not an operating
+     * point, and they start from the model instead (NAN: the feedforward of the leakage and the
+     * motion). Started from the centre, the pressure fell until the integrator had wound up
+     * (15 psi for 0.3 s in the default line), the carriage settled into its stiction band and
+     * the tension stayed 11.6 lbf low until the first roll change. */
+    rec.in.spool_track = spool.status == HAL_OK && r->ran ? spool.value : NAN;
     rec.x_c_meas_m = xc.value;
     rec.x_c_ok = fresh(&xc, now, 1.0);
     rec.in.x_c_m = xc.value;
@@ -158,6 +165,7 @@ int runner_tick(struct runner *r)
         rec.sup_state = r->sup->state;
     }
     ctl_step(r->coef, &r->st, &rec.in, &rec.out);
+    r->ran = r->ran || rec.in.enable;
     if (r->sup)
         rec.out.spool_cmd = sup_after(r->sup, &rec.in, &rec.out);
     if (h->valve.ops->write(h->valve.be, rec.out.spool_cmd) != 0)

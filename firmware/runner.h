@@ -72,6 +72,7 @@ struct runner {
     uint64_t ticks;
     bool enabled;
     bool started; /* every configured input and the valve have been there together once */
+    bool ran;     /* the loops have been enabled once (the valve under our control) */
     runner_hook_fn hook;
     void *user;
     unsigned long write_errors;

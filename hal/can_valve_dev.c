@@ -48,11 +48,13 @@ void can_valve_dev_attach(struct can_valve_dev *d, int fd, uint8_t node)
     c408_valve_init(&d->v, node);
 }
 
-void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
+/* Drains up to 32 frames (to the first SYNC, inclusive, if at_sync) and steps the valve;
+ * 1 if a SYNC ended the drain. */
+static int drain_step(struct can_valve_dev *d, uint64_t now_ns, double dt_s, bool at_sync)
 {
     struct co_frame rx[32], tx[16];
-    int n = 0;
-    while (n < 32) {
+    int n = 0, synced = 0;
+    while (n < 32 && !synced) {
         struct can_frame f;
         if (recv(d->fd, &f, sizeof f, MSG_DONTWAIT) != (ssize_t)sizeof f)
             break;
@@ -61,6 +63,10 @@ void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
         rx[n].id = f.can_id & CAN_SFF_MASK;
         rx[n].len = f.can_dlc > 8 ? 8 : f.can_dlc;
         memcpy(rx[n].data, f.data, 8);
+        if (at_sync && rx[n].id == CO_SYNC && rx[n].len == 0) {
+            d->syncs++;
+            synced = 1;
+        }
         n++;
     }
     d->rx_frames += (unsigned long)n;
@@ -76,6 +82,17 @@ void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
         else
             d->tx_errors++;
     }
+    return synced;
+}
+
+void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
+{
+    (void)drain_step(d, now_ns, dt_s, false);
+}
+
+int can_valve_dev_tick_sync(struct can_valve_dev *d, uint64_t now_ns, double dt_s)
+{
+    return drain_step(d, now_ns, dt_s, true);
 }
 
 void can_valve_dev_close(struct can_valve_dev *d)

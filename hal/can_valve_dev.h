@@ -13,6 +13,7 @@ struct can_valve_dev {
     int fd;
     struct c408_valve v; /* its state, spool (v.actual) and fault injection flags */
     unsigned long rx_frames, tx_frames, tx_errors;
+    unsigned long syncs; /* SYNC frames that ended a can_valve_dev_tick_sync */
 };
 
 /* 0, or -1 with err naming the interface and the reason (no CAN in the kernel, no such
@@ -23,6 +24,11 @@ int can_valve_dev_open(struct can_valve_dev *d, const char *ifname, uint8_t node
  * socketpair standing in for the bus); it owns fd then. */
 void can_valve_dev_attach(struct can_valve_dev *d, int fd, uint8_t node);
 void can_valve_dev_tick(struct can_valve_dev *d, uint64_t now_ns, double dt_s);
+/* The same, for a lock-step rig whose plant steps once per SYNC: drains only up to the first
+ * SYNC (inclusive), so a backlog of SYNCs is taken one per call, each with the set-point the
+ * RPDO before it carried (a synchronous RPDO's data takes effect at the next SYNC). 1 if a SYNC
+ * ended the drain, 0 if the queue emptied first. */
+int can_valve_dev_tick_sync(struct can_valve_dev *d, uint64_t now_ns, double dt_s);
 void can_valve_dev_close(struct can_valve_dev *d);
 
 #endif

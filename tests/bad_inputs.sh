@@ -196,7 +196,8 @@ expect id_missing 2 "/nonexistent.csv: cannot open log: No such file or director
 expect id_empty 2 "empty.csv: empty file (expected a header row)" -- identify empty.csv
 expect id_directory 2 "cfgdir.ini: cannot read log: Is a directory" -- identify cfgdir.ini
 "$a" sim --scenario hold --set sim.hold_time=2 --set sim.csv_decimation=1 --csv full.csv --quiet
-head -c 20000 full.csv >cut.csv
+# Cut in the middle of a line's third field (a cut elsewhere could leave all its fields).
+{ head -n 200 full.csv; sed -n 201p full.csv | cut -d, -f1-3 | head -c -3; } >cut.csv
 line=$(wc -l <cut.csv)
 expect id_truncated 2 "cut.csv:$((line + 1)): " "fields, the position column is number 18" -- \
     identify cut.csv

@@ -6,8 +6,9 @@
 # lengths, the NMT and SDO frames, the control words D -> H -> M in order).
 # Never a silent skip: if the kernel cannot be had or qemu cannot start, this fails and says so.
 # Last, the closed loop over the real protocols: accumctl run (Modbus TCP sensors, the valve on
-# vcan) against accum_devsim --can through a short roll change, whose peak tension deviation is
-# set beside the in-process sim run of the same configuration (which models the polls).
+# vcan) against accum_devsim --can --lockstep through a short roll change, whose peak tension
+# deviation must be within 10 % of the in-process sim run of the same configuration (which
+# models the polls).
 # usage: qemu_can.sh TOOLS_DIR WORK_DIR ACCUMCTL
 set -u
 tools=$1
@@ -47,10 +48,14 @@ cp "$accumctl" root/bin/ || fail "no $accumctl"
 # reconnect for the emulated CPU (its hiccups pass 20 ms now and then), and the loop's timing
 # and age limits relaxed for it (below); the pressure loop's gains
 # for a pressure read over a bus (a 200 Hz poll: the defaults are tuned for the in-process 1 kHz
-# transducer and ring with the poll's delay); a short roll change.
+# transducer and ring with the poll's delay); a short roll change. The drives' speed references
+# at 200 Hz: the roll change is seen when a poll brings its start, and at 100 Hz the peak moved
+# from 24.4 to 31.5 lbf with the polls' phase (in process, over t_start), at 200 Hz from 24.4
+# to 25.5; the measured speeds, filtered over 0.1 s, at 25 Hz (770 reads a second in all, which
+# the one bus thread manages under the emulated CPU).
 {
     printf '[pid]\nkp = 0.0003\nki = 0.003\n'
-    for sr in load_cell:100 pressure:200 position:20 v_p:50 v_e:50 v_p_ref:100 v_e_ref:100; do
+    for sr in load_cell:100 pressure:200 position:20 v_p:25 v_e:25 v_p_ref:200 v_e_ref:200; do
         printf '[modbus.%s]\nenabled = on\nport = 1502\nrate = %s\n' "${sr%%:*}" "${sr#*:}"
         printf 'response_timeout = 0.1\nreconnect = 0.05\n'
     done
@@ -137,12 +142,16 @@ else
 fi
 echo "DUMP $(wc -l </tmp/run.log) frames captured"
 # The closed loop over Modbus TCP and CAN: the plant in accum_devsim, the controller in accumctl.
-accum_devsim --config /cl.ini --can vcan0 --node 5 --port 1502 --seconds 46 >/tmp/cl_ds.log 2>&1 &
+# Lock-step: the plant steps once per SYNC of the master, so the emulated CPU's hiccups (a
+# controller cycle 20 ms late) pause the plant with the controller instead of letting it run on
+# under an old command; without it, runs of this configuration spread from 29 to 66 lbf.
+accum_devsim --config /cl.ini --can vcan0 --node 5 --lockstep --port 1502 --seconds 47 --csv /tmp/cl_truth.csv >/tmp/cl_ds.log 2>&1 &
 vs=$!
 sleep 0.5
-accumctl run --config /cl.ini --can vcan0 --node 5 --seconds 45 --csv /tmp/cl_run.csv >/tmp/cl_run.log 2>&1; r5=$?
+accumctl run --config /cl.ini --set log.events=/tmp/cl_ev.log --can vcan0 --node 5 --seconds 45 \
+    --csv /tmp/cl_run.csv >/tmp/cl_run.log 2>&1; r5=$?
 wait $vs
-sed 's/^/CL /' /tmp/cl_run.log; sed 's/^/CL /' /tmp/cl_ds.log
+sed 's/^/CL /' /tmp/cl_run.log; sed 's/^/CL /' /tmp/cl_ds.log; sed 's/^/CL ev: /' /tmp/cl_ev.log
 # What must hold: the run completes with the valve up and unfaulted, the sensors delivered
 # (under the emulated CPU a poll is late past its age limit now and then: 30 to 1,100 stale
 # ticks of 45,000 seen; a dead signal would be stale throughout).
@@ -200,19 +209,25 @@ grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (e
 [ $rc -eq 1 ] || fail "qemu exit $rc, expected 1"
 # The closed loop against the in-process run of the same configuration.
 vm=$(sed -n 's/^CL accum_devsim: peak tension deviation \([0-9.]*\) lbf.*/\1/p' console.log)
-ref=$("$accumctl" sim --config root/cl.ini | sed -n 's/^  peak deviation  *\([0-9.]*\) lbf.*/\1/p')
-[ -n "$vm" ] && [ -n "$ref" ] || fail "no peak deviation from the closed loop ('$vm') or the sim ('$ref')"
-echo "qemu_can: closed loop over Modbus TCP + CAN: peak deviation $vm lbf; in-process sim $ref lbf"
-# Asserted: within 3x of the in-process run (a loop that rings or starts badly over the buses
-# gives 10 to 30x). The 10 % target is printed with its verdict, not asserted: under qemu's
-# emulated CPU (no KVM here) runs of the same configuration spread from 29 to 66 lbf against
-# the in-process 30 to 35 over the polls' phase, the emulated CPU's hiccups landing at the
-# roll change's start.
-awk -v a="$vm" -v b="$ref" 'BEGIN { exit !(a <= 3 * b) }' ||
-    fail "the closed loop over the buses gave $vm lbf, more than 3x the in-process $ref lbf"
-if awk -v a="$vm" -v b="$ref" 'BEGIN { exit !(a <= 1.1 * b && a >= 0.9 * b) }'; then
-    echo "qemu_can: within 10 % of the sim: yes"
-else
-    echo "qemu_can: within 10 % of the sim: no (the emulated CPU; see the README)"
-fi
+# Over the buses the polls fall where they will against the roll change's start; in process
+# they are at one phase. The in-process reference is the mean over ten phases (point A moved by
+# 0 to 9 ms: the pressure and the references are polled every 5 ms, the load cell every 10).
+peaks=""
+for ms in 0 1 2 3 4 5 6 7 8 9; do
+    p=$("$accumctl" sim --config root/cl.ini --set profile.t_start=6.00$ms |
+        sed -n 's/^  peak deviation  *\([0-9.]*\) lbf.*/\1/p')
+    [ -n "$p" ] || fail "no peak deviation from accumctl sim --config root/cl.ini (t_start 6.00$ms)"
+    peaks="$peaks $p"
+done
+ref=$(echo $peaks | awk '{ for (i = 1; i <= NF; i++) s += $i; printf "%.1f", s / NF }')
+span=$(echo $peaks | awk '{ lo = hi = $1; for (i = 2; i <= NF; i++) { if ($i < lo) lo = $i; if ($i > hi) hi = $i }
+    printf "%.1f .. %.1f", lo, hi }')
+[ -n "$vm" ] || fail "no peak deviation from the closed loop over the buses"
+echo "qemu_can: closed loop over Modbus TCP + CAN: peak deviation $vm lbf; in-process sim $ref lbf" \
+    "(mean over the polls' phase; $span lbf)"
+# Asserted: within 10 % of the in-process run.
+ratio=$(awk -v a="$vm" -v b="$ref" 'BEGIN { printf "%.3f", a / b }')
+awk -v r="$ratio" 'BEGIN { exit !(r >= 0.9 && r <= 1.1) }' ||
+    fail "the closed loop over the buses gave $vm lbf, ${ratio}x the in-process $ref lbf (outside 0.9 .. 1.1)"
+echo "qemu_can: within 10 % of the sim: yes (${ratio}x)"
 echo "qemu_can: 1 passed, 0 failed"

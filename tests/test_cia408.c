@@ -12,6 +12,11 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <linux/can.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include "can_valve_dev.h"
 #include "cia408.h"
 #include "hal_can.h"
 
@@ -396,6 +401,73 @@ static void test_malformed_frames(void **st)
     assert_int_equal(B.m.retries, 3);
 }
 
+/* The amplifier side of a lock-step rig (accum_devsim --lockstep): can_valve_dev_tick_sync takes
+ * the frames only up to the next SYNC, so a backlog of SYNCs is stepped one per call, each with
+ * the set-point of the RPDO before it; the plain tick drains everything. */
+static void send_frame(int fd, const struct co_frame *f)
+{
+    struct can_frame c;
+    memset(&c, 0, sizeof c);
+    c.can_id = f->id;
+    c.can_dlc = f->len;
+    memcpy(c.data, f->data, 8);
+    assert_int_equal(send(fd, &c, sizeof c, 0), (ssize_t)sizeof c);
+}
+
+static void test_lockstep_sync_drain(void **st)
+{
+    (void)st;
+    int sv[2];
+    assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
+    static struct can_valve_dev dev;
+    can_valve_dev_attach(&dev, sv[1], 5);
+    struct co_frame f;
+    can_valve_dev_tick(&dev, 0, 0.001); /* boot-up */
+    co_nmt(&f, NMT_START, 5);
+    send_frame(sv[0], &f);
+    co_sdo_download(&f, 5, 0x6042, 0, 1, 1); /* device mode: set-point from the bus */
+    send_frame(sv[0], &f);
+    can_valve_dev_tick(&dev, 1000000, 0.001);
+    assert_int_equal(dev.v.nmt, HB_OPERATIONAL);
+    const uint16_t cw = CW_D | CW_H | CW_M;
+    /* The master's RUN traffic of three ticks, arrived at once: SYNC, RPDO each tick. */
+    const int16_t sp[3] = {1000, 2000, 3000};
+    for (int k = 0; k < 3; k++) {
+        co_sync(&f);
+        send_frame(sv[0], &f);
+        co_rpdo1(&f, 5, cw, sp[k]);
+        send_frame(sv[0], &f);
+    }
+    /* The first SYNC: nothing before it but the set-up. */
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 2000000, 0.0), 1);
+    assert_int_equal(dev.syncs, 1);
+    assert_int_equal(dev.v.state, D408_DISABLED);
+    /* Each next SYNC with the set-point sent before it. */
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 2000000, 0.0), 1);
+    assert_int_equal(dev.v.state, D408_ACTIVE);
+    assert_int_equal(dev.v.setpoint_raw, sp[0]);
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 2000000, 0.0), 1);
+    assert_int_equal(dev.v.setpoint_raw, sp[1]);
+    /* The last RPDO has no SYNC after it yet: taken, but no step. */
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 2000000, 0.0), 0);
+    assert_int_equal(dev.v.setpoint_raw, sp[2]);
+    assert_int_equal(dev.syncs, 3);
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 2000000, 0.0), 0);
+    /* The plain tick drains SYNCs and all. */
+    for (int k = 0; k < 2; k++) {
+        co_sync(&f);
+        send_frame(sv[0], &f);
+        co_rpdo1(&f, 5, cw, (int16_t)(sp[k] + 1));
+        send_frame(sv[0], &f);
+    }
+    can_valve_dev_tick(&dev, 3000000, 0.001);
+    assert_int_equal(dev.v.setpoint_raw, sp[1] + 1);
+    assert_int_equal(dev.syncs, 3);
+    assert_int_equal(can_valve_dev_tick_sync(&dev, 3000000, 0.0), 0);
+    can_valve_dev_close(&dev);
+    close(sv[0]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -410,6 +482,7 @@ int main(void)
         cmocka_unit_test(test_master_heartbeat_lost),
         cmocka_unit_test(test_can_open_refuses_clearly),
         cmocka_unit_test(test_malformed_frames),
+        cmocka_unit_test(test_lockstep_sync_drain),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

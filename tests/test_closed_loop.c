@@ -229,6 +229,67 @@ static void test_modbus_polls_modelled(void **st)
     remove(csv);
 }
 
+/* The smallest and largest value of a column of the sim's CSV; the number of rows, or -1. */
+static int col_range(const char *csv, const char *col, double *lo, double *hi)
+{
+    FILE *f = fopen(csv, "r");
+    if (!f)
+        return -1;
+    char line[4096];
+    int idx = -1, n = 0;
+    *lo = INFINITY;
+    *hi = -INFINITY;
+    if (fgets(line, sizeof line, f)) {
+        int k = 0;
+        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++)
+            if (!strcmp(tok, col))
+                idx = k;
+    }
+    while (idx >= 0 && fgets(line, sizeof line, f)) {
+        int k = 0;
+        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++) {
+            if (k == idx) {
+                double v = atof(tok);
+                *lo = v < *lo ? v : *lo;
+                *hi = v > *hi ? v : *hi;
+                n++;
+                break;
+            }
+        }
+    }
+    fclose(f);
+    return idx < 0 ? -1 : n;
+}
+
+/* The loops' start is bumpless for the plant: they take over from the model's feedforward (the
+ * spool that balances the leakage), not from the amplifier's centred spool, also when enabled
+ * on their very first tick. Started from the centre, the pressure fell 17 psi in the first
+ * 0.15 s, the carriage settled in its stiction band and the tension stayed 11.6 lbf low until
+ * the first roll change (here: the pressure over Modbus at 200 Hz with the gains for it, as the
+ * closed loop over the buses runs). */
+static void test_bumpless_start(void **st)
+{
+    (void)st;
+    struct sim_summary s;
+    const char *csv = "start.csv";
+    assert_int_equal(run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=200",
+                                          "pid.kp=0.0003", "pid.ki=0.003", "sim.scenario=hold",
+                                          "sim.hold_time=3", "sim.csv_decimation=1", NULL},
+                         csv, NULL, &s),
+                     0);
+    double t_lo, t_hi, p_lo, p_hi, u_lo, u_hi;
+    assert_true(col_range(csv, "t_true_lbf", &t_lo, &t_hi) > 2900);
+    assert_true(col_range(csv, "p_c_psi", &p_lo, &p_hi) > 2900);
+    assert_true(col_range(csv, "spool_cmd", &u_lo, &u_hi) > 2900);
+    print_message("start: tension %.2f .. %.2f lbf, pressure %.2f .. %.2f psi, spool %.4f .. "
+                  "%.4f\n",
+                  t_lo, t_hi, p_lo, p_hi, u_lo, u_hi);
+    assert_true(t_hi - t_lo < 0.5);
+    assert_true(p_lo > 779.0 && p_hi < 781.5);
+    assert_true(u_lo > 0.005); /* from the first tick: never the centre */
+    remove(csv);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -239,6 +300,7 @@ int main(void)
         cmocka_unit_test(test_step_tracks),
         cmocka_unit_test(test_slow_noisy_load_cell),
         cmocka_unit_test(test_modbus_polls_modelled),
+        cmocka_unit_test(test_bumpless_start),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

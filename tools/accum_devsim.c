@@ -11,13 +11,20 @@
  * starts then, as the in-process run's starts with its controller. At the end it prints the
  * tension's peak deviation (true, from the start of the carriage's motion, as accumctl sim counts
  * it).
+ * With --lockstep (and --can) the plant's clock is the master's SYNC: one tick per SYNC, with the
+ * set-point of the RPDO before it, instead of the wall clock. A hardware-in-the-loop rig on a
+ * slow or shared machine (an emulated CPU) then gives the controller the plant it would have on
+ * time: a late controller tick no longer lets the plant run on under an old command, and a late
+ * simulator catches up tick by tick with the commands that were sent. The plant stands still
+ * while the master sends no SYNC (before RUN, in a valve fault, after it stops).
  *
  * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
  *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop)
- *                     [--can IFNAME [--node N]] [--csv FILE]
+ *                     [--can IFNAME [--node N] [--lockstep]] [--csv FILE]
  * --csv writes the plant's truth every 10 ms: time, tension, pressure, spool, carriage. */
 #include <errno.h>
 #include <math.h>
+#include <poll.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -62,8 +69,13 @@ int main(int argc, char **argv)
     int fault = MBF_NONE;
     const char *can_if = NULL, *csv_path = NULL;
     int node = 5;
+    bool lockstep = false;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
+        if (!strcmp(a, "--lockstep")) {
+            lockstep = true;
+            continue;
+        }
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!v) {
             fprintf(stderr, "accum_devsim: %s needs a value\n", a);
@@ -110,7 +122,12 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    cfg.hal.realtime = true;
+    if (lockstep && !can_if) {
+        fprintf(stderr, "accum_devsim: --lockstep needs --can (the plant steps on the master's "
+                        "SYNC)\n");
+        return 2;
+    }
+    cfg.hal.realtime = !lockstep;
     if (config_finalize(&cfg, err, sizeof err) != 0)
         goto bad;
     /* The closed loop: a hold (line running, carriage still) unless a scenario is set. */
@@ -162,7 +179,8 @@ int main(int argc, char **argv)
         hal_modbus_regmap(&cfg.mb.sig[i], &maps[i]);
         n_on += cfg.mb.sig[i].enabled;
     }
-    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on the wall clock\n", n_on, port);
+    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, port,
+           lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
     fflush(stdout);
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
@@ -193,6 +211,33 @@ int main(int argc, char **argv)
         }
         if (held) {
             /* the sensors still read, the plant's initial state */
+        } else if (can_if && lockstep) {
+            /* One plant tick per SYNC; between them the amplifier still answers (SDO, NMT,
+             * heartbeats) on the wall clock. */
+            bool synced = false, late = false;
+            while (!stop) {
+                if (can_valve_dev_tick_sync(&valve, hal_mono_ns(), 0.0)) {
+                    synced = true;
+                    break;
+                }
+                report_state(&valve, &last_state, t_open_ns);
+                if ((double)(hal_mono_ns() - t_open_ns) * 1e-9 > seconds) {
+                    late = true;
+                    break;
+                }
+                struct pollfd pf = {.fd = valve.fd, .events = POLLIN};
+                (void)poll(&pf, 1, 2);
+            }
+            if (!synced || late)
+                break;
+            report_state(&valve, &last_state, t_open_ns);
+            h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
+            uint64_t now = h.clock.ops->now_ns(h.clock.be);
+            if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)
+                break;
+            struct hal_sample x;
+            h.valve.ops->read_actual(h.valve.be, &x);
+            valve.v.actual = x.value;
         } else if (can_if) {
             can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
             report_state(&valve, &last_state, t_open_ns);
@@ -256,6 +301,8 @@ int main(int argc, char **argv)
         printf("accum_devsim: valve node %d ended in %s, CAN rx %lu tx %lu (send errors %lu)\n",
                node, d408_state_name(valve.v.state), valve.rx_frames, valve.tx_frames,
                valve.tx_errors);
+        if (lockstep)
+            printf("accum_devsim: lock-step: %lu SYNCs stepped the plant\n", valve.syncs);
         can_valve_dev_close(&valve);
     }
     struct hal_sim_truth end;
