@@ -266,9 +266,15 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         s->fc_down_n = c->fr.coulomb_down_n;
     }
     double v_hat = predict(c, s, in, full && c->use_speed_ref);
-    /* Disabled (the inputs not all there): no motion estimate, so none reaches the
-     * compensation, the flow feedforward, or the integrators' tracking. */
-    if (!in->enable) {
+    /* Disabled with the inputs not all there: no motion estimate, so none reaches the
+     * compensation, the flow feedforward, or the integrators' tracking. Disabled with them there
+     * (a hold), the estimate runs on: the compensation follows the motion, and so does the
+     * tension trim's tracking value (the pressure now less the smooth part of the reference),
+     * so the enable continues from the pressure there is. Zeroed instead, the estimate stepped
+     * from 0 to the motion on the enable: its derivative kicked the acceleration term and the
+     * reference jumped by the friction's change (80 lbf bumps within 20 ms of every return to
+     * RUN in motion, in the soak). */
+    if (!in->enable && !in->motion_ok) {
         v_hat = 0.0;
         s->v_ref = 0.0;
     }
@@ -305,7 +311,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             out->p_comp_pa = ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref,
                                             s->last_dir, s->a_hat, &ffr) /
                              m->a_cyl_m2;
-            if (in->enable && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
+            if ((in->enable || in->motion_ok) && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
                 s->last_dir = v_hat > 0.0 ? 1 : -1;
             out->f_fric_hat_n = ffr;
         }
@@ -367,6 +373,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     double raw_rate = (base - s->p_base_prev) / dt;
     s->p_base_prev = base;
     s->dp_base = (BASE_RATE_FILTER_S * s->dp_base + dt * raw_rate) / (BASE_RATE_FILTER_S + dt);
+    out->dp_base_pas = s->dp_base;
     /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
      * motion estimate or direction behind them. */
     s->primed = s->primed || in->enable;

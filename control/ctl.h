@@ -131,6 +131,10 @@ struct ctl_in {
     double v_e_ref_mps;  /* exit drive speed reference */
     bool v_ref_ok;       /* both references available */
     bool enable;         /* false: output follows spool_track, loops track bumplessly */
+    bool motion_ok;      /* the line speeds the motion estimate needs are there, enabled or not:
+                            while disabled (a supervisor's hold) the estimate, the compensation
+                            and the trim's tracking follow the motion, so the loops take over
+                            mid-motion without a bump; false: disabled means no estimate */
     bool p_ref_override; /* the supervisor's safe state: regulate p_ref_override_pa instead */
     double p_ref_override_pa;
     double spool_track; /* spool command to follow while disabled; NAN: the valve's spool is
@@ -149,6 +153,7 @@ struct ctl_out {
     double fc_up_est_n;  /* adapted Coulomb estimates */
     double fc_down_est_n;
     double q_ff;        /* flow feedforward, fraction of full flow at dp_ref */
+    double dp_base_pas; /* rate of the reference's smooth part (p_ff + p_comp), filtered, Pa/s */
     int mode;           /* enum ctl_mode */
     bool sat_pressure;  /* pressure loop output or rate limited */
     bool sat_tension;   /* tension trim limited */

@@ -547,6 +547,9 @@ const struct param_def param_table[] = {
          "supervisor: the spool the disable safe state commands, -1..1 of stroke (0: centred)"),
     BOOL("sup.auto_run", sup.auto_run, 1, LIVE,
          "supervisor: go from STANDBY to RUN by itself once the inputs and the valve are up"),
+    REAL("sup.hold_trim_hz", sup.hold_trim_hz, 0.5, 0, 5, Q_FREQ, "Hz", LIVE,
+         "supervisor: the open-loop hold (pressure lost) closes a tension loop of this natural "
+         "frequency on the spool while the load cell is good and the carriage moves (0 = off)"),
     STR("log.events", events_path, "accumctl-events.log", RESTART,
         "accumctl run: the event log (faults, states, acknowledgements), appended to"),
     STR("sock.path", sock_path, "accumctl.sock", RESTART,
@@ -1003,6 +1006,8 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
      * separate, comp.*). */
     c->ctl.dt_s = c->hal.tick_s;
     c->sup.dt_s = c->hal.tick_s;
+    c->sup.t_ref_n = c->ctl.t_ref_n;
+    c->sup.rest_v_mps = c->ctl.rest_v_mps;
     c->sup.load_cell.max_age_s = c->max_age_load_cell_s;
     c->sup.pressure.max_age_s = c->max_age_pressure_s;
     if (!(c->sup.load_cell.min < c->sup.load_cell.max) ||

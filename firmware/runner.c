@@ -152,6 +152,8 @@ int runner_tick(struct runner *r)
      * (15 psi for 0.3 s in the default line), the carriage settled into its stiction band and
      * the tension stayed 11.6 lbf low until the first roll change. */
     rec.in.spool_track = spool.status == HAL_OK && r->ran ? spool.value : NAN;
+    rec.in.motion_ok = r->started && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
+                       fresh(&sp.v_e, now, r->lim.max_age_speed_s);
     rec.x_c_meas_m = xc.value;
     rec.x_c_ok = fresh(&xc, now, 1.0);
     rec.in.x_c_m = xc.value;

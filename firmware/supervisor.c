@@ -262,6 +262,8 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
     }
     if (p_bad && safe == SUP_SAFE_RAMP)
         safe = SUP_SAFE_DISABLE; /* ramping needs the pressure */
+    s->t_hold_ok = in->t_ok && !lc_bad && isfinite(in->t_meas_n);
+    s->t_hold_n = in->t_meas_n;
     bool p_now_good = in->p_ok && !p_bad;
     if (p_now_good)
         s->p_good_pa = in->p_meas_pa;
@@ -270,6 +272,9 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
         if (s->state != SUP_FAULT) {
             /* Hold or ramp from the reference of the moment (or the last good pressure). */
             s->p_hold_pa = isfinite(s->p_ref_last_pa) ? s->p_ref_last_pa : s->p_good_pa;
+            s->hold_int_ns = 0.0;
+            s->hold_rate_pas = 0.0;
+            s->hold_u_last = 0.0;
             set_state(s, now, SUP_FAULT);
         }
         s->safe = safe;
@@ -309,23 +314,66 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
     }
 }
 
+/* The carriage's speed the line asks for, (v_p - v_e)/N from the drives' references (free of
+ * the encoders' noise); 0 without fresh references (a stale measured speed would be fed open
+ * loop for good). */
+static double hold_motion(const struct supervisor *s, const struct ctl_in *in)
+{
+    if (in->v_ref_ok && isfinite(in->v_p_ref_mps) && isfinite(in->v_e_ref_mps))
+        return (in->v_p_ref_mps - in->v_e_ref_mps) / s->model.n_spans;
+    return 0.0;
+}
+
+/* The open-loop hold's pressure rate. The hold alone (leakage and motion) is right while the
+ * motion and the friction stay as they were; across a reversal (the friction flips from up to
+ * down) or over a long hold it is not: one from C + 0.85 s went 360 lbf off within 20 s of the
+ * descent (test_pressure_stale_reversal). So, as the pressure loop would: the rate of the
+ * reference's smooth part (the friction and acceleration compensation the controller still computes
+ * from the drives' references), plus, while the load cell is good and the carriage moves, a tension
+ * loop of its own. Moving, the strip holds the carriage to the line's motion and the tension
+ * follows the pressure, dT/dp = A/N, so a PI from the tension error to the pressure rate, r = (2 w
+ * e + w^2 integral(e)) N/A, closes a critically damped loop of natural frequency w = 2 pi
+ * sup.hold_trim_hz; its integral takes up the hold's own flow error (the valve's law at a pressure
+ * it cannot measure), and it stops while the spool is at its stop. At rest the strip does not see
+ * the pressure (stiction): nothing is trimmed there. */
+static void hold_rate_step(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out)
+{
+    double dt = s->cfg.dt_s;
+    s->hold_rate_pas = isfinite(out->dp_base_pas) ? out->dp_base_pas : 0.0;
+    double w = 2.0 * M_PI * s->cfg.hold_trim_hz;
+    double g = s->model.a_cyl_m2 / s->model.n_spans; /* N of tension per Pa */
+    if (!(w > 0.0) || !(g > 0.0) || !(dt > 0.0) || !s->t_hold_ok ||
+        fabs(hold_motion(s, in)) < s->cfg.rest_v_mps)
+        return;
+    double e = s->cfg.t_ref_n - s->t_hold_n;
+    /* Anti-windup: no integration further into a spool stop. */
+    bool wind = (s->hold_u_last >= 1.0 && e > 0.0) || (s->hold_u_last <= -1.0 && e < 0.0);
+    double i = wind ? s->hold_int_ns : s->hold_int_ns + e * dt;
+    double r = (2.0 * w * e + w * w * i) / g;
+    if (!isfinite(r))
+        return;
+    s->hold_int_ns = i;
+    s->hold_rate_pas += r;
+}
+
 double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
 {
     /* Hold without a good pressure, open loop: the spool that passes the leakage at the last
      * good pressure, and the oil the carriage's motion moves. The line asks the carriage to move
      * at (v_p - v_e)/N (eq. 4) and each cylinder at half that (the 2:1 reeving): with only the
      * leakage fed, a rising carriage would stop and slacken the strip, and a descending one
-     * could not push its oil out, so the pressure and the tension would climb to the supply's. The
-     * drives' references give the motion (free of the encoders' noise). Without fresh
-     * references, the leakage alone: a stale measured speed would be fed open loop for good. */
+     * could not push its oil out, so the pressure and the tension would climb to the supply's.
+     * Without fresh references, the leakage alone. Plus the compression at the pressure rate
+     * hold_rate_step asks for. */
     const struct ctl_model *m = &s->model;
     double p = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
     if (!isfinite(p))
         return s->cfg.failsafe_spool;
-    double v_c = 0.0;
-    if (in->v_ref_ok && isfinite(in->v_p_ref_mps) && isfinite(in->v_e_ref_mps))
-        v_c = (in->v_p_ref_mps - in->v_e_ref_mps) / m->n_spans;
-    double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c; /* into each cylinder */
+    double v_c = hold_motion(s, in);
+    double x = in->x_ok && isfinite(in->x_c_m) && in->x_c_m > 0.0 ? in->x_c_m : 0.0;
+    double vol = m->v_in_m3 + m->a_cyl_m2 * 0.5 * x; /* one cylinder's oil */
+    double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c +
+               vol / m->beta_pa * s->hold_rate_pas; /* into each cylinder */
     double dp = q >= 0.0 ? m->p_s_pa - p : p - m->p_r_pa;
     if (!(dp > 0.0))
         return s->cfg.failsafe_spool;
@@ -347,7 +395,10 @@ double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl
     }
     if (s->safe == SUP_SAFE_DISABLE)
         return s->cfg.failsafe_spool;
-    if (!in->p_ref_override)
-        return sup_hold_spool(s, in);
+    if (!in->p_ref_override) {
+        hold_rate_step(s, in, out);
+        s->hold_u_last = sup_hold_spool(s, in);
+        return s->hold_u_last;
+    }
     return out->spool_cmd;
 }

@@ -68,7 +68,11 @@ struct sup_cfg {
     double ramp_rate_pas;  /* Pa/s */
     double failsafe_spool; /* what disable commands, -1..1 (0: centred) */
     bool auto_run;         /* STANDBY -> RUN by itself once ready (else by sup_mode) */
+    double hold_trim_hz;   /* the open-loop hold's tension loop (natural frequency), 0 = off */
     double dt_s;           /* the loop's period */
+    /* from the controller's configuration (config_finalize), for the hold */
+    double t_ref_n;    /* tension set-point */
+    double rest_v_mps; /* the carriage "at rest" below this speed: no trim */
 };
 
 enum sup_event_kind { SUPE_RAISE, SUPE_CLEAR, SUPE_STATE, SUPE_ACK, SUPE_MODE, SUPE_SET };
@@ -105,7 +109,12 @@ struct supervisor {
     bool spool_have;
     double p_good_pa; /* last good pressure */
     double p_ref_last_pa;
-    double p_hold_pa; /* the reference held or ramped in FAULT */
+    double p_hold_pa;     /* the reference held or ramped in FAULT */
+    bool t_hold_ok;       /* this tick's load cell is good (before FAULT masks it from the loops) */
+    double t_hold_n;      /* ... and its reading */
+    double hold_int_ns;   /* the hold's tension loop: its integral of the error, N s */
+    double hold_u_last;   /* the hold spool of the last tick */
+    double hold_rate_pas; /* the pressure rate the hold spool feeds as flow this tick */
     /* the event ring */
     struct sup_event ev[SUP_RING];
     atomic_uint ev_head; /* written by the loop */

@@ -6,9 +6,9 @@
 # lengths, the NMT and SDO frames, the control words D -> H -> M in order).
 # Never a silent skip: if the kernel cannot be had or qemu cannot start, this fails and says so.
 # Last, the closed loop over the real protocols: accumctl run (Modbus TCP sensors, the valve on
-# vcan) against accum_devsim --can --lockstep through a short roll change, whose peak tension
-# deviation must be within 10 % of the in-process sim run of the same configuration (which
-# models the polls).
+# vcan) against accum_devsim --can --lockstep through two short roll changes, whose peak tension
+# deviations (their mean) must be within 10 % of the in-process sim runs of the same
+# configuration (which model the polls).
 # usage: qemu_can.sh TOOLS_DIR WORK_DIR ACCUMCTL
 set -u
 tools=$1
@@ -48,7 +48,7 @@ cp "$accumctl" root/bin/ || fail "no $accumctl"
 # reconnect for the emulated CPU (its hiccups pass 20 ms now and then), and the loop's timing
 # and age limits relaxed for it (below); the pressure loop's gains
 # for a pressure read over a bus (a 200 Hz poll: the defaults are tuned for the in-process 1 kHz
-# transducer and ring with the poll's delay); a short roll change. The drives' speed references
+# transducer and ring with the poll's delay); two short roll changes. The drives' speed references
 # at 200 Hz: the roll change is seen when a poll brings its start, and at 100 Hz the peak moved
 # from 24.4 to 31.5 lbf with the polls' phase (in process, over t_start), at 200 Hz from 24.4
 # to 25.5; the measured speeds, filtered over 0.1 s, at 25 Hz (770 reads a second in all, which
@@ -59,7 +59,7 @@ cp "$accumctl" root/bin/ || fail "no $accumctl"
         printf '[modbus.%s]\nenabled = on\nport = 1502\nrate = %s\n' "${sr%%:*}" "${sr#*:}"
         printf 'response_timeout = 0.1\nreconnect = 0.05\n'
     done
-    printf '[profile]\nt_start = 6\nbc = 5\noverspeed = 400ft/min\n'
+    printf '[profile]\nt_start = 6\nbc = 5\noverspeed = 400ft/min\ncount = 2\n'
     # The emulated CPU breaks the loop's timing rules now and then (a cycle late, a poll
     # 30 ms late): here they would put the supervisor in its safe state, which is not what
     # this run measures, so they are relaxed (test_runner and test_supervisor test them); and
@@ -145,11 +145,13 @@ echo "DUMP $(wc -l </tmp/run.log) frames captured"
 # Lock-step: the plant steps once per SYNC of the master, so the emulated CPU's hiccups (a
 # controller cycle 20 ms late) pause the plant with the controller instead of letting it run on
 # under an old command; without it, runs of this configuration spread from 29 to 66 lbf.
-accum_devsim --config /cl.ini --can vcan0 --node 5 --lockstep --port 1502 --seconds 47 --csv /tmp/cl_truth.csv >/tmp/cl_ds.log 2>&1 &
+accum_devsim --config /cl.ini --can vcan0 --node 5 --lockstep --port 1502 --seconds 120 --csv /tmp/cl_truth.csv >/tmp/cl_ds.log 2>&1 &
 vs=$!
 sleep 0.5
-accumctl run --config /cl.ini --set log.events=/tmp/cl_ev.log --can vcan0 --node 5 --seconds 45 \
+accumctl run --config /cl.ini --set log.events=/tmp/cl_ev.log --can vcan0 --node 5 --seconds 83 \
     --csv /tmp/cl_run.csv >/tmp/cl_run.log 2>&1; r5=$?
+# The simulator outlasts the run (its clock is the master's SYNC, which has stopped): end it.
+kill $vs 2>/dev/null
 wait $vs
 sed 's/^/CL /' /tmp/cl_run.log; sed 's/^/CL /' /tmp/cl_ds.log; sed 's/^/CL ev: /' /tmp/cl_ev.log
 # What must hold: the run completes with the valve up and unfaulted, the sensors delivered
@@ -162,7 +164,7 @@ echo "CL --csv: $nr lines"
 grep -q "valve ACTIVE (phase 4, fault 'ok')" /tmp/cl_run.log || { echo "CL FAIL: the valve did not stay up"; r5=1; }
 st=$(sed -n 's/.*fresh load cell \([0-9]*\), pressure \([0-9]*\)/\1 \2/p' /tmp/cl_run.log)
 set -- $st
-[ -n "${2:-}" ] && [ "$1" -lt 4500 ] && [ "$2" -lt 4500 ] || { echo "CL FAIL: stale sensors ($st ticks of 45000)"; r5=1; }
+[ -n "${2:-}" ] && [ "$1" -lt 8300 ] && [ "$2" -lt 8300 ] || { echo "CL FAIL: stale sensors ($st ticks of 83000)"; r5=1; }
 # kill -9 of the controller: the amplifier's heartbeat consumer (600 ms, set by the master at
 # bring-up) takes the valve to FAULT_HOLD, its fail-safe, and the event log is intact up to the
 # kill (complete lines, the start and the state changes there, no stop line).
@@ -207,24 +209,26 @@ grep -E "CANTEST|DUMP|CANVM|insmod|no vcan|^PS|^VS|^CD|^DS|^CL|^KILL" console.lo
 [ $rc -eq 0 ] && fail "the guest powered off or panicked without reporting (console in $work/console.log)"
 grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (exit $rc)"
 [ $rc -eq 1 ] || fail "qemu exit $rc, expected 1"
-# The closed loop against the in-process run of the same configuration.
-vm=$(sed -n 's/^CL accum_devsim: peak tension deviation \([0-9.]*\) lbf.*/\1/p' console.log)
-# Over the buses the polls fall where they will against the roll change's start; in process
+# The closed loop against the in-process run of the same configuration: the mean of the two
+# roll changes' peaks (the second starts from the friction the first adapted).
+vm=$(sed -n "s/^CL accum_devsim: mean of the 2 roll changes' peaks \([0-9.]*\) lbf.*/\1/p" console.log)
+vm_each=$(sed -n 's/^CL accum_devsim: roll change [0-9] peak \([0-9.]*\) lbf.*/\1/p' console.log | tr '\n' ' ')
+# Over the buses the polls fall where they will against each roll change's start; in process
 # they are at one phase. The in-process reference is the mean over ten phases (point A moved by
 # 0 to 9 ms: the pressure and the references are polled every 5 ms, the load cell every 10).
-peaks=""
+means=""
 for ms in 0 1 2 3 4 5 6 7 8 9; do
-    p=$("$accumctl" sim --config root/cl.ini --set profile.t_start=6.00$ms |
-        sed -n 's/^  peak deviation  *\([0-9.]*\) lbf.*/\1/p')
-    [ -n "$p" ] || fail "no peak deviation from accumctl sim --config root/cl.ini (t_start 6.00$ms)"
-    peaks="$peaks $p"
+    m=$("$accumctl" sim --config root/cl.ini --set profile.t_start=6.00$ms |
+        awk '/^  roll change [0-9]/ { s += $4; n++ } END { if (n == 2) printf "%.3f", s / n }')
+    [ -n "$m" ] || fail "no roll-change peaks from accumctl sim --config root/cl.ini (t_start 6.00$ms)"
+    means="$means $m"
 done
-ref=$(echo $peaks | awk '{ for (i = 1; i <= NF; i++) s += $i; printf "%.1f", s / NF }')
-span=$(echo $peaks | awk '{ lo = hi = $1; for (i = 2; i <= NF; i++) { if ($i < lo) lo = $i; if ($i > hi) hi = $i }
+ref=$(echo $means | awk '{ for (i = 1; i <= NF; i++) s += $i; printf "%.1f", s / NF }')
+span=$(echo $means | awk '{ lo = hi = $1; for (i = 2; i <= NF; i++) { if ($i < lo) lo = $i; if ($i > hi) hi = $i }
     printf "%.1f .. %.1f", lo, hi }')
-[ -n "$vm" ] || fail "no peak deviation from the closed loop over the buses"
-echo "qemu_can: closed loop over Modbus TCP + CAN: peak deviation $vm lbf; in-process sim $ref lbf" \
-    "(mean over the polls' phase; $span lbf)"
+[ -n "$vm" ] || fail "no peak deviations from the closed loop over the buses"
+echo "qemu_can: closed loop over Modbus TCP + CAN: peak deviation $vm lbf (the two roll changes: $vm_each);" \
+    "in-process sim $ref lbf (mean over the polls' phase; $span lbf)"
 # Asserted: within 10 % of the in-process run.
 ratio=$(awk -v a="$vm" -v b="$ref" 'BEGIN { printf "%.3f", a / b }')
 awk -v r="$ratio" 'BEGIN { exit !(r >= 0.9 && r <= 1.1) }' ||

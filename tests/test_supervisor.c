@@ -65,6 +65,7 @@ static void hook(void *user, const struct runner_record *rec)
 static struct accum_config cfg;
 static struct supervisor sup;
 static int shutdown_tick = -1, safe_tick = -1;
+static double hold_trim_hz = -1; /* >= 0: sup.hold_trim_hz for the next run */
 
 /* Runs `ticks` of the roll change (A at 2 s) with the injection `kind` (inject.h), calling ack at
  * ack_tick (or never: -1) and raising the overrun fault at overrun_tick (or never). */
@@ -72,6 +73,8 @@ static void run(int kind, double from_s, double to_s, int ticks, int ack_tick, i
 {
     char err[256];
     config_defaults(&cfg);
+    if (hold_trim_hz >= 0)
+        cfg.sup.hold_trim_hz = hold_trim_hz;
     assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
     struct profile pr;
     assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
@@ -243,6 +246,79 @@ static void test_pressure_stale_moving(void **st)
     assert_true(at_ef + 3.5 < MAX_T * 1e-3 && at_ef + 3.0 < f);
     hold_while_moving("rising (BC)", 0.5 * (b + cc));
     hold_while_moving("descending (EF)", at_ef);
+}
+
+/* The largest |tension - set-point| over ticks [a, b), lbf. */
+static double dev_max_lbf(int a, int b)
+{
+    double d = 0.0;
+    for (int i = a; i < b; i++)
+        d = fmax(d, fabs(tr.t_true_n[i] - cfg.ctl.t_ref_n));
+    return d / LBF;
+}
+
+/* A long hold across the reversal: the pressure transmitter lost 0.85 s after C (the carriage
+ * slowing to its top) and not back for the rest of the run. The hold feeds the rate of the
+ * reference's smooth part, which follows the motion (the friction flips from up to down at D),
+ * and closes a tension loop of its own on the spool (sup.hold_trim_hz). Without that loop
+ * (0 Hz) the hold's flow error drives the tension 300 lbf up within 20 s of descent; with it,
+ * the reversal's peak stays under 120 lbf and the descent within 15 lbf once settled. */
+static void test_pressure_stale_reversal(void **st)
+{
+    (void)st;
+    char err[256];
+    struct accum_config c;
+    config_defaults(&c);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    double t0 = pr.t_s[3] + 0.85, te = pr.t_s[5]; /* C + 0.85 s, E */
+    int k0 = (int)(t0 * 1e3), ke = (int)((te + 2.0) * 1e3), k1 = (int)((te + 20.0) * 1e3);
+    assert_true(k1 <= MAX_T && te + 20.0 < pr.t_s[6]);
+    double peak[2], settled[2];
+    const double hz[2] = {0.0, c.sup.hold_trim_hz};
+    for (int i = 0; i < 2; i++) {
+        hold_trim_hz = hz[i];
+        run(INJ_PRESSURE_STALE, t0, 1e6, k1, -1, -1);
+        assert_int_equal(tr.state[k1 - 1], SUP_FAULT);
+        peak[i] = dev_max_lbf(k0, k1);
+        settled[i] = dev_max_lbf(ke, k1);
+    }
+    hold_trim_hz = -1;
+    print_message("pressure stale from C + 0.85 s to E + 20 s: peak %.1f lbf, from E + 2 s "
+                  "%.1f lbf (without the hold's tension loop: %.1f, %.1f)\n",
+                  peak[1], settled[1], peak[0], settled[0]);
+    assert_true(peak[1] < 120.0);
+    assert_true(settled[1] < 15.0);
+    assert_true(settled[0] > 250.0);
+}
+
+/* Back to RUN in the middle of the motion: a 0.45 s dropout of the pressure transmitter while
+ * the carriage descends, acknowledged 6 s later. The loops take over from the hold without a
+ * bump: the motion estimate ran on while they were off (ctl_in.motion_ok), so the compensation
+ * and the trim's tracking already followed the motion. Before, the estimate stepped from 0 to
+ * the motion on the enable, and every such return kicked the tension 80 lbf within 20 ms (the
+ * soak's disturbed roll changes). */
+static void test_back_to_run_in_motion(void **st)
+{
+    (void)st;
+    char err[256];
+    struct accum_config c;
+    config_defaults(&c);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct profile pr;
+    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    double t0 = pr.t_s[5] + 5.0; /* E + 5 s: descending steadily */
+    int k0 = (int)(t0 * 1e3), ka = k0 + 6000, k1 = ka + 3000;
+    assert_true(k1 <= MAX_T && (k1 + 1000) * 1e-3 < pr.t_s[6]);
+    run(INJ_PRESSURE_STALE, t0, t0 + 0.45, k1, ka, -1);
+    int kr = first_state(SUP_RUN, ka, k1);
+    assert_true(kr >= ka && kr <= ka + 1);
+    double before = dev_max_lbf(ka - 1000, ka), after = dev_max_lbf(kr, k1);
+    print_message("back to RUN at %.2f s, descending: tension within %.1f lbf the second before, "
+                  "%.1f lbf the 3 s after\n",
+                  kr * 1e-3, before, after);
+    assert_true(after < 15.0);
 }
 
 /* The valve's HAL reports a fault (the CAN HAL does on a lost heartbeat, an EMCY or bus-off):
@@ -459,6 +535,8 @@ int main(void)
         cmocka_unit_test(test_load_cell_frozen),
         cmocka_unit_test(test_pressure_stale),
         cmocka_unit_test(test_pressure_stale_moving),
+        cmocka_unit_test(test_pressure_stale_reversal),
+        cmocka_unit_test(test_back_to_run_in_motion),
         cmocka_unit_test(test_valve_fault),
         cmocka_unit_test(test_overrun_ramps),
         cmocka_unit_test(test_latched_until_ack),

@@ -10,7 +10,7 @@
  * ACTIVE (as a line waits for its tension controller before it runs): the roll change's clock
  * starts then, as the in-process run's starts with its controller. At the end it prints the
  * tension's peak deviation (true, from the start of the carriage's motion, as accumctl sim counts
- * it).
+ * it), and with profile.count > 1 each roll change's (from its A to the next A) and their mean.
  * With --lockstep (and --can) the plant's clock is the master's SYNC: one tick per SYNC, with the
  * set-point of the RPDO before it, instead of the wall clock. A hardware-in-the-loop rig on a
  * slow or shared machine (an emulated CPU) then gives the controller the plant it would have on
@@ -188,6 +188,8 @@ int main(int argc, char **argv)
     long ticks = (long)(seconds / cfg.hal.tick_s);
     uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
+    double rc_peak_n[PROFILE_MAX_ROLL_CHANGES] = {0};
+    int rc = 0; /* the roll change under way: from its A to the next one's, as accumctl sim's */
     bool held = can_if != NULL;
     uint64_t t_open_ns = hal_mono_ns();
     int last_state = -1;
@@ -256,10 +258,16 @@ int main(int argc, char **argv)
         /* The window of accumctl sim's peak: the carriage's motion to the scenario's end, while
          * the controller is in charge (the valve ACTIVE, with --can). */
         bool in_charge = !can_if || valve.v.state == D408_ACTIVE;
-        if (!held && in_charge && tr.time_s >= pr.t_motion_s && tr.time_s <= pr.t_end_s &&
-            fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n) > dev_peak_n) {
-            dev_peak_n = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
-            dev_peak_t = tr.time_s;
+        if (!held && in_charge && tr.time_s >= pr.t_motion_s && tr.time_s <= pr.t_end_s) {
+            double d = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
+            while (rc + 1 < pr.n_rc && tr.time_s >= pr.t_rc_start_s[rc + 1])
+                rc++;
+            if (pr.n_rc > 0 && d > rc_peak_n[rc])
+                rc_peak_n[rc] = d;
+            if (d > dev_peak_n) {
+                dev_peak_n = d;
+                dev_peak_t = tr.time_s;
+            }
         }
         if (csv && !held && k % 10 == 0)
             fprintf(csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s,
@@ -311,6 +319,16 @@ int main(int argc, char **argv)
            "t=%.2f s; plant time %.2f s at the end\n",
            dev_peak_n / 4.4482216152605, dev_peak_n, pr.t_motion_s, pr.t_end_s, dev_peak_t,
            end.time_s);
+    if (pr.n_rc > 1) {
+        double sum = 0.0;
+        for (int k = 0; k < pr.n_rc; k++) {
+            printf("accum_devsim: roll change %d peak %.1f lbf\n", k + 1,
+                   rc_peak_n[k] / 4.4482216152605);
+            sum += rc_peak_n[k] / 4.4482216152605;
+        }
+        printf("accum_devsim: mean of the %d roll changes' peaks %.1f lbf\n", pr.n_rc,
+               sum / pr.n_rc);
+    }
     if (csv)
         fclose(csv);
     hal_sim_destroy(hs);
