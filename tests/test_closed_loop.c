@@ -175,14 +175,14 @@ static void test_slow_noisy_load_cell(void **st)
 /* A signal configured on Modbus reaches the sim's controller as the backend polls it: the
  * pressure at modbus.pressure.rate = 100 Hz changes at most every 10th tick of 1 ms, and the
  * summary says so. Without Modbus, it is read every tick. */
-static int count_changes(const char *csv, const char *col, int *rows)
+/* Calls fn on every value of a column of the sim's CSV; the number of rows, or -1. */
+static int for_column(const char *csv, const char *col, void (*fn)(void *, double), void *user)
 {
     FILE *f = fopen(csv, "r");
     if (!f)
         return -1;
     char line[4096];
-    int idx = -1, n = 0, changes = 0;
-    double prev = NAN;
+    int idx = -1, n = 0;
     if (fgets(line, sizeof line, f)) {
         int k = 0;
         for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++)
@@ -193,18 +193,34 @@ static int count_changes(const char *csv, const char *col, int *rows)
         int k = 0;
         for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++) {
             if (k == idx) {
-                double v = atof(tok);
-                if (n > 0 && v != prev)
-                    changes++;
-                prev = v;
+                fn(user, atof(tok));
                 n++;
                 break;
             }
         }
     }
     fclose(f);
-    *rows = n;
-    return idx < 0 ? -1 : changes;
+    return idx < 0 ? -1 : n;
+}
+
+struct changes {
+    int n;
+    double prev;
+};
+
+static void count_one(void *user, double v)
+{
+    struct changes *c = user;
+    if (!isnan(c->prev) && v != c->prev)
+        c->n++;
+    c->prev = v;
+}
+
+static int count_changes(const char *csv, const char *col, int *rows)
+{
+    struct changes c = {0, NAN};
+    *rows = for_column(csv, col, count_one, &c);
+    return *rows < 0 ? -1 : c.n;
 }
 
 static void test_modbus_polls_modelled(void **st)
@@ -230,35 +246,24 @@ static void test_modbus_polls_modelled(void **st)
 }
 
 /* The smallest and largest value of a column of the sim's CSV; the number of rows, or -1. */
+struct range {
+    double lo, hi;
+};
+
+static void range_one(void *user, double v)
+{
+    struct range *r = user;
+    r->lo = v < r->lo ? v : r->lo;
+    r->hi = v > r->hi ? v : r->hi;
+}
+
 static int col_range(const char *csv, const char *col, double *lo, double *hi)
 {
-    FILE *f = fopen(csv, "r");
-    if (!f)
-        return -1;
-    char line[4096];
-    int idx = -1, n = 0;
-    *lo = INFINITY;
-    *hi = -INFINITY;
-    if (fgets(line, sizeof line, f)) {
-        int k = 0;
-        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++)
-            if (!strcmp(tok, col))
-                idx = k;
-    }
-    while (idx >= 0 && fgets(line, sizeof line, f)) {
-        int k = 0;
-        for (char *tok = strtok(line, ",\n"); tok; tok = strtok(NULL, ",\n"), k++) {
-            if (k == idx) {
-                double v = atof(tok);
-                *lo = v < *lo ? v : *lo;
-                *hi = v > *hi ? v : *hi;
-                n++;
-                break;
-            }
-        }
-    }
-    fclose(f);
-    return idx < 0 ? -1 : n;
+    struct range r = {INFINITY, -INFINITY};
+    int n = for_column(csv, col, range_one, &r);
+    *lo = r.lo;
+    *hi = r.hi;
+    return n;
 }
 
 /* The loops' start is bumpless for the plant: they take over from the model's feedforward (the

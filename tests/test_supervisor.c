@@ -203,6 +203,15 @@ static void test_pressure_stale(void **st)
     assert_int_equal(tr.state[1999], SUP_FAULT); /* latched */
 }
 
+/* The default configuration and its roll change (for the breakpoints' times). */
+static void default_roll_change(struct accum_config *c, struct profile *pr)
+{
+    char err[256];
+    config_defaults(c);
+    assert_int_equal(config_finalize(c, err, sizeof err), 0);
+    assert_int_equal(profile_roll_change(&c->rc, c->plant.n_spans, pr, err, sizeof err), 0);
+}
+
 /* The pressure transmitter lost while the carriage moves: the hold feeds the motion's flow as well
  * as the leakage, so the strip neither goes slack (rising, BC) nor is pulled toward the supply
  * pressure (descending, EF). Before, with the leakage alone, the rising carriage stopped and the
@@ -233,12 +242,9 @@ static void hold_while_moving(const char *what, double at_s)
 static void test_pressure_stale_moving(void **st)
 {
     (void)st;
-    char err[256];
     struct accum_config c;
-    config_defaults(&c);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    default_roll_change(&c, &pr);
     /* breakpoints: A (1), B (2), C (3), D (4), E (5), F (6) */
     double b = pr.t_s[2], cc = pr.t_s[3], e = pr.t_s[5], f = pr.t_s[6];
     print_message("B %.1f s, C %.1f s, E %.1f s, F %.1f s\n", b, cc, e, f);
@@ -266,12 +272,9 @@ static double dev_max_lbf(int a, int b)
 static void test_pressure_stale_reversal(void **st)
 {
     (void)st;
-    char err[256];
     struct accum_config c;
-    config_defaults(&c);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    default_roll_change(&c, &pr);
     double t0 = pr.t_s[3] + 0.85, te = pr.t_s[5]; /* C + 0.85 s, E */
     int k0 = (int)(t0 * 1e3), ke = (int)((te + 2.0) * 1e3), k1 = (int)((te + 20.0) * 1e3);
     assert_true(k1 <= MAX_T && te + 20.0 < pr.t_s[6]);
@@ -302,12 +305,9 @@ static void test_pressure_stale_reversal(void **st)
 static void test_back_to_run_in_motion(void **st)
 {
     (void)st;
-    char err[256];
     struct accum_config c;
-    config_defaults(&c);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&c.rc, c.plant.n_spans, &pr, err, sizeof err), 0);
+    default_roll_change(&c, &pr);
     double t0 = pr.t_s[5] + 5.0; /* E + 5 s: descending steadily */
     int k0 = (int)(t0 * 1e3), ka = k0 + 6000, k1 = ka + 3000;
     assert_true(k1 <= MAX_T && (k1 + 1000) * 1e-3 < pr.t_s[6]);

@@ -59,6 +59,20 @@ static void report_state(const struct can_valve_dev *v, int *last, uint64_t t0_n
     *last = v->v.state;
 }
 
+/* One plant tick under the amplifier: its spool sent where the amplifier sends it, and the
+ * plant's spool reported back (the next TPDO1). 0, or -1 if the clock failed. */
+static int step_plant(struct hal *h, struct can_valve_dev *valve, uint64_t tick_ns)
+{
+    h->valve.ops->write(h->valve.be, c408_valve_target(&valve->v));
+    uint64_t now = h->clock.ops->now_ns(h->clock.be);
+    if (h->clock.ops->wait_until(h->clock.be, now + tick_ns) != 0)
+        return -1;
+    struct hal_sample x;
+    h->valve.ops->read_actual(h->valve.be, &x);
+    valve->v.actual = x.value;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     static struct accum_config cfg;
@@ -233,23 +247,13 @@ int main(int argc, char **argv)
             if (!synced || late)
                 break;
             report_state(&valve, &last_state, t_open_ns);
-            h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
-            uint64_t now = h.clock.ops->now_ns(h.clock.be);
-            if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)
+            if (step_plant(&h, &valve, tick_ns) != 0)
                 break;
-            struct hal_sample x;
-            h.valve.ops->read_actual(h.valve.be, &x);
-            valve.v.actual = x.value;
         } else if (can_if) {
             can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
             report_state(&valve, &last_state, t_open_ns);
-            h.valve.ops->write(h.valve.be, c408_valve_target(&valve.v));
-            uint64_t now = h.clock.ops->now_ns(h.clock.be);
-            if (h.clock.ops->wait_until(h.clock.be, now + tick_ns) != 0)
+            if (step_plant(&h, &valve, tick_ns) != 0)
                 break;
-            struct hal_sample x;
-            h.valve.ops->read_actual(h.valve.be, &x);
-            valve.v.actual = x.value;
         } else {
             runner_tick(&r);
         }
