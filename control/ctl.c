@@ -185,7 +185,7 @@ double ctl_comp_force(const struct ctl_coef *c, double fc_up_n, double fc_down_n
     return f;
 }
 
-static double oil_volume(const struct ctl_model *m, double x_c_m)
+double ctl_oil_volume(const struct ctl_model *m, double x_c_m)
 {
     double x = x_c_m > 0.0 ? x_c_m : 0.0;
     return m->v_in_m3 + m->a_cyl_m2 * 0.5 * x;
@@ -195,7 +195,7 @@ double ctl_gain_schedule(const struct ctl_coef *c, double x_c_m)
 {
     /* The pressure plant is an integrator of gain beta / V(x): scaling the gains with V keeps the
      * loop's crossover where it was tuned. */
-    return oil_volume(&c->model, x_c_m) / oil_volume(&c->model, c->x_ref_m);
+    return ctl_oil_volume(&c->model, x_c_m) / ctl_oil_volume(&c->model, c->x_ref_m);
 }
 
 /* Carriage motion predicted from the line speeds, eq. (4). The measured speeds are filtered
@@ -424,7 +424,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
          * model's, led by the valve's lag, or the raw reference's), the carriage's
          * displacement, and the leakage. */
         double rate = model_on ? s->dp_m + c->valve_lag_s * s->ddp_m : s->dp_base;
-        double q = oil_volume(m, x) / m->beta_pa * rate + m->a_cyl_m2 * 0.5 * v_hat +
+        double q = ctl_oil_volume(m, x) / m->beta_pa * rate + m->a_cyl_m2 * 0.5 * v_hat +
                    m->c_m * (in->p_meas_pa - m->p_r_pa);
         ff = q / (m->k_q * sqrt(c->dp_ref_pa));
         out->q_ff = ff;

@@ -76,6 +76,9 @@ struct ctl_friction_est {
     double preload_margin;  /* the pre-load stops this fraction short of breakaway */
 };
 
+/* One cylinder's oil volume (with its pipe) at carriage position x_c_m (below 0: as at 0), m^3. */
+double ctl_oil_volume(const struct ctl_model *m, double x_c_m);
+
 struct ctl_coef {
     int strategy; /* enum ctl_strategy */
     double dt_s;  /* fixed step */

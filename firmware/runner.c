@@ -142,9 +142,11 @@ int runner_tick(struct runner *r)
         bool x_ok = xc.status == HAL_ABSENT || fresh(&xc, now, 1.0);
         r->started = ref_ok && t_ok && x_ok && rec.in.p_ok && spool.status == HAL_OK;
     }
-    rec.in.enable = r->enabled && r->started && (r->sup || !r->timing.fault) &&
-                    fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
-                    fresh(&sp.v_e, now, r->lim.max_age_speed_s) && spool.status == HAL_OK;
+    /* The motion estimate's inputs: there once started and while the line speeds are fresh. */
+    rec.in.motion_ok = r->started && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
+                       fresh(&sp.v_e, now, r->lim.max_age_speed_s);
+    rec.in.enable =
+        r->enabled && rec.in.motion_ok && (r->sup || !r->timing.fault) && spool.status == HAL_OK;
     /* While disabled the loops follow the valve's spool, to take over from it bumplessly; but
      * before their first start the spool is the amplifier's fail-safe centre, not an operating
      * point, and they start from the model instead (NAN: the feedforward of the leakage and the
@@ -152,8 +154,6 @@ int runner_tick(struct runner *r)
      * (15 psi for 0.3 s in the default line), the carriage settled into its stiction band and
      * the tension stayed 11.6 lbf low until the first roll change. */
     rec.in.spool_track = spool.status == HAL_OK && r->ran ? spool.value : NAN;
-    rec.in.motion_ok = r->started && fresh(&sp.v_p, now, r->lim.max_age_speed_s) &&
-                       fresh(&sp.v_e, now, r->lim.max_age_speed_s);
     rec.x_c_meas_m = xc.value;
     rec.x_c_ok = fresh(&xc, now, 1.0);
     rec.in.x_c_m = xc.value;

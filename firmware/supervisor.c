@@ -370,8 +370,7 @@ double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
     if (!isfinite(p))
         return s->cfg.failsafe_spool;
     double v_c = hold_motion(s, in);
-    double x = in->x_ok && isfinite(in->x_c_m) && in->x_c_m > 0.0 ? in->x_c_m : 0.0;
-    double vol = m->v_in_m3 + m->a_cyl_m2 * 0.5 * x; /* one cylinder's oil */
+    double vol = ctl_oil_volume(m, in->x_ok && isfinite(in->x_c_m) ? in->x_c_m : 0.0);
     double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c +
                vol / m->beta_pa * s->hold_rate_pas; /* into each cylinder */
     double dp = q >= 0.0 ? m->p_s_pa - p : p - m->p_r_pa;
