@@ -152,10 +152,15 @@ int hal_can_tick(struct hal_can *c, uint64_t now, double spool)
     return 0;
 }
 
+static uint64_t can_now(const struct hal_can *c)
+{
+    return c->clock.ops ? c->clock.ops->now_ns(c->clock.be) : hal_mono_ns();
+}
+
 static int can_write(void *be, double spool)
 {
     struct hal_can *c = be;
-    return hal_can_tick(c, hal_mono_ns(), spool);
+    return hal_can_tick(c, can_now(c), spool);
 }
 
 static int can_read(void *be, struct hal_sample *out)
@@ -173,4 +178,8 @@ static const struct hal_valve_ops can_valve_ops = {.write = can_write, .read_act
 void hal_can_bind(struct hal_can *c, struct hal *h)
 {
     h->valve = (struct hal_valve){&can_valve_ops, c};
+    c->clock = h->clock;
+    /* The bring-up's timers start on the clock the ticks will come from. */
+    struct c408_master_cfg cfg = c->m.cfg;
+    c408_master_init(&c->m, &cfg, can_now(c));
 }

@@ -17,6 +17,7 @@
 struct hal_can {
     int fd;
     char ifname[32];
+    struct hal_clock clock; /* the loop's, from hal_can_bind; none: the monotonic clock */
     struct c408_master m;
     unsigned long rx_frames, tx_frames, enobufs, bus_off, error_passive, restarted, rx_errors;
     bool bus_fault;
@@ -46,6 +47,9 @@ int hal_can_step(struct hal_can *c, uint64_t now_ns, double spool, const struct 
 /* One tick of the master at time now_ns (the runner's clock) with set-point spool. */
 int hal_can_tick(struct hal_can *c, uint64_t now_ns, double spool);
 
+/* Binds the valve of h to this backend. The master's timers (heartbeats, bring-up steps) run on
+ * h's clock, so bind the clock first: on the wall clock in a real run, on the synthetic clock in
+ * a lock-step rig. Call before the first tick. */
 void hal_can_bind(struct hal_can *c, struct hal *h);
 
 #endif

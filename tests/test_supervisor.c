@@ -452,7 +452,9 @@ static void test_can_bus_off(void **st)
  * amplifier on the two ends of a socketpair bring the valve up (the supervisor reaches RUN), then
  * the amplifier stops (its heartbeat with it). Within the master's heartbeat timeout (400 ms)
  * and a tick, the HAL reports the fault and the supervisor is in FAULT with the fail-safe
- * spool, the event in the log. Runs on the wall clock for the protocol's timers (about 1 s). */
+ * spool, the event in the log. The master's timers run on the loop's clock, the sim's synthetic
+ * one, and the amplifier is ticked on the same clock: the tick of the fault is the same on every
+ * run, whatever the machine's load. */
 static void test_can_heartbeat_lost(void **st)
 {
     (void)st;
@@ -484,11 +486,9 @@ static void test_can_heartbeat_lost(void **st)
     runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
     runner_set_supervisor(&r, &sup);
     int k = 0, k_run = -1, k_stop = -1, k_fault = -1;
-    uint64_t t_stop = 0, t_fault = 0;
-    struct timespec nap = {0, 500000}; /* 0.5 ms of wall time per tick */
     for (; k < MAX_T && k_fault < 0; k++) {
         if (k_stop < 0) {
-            can_valve_dev_tick(&dev, hal_mono_ns(), 0.001);
+            can_valve_dev_tick(&dev, h.clock.ops->now_ns(h.clock.be), 0.001);
         } else {
             /* The bus goes on taking the master's frames; nobody answers. */
             struct can_frame f;
@@ -498,26 +498,20 @@ static void test_can_heartbeat_lost(void **st)
         assert_int_equal(runner_tick(&r), 0);
         if (k_run < 0 && tr.state[k] == SUP_RUN)
             k_run = k;
-        if (k_run >= 0 && k_stop < 0 && k >= k_run + 200) {
+        if (k_run >= 0 && k_stop < 0 && k >= k_run + 200)
             k_stop = k; /* the amplifier stops: no more heartbeat */
-            t_stop = hal_mono_ns();
-        }
-        if (k_stop >= 0 && tr.state[k] == SUP_FAULT) {
+        if (k_stop >= 0 && tr.state[k] == SUP_FAULT)
             k_fault = k;
-            t_fault = hal_mono_ns();
-        }
-        if ((double)(hal_mono_ns() - t_stop) * 1e-9 > 3.0 && k_stop >= 0)
-            break;
-        nanosleep(&nap, NULL);
     }
-    print_message("CAN heartbeat: RUN at tick %d, amplifier stopped at %d, FAULT at %d (%.0f ms "
+    print_message("CAN heartbeat: RUN at tick %d, amplifier stopped at %d, FAULT at %d (%d ms "
                   "after), master fault '%s'\n",
-                  k_run, k_stop, k_fault, (double)(t_fault - t_stop) * 1e-6,
-                  c408_fault_name(can.m.fault));
+                  k_run, k_stop, k_fault, k_fault - k_stop, c408_fault_name(can.m.fault));
     assert_true(k_run >= 0);
     assert_true(k_fault > k_stop);
     assert_int_equal(can.m.fault, C408_HEARTBEAT_LOST);
-    assert_true((double)(t_fault - t_stop) * 1e-6 < 400.0 + 200.0);
+    /* The last heartbeat came up to one period (50 ms) before the stop; the master faults once
+     * 400 ms have passed without one, and the supervisor sees it on the next tick. */
+    assert_true(k_fault - k_stop >= 400 - 50 && k_fault - k_stop <= 400 + 2);
     assert_true(logged("FAULT valve"));
     assert_true(tr.spool_cmd[k_fault] == cfg.sup.failsafe_spool);
     hal_can_close(&can);
