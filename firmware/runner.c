@@ -58,6 +58,15 @@ double rt_figure_quantile(const struct rt_figure *f, double q)
     return (double)f->max_ns;
 }
 
+/* What the controller gets of a reading: its value, or NaN when the device gave none (no data
+ * yet, a bad or failed value, no device): a backend's placeholder must not pass for a
+ * measurement, or a loop primed on it while disabled starts with a kick (a derivative across
+ * the step from 0 to the first real reading). */
+static double value_of(const struct hal_sample *s)
+{
+    return s->status == HAL_OK ? s->value : NAN;
+}
+
 static bool fresh(const struct hal_sample *s, uint64_t now_ns, double max_age_s)
 {
     if (s->status != HAL_OK || !isfinite(s->value))
@@ -119,14 +128,14 @@ int runner_tick(struct runner *r)
     struct runner_record rec;
     rec.tick = r->ticks;
     rec.t_ns = now;
-    rec.in.t_meas_n = tc.value;
+    rec.in.t_meas_n = value_of(&tc);
     rec.in.t_ok = fresh(&tc, now, r->lim.max_age_load_cell_s);
-    rec.in.p_meas_pa = pc.value;
+    rec.in.p_meas_pa = value_of(&pc);
     rec.in.p_ok = fresh(&pc, now, r->lim.max_age_pressure_s);
-    rec.in.v_p_mps = sp.v_p.value;
-    rec.in.v_e_mps = sp.v_e.value;
-    rec.in.v_p_ref_mps = sp.v_p_ref.value;
-    rec.in.v_e_ref_mps = sp.v_e_ref.value;
+    rec.in.v_p_mps = value_of(&sp.v_p);
+    rec.in.v_e_mps = value_of(&sp.v_e);
+    rec.in.v_p_ref_mps = value_of(&sp.v_p_ref);
+    rec.in.v_e_ref_mps = value_of(&sp.v_e_ref);
     rec.in.v_ref_ok = fresh(&sp.v_e_ref, now, r->lim.max_age_speed_s) &&
                       fresh(&sp.v_p_ref, now, r->lim.max_age_speed_s);
     /* The loops start once every input that has a device and the valve (a CAN valve reports no
@@ -154,9 +163,9 @@ int runner_tick(struct runner *r)
      * (15 psi for 0.3 s in the default line), the carriage settled into its stiction band and
      * the tension stayed 11.6 lbf low until the first roll change. */
     rec.in.spool_track = spool.status == HAL_OK && r->ran ? spool.value : NAN;
-    rec.x_c_meas_m = xc.value;
+    rec.x_c_meas_m = value_of(&xc);
     rec.x_c_ok = fresh(&xc, now, 1.0);
-    rec.in.x_c_m = xc.value;
+    rec.in.x_c_m = value_of(&xc);
     rec.in.x_ok = rec.x_c_ok;
 
     rec.in.p_ref_override = false;

@@ -1,12 +1,15 @@
 /* The loop's overrun policy, on an injected clock: a late cycle skips the deadlines already past
  * (no catch-up burst) and is counted; n overruns in a row, or one cycle k periods late, fault
- * the loop (latched, the loops disabled); 0 turns either rule off. */
+ * the loop (latched, the loops disabled); 0 turns either rule off. And what the loop passes on of
+ * a reading the device has not given (no data yet): NaN, never the backend's placeholder. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
 
 #include <cmocka.h>
+#include <math.h>
+#include <stdbool.h>
 #include <string.h>
 
 #include "hal_sim.h"
@@ -46,11 +49,17 @@ static const struct hal_clock_ops fc_ops = {.now_ns = fc_now, .wait_until = fc_w
 static struct accum_config cfg;
 static struct fake_clock clk;
 static int modes[MAX_TICKS];
+static double t_meas[MAX_TICKS], p_meas[MAX_TICKS], p_trim[MAX_TICKS];
+static bool enabled[MAX_TICKS];
 
 static void hook(void *user, const struct runner_record *rec)
 {
     (void)user;
     modes[rec->tick] = rec->out.mode;
+    t_meas[rec->tick] = rec->in.t_meas_n;
+    p_meas[rec->tick] = rec->in.p_meas_pa;
+    p_trim[rec->tick] = rec->out.p_trim_pa;
+    enabled[rec->tick] = rec->in.enable;
 }
 
 /* Runs n ticks with the given work per tick; returns the runner's timing. */
@@ -164,6 +173,68 @@ static void test_zero_turns_the_rules_off(void **st)
     assert_int_not_equal(modes[199], CTL_MODE_OFF);
 }
 
+/* A sensor that has given nothing for its first ticks, as a Modbus backend's signal before its
+ * first answer: HAL_NO_DATA with a placeholder value of 0 (which a backend may well leave). */
+struct late_sensor {
+    struct hal_sensor inner;
+    int reads, silent_reads;
+};
+
+static int late_read(void *be, struct hal_sample *out)
+{
+    struct late_sensor *l = be;
+    l->inner.ops->read(l->inner.be, out);
+    if (l->reads++ < l->silent_reads)
+        *out = (struct hal_sample){.value = 0.0, .t_ns = 0, .status = HAL_NO_DATA};
+    return 0;
+}
+
+static const struct hal_sensor_ops late_ops = {.read = late_read};
+
+/* The loop waits for the load cell and the pressure (20 ticks), then starts: while it waited it
+ * saw NaN, not 0, and it starts as from a fresh start, the tension trim at 0 (primed on the
+ * 0 placeholder, its derivative kicked the trim by -23 psi on the first enabled tick). */
+static void test_no_data_is_nan(void **st)
+{
+    (void)st;
+    char err[256];
+    config_defaults(&cfg);
+    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    struct profile pr;
+    profile_hold(cfg.rc.v_process_mps, 100.0, &pr);
+    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
+                cfg.plant.a_cyl_m2;
+    struct hal_sim *hs =
+        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    assert_non_null(hs);
+    struct hal h;
+    hal_sim_bind(hs, &h);
+    set_work(PERIOD_NS / 2);
+    h.clock = (struct hal_clock){&fc_ops, &clk}; /* the plant stays as sampled at t = 0 */
+    clk.now = 5 * PERIOD_NS;
+    clk.k = 0;
+    static struct late_sensor lc, pc;
+    lc = (struct late_sensor){.inner = h.load_cell, .silent_reads = 20};
+    pc = (struct late_sensor){.inner = h.pressure, .silent_reads = 20};
+    h.load_cell = (struct hal_sensor){&late_ops, &lc};
+    h.pressure = (struct hal_sensor){&late_ops, &pc};
+    struct runner r;
+    struct runner_limits lim = {
+        .max_age_load_cell_s = 100, .max_age_pressure_s = 100, .max_age_speed_s = 100};
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
+    for (int i = 0; i < 40; i++)
+        assert_int_equal(runner_tick(&r), 0);
+    for (int i = 0; i < 20; i++) {
+        assert_true(isnan(t_meas[i]) && isnan(p_meas[i]));
+        assert_false(enabled[i]);
+    }
+    assert_true(enabled[20]);
+    assert_true(isfinite(t_meas[20]) && isfinite(p_meas[20]));
+    print_message("first enabled tick: tension trim %.4f psi\n", p_trim[20] / 6894.757293168);
+    assert_true(fabs(p_trim[20]) < 0.01 * 6894.757293168);
+    hal_sim_destroy(hs);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -172,6 +243,7 @@ int main(void)
         cmocka_unit_test(test_consecutive_overruns_fault),
         cmocka_unit_test(test_one_cycle_too_late_faults),
         cmocka_unit_test(test_zero_turns_the_rules_off),
+        cmocka_unit_test(test_no_data_is_nan),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
