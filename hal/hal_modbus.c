@@ -103,8 +103,8 @@ static bool same_bus(const struct mb_bus_cfg *a, const struct mb_bus_cfg *b)
     return strcmp(a->device, b->device) == 0;
 }
 
-int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
-                     unsigned errlen)
+/* The buses and their signals from the configuration (signals with the same bus share it). */
+static int build(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err, unsigned errlen)
 {
     memset(m, 0, sizeof *m);
     for (int i = 0; i < MBS_COUNT; i++) {
@@ -133,14 +133,50 @@ int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, cha
         }
         m->enabled[i] = true;
     }
+    return 0;
+}
+
+static int start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, bool lockstep, char *err,
+                 unsigned errlen)
+{
+    if (build(m, cfg, err, errlen) != 0)
+        return -1;
     for (int k = 0; k < m->n_bus; k++) {
-        if (mb_bus_start(&m->bus[k], err, errlen) != 0) {
+        int rc = lockstep ? mb_bus_start_lockstep(&m->bus[k], err, errlen)
+                          : mb_bus_start(&m->bus[k], err, errlen);
+        if (rc != 0) {
             for (int j = 0; j < k; j++)
                 mb_bus_stop(&m->bus[j]);
             return -1;
         }
     }
     return 0;
+}
+
+int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
+                     unsigned errlen)
+{
+    return start(m, cfg, false, err, errlen);
+}
+
+int hal_modbus_start_lockstep(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
+                              unsigned errlen)
+{
+    return start(m, cfg, true, err, errlen);
+}
+
+int hal_modbus_poll(struct hal_modbus *m, uint64_t now_ns)
+{
+    int failed = 0;
+    for (int k = 0; k < m->n_bus; k++)
+        failed += mb_bus_poll_due(&m->bus[k], now_ns);
+    return failed;
+}
+
+void hal_modbus_schedule_from(struct hal_modbus *m, uint64_t now_ns)
+{
+    for (int k = 0; k < m->n_bus; k++)
+        mb_bus_schedule_from(&m->bus[k], now_ns);
 }
 
 void hal_modbus_stop(struct hal_modbus *m)

@@ -6,6 +6,7 @@
 #define HAL_MODBUS_H
 
 #include <stdbool.h>
+#include <stdint.h>
 
 #include "hal.h"
 #include "modbus_bus.h"
@@ -69,6 +70,15 @@ struct hal_modbus {
 int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
                      unsigned errlen);
 void hal_modbus_stop(struct hal_modbus *m);
+
+/* The same backend in lock-step, for a rig on a synthetic clock: the buses connected now, no
+ * I/O threads; hal_modbus_poll() makes the polls due at now_ns (see mb_bus_poll_due) and
+ * returns the number of failed requests. Blocking: never in a real-time loop. */
+int hal_modbus_start_lockstep(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
+                              unsigned errlen);
+int hal_modbus_poll(struct hal_modbus *m, uint64_t now_ns);
+/* Every signal's poll schedule starts again at now_ns. */
+void hal_modbus_schedule_from(struct hal_modbus *m, uint64_t now_ns);
 
 /* Binds the load cell, pressure, position and speeds of h to the backend. */
 void hal_modbus_bind(struct hal_modbus *m, struct hal *h);

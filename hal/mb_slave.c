@@ -3,7 +3,9 @@
 #include "mb_slave.h"
 
 #include <errno.h>
+#include <arpa/inet.h>
 #include <modbus/modbus.h>
+#include <netinet/in.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/select.h>
@@ -155,6 +157,17 @@ int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen)
             modbus_mapping_free(s->map);
             return -1;
         }
+        struct sockaddr_in a;
+        socklen_t alen = sizeof a;
+        if (s->port == 0 && getsockname(s->listen_fd, (struct sockaddr *)&a, &alen) == 0)
+            s->port = ntohs(a.sin_port);
+    } else if (s->on_fd) {
+        /* The descriptor is open and raw already: libmodbus only reads and writes it. */
+        ctx = modbus_new_rtu("pty", s->baud > 0 ? s->baud : 19200, 'N', 8, 1);
+        if (!ctx)
+            goto fail_ctx;
+        modbus_set_slave(ctx, s->unit_id);
+        modbus_set_socket(ctx, s->fd);
     } else {
         ctx = modbus_new_rtu(s->device, s->baud, 'N', 8, 1);
         if (!ctx)
@@ -188,6 +201,8 @@ void mb_slave_stop(struct mb_slave *s)
     pthread_join(s->thread, NULL);
     if (s->tcp && s->listen_fd >= 0)
         close(s->listen_fd);
+    if (!s->tcp && s->on_fd)
+        modbus_set_socket((modbus_t *)s->ctx, -1); /* the owner's descriptor */
     modbus_close((modbus_t *)s->ctx);
     modbus_free((modbus_t *)s->ctx);
     modbus_mapping_free((modbus_mapping_t *)s->map);

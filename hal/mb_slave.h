@@ -17,8 +17,10 @@ enum mb_fault { MBF_NONE, MBF_SILENT, MBF_LATE, MBF_EXCEPTION, MBF_DROP, MBF_BAD
 struct mb_slave {
     int tcp; /* 1: TCP, 0: RTU */
     char host[64];
-    int port;
+    int port; /* TCP: 0 takes a free port, which mb_slave_start writes back here */
     char device[128];
+    bool on_fd; /* RTU: serve on fd (a pseudo-terminal's master side), not on device */
+    int fd;     /* with on_fd; the owner closes it after mb_slave_stop */
     int baud;
     int unit_id; /* RTU: the address it answers; TCP: any */
     /* Writes (FC 5, 6, 15, 16, 22, 23): refused with ILLEGAL FUNCTION unless on_write is set;

@@ -42,6 +42,10 @@ void mb_signal_init(struct mb_signal *s, const char *name, const struct regmap *
     s->rate_hz = rate_hz;
     s->heartbeat_timeout_s = heartbeat_timeout_s;
     atomic_init(&s->seq, 0);
+    double nan = NAN; /* no value before the first answer */
+    uint64_t bits;
+    memcpy(&bits, &nan, sizeof bits);
+    atomic_init(&s->value_bits, bits);
     atomic_init(&s->status, HAL_NO_DATA);
 }
 
@@ -167,7 +171,9 @@ static int read_regs(modbus_t *ctx, int kind, int addr, int n, uint16_t *dst)
                              : modbus_read_registers(ctx, addr, n, dst);
 }
 
-static void poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
+/* One poll of a signal; false if the request failed. The sample's time: the middle of the
+ * exchange on the monotonic clock, or the caller's time in lock-step. */
+static bool poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
 {
     modbus_t *ctx = b->ctx;
     modbus_set_slave(ctx, s->unit_id);
@@ -175,7 +181,7 @@ static void poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
     tick_stat(&b->st.reads);
     uint16_t w[2], stat = 0, hb = 0;
     int n = regmap_words(&s->map);
-    uint64_t t0 = mb_now_ns();
+    uint64_t t0 = b->lockstep ? now : mb_now_ns();
     if (read_regs(ctx, s->map.kind, s->map.address, n, w) != n)
         goto fail;
     if (s->map.status_address >= 0 &&
@@ -188,9 +194,8 @@ static void poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
     tick_stat(&b->st.ok);
     double v;
     int status = mb_signal_decode(s, w, stat, hb, now, &v);
-    /* The measurement time: the middle of the exchange. */
-    publish(s, v, t0 + (mb_now_ns() - t0) / 2, status);
-    return;
+    publish(s, v, b->lockstep ? now : t0 + (mb_now_ns() - t0) / 2, status);
+    return true;
 fail : {
     int e = errno;
     bool reconnect = count_error(b, s, e);
@@ -203,6 +208,7 @@ fail : {
         atomic_store(&b->connected, false);
         b->retry_ns = mb_now_ns() + (uint64_t)(b->cfg.reconnect_s * 1e9);
     }
+    return false;
 }
 }
 
@@ -263,7 +269,7 @@ static void *bus_thread(void *arg)
     return NULL;
 }
 
-int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
+static int make_context(struct mb_bus *b, char *err, unsigned errlen)
 {
     modbus_t *ctx;
     if (b->cfg.type == MB_TCP) {
@@ -283,6 +289,14 @@ int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
     modbus_set_error_recovery(ctx, MODBUS_ERROR_RECOVERY_PROTOCOL); /* never LINK: it retries
                                                                        connect forever */
     b->ctx = ctx;
+    return 0;
+}
+
+int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
+{
+    if (make_context(b, err, errlen) != 0)
+        return -1;
+    modbus_t *ctx = b->ctx;
     if (b->cfg.type == MB_RTU && b->cfg.rs485) {
         if (modbus_connect(ctx) == 0) {
             modbus_rtu_set_serial_mode(ctx, MODBUS_RTU_RS485);
@@ -300,12 +314,74 @@ int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
     return 0;
 }
 
+static const char *bus_name(const struct mb_bus *b, char *buf, size_t len)
+{
+    if (b->cfg.type == MB_TCP)
+        snprintf(buf, len, "TCP %s:%d", b->cfg.host, b->cfg.port);
+    else
+        snprintf(buf, len, "RTU %s", b->cfg.device);
+    return buf;
+}
+
+int mb_bus_start_lockstep(struct mb_bus *b, char *err, unsigned errlen)
+{
+    if (make_context(b, err, errlen) != 0)
+        return -1;
+    if (modbus_connect(b->ctx) != 0) {
+        char name[200];
+        snprintf(err, errlen, "modbus: cannot connect to %s: %s", bus_name(b, name, sizeof name),
+                 modbus_strerror(errno));
+        modbus_free(b->ctx);
+        b->ctx = NULL;
+        return -1;
+    }
+    if (b->cfg.type == MB_RTU && b->cfg.rs485)
+        modbus_rtu_set_serial_mode(b->ctx, MODBUS_RTU_RS485);
+    atomic_store(&b->connected, true);
+    b->lockstep = true;
+    b->running = true;
+    for (int i = 0; i < b->n_sig; i++)
+        b->sig[i]->next_ns = 0;
+    return 0;
+}
+
+int mb_bus_poll_due(struct mb_bus *b, uint64_t now_ns)
+{
+    int failed = 0;
+    if (!atomic_load(&b->connected)) {
+        if (modbus_connect(b->ctx) != 0) {
+            tick_stat(&b->st.reconnects);
+            return 1;
+        }
+        atomic_store(&b->connected, true);
+    }
+    for (int i = 0; i < b->n_sig && atomic_load(&b->connected); i++) {
+        struct mb_signal *s = b->sig[i];
+        if (now_ns < s->next_ns)
+            continue;
+        failed += !poll_signal(b, s, now_ns);
+        uint64_t per = (uint64_t)(1e9 / s->rate_hz);
+        s->next_ns += per;
+        if (s->next_ns <= now_ns) /* behind (the schedule's start): on from now */
+            s->next_ns = now_ns + per;
+    }
+    return failed;
+}
+
+void mb_bus_schedule_from(struct mb_bus *b, uint64_t now_ns)
+{
+    for (int i = 0; i < b->n_sig; i++)
+        b->sig[i]->next_ns = now_ns;
+}
+
 void mb_bus_stop(struct mb_bus *b)
 {
     if (!b->running)
         return;
-    atomic_store(&b->stop, true);
-    pthread_join(b->thread, NULL);
+    if (!b->lockstep) {
+        atomic_store(&b->stop, true);
+        pthread_join(b->thread, NULL);
+    }
     modbus_close((modbus_t *)b->ctx);
     modbus_free((modbus_t *)b->ctx);
     b->ctx = NULL;

@@ -71,7 +71,8 @@ struct mb_bus {
     struct mb_stats st;
     uint64_t retry_ns; /* thread-private: no reconnect before this */
     bool running;
-    void *ctx; /* modbus_t */
+    bool lockstep; /* no thread: the caller polls (mb_bus_poll_due) */
+    void *ctx;     /* modbus_t */
 };
 
 void mb_bus_init(struct mb_bus *b, const struct mb_bus_cfg *cfg);
@@ -83,6 +84,19 @@ int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, unsigned errlen
  * not there yet does not stop the start). Returns 0, or -1 with a message. */
 int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen);
 void mb_bus_stop(struct mb_bus *b);
+
+/* Lock-step, for a rig on a synthetic clock: the bus without its thread. The caller connects it
+ * and polls it when its clock says, and each sample is stamped with the caller's time, so two
+ * runs exchange the same requests at the same synthetic times and publish the same samples.
+ * The requests block: never in a real-time loop, only where the clock is synthetic.
+ * Returns 0, or -1 with a message (the context, the connection). */
+int mb_bus_start_lockstep(struct mb_bus *b, char *err, unsigned errlen);
+/* Polls every signal due at now_ns (each on its own grid, 1/rate apart), in the order they were
+ * added, and publishes what it read stamped now_ns. Returns the number of failed requests
+ * (counted as the thread counts them; a dropped connection is reconnected on the next call). */
+int mb_bus_poll_due(struct mb_bus *b, uint64_t now_ns);
+/* Starts every signal's schedule again at now_ns: each is due now, then 1/rate apart. */
+void mb_bus_schedule_from(struct mb_bus *b, uint64_t now_ns);
 
 /* Loop side: the latest value, lock-free; HAL_NO_DATA before the first. */
 /* The I/O thread's decoding of one poll's registers (exposed for the fuzzer and tests): the
