@@ -21,6 +21,7 @@
 #include "pid.h"
 #include "tune.h"
 #include "sim.h"
+#include "busrig.h"
 
 #define MAX_SETS 256
 
@@ -59,7 +60,7 @@ static void sim_usage(FILE *out)
             "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
-            "                    [--events FILE] [--socket PATH [--hmi]]\n"
+            "                    [--events FILE] [--socket PATH [--hmi]] [--bus tcp|rtu]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
@@ -81,7 +82,13 @@ static void sim_usage(FILE *out)
                  "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
                  "  --socket PATH      serve the command socket there (accumctl status, get,\n"
                  "                     set, ack, mode, log --socket PATH), with --realtime\n"
-                 "  --hmi              with --socket: the HMI tags on Modbus TCP too (hmi.*)\n");
+                 "  --hmi              with --socket: the HMI tags on Modbus TCP too (hmi.*)\n"
+                 "  --bus tcp|rtu      the loop over the real protocol stacks, in lock-step: the\n"
+                 "                     signals enabled on Modbus (modbus.<signal>.*) read by the\n"
+                 "                     controller's Modbus client from a simulated device over\n"
+                 "                     loopback TCP or a pseudo-terminal (RTU), the valve driven\n"
+                 "                     by its CiA 408 master over a socketpair; the same bytes\n"
+                 "                     on every run\n");
 }
 
 struct cli {
@@ -184,9 +191,9 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
-            (sim_opts &&
-             (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
-              !strcmp(a, "--summary-json") || !strcmp(a, "--events") || !strcmp(a, "--socket")))) {
+            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
+                          !strcmp(a, "--summary-json") || !strcmp(a, "--events") ||
+                          !strcmp(a, "--socket") || !strcmp(a, "--bus")))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
@@ -210,7 +217,13 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 c->out.events_path = v;
             else if (!strcmp(a, "--socket"))
                 c->out.socket_path = v;
-            else
+            else if (!strcmp(a, "--bus")) {
+                c->out.bus = !strcmp(v, "tcp") ? BUSRIG_TCP : !strcmp(v, "rtu") ? BUSRIG_RTU : -1;
+                if (c->out.bus < 0) {
+                    fprintf(stderr, "accumctl: --bus %s: must be tcp or rtu\n", v);
+                    return 2;
+                }
+            } else
                 c->out.json_path = v;
         } else if (sim_opts && !strcmp(a, "--hmi")) {
             c->out.hmi = true;

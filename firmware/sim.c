@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <time.h>
 
+#include "busrig.h"
 #include "hal_modbus.h"
 #include "ctlsock.h"
 #include "eventlog.h"
@@ -33,6 +34,7 @@ struct sim_ctx {
     struct ctlsock *cs; /* the command socket, or NULL */
     const struct runner *r;
     struct hal_sim *hs;
+    const struct busrig *rig; /* over the buses, or NULL */
     FILE *csv;
     int decimation;
     double t_ref_n;
@@ -68,9 +70,13 @@ static void hook(void *user, const struct runner_record *rec)
     struct sim_ctx *x = user;
     if (x->cs)
         ctlsock_publish(x->cs, rec, x->r);
+    /* Over the buses the plant waits for the valve's bring-up: its time is the scenario's. */
+    if (x->rig && !x->rig->running)
+        return;
     struct hal_sim_truth tr;
     hal_sim_truth(x->hs, &tr);
-    double t = (double)rec->t_ns * 1e-9;
+    double t = tr.time_s;
+    uint64_t plant_tick = (uint64_t)llround(t / x->dt);
     if (tr.p_c_pa > x->p_max)
         x->p_max = tr.p_c_pa;
     if (tr.p_c_pa < x->p_min)
@@ -126,7 +132,7 @@ static void hook(void *user, const struct runner_record *rec)
     }
     if (fabs(rec->out.spool_cmd) >= x->spool_max)
         x->sat_ticks++;
-    if (x->csv && rec->tick % (uint64_t)x->decimation == 0) {
+    if (x->csv && plant_tick % (uint64_t)x->decimation == 0) {
         fprintf(
             x->csv,
             "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s,%.1f,%.1f,%.3f,"
@@ -171,6 +177,13 @@ static int build_profile(const struct accum_config *cfg, struct profile *pr, cha
     return 0;
 }
 
+static void teardown(struct hal_sim *hs, struct busrig *rig)
+{
+    if (rig)
+        busrig_close(rig);
+    hal_sim_destroy(hs);
+}
+
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen)
 {
@@ -184,7 +197,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         p0 = cfg->ctl.p_ref_pa;
     char msg[256];
     /* A signal configured on Modbus reaches the controller as the backend polls it: sampled at
-     * its modbus.<signal>.rate (the transaction's own time is not modelled). */
+     * its modbus.<signal>.rate (the transaction's own time is not modelled). Over the buses the
+     * backend itself polls, and the plant's sensors are read directly. */
     _Static_assert((int)MBS_COUNT == (int)HAL_SIM_POLL_COUNT &&
                        (int)MBS_PRESSURE == (int)HAL_SIM_POLL_PRESSURE &&
                        (int)MBS_VE_REF == (int)HAL_SIM_POLL_VE_REF,
@@ -192,7 +206,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct hal_sim_config hc = cfg->hal;
     char polled[sizeof sum->polled] = "";
     for (int i = 0; i < MBS_COUNT; i++) {
-        hc.poll_hz[i] = cfg->mb.sig[i].enabled ? cfg->mb.sig[i].rate_hz : 0.0;
+        hc.poll_hz[i] = cfg->mb.sig[i].enabled && !o->bus ? cfg->mb.sig[i].rate_hz : 0.0;
         if (cfg->mb.sig[i].enabled) {
             size_t n = strlen(polled);
             snprintf(polled + n, sizeof polled - n, "%s%s %g Hz", n ? ", " : "",
@@ -207,10 +221,22 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
     struct hal h;
     hal_sim_bind(hs, &h);
+    static struct busrig rig_store;
+    struct busrig *rig = NULL;
+    if (o->bus) {
+        if (busrig_open(&rig_store, cfg, o->bus, hs, msg, sizeof msg) != 0) {
+            snprintf(err, errlen, "--bus %s: %s", busrig_transport_name(o->bus), msg);
+            hal_sim_destroy(hs);
+            return 1;
+        }
+        rig = &rig_store;
+        busrig_bind(rig, &h);
+    }
 
     struct sim_ctx x;
     memset(&x, 0, sizeof x);
     x.hs = hs;
+    x.rig = rig;
     x.decimation = cfg->sim.csv_decimation;
     x.t_ref_n = cfg->ctl.t_ref_n;
     x.spool_max = cfg->spool_max;
@@ -253,7 +279,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         x.csv = fopen(csv_path, "w");
         if (!x.csv) {
             snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
-            hal_sim_destroy(hs);
+            teardown(hs, rig);
             return 1;
         }
         fprintf(x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
@@ -275,7 +301,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
         if (x.csv)
             fclose(x.csv);
-        hal_sim_destroy(hs);
+        teardown(hs, rig);
         return 1;
     }
     if (ev.fd >= 0)
@@ -315,7 +341,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                 eventlog_close(&ev, "accumctl sim: the command socket failed");
             if (x.csv)
                 fclose(x.csv);
-            hal_sim_destroy(hs);
+            teardown(hs, rig);
             return rc_early;
         }
     }
@@ -323,11 +349,34 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct timespec w0, w1;
     clock_gettime(CLOCK_MONOTONIC, &w0);
     uint64_t n_ticks = (uint64_t)llround(pr.t_end_s / cfg->hal.tick_s);
+    /* Over the buses the valve's bring-up comes first (about 20 ticks); a valve that does not
+     * come up in this long never will. */
+    const uint64_t bringup_ticks = (uint64_t)llround(10.0 / cfg->hal.tick_s);
     bool stepped = false;
-    for (uint64_t k = 0; k <= n_ticks; k++) {
+    for (uint64_t k = 0;; k++) {
+        struct hal_sim_truth now;
+        hal_sim_truth(hs, &now);
+        if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
+            break;
+        if (rig && !rig->running && k > bringup_ticks) {
+            snprintf(err, errlen,
+                     "--bus %s: the valve did not come up over the socketpair in %.0f s (master "
+                     "phase %d, fault '%s', amplifier %s)",
+                     busrig_transport_name(o->bus), 10.0, rig->can.m.phase,
+                     c408_fault_name(rig->can.m.fault), d408_state_name(rig->dev.v.state));
+            if (x.cs) {
+                hmi_stop(&hm);
+                ctlsock_close(&cs);
+            }
+            if (x.csv)
+                fclose(x.csv);
+            if (ev.fd >= 0)
+                eventlog_close(&ev, "accumctl sim: the valve did not come up");
+            teardown(hs, rig);
+            return 1;
+        }
         /* Set-point step of the step scenario, applied at a tick boundary. */
-        if (cfg->sim.scenario == SCN_STEP && !stepped &&
-            (double)k * cfg->hal.tick_s >= cfg->sim.step_at_s) {
+        if (cfg->sim.scenario == SCN_STEP && !stepped && now.time_s >= cfg->sim.step_at_s) {
             coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
             x.t_ref_n = coef.t_ref_n;
             stepped = true;
@@ -339,7 +388,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         if (x.cs)
             ctlsock_tick(&cs, &r, &sup);
         if (runner_tick(&r) != 0) {
-            snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
+            if (rig)
+                snprintf(err, errlen, "--bus %s: %s", busrig_transport_name(o->bus), rig->err);
+            else
+                snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
             if (x.cs) {
                 hmi_stop(&hm);
                 ctlsock_close(&cs);
@@ -348,7 +400,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                 fclose(x.csv);
             if (ev.fd >= 0)
                 eventlog_close(&ev, "accumctl sim: the clock failed");
-            hal_sim_destroy(hs);
+            teardown(hs, rig);
             return 1;
         }
         /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
@@ -419,7 +471,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     sum->win_mean_true_lbf = x.n_win ? x.win_true / (double)x.n_win / LBF : NAN;
     sum->pre_mean_meas_lbf = x.n_pre ? x.pre_meas / (double)x.n_pre / LBF : NAN;
     sum->pre_mean_true_lbf = x.n_pre ? x.pre_true / (double)x.n_pre / LBF : NAN;
-    hal_sim_destroy(hs);
+    if (rig)
+        busrig_describe(rig, sum->bus, sizeof sum->bus);
+    teardown(hs, rig);
     if (rc != 0)
         return rc;
 
@@ -439,7 +493,9 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
     fprintf(out, "%s, strategy %s: %.1f s simulated in %.2f s wall (%.0fx real time)\n",
             s->scenario, s->strategy, s->sim_seconds, s->wall_seconds,
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
-    if (s->polled[0])
+    if (s->bus[0])
+        fprintf(out, "  over the buses           %s\n", s->bus);
+    else if (s->polled[0])
         fprintf(out, "  polled as over Modbus    %s\n", s->polled);
     if (s->faults[0])
         fprintf(out, "  supervisor               %s, faults latched: %s\n", s->final_state,

@@ -17,6 +17,7 @@ struct sim_outputs {
     const char *socket_path;                 /* the command socket (live tuning), or NULL */
     bool hmi;                                /* with socket_path: the HMI tags too (hmi.*) */
     int (*reload)(struct accum_config *out); /* SIGHUP with socket_path: the config again */
+    int bus; /* enum busrig_transport: the loop over the real protocol stacks, or 0 */
 
     double win_t0_s, win_t1_s; /* if win_t1_s > win_t0_s: mean tensions over this window */
     double pre_t0_s, pre_t1_s; /* and over this one (a reference before it) */
@@ -27,6 +28,7 @@ struct sim_summary {
     const char *strategy;
     char polled[200];        /* the signals read as over Modbus (modbus.<signal>.enabled), or "" */
     char faults[200];        /* the faults the supervisor raised, or "" */
+    char bus[400];           /* over the buses: what the rig did, or "" */
     const char *final_state; /* the supervisor's state at the end */
     double t_ref_lbf;
     double peak_dev_lbf, rms_dev_lbf, peak_dev_pct, rms_dev_pct;

@@ -50,12 +50,19 @@ add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
 
+# The closed loop over the real protocol stacks on the host, in lock-step: Modbus TCP on
+# loopback and RTU on a pseudo-terminal, CiA 408 over a socketpair; byte-identical runs, within
+# 2 % of the in-process run.
+add_test(NAME bus_lockstep COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bus_lockstep.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_CURRENT_SOURCE_DIR}/bus_lockstep.ini ${CMAKE_BINARY_DIR}/bus_lockstep)
+set_tests_properties(bus_lockstep PROPERTIES TIMEOUT 600)
+
 # The CAN backend on a real kernel CAN stack: Debian's kernel under qemu with vcan (this
 # machine's kernel has no CAN). Normal build only: the sanitizer runtimes are not in the VM.
 if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
   add_test(NAME qemu_can COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/qemu_can.sh
            $<TARGET_FILE_DIR:can_vm_test> ${CMAKE_BINARY_DIR}/qemu_can $<TARGET_FILE:accumctl>)
-  set_tests_properties(qemu_can PROPERTIES TIMEOUT 600)
+  set_tests_properties(qemu_can PROPERTIES TIMEOUT 1200)
 endif()
 
 # What the soak needs and found: a NaN reading no longer poisons a PID; the sim's profile and

@@ -31,6 +31,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "busrig.h"
 #include "can_valve_dev.h"
 #include "hal_clock.h"
 #include "hal_modbus.h"
@@ -46,15 +47,19 @@ static void on_signal(int s)
     stop = 1;
 }
 
-/* The amplifier's state changes, with the time since the start (the controller's loss shows
- * as ACTIVE -> FAULT_HOLD when its heartbeat stops). */
+/* The amplifier's state changes, with the time since the start and on the monotonic clock (the
+ * controller's loss shows as ACTIVE -> FAULT_HOLD when its heartbeat stops; a test compares
+ * that with when it killed the controller). */
 static void report_state(const struct can_valve_dev *v, int *last, uint64_t t0_ns)
 {
     if (v->v.state == *last)
         return;
-    if (*last >= 0)
-        printf("accum_devsim: valve %s -> %s at %.3f s\n", d408_state_name(*last),
-               d408_state_name(v->v.state), (double)(hal_mono_ns() - t0_ns) * 1e-9);
+    if (*last >= 0) {
+        uint64_t now = hal_mono_ns();
+        printf("accum_devsim: valve %s -> %s at %.3f s (monotonic clock %.3f s)\n",
+               d408_state_name(*last), d408_state_name(v->v.state), (double)(now - t0_ns) * 1e-9,
+               (double)now * 1e-9);
+    }
     fflush(stdout);
     *last = v->v.state;
 }
@@ -187,18 +192,16 @@ int main(int argc, char **argv)
     sl.port = port;
     if (mb_slave_start(&sl, err, sizeof err) != 0)
         goto bad;
-    struct regmap maps[MBS_COUNT];
+    static struct sensor_bank bank;
+    sensor_bank_init(&bank, &sl, &cfg.mb);
     int n_on = 0;
-    for (int i = 0; i < MBS_COUNT; i++) {
-        hal_modbus_regmap(&cfg.mb.sig[i], &maps[i]);
+    for (int i = 0; i < MBS_COUNT; i++)
         n_on += cfg.mb.sig[i].enabled;
-    }
     printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, port,
            lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
     fflush(stdout);
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
-    uint16_t hb = 0;
     long ticks = (long)(seconds / cfg.hal.tick_s);
     uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
@@ -282,30 +285,7 @@ int main(int argc, char **argv)
             mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
         /* The bank every tick: the registers hold what the sensors read now (each sensor's own
          * rate and latency are its sensor.* model's). */
-        struct hal_sample s[MBS_COUNT];
-        struct hal_line_speeds ls;
-        h.load_cell.ops->read(h.load_cell.be, &s[MBS_LOAD_CELL]);
-        h.pressure.ops->read(h.pressure.be, &s[MBS_PRESSURE]);
-        h.position.ops->read(h.position.be, &s[MBS_POSITION]);
-        h.speeds.ops->read(h.speeds.be, &ls);
-        s[MBS_VP] = ls.v_p;
-        s[MBS_VE] = ls.v_e;
-        s[MBS_VP_REF] = ls.v_p_ref;
-        s[MBS_VE_REF] = ls.v_e_ref;
-        for (int i = 0; i < MBS_COUNT; i++) {
-            if (!cfg.mb.sig[i].enabled)
-                continue;
-            uint16_t w[2];
-            regmap_encode(&maps[i], s[i].value, w);
-            mb_slave_set(&sl, maps[i].address, w, regmap_words(&maps[i]));
-            if (maps[i].status_address >= 0) {
-                uint16_t ok = 0;
-                mb_slave_set(&sl, maps[i].status_address, &ok, 1);
-            }
-            if (maps[i].heartbeat_address >= 0)
-                mb_slave_set(&sl, maps[i].heartbeat_address, &hb, 1);
-        }
-        hb++;
+        sensor_bank_update(&bank, &h);
     }
     mb_slave_stop(&sl);
     printf("accum_devsim: served %lu requests\n", atomic_load(&sl.requests));
