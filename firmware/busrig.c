@@ -289,7 +289,7 @@ int busrig_open(struct busrig *r, const struct accum_config *cfg, int transport,
         busrig_close(r);
         return -1;
     }
-    struct c408_master_cfg cc = c408_master_defaults(RIG_NODE);
+    struct c408_master_cfg cc = config_can_master(cfg, RIG_NODE);
     hal_can_attach(&r->can, r->can_fd[0], "socketpair", &cc);
     can_valve_dev_attach(&r->dev, r->can_fd[1], RIG_NODE);
     r->can_fd[0] = r->can_fd[1] = -1; /* theirs now */

@@ -278,7 +278,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
 
     if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
         return 1;
-    struct c408_master_cfg cc = c408_master_defaults((uint8_t)o->node);
+    struct c408_master_cfg cc = config_can_master(cfg, (uint8_t)o->node);
     char msg[256];
     const char *why = NULL; /* the event log's last line on a failed start */
     if (hal_can_open(&can, o->can_if, &cc, msg, sizeof msg) != 0) {

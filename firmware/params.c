@@ -576,6 +576,17 @@ const struct param_def param_table[] = {
     BOOL("rt.require", rt.require, 0, RESTART,
          "accumctl run: refuse to run when FIFO, the CPU or the memory lock cannot be had "
          "(off: say so and run)"),
+    REAL("can.heartbeat", can.heartbeat_s, 50, 10, 1000, Q_TIME, "ms", RESTART,
+         "accumctl run: our CANopen heartbeat period (the valve consumes it)"),
+    REAL("can.valve_heartbeat", can.valve_heartbeat_s, 50, 10, 1000, Q_TIME, "ms", RESTART,
+         "accumctl run: the heartbeat period the valve is set to produce (0x1017)"),
+    REAL("can.valve_timeout", can.valve_timeout_s, 400, 20, 60000, Q_TIME, "ms", RESTART,
+         "accumctl run: the controller faults after this long without the valve's heartbeat"),
+    REAL("can.consumer_timeout", can.consumer_timeout_s, 600, 20, 60000, Q_TIME, "ms", RESTART,
+         "accumctl run: the valve goes to its fail-safe after this long without our heartbeat "
+         "(0x1016, set at bring-up)"),
+    REAL("can.step_timeout", can.step_timeout_s, 300, 10, 60000, Q_TIME, "ms", RESTART,
+         "accumctl run: each SDO and enable step of the valve's bring-up"),
     INT("rt.overrun_count", rt_overrun_count, 5, 0, 100000, LIVE,
         "the loop faults after this many overruns in a row (0 = never); a late cycle skips to the "
         "next deadline, no catch-up burst"),
@@ -645,6 +656,17 @@ void config_defaults(struct accum_config *c)
         else
             store(c, p, to_si(p, p->def));
     }
+}
+
+struct c408_master_cfg config_can_master(const struct accum_config *c, uint8_t node)
+{
+    struct c408_master_cfg m = c408_master_defaults(node);
+    m.own_hb_ms = (uint16_t)lround(c->can.heartbeat_s * 1e3);
+    m.producer_hb_ms = (uint16_t)lround(c->can.valve_heartbeat_s * 1e3);
+    m.valve_hb_timeout_ms = (uint16_t)lround(c->can.valve_timeout_s * 1e3);
+    m.consumer_hb_ms = (uint16_t)lround(c->can.consumer_timeout_s * 1e3);
+    m.step_timeout_s = c->can.step_timeout_s;
+    return m;
 }
 
 static void fmt_num(char *buf, size_t len, double v)
@@ -989,6 +1011,16 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     }
     if (!(p->p_s_pa > p->p_r_pa)) {
         snprintf(err, errlen, "plant.p_supply: must exceed plant.p_return");
+        return -1;
+    }
+    if (!(c->can.valve_timeout_s >= 2.0 * c->can.valve_heartbeat_s) ||
+        !(c->can.consumer_timeout_s >= 2.0 * c->can.heartbeat_s)) {
+        snprintf(err, errlen,
+                 "can.valve_timeout %g ms must be at least twice can.valve_heartbeat %g ms, and "
+                 "can.consumer_timeout %g ms at least twice can.heartbeat %g ms (one late "
+                 "heartbeat must not fault the link)",
+                 c->can.valve_timeout_s * 1e3, c->can.valve_heartbeat_s * 1e3,
+                 c->can.consumer_timeout_s * 1e3, c->can.heartbeat_s * 1e3);
         return -1;
     }
     if (!(c->ctl.p_ref_min_pa < c->ctl.p_ref_max_pa)) {

@@ -10,6 +10,7 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#include "cia408.h"
 #include "ctl.h"
 #include "rt.h"
 #include "supervisor.h"
@@ -60,7 +61,14 @@ struct accum_config {
     char events_path[256]; /* the event log of accumctl run */
     char sock_path[108];   /* the command socket */
     char sock_owner[64], sock_group[64];
-    struct rt_cfg rt;            /* accumctl run's real-time set-up */
+    struct rt_cfg rt;              /* accumctl run's real-time set-up */
+    struct can_timing {            /* accumctl run's CiA 408 master */
+        double heartbeat_s;        /* our heartbeat period */
+        double valve_heartbeat_s;  /* the valve's heartbeat period we ask for */
+        double valve_timeout_s;    /* we fault without the valve's heartbeat this long */
+        double consumer_timeout_s; /* the valve faults without ours this long */
+        double step_timeout_s;     /* each SDO and enable step of the bring-up */
+    } can;
     bool hmi_enabled, hmi_write; /* the HMI tags' Modbus TCP server */
     char hmi_host[64];
     int hmi_port;
@@ -97,6 +105,10 @@ const struct param_def *param_find(const char *name);
 
 /* Every parameter to its default (the ALCOA preset). */
 void config_defaults(struct accum_config *c);
+
+/* The CiA 408 master's settings for the valve at node: c408_master_defaults with the can.*
+ * timings. */
+struct c408_master_cfg config_can_master(const struct accum_config *c, uint8_t node);
 
 /* Sets one parameter from text. Returns 0, or -1 with a message that names the parameter and
  * the limit (unknown name, malformed number, wrong unit, out of range, unknown choice). */

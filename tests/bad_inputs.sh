@@ -121,6 +121,8 @@ expect cli_real_hex 2 "p_ref: '0x10' is not a decimal number" -- params --set p_
 expect cli_real_empty 2 "p_ref: empty value" -- params --set p_ref=
 expect cli_real_negative 2 "p_ref: -780 psi is out of range: must be >= 200 psi" -- \
     params --set p_ref=-780
+expect cli_can_timeouts 2 "can.valve_timeout 60 ms must be at least twice can.valve_heartbeat 50 ms" -- \
+    params --set can.valve_timeout=60ms
 expect cli_real_bad_unit 2 "p_ref: unit 'psix' is not a pressure unit" "psi)" -- \
     params --set p_ref=780psix
 expect cli_real_tiny 2 "p_ref: '1e-400' is not a finite number" -- params --set p_ref=1e-400
