@@ -1,9 +1,15 @@
 /* can_valvesim - a CiA 408 valve amplifier on a CAN interface (the device simulator's valve):
  * boot-up, NMT, SDO set-up, the control word state machine, TPDO1 with the spool position,
  * heartbeat, EMCY on its own faults. Faults on command line: --stop-heartbeat-at T,
- * --emcy-at T (code 0x5000), --fault-hold-at T.
+ * --emcy-at T (code 0x5000), --fault-hold-at T, each T seconds after the valve first became
+ * ACTIVE (so a fault always finds the controller running, however long its bring-up took on a
+ * slow machine). It prints a line once its socket is open ("ready") and one when it is first
+ * ACTIVE, and runs for SECONDS (or until SIGTERM).
  *
- * usage: can_valvesim IFNAME NODE SECONDS [--stop-heartbeat-at T] [--emcy-at T] */
+ * usage: can_valvesim IFNAME NODE SECONDS [--stop-heartbeat-at T] [--emcy-at T]
+ *                     [--fault-hold-at T] */
+#include <signal.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,6 +17,13 @@
 
 #include "can_valve_dev.h"
 #include "hal_clock.h"
+
+static volatile sig_atomic_t stop;
+static void on_term(int s)
+{
+    (void)s;
+    stop = 1;
+}
 
 int main(int argc, char **argv)
 {
@@ -37,13 +50,28 @@ int main(int argc, char **argv)
         fprintf(stderr, "can_valvesim: %s\n", err);
         return 1;
     }
+    printf("can_valvesim: node %d on %s ready\n", node, ifname);
+    fflush(stdout);
+    signal(SIGTERM, on_term);
     struct c408_valve *v = &d.v;
-    uint64_t t0 = hal_mono_ns(), next = t0;
-    while ((double)(hal_mono_ns() - t0) * 1e-9 < seconds) {
+    uint64_t t0 = hal_mono_ns(), next = t0, t_active = 0;
+    bool active = false;
+    while (!stop && (double)(hal_mono_ns() - t0) * 1e-9 < seconds) {
         next += 1000000ULL;
         struct timespec ts = {(time_t)(next / 1000000000ULL), (long)(next % 1000000000ULL)};
         clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
-        double t = (double)(hal_mono_ns() - t0) * 1e-9;
+        if (!active && v->state == D408_ACTIVE) {
+            active = true;
+            t_active = hal_mono_ns();
+            printf("can_valvesim: node %d ACTIVE %.3f s after its start\n", node,
+                   (double)(t_active - t0) * 1e-9);
+            fflush(stdout);
+        }
+        if (!active) {
+            can_valve_dev_tick(&d, hal_mono_ns(), 0.001);
+            continue;
+        }
+        double t = (double)(hal_mono_ns() - t_active) * 1e-9;
         if (t_hb >= 0 && t >= t_hb)
             v->stop_heartbeat = true;
         if (t_emcy >= 0 && t >= t_emcy) {
