@@ -23,6 +23,7 @@ void runner_init(struct runner *r, struct hal *h, const struct ctl_coef *coef,
     r->write_errors = 0;
     r->timing = (struct runner_timing){0};
     memset(&r->stats, 0, sizeof r->stats);
+    r->keep_stats = true;
     r->last_wake_ns = 0;
     r->sup = NULL;
 }
@@ -112,9 +113,11 @@ int runner_tick(struct runner *r)
     if (h->clock.ops->wait_until(h->clock.be, r->next_ns) != 0)
         return -1;
     uint64_t now = h->clock.ops->now_ns(h->clock.be);
-    rt_figure_add(&r->stats.latency, now > r->next_ns ? now - r->next_ns : 0);
-    if (r->ticks > 0)
-        rt_figure_add(&r->stats.period, now - r->last_wake_ns);
+    if (r->keep_stats) {
+        rt_figure_add(&r->stats.latency, now > r->next_ns ? now - r->next_ns : 0);
+        if (r->ticks > 0)
+            rt_figure_add(&r->stats.period, now - r->last_wake_ns);
+    }
     r->last_wake_ns = now;
 
     struct hal_sample tc, pc, xc, spool;
@@ -183,8 +186,10 @@ int runner_tick(struct runner *r)
         r->write_errors++;
     if (r->hook)
         r->hook(r->user, &rec);
-    uint64_t end = h->clock.ops->now_ns(h->clock.be);
-    rt_figure_add(&r->stats.exec, end > now ? end - now : 0);
+    if (r->keep_stats) {
+        uint64_t end = h->clock.ops->now_ns(h->clock.be);
+        rt_figure_add(&r->stats.exec, end > now ? end - now : 0);
+    }
     r->ticks++;
     return 0;
 }

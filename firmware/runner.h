@@ -78,6 +78,8 @@ struct runner {
     unsigned long write_errors;
     struct runner_timing timing;
     struct runner_stats stats;
+    bool keep_stats; /* the timing statistics (on by default; on a synthetic clock they say
+                        nothing, and a sim without a status reader turns them off) */
     uint64_t last_wake_ns;
     struct supervisor *sup; /* NULL: none (the loop's own start and overrun rules only) */
 };

@@ -310,6 +310,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
+    r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
     static struct ctlsock cs;
     static struct hmi hm;
     if (o->socket_path) {
@@ -354,8 +355,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     const uint64_t bringup_ticks = (uint64_t)llround(10.0 / cfg->hal.tick_s);
     bool stepped = false;
     for (uint64_t k = 0;; k++) {
-        struct hal_sim_truth now;
-        hal_sim_truth(hs, &now);
+        double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
         if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
             break;
         if (rig && !rig->running && k > bringup_ticks) {
@@ -376,7 +376,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             return 1;
         }
         /* Set-point step of the step scenario, applied at a tick boundary. */
-        if (cfg->sim.scenario == SCN_STEP && !stepped && now.time_s >= cfg->sim.step_at_s) {
+        if (cfg->sim.scenario == SCN_STEP && !stepped && t_plant >= cfg->sim.step_at_s) {
             coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
             x.t_ref_n = coef.t_ref_n;
             stepped = true;

@@ -169,6 +169,7 @@ static void condition(struct supervisor *s, uint64_t now, int f, bool on, double
         s->active[f] = true;
         if (!s->latched[f]) {
             s->latched[f] = true;
+            s->n_latched++;
             s->raised_ns[f] = now;
             push(s, now, SUPE_RAISE, f, value);
         }
@@ -219,12 +220,16 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
                 bool started, struct ctl_in *in)
 {
     /* Operator requests, at the tick boundary. */
-    int m = atomic_exchange(&s->req_mode, -1);
+    /* A plain load first: the exchange, a locked instruction, only when there is a request. */
+    int m = atomic_load_explicit(&s->req_mode, memory_order_relaxed) >= 0
+                ? atomic_exchange(&s->req_mode, -1)
+                : -1;
     if (m >= 0) {
         s->want_run = m == 1;
         push(s, now, SUPE_MODE, m, NAN);
     }
-    bool ack = atomic_exchange(&s->req_ack, false);
+    bool ack = atomic_load_explicit(&s->req_ack, memory_order_relaxed) &&
+               atomic_exchange(&s->req_ack, false);
 
     double step = 0.0;
     if (spool->status == HAL_OK && isfinite(spool->value)) {
@@ -245,13 +250,14 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
         for (int f = 0; f < SUPF_COUNT; f++)
             if (s->latched[f] && !s->active[f]) {
                 s->latched[f] = false;
+                s->n_latched--;
                 push(s, now, SUPE_CLEAR, f, NAN);
             }
     }
 
     bool lc_bad = false, p_bad = false;
     int safe = -1;
-    for (int f = 0; f < SUPF_COUNT; f++) {
+    for (int f = 0; f < SUPF_COUNT && s->n_latched > 0; f++) {
         if (!s->latched[f])
             continue;
         lc_bad |= is_load_cell(f);

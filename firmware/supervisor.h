@@ -94,6 +94,7 @@ struct supervisor {
     int state;
     int safe; /* enum sup_safe in FAULT */
     bool latched[SUPF_COUNT];
+    int n_latched;           /* how many of latched[] are set */
     bool active[SUPF_COUNT]; /* the condition holds now */
     uint64_t raised_ns[SUPF_COUNT];
     bool want_run; /* the operator's mode (or auto_run) */

@@ -43,6 +43,7 @@ struct hal_sim {
         int countdown;
         struct hal_sample held;
     } poll[HAL_SIM_POLL_COUNT];
+    int n_polled; /* signals with a poll stage */
 };
 
 const char *hal_status_name(int status)
@@ -155,6 +156,8 @@ static void sample_all(struct hal_sim *s)
     channel_tick(&s->ch[CH_POSITION], s->ps.x_c_m, t);
     channel_tick(&s->ch[CH_VP], s->ps.v_p_mps, t);
     channel_tick(&s->ch[CH_VE], s->ps.v_e_mps, t);
+    if (s->n_polled == 0)
+        return;
     const struct hal_sample src[HAL_SIM_POLL_COUNT] = {s->ch[CH_LOADCELL].held,
                                                        s->ch[CH_PRESSURE].held,
                                                        s->ch[CH_POSITION].held,
@@ -223,6 +226,7 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
         }
         double pt = hz > 0.0 ? floor(1.0 / (hz * cfg->tick_s) + 0.5) : 0.0;
         s->poll[i].period_ticks = hz > 0.0 && pt < 1.0 ? 1 : (int)pt;
+        s->n_polled += s->poll[i].period_ticks > 0;
         s->poll[i].countdown = 0;
         s->poll[i].held = (struct hal_sample){.value = 0.0, .t_ns = 0, .status = HAL_NO_DATA};
     }
