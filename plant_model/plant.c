@@ -21,6 +21,15 @@
  * carriage placed on the stop), and the rest of the substep integrated in the new mode. Locating
  * the instant matters: while stuck, the strip loses about 10 lbf per 0.1 ms at roll-change speeds,
  * so a switch rounded to the step would move the tension peak by several lbf.
+ * A slipping carriage can also come to rest inside a substep whose end velocities (along the
+ * direction of motion) are both positive: the strip's spring would speed it up again, but once at
+ * rest static friction holds it. Near a minimum the velocity is convex, and a substep is short
+ * against the period of the fastest mode, so over a substep that touches zero the velocity lies
+ * above its tangent at the start: only a substep whose initial deceleration, held, would reach
+ * rest within it can touch zero; on the steady path that test is one comparison. For such a
+ * substep the velocity is fitted by the cubic Hermite of its end values and slopes; if the cubic
+ * dips below zero, the state integrated to the cubic's minimum brackets the first zero, which is
+ * located as above, and the carriage sticks there.
  * LuGre is a smooth dynamic model (its bristle state carries the stiction), so with it the
  * carriage is only ever held by the end stops.
  */
@@ -251,11 +260,14 @@ static void deriv(const struct ctx *c, int mode, const double *y, double *dy)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
-static void rk4(const struct ctx *c, int mode, const double *y0, double h, double *y1)
+static void rk4(const struct ctx *c, int mode, const double *y0, double h, double *y1,
+                double *a0_mps2)
 {
     double k1[NY_MAX], k2[NY_MAX], k3[NY_MAX], k4[NY_MAX], yt[NY_MAX];
     const int ny = c->ny;
     deriv(c, mode, y0, k1);
+    if (a0_mps2)
+        *a0_mps2 = k1[IV]; /* the carriage's acceleration at the start, for free */
     for (int i = 0; i < ny; i++)
         yt[i] = y0[i] + 0.5 * h * k1[i];
     deriv(c, mode, yt, k2);
@@ -311,21 +323,22 @@ static double slip_switch(const struct plant_params *p, int dir, const double *y
     return dir > 0 ? p->travel_m - y[IX] : y[IX];
 }
 
-/* Finds theta in (0, 1] where switching function `which` (-1: minus the breakaway margin while
- * stuck; 0, 1: slip_switch) reaches zero along the step of length h from y0. Illinois-modified
- * regula falsi on the integrated state, a fixed number of iterations, so the result is the same
- * arithmetic on every run. Returns the evaluated point nearest the surface. */
+/* Finds theta in (0, tb] where switching function `which` (-1: minus the breakaway margin while
+ * stuck; 0, 1: slip_switch) reaches zero along the step of length h from y0, given its value g0
+ * at the start and gb at theta = tb (opposite signs). Illinois-modified regula falsi on the
+ * integrated state, a fixed number of iterations, so the result is the same arithmetic on every
+ * run. Returns the evaluated point nearest the surface. */
 static double locate(const struct ctx *c, int mode, const double *y0, double h, int which,
-                     double g0, double g1)
+                     double g0, double tb, double gb)
 {
-    double a = 0.0, ga = g0, b = 1.0, gb = g1;
+    double a = 0.0, ga = g0, b = tb;
     int side = 0;
     for (int it = 0; it < LOCATE_ITERS; it++) {
         double th = a + ga / (ga - gb) * (b - a);
         if (!(th > a && th < b))
             th = 0.5 * (a + b);
         double yt[NY_MAX];
-        rk4(c, mode, y0, th * h, yt);
+        rk4(c, mode, y0, th * h, yt, NULL);
         int dummy = 0;
         double gt = which < 0 ? -release_margin(c, yt, &dummy) : slip_switch(c->p, mode, yt, which);
         if (gt > 0.0) {
@@ -345,6 +358,54 @@ static double locate(const struct ctx *c, int mode, const double *y0, double h, 
     if (a > 0.0 && fabs(ga) < fabs(gb))
         return a;
     return b;
+}
+
+/* While slipping in direction dir, the velocity along dir can be positive at both ends of a step
+ * and still touch zero inside it: the carriage decelerates to rest and the strip's spring would
+ * have sped it up again, had static friction not held it there. The end values miss that. The
+ * caller has checked that the deceleration at the start, held, would reach zero within the step
+ * (a dip can only come from such a step: the velocity is convex around a minimum, so it stays
+ * above its tangent at the start). Here the velocity over the step is fitted by the cubic
+ * Hermite of its values and slopes at both ends; if the cubic dips below zero, the state is
+ * integrated to the cubic's minimum, and a velocity there past zero brackets the first zero,
+ * which locate() finds. Returns theta of that zero, or 2 if the velocity stays positive. */
+static double dip_to_rest(const struct ctx *c, int mode, const double *y0, const double *y1,
+                          double h, double g0, double g1, double a0_mps2)
+{
+    double dy[NY_MAX];
+    deriv(c, mode, y1, dy);
+    /* g(s) = dir v at s = t/h in [0, 1]: slopes m0, m1 per unit s. */
+    double m0 = mode * a0_mps2 * h, m1 = mode * dy[IV] * h;
+    double c2 = 3.0 * (g1 - g0) - 2.0 * m0 - m1;
+    double c3 = 2.0 * (g0 - g1) + m0 + m1;
+    /* g'(s) = m0 + 2 c2 s + 3 c3 s^2 starts negative; its first root in (0, 1) is the minimum. */
+    double sm = 2.0;
+    if (c3 == 0.0) {
+        if (c2 > 0.0)
+            sm = -m0 / (2.0 * c2);
+    } else {
+        double disc = c2 * c2 - 3.0 * c3 * m0;
+        if (disc >= 0.0) {
+            /* Both roots from the stable pair; the smaller positive one is the first. */
+            double q = -(c2 + (c2 >= 0.0 ? sqrt(disc) : -sqrt(disc)));
+            double r1 = q / (3.0 * c3), r2 = q != 0.0 ? m0 / q : 2.0;
+            if (r1 > 0.0 && r1 < sm)
+                sm = r1;
+            if (r2 > 0.0 && r2 < sm)
+                sm = r2;
+        }
+    }
+    if (!(sm > 0.0 && sm < 1.0))
+        return 2.0;
+    double gm = g0 + sm * (m0 + sm * (c2 + sm * c3));
+    if (gm > 0.0)
+        return 2.0;
+    double ym[NY_MAX];
+    rk4(c, mode, y0, sm * h, ym, NULL);
+    double gt = slip_switch(c->p, mode, ym, 0);
+    if (gt > 0.0)
+        return 2.0; /* the cubic's dip was its own: the integrated velocity stays positive */
+    return locate(c, mode, y0, h, 0, g0, sm, gt);
 }
 
 static int n_tension(const struct plant_params *p)
@@ -429,7 +490,7 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
     for (int ev = 0; remaining > 0.0; ev++) {
         if (ev >= MAX_EVENTS_PER_SUBSTEP) {
             /* Chattering guard: finish the substep in the current mode. */
-            rk4(c, mode, y, remaining, y1);
+            rk4(c, mode, y, remaining, y1, NULL);
             copy_y(c, y, y1);
             break;
         }
@@ -441,15 +502,15 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
                 s->events++;
                 continue;
             }
-            rk4(c, 0, y, remaining, y1);
+            rk4(c, 0, y, remaining, y1, NULL);
             double g1 = release_margin(c, y1, &dir);
             if (g1 <= 0.0) {
                 copy_y(c, y, y1);
                 break;
             }
             /* Switching function is -margin: positive while held. */
-            double th = locate(c, 0, y, remaining, -1, -g0, -g1);
-            rk4(c, 0, y, th * remaining, y1);
+            double th = locate(c, 0, y, remaining, -1, -g0, 1.0, -g1);
+            rk4(c, 0, y, th * remaining, y1, NULL);
             copy_y(c, y, y1);
             remaining -= th * remaining;
             release_margin(c, y, &dir);
@@ -457,7 +518,8 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
             s->events++;
             continue;
         }
-        rk4(c, mode, y, remaining, y1);
+        double a0 = 0.0;
+        rk4(c, mode, y, remaining, y1, &a0);
         double gv0 = slip_switch(p, mode, y, 0), gv1 = slip_switch(p, mode, y1, 0);
         double gs0 = slip_switch(p, mode, y, 1), gs1 = slip_switch(p, mode, y1, 1);
         bool cross_v = !c->lugre && gv1 < 0.0 && gv0 >= 0.0;
@@ -468,18 +530,22 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
             mode = y[IV] >= 0.0 ? 1 : -1;
             break;
         }
-        if (!cross_v && !cross_s) {
+        double th_v = 2.0, th_s = 2.0;
+        /* A touch of zero inside the step: only where the start's deceleration, held, would bring
+         * the carriage to rest within it (a multiply and a comparison on the steady path). */
+        if (!c->lugre && !cross_v && gv0 > 0.0 && gv0 + mode * a0 * remaining <= 0.0)
+            th_v = dip_to_rest(c, mode, y, y1, remaining, gv0, gv1, a0);
+        if (!cross_v && !cross_s && th_v > 1.0) {
             copy_y(c, y, y1);
             break;
         }
-        double th_v = 2.0, th_s = 2.0;
         if (cross_v)
-            th_v = gv0 > 0.0 ? locate(c, mode, y, remaining, 0, gv0, gv1) : 0.0;
+            th_v = gv0 > 0.0 ? locate(c, mode, y, remaining, 0, gv0, 1.0, gv1) : 0.0;
         if (cross_s)
-            th_s = gs0 > 0.0 ? locate(c, mode, y, remaining, 1, gs0, gs1) : 0.0;
+            th_s = gs0 > 0.0 ? locate(c, mode, y, remaining, 1, gs0, 1.0, gs1) : 0.0;
         double th = th_v < th_s ? th_v : th_s;
         if (th > 0.0) {
-            rk4(c, mode, y, th * remaining, y1);
+            rk4(c, mode, y, th * remaining, y1, NULL);
             copy_y(c, y, y1);
         }
         remaining -= th * remaining;

@@ -18,7 +18,8 @@
  *
  * plant_advance() is deterministic: a fixed number of RK4 substeps (shortened, by a rule of the
  * parameters and the span length, where the idler-roll modes need it) and the instants where
- * the carriage sticks, breaks away or reaches an end stop located inside the substep.
+ * the carriage sticks (also inside a substep whose end velocities do not show it), breaks away or
+ * reaches an end stop located inside the substep.
  */
 #ifndef PLANT_H
 #define PLANT_H

@@ -1,5 +1,6 @@
 /* Plant: equilibrium, the corrected tension equation, friction direction and breakaway, end
- * stops, slack strip, determinism, and the event location of the hybrid integrator. */
+ * stops, slack strip, determinism, and the event location of the hybrid integrator (also of a
+ * stick that neither end of a substep shows). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -300,6 +301,70 @@ static void test_event_location_converges(void **st)
     assert_true(fabs(tmin[0] - tmin[1]) / LBF < 0.5);
 }
 
+/* A touch of rest inside one substep. The carriage slips up slowly and decelerates, while the
+ * strip, accumulating faster than the carriage rises, loses tension so quickly that the applied
+ * force climbs back past Coulomb within the step: the velocity dips below zero mid-step and is
+ * positive again at its end, and at the end the applied force lies between Coulomb and breakaway.
+ * The carriage must stick at the touch and stay stuck, as a fine-step reference does, though
+ * neither end of the 1 ms substep shows the zero. */
+static void test_stick_inside_substep(void **st)
+{
+    (void)st;
+    struct plant_params p = cfg.plant;
+    p.fr.static_up_n = 1.2 * p.fr.coulomb_up_n; /* hard breakaway */
+    p.fr.static_down_n = 1.2 * p.fr.coulomb_down_n;
+    p.substep_s = 1e-3;
+    const double vl = 561 * 0.00508, h = 1e-3;
+    assert_true(plant_substep(&p, 36 * INCH) == h); /* one substep per millisecond here */
+    struct plant_state s0;
+    plant_init_equilibrium(&p, &s0, 36 * INCH, 780 * PSI, vl);
+    /* The strip accumulates at v^ = 0.3 in/s: the applied force rises at N A E v^ / L. */
+    double v_hat = 0.3 * INCH;
+    s0.v_e_mps = vl - p.n_spans * v_hat;
+    s0.stuck = false;
+    double f_rate = -p.n_spans * plant_tension_rate(&p, &s0); /* N/s, carriage at rest */
+    double jerk = f_rate / p.m_c_kg;
+    /* v(t) = v0 + a0 t + jerk t^2 / 2 has its minimum -v0 at t = h/2 and v(h) = v0; its first
+     * zero is at (1 - 1/sqrt(2)) h/2. */
+    double a0 = -jerk * 0.5 * h;
+    double v0 = a0 * a0 / (4.0 * jerk);
+    s0.v_c_mps = v0;
+    set_applied(&p, &s0, p.fr.coulomb_up_n + p.fr.viscous_up_nspm * v0 + p.m_c_kg * a0);
+    /* The force at the end is past Coulomb but short of breakaway, so once at rest it holds. */
+    double f_end = p.fr.coulomb_up_n + p.m_c_kg * (a0 + jerk * h);
+    assert_true(f_end > p.fr.coulomb_up_n && f_end < p.fr.static_up_n);
+    struct plant_input in = {s0.x_v, vl, s0.v_e_mps};
+
+    /* Reference: 10 us steps, the stick seen where it happens. */
+    struct plant_params fine = p;
+    fine.substep_s = 1e-5;
+    struct plant_state r = s0;
+    double t_stick = -1.0;
+    for (int i = 0; i < 100; i++) {
+        plant_advance(&fine, &r, &in, 1e-5);
+        if (t_stick < 0.0 && r.stuck)
+            t_stick = (i + 1) * 1e-5;
+    }
+    /* Inside the step, clear of its ends. */
+    assert_true(t_stick > 0.1 * h && t_stick < 0.5 * h);
+    assert_true(r.stuck);
+    assert_int_equal(r.events, 1);
+
+    /* One 1 ms substep finds the same stick. */
+    struct plant_state s = s0;
+    plant_advance(&p, &s, &in, h);
+    assert_int_equal(s.substeps, 1);
+    assert_true(s.stuck);
+    assert_int_equal(s.events, 1);
+    assert_true(s.v_c_mps == 0.0);
+    assert_true(s.x_c_m > s0.x_c_m);
+    assert_true(fabs(s.x_c_m - r.x_c_m) < 1e-3 * (r.x_c_m - s0.x_c_m));
+    assert_true(fabs(s.t_c_n - r.t_c_n) < 0.01 * LBF);
+    double f = plant_applied_force(&p, &s);
+    assert_true(f > p.fr.coulomb_up_n && f < p.fr.static_up_n);
+    assert_true(fabs(s.friction_n - f) < 1e-6 * f); /* static friction carries it */
+}
+
 static void test_profile_returns(void **st)
 {
     (void)st;
@@ -356,6 +421,7 @@ int main(void)
         cmocka_unit_test(test_slack_strip),
         cmocka_unit_test(test_deterministic),
         cmocka_unit_test(test_event_location_converges),
+        cmocka_unit_test(test_stick_inside_substep),
         cmocka_unit_test(test_profile_returns),
         cmocka_unit_test(test_params_check),
     };
