@@ -981,6 +981,16 @@ int config_apply_preset(struct accum_config *c, const char *name, char *err, siz
     return -1;
 }
 
+int config_preset_count(void)
+{
+    return (int)(sizeof presets / sizeof presets[0]);
+}
+
+const char *config_preset_name(int i)
+{
+    return i >= 0 && i < config_preset_count() ? presets[i].name : NULL;
+}
+
 void config_list_presets(FILE *out)
 {
     for (size_t i = 0; i < sizeof presets / sizeof presets[0]; i++)

@@ -132,9 +132,14 @@ int config_load_ini(struct accum_config *c, const char *path, char *err, size_t 
 int config_load_ini_stream(struct accum_config *c, FILE *f, const char *path, char *err,
                            size_t errlen);
 
-/* Applies a named preset (alcoa, alcoa-hard-breakaway). */
+/* Applies a named preset (alcoa, alcoa-hard-breakaway, alcoa-spans). */
 int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen);
 void config_list_presets(FILE *out);
+
+/* The shipped presets, for code that must cover each: their number, and the name of preset i
+ * (0 .. count - 1; NULL outside). */
+int config_preset_count(void);
+const char *config_preset_name(int i);
 
 /* Derives what follows from the settings (mass, A*E, valve gain, breakaway forces, the
  * controller's model and step) and checks the cross-parameter limits. */

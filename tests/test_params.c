@@ -208,6 +208,16 @@ static void test_presets(void **st)
     assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.2) < 1e-12);
     assert_int_equal(config_apply_preset(&c, "nope", err, sizeof err), -1);
     assert_non_null(strstr(err, "nope"));
+    /* The table's names, each one applicable, the default first. */
+    assert_true(config_preset_count() >= 3);
+    assert_string_equal(config_preset_name(0), "alcoa");
+    assert_null(config_preset_name(-1));
+    assert_null(config_preset_name(config_preset_count()));
+    for (int i = 0; i < config_preset_count(); i++) {
+        config_defaults(&c);
+        assert_int_equal(config_apply_preset(&c, config_preset_name(i), err, sizeof err), 0);
+        assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    }
 }
 
 static void test_params_print(void **st)
