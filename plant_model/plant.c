@@ -30,6 +30,13 @@
  * substep the velocity is fitted by the cubic Hermite of its end values and slopes; if the cubic
  * dips below zero, the state integrated to the cubic's minimum brackets the first zero, which is
  * located as above, and the carriage sticks there.
+ * Whether a swing of the velocity just reaches zero decides between no stick and a stick, after
+ * which each span loses about (breakaway - Coulomb)/N of tension before the carriage breaks away
+ * again. A breakaway releases that excess into the lightly damped carriage-on-strip mode, and the
+ * swings of the next periods decide whether the carriage comes back to rest; the rule's substep
+ * leaves their minima too coarse for that decision. So for FINE_PERIODS periods of the mode after
+ * a breakaway the substep is cut to 1/FINE_SPLIT of the rule's, and halving the step no longer
+ * changes the decision. The refinement follows from the state alone, so runs stay bit-identical.
  * LuGre is a smooth dynamic model (its bristle state carries the stiction), so with it the
  * carriage is only ever held by the end stops.
  */
@@ -43,6 +50,10 @@ enum { IX, IV, IP, IXV, IXVR, IVP, IVE, IZ, IG, IT0 };
 
 #define MAX_EVENTS_PER_SUBSTEP 8
 #define LOCATE_ITERS           6
+/* After a breakaway: FINE_PERIODS periods of the carriage-on-strip mode in substeps of
+ * 1/FINE_SPLIT of the rule's (see the header comment). */
+#define FINE_SPLIT   4
+#define FINE_PERIODS 2.0
 
 /* What the right-hand side needs besides the state. */
 struct ctx {
@@ -408,6 +419,18 @@ static double dip_to_rest(const struct ctx *c, int mode, const double *y0, const
     return locate(c, mode, y0, h, 0, g0, sm, gt);
 }
 
+/* A breakaway at time t_s: the substeps are refined for FINE_PERIODS periods of the
+ * carriage-on-strip mode at the current span length (static friction models only). */
+static void note_breakaway(const struct ctx *c, struct plant_state *s, const double *y, double t_s)
+{
+    if (c->lugre)
+        return;
+    const struct plant_params *p = c->p;
+    double len = plant_span_length(p, y[IX]);
+    double w_strip = sqrt(p->n_spans * p->strip_ae_n / (len * p->m_c_kg));
+    s->fine_until_s = t_s + FINE_PERIODS * 2.0 * M_PI / w_strip;
+}
+
 static int n_tension(const struct plant_params *p)
 {
     return p->model == PLANT_SPANS ? p->n_spans : 1;
@@ -476,7 +499,7 @@ static void copy_y(const struct ctx *c, double *dst, const double *src)
         dst[i] = src[i];
 }
 
-static void substep(const struct ctx *c, struct plant_state *s, double h)
+static void substep(const struct ctx *c, struct plant_state *s, double t_s, double h)
 {
     const struct plant_params *p = c->p;
     double y[NY_MAX], y1[NY_MAX];
@@ -499,6 +522,7 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
             double g0 = release_margin(c, y, &dir);
             if (g0 > 0.0) {
                 mode = dir; /* breakaway now */
+                note_breakaway(c, s, y, t_s + h - remaining);
                 s->events++;
                 continue;
             }
@@ -515,6 +539,7 @@ static void substep(const struct ctx *c, struct plant_state *s, double h)
             remaining -= th * remaining;
             release_margin(c, y, &dir);
             mode = dir;
+            note_breakaway(c, s, y, t_s + h - remaining);
             s->events++;
             continue;
         }
@@ -615,8 +640,15 @@ void plant_advance(const struct plant_params *p, struct plant_state *s,
         n = 1;
     double h = dt_s / n;
     double t0 = s->time_s;
-    for (int i = 0; i < n; i++)
-        substep(&c, s, h);
+    for (int i = 0; i < n; i++) {
+        double ti = t0 + i * h;
+        if (ti < s->fine_until_s) {
+            for (int k = 0; k < FINE_SPLIT; k++)
+                substep(&c, s, ti + k * (h / FINE_SPLIT), h / FINE_SPLIT);
+        } else {
+            substep(&c, s, ti, h);
+        }
+    }
     s->time_s = t0 + dt_s; /* no drift of the synthetic clock from repeated addition */
 }
 
@@ -691,6 +723,7 @@ void plant_init_equilibrium(const struct plant_params *p, struct plant_state *s,
     s->friction_n = 0.0;
     s->events = 0;
     s->substeps = 0;
+    s->fine_until_s = 0.0;
     s->q_valve_m3ps = plant_valve_flow(p, s->x_v, p_c_pa, &s->p_port_pa);
 }
 

@@ -16,10 +16,11 @@
  *   (V_in + A_cyl x_c/2)/beta dP_c/dt = Q_c - C_m (P_c - P_r) - A_cyl v_c / 2 - q_acc / 2
  *   Q_c = K_q x_v sqrt(P_s - P_port) (x_v > 0),  K_q x_v sqrt(P_port - P_r) (x_v < 0)
  *
- * plant_advance() is deterministic: a fixed number of RK4 substeps (shortened, by a rule of the
- * parameters and the span length, where the idler-roll modes need it) and the instants where
- * the carriage sticks (also inside a substep whose end velocities do not show it), breaks away or
- * reaches an end stop located inside the substep.
+ * plant_advance() is deterministic: RK4 substeps of a length set by a rule of the parameters and
+ * the span length (shortened where the idler-roll modes need it, and cut further for two periods
+ * of the carriage-on-strip mode after a breakaway), and the instants where the carriage sticks
+ * (also inside a substep whose end velocities do not show it), breaks away or reaches an end stop
+ * located inside the substep.
  */
 #ifndef PLANT_H
 #define PLANT_H
@@ -105,6 +106,7 @@ struct plant_state {
     double q_valve_m3ps;  /* flow through the valve to one cylinder */
     unsigned long events; /* stick / breakaway / stop events so far */
     unsigned long substeps;
+    double fine_until_s; /* substeps refined until this time (the swing after a breakaway) */
 };
 
 struct plant_input {
@@ -151,7 +153,8 @@ double plant_kinetic_friction(const struct plant_friction *f, int dir, double v_
 void plant_lugre(const struct plant_friction *f, double z_m, double v_mps, double *zdot,
                  double *force_n);
 
-/* The substep plant_advance() uses at carriage position x_c (s). */
+/* The substep plant_advance() uses at carriage position x_c (s); a quarter of it for two periods
+ * of the carriage-on-strip mode after a breakaway. */
 double plant_substep(const struct plant_params *p, double x_c_m);
 
 #endif

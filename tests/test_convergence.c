@@ -1,0 +1,62 @@
+/* The integrator's convergence on every shipped preset: the default roll change with the full
+ * strategy at the default substep and at half of it gives the same peak tension deviation
+ * within 0.5 lbf. A stick lost or found by the step alone moves the peak by far more, so this
+ * also checks that the stick and breakaway instants do not depend on the step. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+#include <math.h>
+#include <stdio.h>
+
+#include "params.h"
+#include "sim.h"
+
+/* The roll change on preset `name`, with the plant's substep scaled by substep_scale. */
+static int run(const char *name, double substep_scale, struct sim_summary *s)
+{
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    if (config_apply_preset(&c, name, err, sizeof err) != 0 ||
+        param_set(&c, "strategy", "full", err, sizeof err) != 0 ||
+        config_finalize(&c, err, sizeof err) != 0)
+        goto bad;
+    c.plant.substep_s *= substep_scale;
+    struct sim_outputs o = {0};
+    if (sim_run(&c, &o, s, err, sizeof err) != 0)
+        goto bad;
+    return 0;
+bad:
+    fprintf(stderr, "%s: %s\n", name, err);
+    return -1;
+}
+
+static void test_step_halving_every_preset(void **st)
+{
+    (void)st;
+    int n = config_preset_count();
+    assert_true(n >= 1);
+    for (int i = 0; i < n; i++) {
+        const char *name = config_preset_name(i);
+        struct sim_summary a, b;
+        assert_int_equal(run(name, 1.0, &a), 0);
+        assert_int_equal(run(name, 0.5, &b), 0);
+        double d = fabs(a.peak_dev_lbf - b.peak_dev_lbf);
+        printf("%-22s peak %8.3f lbf, at half the substep %8.3f lbf (change %.3f); sticks in "
+               "motion %lu / %lu\n",
+               name, a.peak_dev_lbf, b.peak_dev_lbf, d, a.sticks_in_motion, b.sticks_in_motion);
+        assert_true(a.peak_dev_lbf > 0.0 && isfinite(a.peak_dev_lbf));
+        assert_true(d < 0.5);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_step_halving_every_preset),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
