@@ -1,6 +1,7 @@
 /* bench_sim - closed-loop simulation speed (controller + sim HAL + plant) on the averaged and on
  * the 34-span plant, one core, as real-time factor and steps per second; and the integrator's
- * convergence: the roll-change peak tension deviation at the default substep and at half of it.
+ * convergence: the roll-change peak tension deviation at the default substep and at half of it,
+ * on every preset.
  * A benchmark, not a test: it prints figures and says whether the targets were met. */
 #define _GNU_SOURCE
 #include <math.h>
@@ -13,11 +14,15 @@
 #include "params.h"
 #include "sim.h"
 
-static int configure(struct accum_config *c, const char *model, double substep_scale)
+/* The defaults, then preset (if not NULL), then plant.model = model (if not NULL); the substep
+ * scaled by substep_scale. */
+static int configure(struct accum_config *c, const char *preset, const char *model,
+                     double substep_scale)
 {
     char err[512];
     config_defaults(c);
-    if (param_set(c, "plant.model", model, err, sizeof err) != 0 ||
+    if ((preset && config_apply_preset(c, preset, err, sizeof err) != 0) ||
+        (model && param_set(c, "plant.model", model, err, sizeof err) != 0) ||
         config_finalize(c, err, sizeof err) != 0) {
         fprintf(stderr, "bench_sim: %s\n", err);
         return -1;
@@ -70,7 +75,7 @@ int main(int argc, char **argv)
     const double target[] = {2000.0, 300.0};
     int ok = 1;
     for (int m = 0; m < 2; m++) {
-        if (configure(&c, models[m], 1.0) != 0)
+        if (configure(&c, NULL, models[m], 1.0) != 0)
             return 1;
         struct sim_outputs o = {0};
         struct sim_summary s, best = {0};
@@ -94,13 +99,15 @@ int main(int argc, char **argv)
                met ? "met" : "MISSED");
     }
     printf("\nconvergence: roll-change peak tension deviation at the default substep and at half "
-           "of it\n");
-    printf("%-8s %12s %14s %14s %10s\n", "plant", "substep s", "peak lbf", "peak at h/2", "change");
-    for (int m = 0; m < 2; m++) {
+           "of it, every preset\n");
+    printf("%-22s %12s %14s %14s %10s\n", "preset", "substep s", "peak lbf", "peak at h/2",
+           "change");
+    for (int i = 0; i < config_preset_count(); i++) {
+        const char *name = config_preset_name(i);
         double peak[2];
         double h = 0.0;
         for (int k = 0; k < 2; k++) {
-            if (configure(&c, models[m], k == 0 ? 1.0 : 0.5) != 0)
+            if (configure(&c, name, NULL, k == 0 ? 1.0 : 0.5) != 0)
                 return 1;
             if (k == 0)
                 h = c.plant.substep_s;
@@ -115,7 +122,7 @@ int main(int argc, char **argv)
         }
         double d = fabs(peak[0] - peak[1]);
         ok &= d < 0.5;
-        printf("%-8s %12.2g %14.3f %14.3f %9.3f %s\n", models[m], h, peak[0], peak[1], d,
+        printf("%-22s %12.2g %14.3f %14.3f %9.3f %s\n", name, h, peak[0], peak[1], d,
                d < 0.5 ? "< 0.5 lbf: met" : ">= 0.5 lbf: MISSED");
     }
     printf("\n(the span model shortens its substep further where the idler-roll modes need it)\n");
