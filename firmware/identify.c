@@ -6,6 +6,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fsutil.h"
+
 #define PSI  6894.757293168
 #define LBF  4.4482216152605
 #define INCH 0.0254
@@ -390,6 +392,8 @@ void id_print(const struct id_result *r, FILE *out)
 
 int id_write_config(const struct id_result *r, const char *path, char *err, size_t errlen)
 {
+    if (mkdir_parent(path, err, errlen) != 0)
+        return -1;
     FILE *f = fopen(path, "w");
     if (!f) {
         snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));

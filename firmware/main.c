@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "params.h"
+#include "fsutil.h"
 #include "identify.h"
 #include "ctlsock.h"
 #include "hmi.h"
@@ -143,13 +144,26 @@ bad:
     return 2;
 }
 
+/* An output file's folder, made if it is missing (out/ in a fresh clone), so that a run is not
+ * refused for a folder it could make. Returns 0, or 1 after printing the error. */
+static int output_folder(const char *opt, const char *path)
+{
+    char err[4400];
+    if (!path || mkdir_parent(path, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "accumctl: %s %s\n", opt, err);
+    return 1;
+}
+
 /* An output written only at the end of the work (the run's CSV, the plot, the JSON summary):
- * a path that cannot be written is refused before the work, not after it. A file made for the
- * check is removed again. Returns 0, or 1 after printing the error. */
+ * a path that cannot be written is refused before the work, not after it. Its folder is made;
+ * a file made for the check is removed again. Returns 0, or 1 after printing the error. */
 static int check_output(const char *opt, const char *path)
 {
     if (!path)
         return 0;
+    if (output_folder(opt, path))
+        return 1;
     bool existed = access(path, F_OK) == 0;
     FILE *f = fopen(path, "a");
     if (!f) {
@@ -288,7 +302,8 @@ static int cmd_sim(int argc, char **argv)
                 quoted);
         return 2;
     }
-    if (check_output("--plot", c.out.plot_path) || check_output("--summary-json", c.out.json_path))
+    if (output_folder("--csv", c.out.csv_path) || output_folder("--events", c.out.events_path) ||
+        check_output("--plot", c.out.plot_path) || check_output("--summary-json", c.out.json_path))
         return 1;
     /* A command-socket client that hangs up before its answer must not end the controller. */
     if (c.out.socket_path)
@@ -768,7 +783,7 @@ static int cmd_run(int argc, char **argv)
         return 2;
     }
     /* The CSV is written at the end: a run of hours must not find out then. */
-    if (check_output("--csv", o.csv))
+    if (check_output("--csv", o.csv) || output_folder("log.events", cfg.events_path))
         return 1;
     /* A command-socket client that hangs up before its answer must not end the controller. */
     signal(SIGPIPE, SIG_IGN);

@@ -5,10 +5,10 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <sys/wait.h>
 
 #include "ctl.h"
+#include "fsutil.h"
 #include "hydraulics.h"
 #include "plant.h"
 #include "profile.h"
@@ -149,10 +149,8 @@ static int run_gnuplot(const char *script, char *err, size_t errlen)
 
 int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err, size_t errlen)
 {
-    if (mkdir(dir, 0777) != 0 && errno != EEXIST) {
-        snprintf(err, errlen, "%s: cannot create: %s", dir, strerror(errno));
+    if (mkdir_p(dir, err, errlen) != 0)
         return 1;
-    }
     struct paper_line l[PAPER_MAX_LINES];
     int n = paper_static_000(cfg, l, PAPER_MAX_LINES);
     fprintf(out, "Seed 000 (Pagilla et al. 2001), static figures from the preset\n");

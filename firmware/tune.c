@@ -5,6 +5,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "fsutil.h"
 #include "pid.h"
 
 #define PSI            6894.757293168
@@ -328,6 +329,8 @@ void tune_print(const struct tune_result *r, FILE *out)
 
 int tune_write_config(const struct tune_result *r, const char *path, char *err, size_t errlen)
 {
+    if (mkdir_parent(path, err, errlen) != 0)
+        return -1;
     FILE *f = fopen(path, "w");
     if (!f) {
         snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));

@@ -171,25 +171,36 @@ expect cli_socket_too_long 2 "the command is longer than 510 characters" -- \
 
 ## output files
 H=(sim --scenario hold --set sim.hold_time=1 --quiet)
-expect out_csv_no_dir 1 "/nonexistent/dir/x.csv: cannot write CSV: No such file or directory" -- \
-    "${H[@]}" --csv /nonexistent/dir/x.csv
+# A missing folder is made (out/ in a fresh clone); one that cannot be made is named, with why.
+: >a_file
+expect out_csv_no_dir 0 -- "${H[@]}" --csv new_csv/dir/x.csv
+[ -s new_csv/dir/x.csv ] && ok || bad "out_csv_no_dir: new_csv/dir/x.csv not written"
+expect out_csv_dir_blocked 1 "--csv a_file/dir/x.csv: a_file/dir: cannot create: Not a directory" \
+    -- "${H[@]}" --csv a_file/dir/x.csv
 expect out_csv_is_dir 1 "cfgdir.ini: cannot write CSV: Is a directory" -- "${H[@]}" --csv cfgdir.ini
-expect out_json_no_dir 1 "--summary-json /nonexistent/dir/x.json: cannot write: No such file" -- \
-    "${H[@]}" --summary-json /nonexistent/dir/x.json
+expect out_json_no_dir 0 -- "${H[@]}" --summary-json new_json/dir/x.json
+[ -s new_json/dir/x.json ] && ok || bad "out_json_no_dir: new_json/dir/x.json not written"
+expect out_json_dir_blocked 1 "--summary-json a_file/x.json: a_file: Not a directory" -- \
+    "${H[@]}" --summary-json a_file/x.json
 expect out_json_is_dir 1 "--summary-json cfgdir.ini: cannot write: Is a directory" -- \
     "${H[@]}" --summary-json cfgdir.ini
 expect out_plot_is_dir 1 "--plot cfgdir.ini: cannot write: Is a directory" -- \
     "${H[@]}" --plot cfgdir.ini
 expect out_plot_quote 2 "it's.png: a path with a ' cannot be plotted" -- "${H[@]}" --plot "it's.png"
 [ ! -e "it's.png.csv" ] && ok || bad "out_plot_quote: a CSV was written for the refused plot"
+expect out_plot_no_dir 0 -- "${H[@]}" --plot new_plot/dir/x.png
+[ -s new_plot/dir/x.png ] && ok || bad "out_plot_no_dir: new_plot/dir/x.png not written"
 expect out_events_is_dir 1 "event log cfgdir.ini: Is a directory" -- "${H[@]}" --events cfgdir.ini
-expect out_run_csv_no_dir 1 "--csv /nonexistent/dir/run.csv: cannot write: No such file" -- \
+expect out_events_no_dir 0 -- "${H[@]}" --events new_events/dir/ev.log
+[ -e new_events/dir/ev.log ] && ok || bad "out_events_no_dir: new_events/dir/ev.log not made"
+expect out_events_dir_blocked 1 "--events a_file/ev.log: a_file: Not a directory" -- \
+    "${H[@]}" --events a_file/ev.log
+expect out_run_csv_dir_blocked 1 "--csv a_file/run.csv: a_file: Not a directory" -- \
     run --can vcan0 --set modbus.pressure.enabled=on --set modbus.load_cell.enabled=on \
-    --csv /nonexistent/dir/run.csv
-: >a_file
-expect out_paper_not_dir 1 "a_file/table1.dat: Not a directory" -- paper --out a_file
-expect out_paper_no_dir 1 "/nonexistent/dir/p: cannot create: No such file or directory" -- \
-    paper --out /nonexistent/dir/p
+    --csv a_file/run.csv
+expect out_paper_not_dir 1 "a_file: Not a directory" -- paper --out a_file
+expect out_paper_dir_blocked 1 "a_file/dir/p: cannot create a_file/dir: Not a directory" -- \
+    paper --out a_file/dir/p
 
 ## identify's logs
 expect id_missing 2 "/nonexistent.csv: cannot open log: No such file or directory" -- \

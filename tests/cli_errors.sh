@@ -33,7 +33,10 @@ expect 2 "modbus.pressure.enabled" "must be on" -- run --can vcan0
 expect 2 "pid.kp" "out of range" ">= 0" -- sim --set pid.kp=-1
 expect 2 "sup.load_cell.min 5000 lbf must be below sup.load_cell.max 4000 lbf" -- sim --set sup.load_cell.min=5000lbf
 expect 2 "sim.fault: 'explode' is not one of" "load_cell_nan" -- sim --set sim.fault=explode
-expect 1 "event log /nonexistent/dir/ev.log" "No such file" -- sim --events /nonexistent/dir/ev.log
+# An event log whose folder cannot be made (a file stands where it would go).
+notdir=$(mktemp)
+expect 1 "--events $notdir/ev.log: $notdir: Not a directory" -- sim --events "$notdir/ev.log"
+rm -f "$notdir"
 expect 2 "p_ref" "<= 1200 psi" -- sim --set p_ref=2000
 expect 2 "p_ref" "parsec" "psi" -- sim --set p_ref=780parsec
 expect 2 "p_ref" "not a number" -- sim --set p_ref=lots

@@ -28,6 +28,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "fsutil.h"
 #include "hal_sim.h"
 #include "inject.h"
 #include "params.h"
@@ -484,6 +485,10 @@ int main(int argc, char **argv)
 
     FILE *csv = NULL;
     if (o.csv) {
+        if (mkdir_parent(o.csv, err, sizeof err) != 0) {
+            fprintf(stderr, "accum_soak: --csv %s\n", err);
+            return 1;
+        }
         csv = fopen(o.csv, "w");
         if (!csv) {
             fprintf(stderr, "accum_soak: %s: cannot write CSV: %s\n", o.csv, strerror(errno));

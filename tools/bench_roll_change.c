@@ -5,14 +5,13 @@
  * A benchmark, not a test: it measures and reports.
  *
  * usage: bench_roll_change [OUTDIR]   (default out/bench) */
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 #include <sys/wait.h>
 
+#include "fsutil.h"
 #include "heave.h"
 #include "params.h"
 #include "sim.h"
@@ -118,8 +117,9 @@ static void plot(const char *dir, const char *name, const char *what)
 int main(int argc, char **argv)
 {
     const char *dir = argc > 1 ? argv[1] : "out/bench";
-    if (mkdir(dir, 0777) != 0 && errno != EEXIST) {
-        fprintf(stderr, "bench_roll_change: %s: %s\n", dir, strerror(errno));
+    char err[4400];
+    if (mkdir_p(dir, err, sizeof err) != 0) {
+        fprintf(stderr, "bench_roll_change: %s\n", err);
         return 1;
     }
     struct row rows[N_SCEN][3];
@@ -146,7 +146,6 @@ int main(int argc, char **argv)
 
     /* The heave rig: the accumulator alone, and with the active controller. */
     static struct accum_config c;
-    char err[512];
     config_defaults(&c);
     if (config_finalize(&c, err, sizeof err) != 0) {
         fprintf(stderr, "bench_roll_change: %s\n", err);
