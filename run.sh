@@ -13,9 +13,9 @@
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
 #   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
 #   ./run.sh bench-rt        the loop's wake-up latency beside cyclictest's (rt-tests)
-#   ./run.sh soak [HOURS]    the simulated soak: HOURS (default 24) of roll changes, drifting speed
-#                    and friction and sensor dropouts at full simulation speed; figures per hour,
-#                    the stability verdict (out/soak.csv)
+#   ./run.sh soak [HOURS]    the simulated soak: HOURS (default 24, at least 0.14) of roll changes,
+#                    drifting speed and friction and sensor dropouts at full simulation speed;
+#                    figures per hour (under 2 h, per half), the stability verdict (out/soak.csv)
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail

@@ -140,7 +140,8 @@ static void usage(FILE *f)
             "stale, some shorter than the age limit, some longer; none in the last 5 min, so\n"
             "that the line ends settled) with an operator acknowledging\n"
             "the faults once their cause has cleared. One row of figures per report period\n"
-            "(--period-min, default 60), then the verdict on each stability criterion:\n"
+            "(--period-min, default 60; a run under 2 h or of a fraction of an hour in two\n"
+            "halves), then the verdict on each stability criterion:\n"
             "  the last period's peak and RMS tension deviation (clean roll changes) within\n"
             "  %.0f %% of the first period's; RSS growth after the first period <= %ld KiB; no\n"
             "  unexpected fault, no missed dropout, no unexplained degraded tick, no loop error\n"
@@ -177,7 +178,7 @@ static int num(const char *opt, const char *val, double lo, double hi, bool lo_o
 static int parse(int argc, char **argv, struct opts *o)
 {
     *o = (struct opts){.hours = 24.0,
-                       .period_min = 60.0,
+                       .period_min = 0.0, /* not given: see below */
                        .rc_every_min = 4.0,
                        .dropouts_per_hour = 6.0,
                        .speed_drift = 0.03,
@@ -244,6 +245,19 @@ static int parse(int argc, char **argv, struct opts *o)
         }
     }
     double total_min = o->hours * 60.0;
+    /* An hour a period, unless the run is shorter than two hours or not a whole number of them:
+     * then two halves, so that any --hours runs and --check has a first and a last period. */
+    if (o->period_min == 0.0) {
+        double whole = floor(o->hours + 0.5);
+        o->period_min = whole >= 2.0 && fabs(o->hours - whole) < 1e-9 ? 60.0 : total_min / 2.0;
+        if (o->rc_every_min > o->period_min) {
+            fprintf(stderr,
+                    "accum_soak: --hours %g: too short: its two periods need a roll change "
+                    "each (--rc-every-min %g), so at least %.4g h\n",
+                    o->hours, o->rc_every_min, 2.0 * o->rc_every_min / 60.0);
+            return -1;
+        }
+    }
     double n = total_min / o->period_min;
     if (fabs(n - floor(n + 0.5)) > 1e-6 || floor(n + 0.5) < 1.0) {
         char v[64], lim[160];
