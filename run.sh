@@ -12,13 +12,15 @@
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
 #   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
-#   ./run.sh bench-rt        the loop's wake-up latency beside cyclictest's (rt-tests)
+#   ./run.sh bench-rt [S]    the loop's wake-up latency beside cyclictest's (rt-tests), S s (20)
 #   ./run.sh soak [HOURS]    the simulated soak: HOURS (default 24, at least 0.14) of roll changes,
 #                    drifting speed and friction and sensor dropouts at full simulation speed;
 #                    figures per hour (under 2 h, per half), the stability verdict (out/soak.csv)
 #   ./run.sh deps    only install the Debian packages
 #   ./run.sh build   only build (build/)
 set -euo pipefail
+# Everything below is relative to the clone, whatever the caller's directory; each program makes
+# the folder it writes into (out/, out/paper/, out/bench/).
 cd "$(dirname "$0")"
 
 PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox)
@@ -71,7 +73,6 @@ build)
 demo)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     build build
-    mkdir -p out
     echo "== roll change, the full strategy (compensation, adaptation, scheduling) =="
     ./build/firmware/accumctl sim --scenario roll-change --set strategy=full \
         --csv out/roll-change.csv --summary-json out/roll-change.json --plot out/roll-change.png
@@ -114,7 +115,6 @@ bench-rt)
 soak)
     install_missing "${PKGS_BUILD[@]}"
     build build
-    mkdir -p out
     ./build/tools/accum_soak --hours "${2:-24}" --check --csv out/soak.csv
     ;;
 test)
