@@ -67,6 +67,16 @@ if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
   set_tests_properties(qemu_can PROPERTIES TIMEOUT 1200)
 endif()
 
+# Every ./run.sh command but test, in a fresh copy of the tree and from another directory, and
+# accumctl's outputs in an empty directory: each makes the folder it writes into. Normal build
+# only: the copy builds once more (40 s here), which the sanitizer builds need not
+# repeat. About 2 minutes on 2 cores; the timeout leaves room for run.sh's installs.
+if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
+  add_test(NAME fresh_clone COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fresh_clone.sh ${PROJECT_SOURCE_DIR}
+           ${CMAKE_BINARY_DIR}/fresh_clone $<TARGET_FILE:accumctl>)
+  set_tests_properties(fresh_clone PROPERTIES TIMEOUT 1500)
+endif()
+
 # What the soak needs and found: a NaN reading no longer poisons a PID; the sim's profile and
 # friction changed during a run.
 accum_test(test_long_run)
