@@ -354,6 +354,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
      * come up in this long never will. */
     const uint64_t bringup_ticks = (uint64_t)llround(10.0 / cfg->hal.tick_s);
     bool stepped = false;
+    const char *stop_why = NULL; /* the run stopped short: the event log's last line */
     for (uint64_t k = 0;; k++) {
         double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
         if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
@@ -364,16 +365,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                      "phase %d, fault '%s', amplifier %s)",
                      busrig_transport_name(o->bus), 10.0, rig->can.m.phase,
                      c408_fault_name(rig->can.m.fault), d408_state_name(rig->dev.v.state));
-            if (x.cs) {
-                hmi_stop(&hm);
-                ctlsock_close(&cs);
-            }
-            if (x.csv)
-                fclose(x.csv);
-            if (ev.fd >= 0)
-                eventlog_close(&ev, "accumctl sim: the valve did not come up");
-            teardown(hs, rig);
-            return 1;
+            stop_why = "accumctl sim: the valve did not come up";
+            break;
         }
         /* Set-point step of the step scenario, applied at a tick boundary. */
         if (cfg->sim.scenario == SCN_STEP && !stepped && t_plant >= cfg->sim.step_at_s) {
@@ -392,16 +385,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                 snprintf(err, errlen, "--bus %s: %s", busrig_transport_name(o->bus), rig->err);
             else
                 snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
-            if (x.cs) {
-                hmi_stop(&hm);
-                ctlsock_close(&cs);
-            }
-            if (x.csv)
-                fclose(x.csv);
-            if (ev.fd >= 0)
-                eventlog_close(&ev, "accumctl sim: the clock failed");
-            teardown(hs, rig);
-            return 1;
+            stop_why = "accumctl sim: the clock failed";
+            break;
         }
         /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
          * to the summary. */
@@ -416,6 +401,14 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     if (x.cs) {
         hmi_stop(&hm);
         ctlsock_close(&cs);
+    }
+    if (stop_why) {
+        if (x.csv)
+            fclose(x.csv);
+        if (ev.fd >= 0)
+            eventlog_close(&ev, stop_why);
+        teardown(hs, rig);
+        return 1;
     }
     for (int f = 0; f < SUPF_COUNT; f++)
         if (sup.latched[f]) {

@@ -62,8 +62,9 @@ static void hook(void *user, const struct runner_record *rec)
     enabled[rec->tick] = rec->in.enable;
 }
 
-/* Runs n ticks with the given work per tick; returns the runner's timing. */
-static struct runner_timing run(int n, int fault_count, double fault_periods)
+/* The default line held at its speed, on the fake clock (the sensors stay as sampled at t = 0);
+ * the caller destroys the sim. */
+static struct hal_sim *make_sim(struct hal *h)
 {
     char err[256];
     config_defaults(&cfg);
@@ -75,11 +76,18 @@ static struct runner_timing run(int n, int fault_count, double fault_periods)
     struct hal_sim *hs =
         hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
     assert_non_null(hs);
-    struct hal h;
-    hal_sim_bind(hs, &h);
-    h.clock = (struct hal_clock){&fc_ops, &clk}; /* the sensors stay as sampled at t = 0 */
+    hal_sim_bind(hs, h);
+    h->clock = (struct hal_clock){&fc_ops, &clk};
     clk.now = 5 * PERIOD_NS;
     clk.k = 0;
+    return hs;
+}
+
+/* Runs n ticks with the given work per tick; returns the runner's timing. */
+static struct runner_timing run(int n, int fault_count, double fault_periods)
+{
+    struct hal h;
+    struct hal_sim *hs = make_sim(&h);
     struct runner r;
     struct runner_limits lim = {.max_age_load_cell_s = 100,
                                 .max_age_pressure_s = 100,
@@ -197,22 +205,9 @@ static const struct hal_sensor_ops late_ops = {.read = late_read};
 static void test_no_data_is_nan(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    profile_hold(cfg.rc.v_process_mps, 100.0, &pr);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
-    struct hal h;
-    hal_sim_bind(hs, &h);
     set_work(PERIOD_NS / 2);
-    h.clock = (struct hal_clock){&fc_ops, &clk}; /* the plant stays as sampled at t = 0 */
-    clk.now = 5 * PERIOD_NS;
-    clk.k = 0;
+    struct hal h;
+    struct hal_sim *hs = make_sim(&h);
     static struct late_sensor lc, pc;
     lc = (struct late_sensor){.inner = h.load_cell, .silent_reads = 20};
     pc = (struct late_sensor){.inner = h.pressure, .silent_reads = 20};
