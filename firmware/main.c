@@ -862,6 +862,7 @@ static int cmd_modbus_read(int argc, char **argv)
                    x.value / disp[i], unit[i], hal_status_name(x.status), age);
         }
         printf("\n");
+        fflush(stdout); /* each round as it comes, into a pipe or a file too */
     }
     for (int k = 0; k < m.n_bus; k++) {
         struct mb_bus *b = &m.bus[k];

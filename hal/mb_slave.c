@@ -2,13 +2,14 @@
 #define _GNU_SOURCE
 #include "mb_slave.h"
 
-#include <errno.h>
 #include <arpa/inet.h>
+#include <errno.h>
 #include <modbus/modbus.h>
 #include <netinet/in.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/select.h>
+#include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -157,10 +158,19 @@ int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen)
             modbus_mapping_free(s->map);
             return -1;
         }
-        struct sockaddr_in a;
-        socklen_t alen = sizeof a;
-        if (s->port == 0 && getsockname(s->listen_fd, (struct sockaddr *)&a, &alen) == 0)
+        if (s->port == 0) {
+            /* Port 0: the kernel's choice of a free port, told back in s->port. */
+            struct sockaddr_in a;
+            socklen_t alen = sizeof a;
+            if (getsockname(s->listen_fd, (struct sockaddr *)&a, &alen) != 0) {
+                snprintf(err, errlen, "slave: getsockname: %s", strerror(errno));
+                close(s->listen_fd);
+                modbus_free(ctx);
+                modbus_mapping_free(s->map);
+                return -1;
+            }
             s->port = ntohs(a.sin_port);
+        }
     } else if (s->on_fd) {
         /* The descriptor is open and raw already: libmodbus only reads and writes it. */
         ctx = modbus_new_rtu("pty", s->baud > 0 ? s->baud : 19200, 'N', 8, 1);

@@ -41,7 +41,8 @@ struct mb_slave {
 };
 
 /* Starts the slave; the bank has MB_SLAVE_REGS holding and input registers. Returns 0, or -1
- * with a message. A TCP slave listens before this returns (so clients can connect at once). */
+ * with a message. A TCP slave listens before this returns (so clients can connect at once);
+ * with port 0 it listens on a free port the kernel chooses and sets port to it. */
 int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen);
 void mb_slave_stop(struct mb_slave *s);
 

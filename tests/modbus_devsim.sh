@@ -3,36 +3,99 @@
 # pressure transmitter (Keller map), load-cell amplifier (Laumas map) and exit reference; mbpoll,
 # a Modbus master not written here, reads the simulated pressure; a silent spell injected in the
 # simulator is counted as timeouts and recovered from.
+#
+# Nothing here is placed by the machine's speed. The simulator serves on a free port it names
+# (--port 0). The silent spell is the test's: --fault silent@signal, on at SIGUSR1 and off at
+# SIGUSR2, each sent when the step before it is seen (the reader's first round; the simulator's
+# "fault silent on"; a round of the reader with a value 500 ms old, the silence seen). Every wait
+# is for a condition, with a cap (CAP_S) that only a hung process reaches. The one margin: the
+# reader runs READ_S seconds (two rounds a second) and judges freshness on its last round, so
+# the rounds after the fault's end are the time it has to recover; the test asserts that at
+# least MIN_ROUNDS_AFTER of them came (a reader too slow for that fails here, named, instead of
+# judging recovery too early). Recovery takes one poll after the silence (about 20 ms: one
+# response timeout); MIN_ROUNDS_AFTER is 6 rounds, 3 s. Measured, the fault's end came after
+# at most 3 of the 20 rounds (normal build, quiet and with one core kept busy), leaving 17.
 set -u
 accumctl=$1
 devsim=$2
-port=$((25000 + $$ % 10000))
-cfg=$(mktemp)
-trap 'rm -f "$cfg"; kill $pid 2>/dev/null' EXIT
-cat >"$cfg" <<INI
+READ_S=10
+MIN_ROUNDS_AFTER=6
+CAP_S=60
+w=$(mktemp -d)
+pid=
+rd=
+trap 'kill $pid $rd 2>/dev/null; rm -rf "$w"' EXIT
+fail=0
+pass=0
+check() { if eval "$2"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $1"; fi; }
+# wait_for WHAT COMMAND: until COMMAND succeeds, at most CAP_S s; 1 (named) if it never does.
+wait_for() {
+    local end=$((SECONDS + CAP_S))
+    until eval "$2"; do
+        if [ $SECONDS -ge $end ]; then
+            echo "FAIL: no $1 within ${CAP_S} s" >&2
+            return 1
+        fi
+        sleep 0.05
+    done
+}
+# The configuration of the three signals on PORT.
+mkcfg() {
+    cat <<INI
 [modbus.pressure]
 enabled = on
 device = keller-30x
 bus = tcp
-port = $port
+port = $1
 [modbus.load_cell]
 enabled = on
 device = laumas-tlu
-port = $port
+port = $1
 scale = 0.1
 [modbus.v_e_ref]
 enabled = on
-port = $port
+port = $1
 INI
-fail=0
-pass=0
-check() { if eval "$2"; then pass=$((pass + 1)); else fail=$((fail + 1)); echo "FAIL: $1"; fi; }
+}
+mkcfg 1502 >"$w/devsim.ini"
+rounds() { grep -c '^$' "$1"; } # a round of modbus-read ends with an empty line
+# The port the simulator names on its start-up line (matched whole: it may be mid-write).
+devsim_port() {
+    wait_for "port from the simulator" \
+        'grep -q "signals on 127.0.0.1:[0-9]*, the plant" "$w/devsim.out"' || return 1
+    sed -n 's/.*signals on 127.0.0.1:\([0-9]*\), the plant.*/\1/p' "$w/devsim.out"
+}
+bail() {
+    echo "FAIL: $1"
+    sed 's/^/    /' "$w/devsim.out"
+    echo "$pass passed, $((fail + 1)) failed"
+    exit 1
+}
 
-"$devsim" --config "$cfg" --port "$port" --seconds 6 --fault silent@3-3.6 >/dev/null &
+# The fault's forms: a bad one is refused; a window of the simulator's time (KIND@T0-T1) that
+# covers the whole run leaves the reader nothing fresh.
+"$devsim" --fault silent@sometimes >/dev/null 2>"$w/err"; rc=$?
+check "--fault silent@sometimes refused (exit $rc)" \
+    '[ $rc -eq 2 ] && grep -q "expected KIND@T0-T1 or KIND@signal" "$w/err"'
+"$devsim" --config "$w/devsim.ini" --port 0 --seconds 3600 --fault silent@0-3600 \
+    >"$w/devsim.out" &
 pid=$!
-for _ in $(seq 50); do (exec 3<>/dev/tcp/127.0.0.1/$port) 2>/dev/null && break; sleep 0.1; done
+port=$(devsim_port) || bail "the simulator did not start"
+mkcfg "$port" >"$w/read.ini"
+out=$("$accumctl" modbus-read --config "$w/read.ini" --seconds 1); rc=$?
+to=$(echo "$out" | sed -n 's/.*timeouts \([0-9]*\),.*/\1/p')
+check "silent@0-3600: timeouts ($to) and nothing fresh (exit $rc)" \
+    '[ "${to:-0}" -gt 0 ] && [ $rc -eq 1 ]'
+kill $pid; wait $pid
 
-out=$("$accumctl" modbus-read --config "$cfg" --seconds 1); rc=$?
+"$devsim" --config "$w/devsim.ini" --port 0 --seconds 3600 --fault silent@signal \
+    >"$w/devsim.out" &
+pid=$!
+port=$(devsim_port) || bail "the simulator did not start"
+mkcfg "$port" >"$w/read.ini"
+echo "accum_devsim on port $port"
+
+out=$("$accumctl" modbus-read --config "$w/read.ini" --seconds 1); rc=$?
 echo "$out" | tail -5
 check "modbus-read exits 0 on healthy devices" '[ $rc -eq 0 ]'
 p=$(echo "$out" | awk '$1 == "pressure" { v = $2 } END { print v }')
@@ -46,12 +109,36 @@ echo "mbpoll: [3] = $bar bar"
 check "mbpoll reads the simulated pressure, ~53.8 bar ($bar)" \
     "awk -v v=$bar 'BEGIN { exit !(v > 53.4 && v < 54.2) }'"
 
-# Through the silent spell (3.0-3.6 s of the simulator's time): timeouts, then fresh again.
-out=$("$accumctl" modbus-read --config "$cfg" --seconds 2); rc=$?
+# The silent spell, while the reader runs: on after its first round, off once it has seen it.
+"$accumctl" modbus-read --config "$w/read.ini" --seconds $READ_S >"$w/read.out" &
+rd=$!
+wait_for "first round of the reader" '[ "$(rounds "$w/read.out")" -ge 1 ]' ||
+    bail "the reader printed no round"
+kill -USR1 $pid
+wait_for "'fault silent on' from the simulator" 'grep -q "fault silent on" "$w/devsim.out"' ||
+    bail "the simulator did not turn the fault on"
+# A round with a value at least 500 ms old: the reader has seen the silence.
+wait_for "stale value in the reader's rounds" \
+    "awk '/ age / && \$(NF - 1) + 0 >= 500 { f = 1 } END { exit !f }' \"$w/read.out\"" ||
+    bail "the reader never saw the silence"
+kill -USR2 $pid
+wait_for "'fault silent off' from the simulator" 'grep -q "fault silent off" "$w/devsim.out"' ||
+    bail "the simulator did not turn the fault off"
+r_off=$(rounds "$w/read.out")
+wait $rd
+rc=$?
+rd=
+r_all=$(rounds "$w/read.out")
+out=$(cat "$w/read.out")
 to=$(echo "$out" | sed -n 's/.*timeouts \([0-9]*\),.*/\1/p')
 echo "$out" | tail -1
+echo "the fault ended after round $r_off of $r_all"
+check "the reader ran $MIN_ROUNDS_AFTER rounds or more after the fault's end ($((r_all - r_off)))" \
+    '[ $((r_all - r_off)) -ge $MIN_ROUNDS_AFTER ]'
 check "the silent spell gave timeouts ($to)" '[ "${to:-0}" -gt 0 ]'
 check "and the signals recovered (exit $rc)" '[ $rc -eq 0 ]'
+kill $pid
 wait $pid
+pid=
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]

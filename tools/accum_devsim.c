@@ -19,12 +19,19 @@
  * while the master sends no SYNC (before RUN, in a valve fault, after it stops).
  *
  * usage: accum_devsim [--config F] [--set k=v]... [--port P] [--seconds S]
- *                     [--fault KIND@T0-T1] (KIND: silent, late, exception, drop)
+ *                     [--fault KIND@T0-T1 | --fault KIND@signal]
+ *                     (KIND: silent, late, exception, drop)
  *                     [--can IFNAME [--node N] [--lockstep]] [--csv FILE]
- * --csv writes the plant's truth every 10 ms: time, tension, pressure, spool, carriage. */
+ * --fault KIND@T0-T1 injects the fault from T0 to T1 s of the simulator's time; KIND@signal
+ * injects it from a SIGUSR1 to the next SIGUSR2, as often as they come, so a test turns it on
+ * and off at the moments it chooses. Each change is printed as it takes effect ("fault KIND
+ * on" / "fault KIND off"). --port 0 serves on a free port that the kernel chooses; the
+ * start-up line names it. --csv writes the plant's truth every 10 ms: time, tension,
+ * pressure, spool, carriage. */
 #include <errno.h>
 #include <math.h>
 #include <poll.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,6 +52,13 @@ static void on_signal(int s)
 {
     (void)s;
     stop = 1;
+}
+
+/* --fault KIND@signal: on at SIGUSR1, off at SIGUSR2. */
+static volatile sig_atomic_t fault_signalled;
+static void on_fault_signal(int s)
+{
+    fault_signalled = s == SIGUSR1;
 }
 
 /* The amplifier's state changes, with the time since the start and on the monotonic clock (the
@@ -86,6 +100,8 @@ int main(int argc, char **argv)
     int port = 1502;
     double seconds = 3600.0, f0 = -1, f1 = -1;
     int fault = MBF_NONE;
+    bool fault_by_signal = false;
+    const char *fault_kind = "";
     const char *can_if = NULL, *csv_path = NULL;
     int node = 5;
     bool lockstep = false;
@@ -122,9 +138,13 @@ int main(int argc, char **argv)
         } else if (!strcmp(a, "--seconds")) {
             seconds = atof(v);
         } else if (!strcmp(a, "--fault")) {
-            char kind[32];
-            if (sscanf(v, "%31[a-z]@%lf-%lf", kind, &f0, &f1) != 3) {
-                fprintf(stderr, "accum_devsim: --fault %s: expected KIND@T0-T1\n", v);
+            char kind[32], tail[2];
+            if (sscanf(v, "%31[a-z]@signal%1s", kind, tail) == 1 &&
+                !strcmp(v + strlen(kind), "@signal")) {
+                fault_by_signal = true;
+            } else if (sscanf(v, "%31[a-z]@%lf-%lf%1s", kind, &f0, &f1, tail) != 3) {
+                fprintf(stderr, "accum_devsim: --fault %s: expected KIND@T0-T1 or KIND@signal\n",
+                        v);
                 return 2;
             }
             fault = !strcmp(kind, "silent")      ? MBF_SILENT
@@ -136,6 +156,7 @@ int main(int argc, char **argv)
                 fprintf(stderr, "accum_devsim: --fault %s: unknown kind\n", kind);
                 return 2;
             }
+            fault_kind = v;
         } else {
             fprintf(stderr, "accum_devsim: unknown option %s\n", a);
             return 2;
@@ -190,18 +211,32 @@ int main(int argc, char **argv)
     sl.tcp = 1;
     snprintf(sl.host, sizeof sl.host, "127.0.0.1");
     sl.port = port;
-    if (mb_slave_start(&sl, err, sizeof err) != 0)
+    /* The fault's signals go to this thread, not to the slave's (which they would interrupt):
+     * the slave's thread starts with them blocked. */
+    sigset_t usr, old_mask;
+    sigemptyset(&usr);
+    sigaddset(&usr, SIGUSR1);
+    sigaddset(&usr, SIGUSR2);
+    pthread_sigmask(SIG_BLOCK, &usr, &old_mask);
+    int started = mb_slave_start(&sl, err, sizeof err);
+    pthread_sigmask(SIG_SETMASK, &old_mask, NULL);
+    if (started != 0)
         goto bad;
     static struct sensor_bank bank;
     sensor_bank_init(&bank, &sl, &cfg.mb);
     int n_on = 0;
     for (int i = 0; i < MBS_COUNT; i++)
         n_on += cfg.mb.sig[i].enabled;
-    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, port,
-           lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
-    fflush(stdout);
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
+    if (fault_by_signal) {
+        signal(SIGUSR1, on_fault_signal);
+        signal(SIGUSR2, on_fault_signal);
+    }
+    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, sl.port,
+           lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
+    fflush(stdout);
+    bool fault_on = false;
     long ticks = (long)(seconds / cfg.hal.tick_s);
     uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
     double dev_peak_n = 0.0, dev_peak_t = 0.0;
@@ -281,8 +316,16 @@ int main(int argc, char **argv)
                     tr.t_loadcell_n / 4.4482216152605, tr.p_c_pa / 6894.757293168, tr.spool,
                     tr.x_c_m / 0.0254, tr.v_c_mps / 0.0254, tr.stuck);
         double t = k * cfg.hal.tick_s;
-        if (fault != MBF_NONE)
-            mb_slave_fault(&sl, (t >= f0 && t < f1) ? fault : MBF_NONE, 100);
+        if (fault != MBF_NONE) {
+            bool on = fault_by_signal ? fault_signalled != 0 : (t >= f0 && t < f1);
+            mb_slave_fault(&sl, on ? fault : MBF_NONE, 100);
+            if (on != fault_on) {
+                printf("accum_devsim: fault %.*s %s at %.3f s\n", (int)strcspn(fault_kind, "@"),
+                       fault_kind, on ? "on" : "off", t);
+                fflush(stdout);
+                fault_on = on;
+            }
+        }
         /* The bank every tick: the registers hold what the sensors read now (each sensor's own
          * rate and latency are its sensor.* model's). */
         sensor_bank_update(&bank, &h);
