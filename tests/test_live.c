@@ -10,6 +10,7 @@
 #include <cmocka.h>
 #include <math.h>
 #include <pthread.h>
+#include <sched.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -101,6 +102,10 @@ static void *cmd_thread(void *arg)
     return NULL;
 }
 
+/* Lock-step with the command: the loop ticks once the change is staged (or the command has
+ * ended without staging one), so it is taken at that tick whatever the threads' scheduling
+ * (the server waits up to 2 s for the loop; ticking ahead meanwhile could run the sim to its
+ * end first on a loaded machine). */
 static void command_while_ticking(const char *line, char *reply, size_t len)
 {
     static struct cmd_job j;
@@ -108,10 +113,18 @@ static void command_while_ticking(const char *line, char *reply, size_t len)
     atomic_store(&j.done, false);
     pthread_t th;
     assert_int_equal(pthread_create(&th, NULL, cmd_thread, &j), 0);
-    while (!atomic_load(&j.done) && r.ticks < MAX_T - 1)
-        tick();
+    while (!atomic_load(&cs.pending) && !atomic_load(&j.done))
+        sched_yield();
+    unsigned long k = r.ticks;
+    while (!atomic_load(&j.done))
+        if (atomic_load(&cs.pending) && r.ticks < MAX_T - 1)
+            tick();
+        else
+            sched_yield();
     pthread_join(th, NULL);
     snprintf(reply, len, "%s", j.reply);
+    if (strstr(reply, "applied at tick"))
+        assert_int_equal(atomic_load(&cs.applied_tick), k);
 }
 
 /* Three runs of the same roll change, identical up to tick k (the sim is deterministic; the
