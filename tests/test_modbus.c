@@ -1,7 +1,14 @@
 /* The Modbus backend against a real libmodbus server on loopback (TCP) and over a linked
  * pseudo-terminal pair from socat (RTU): values of each type and order arrive with their
  * timestamps; each injected fault is detected, counted, and recovered from without a restart;
- * and the loop's read never waits on the bus, even while a slave stops answering. */
+ * and the loop's read never waits on the bus, even while a slave stops answering.
+ *
+ * Timing: every wait is for a condition (a value published after a moment with a status, a
+ * counter past a mark), capped at WAIT_CAP_MS, which only a hung thread reaches; no step is
+ * judged after a fixed sleep. Two wall-clock margins remain, each with its measured worst case
+ * where it is asserted: the loop's 10,000 reads while the slave is silent, and the lower bound
+ * of the poll rate. The slaves listen on ports the kernel chooses (port 0), so runs beside
+ * other suites on the same machine never share one. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -12,6 +19,9 @@
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -22,10 +32,24 @@
 #include "mb_slave.h"
 #include "modbus_bus.h"
 
+#define WAIT_CAP_MS 30000
+
 static void sleep_ms(int ms)
 {
     struct timespec ts = {ms / 1000, (long)(ms % 1000) * 1000000L};
     nanosleep(&ts, NULL);
+}
+
+/* Waits until *c > mark, at most WAIT_CAP_MS. 0, or -1 at the cap. */
+static int wait_count(const atomic_ulong *c, unsigned long mark)
+{
+    uint64_t end = mb_now_ns() + (uint64_t)WAIT_CAP_MS * 1000000ULL;
+    while (atomic_load(c) <= mark) {
+        if (mb_now_ns() > end)
+            return -1;
+        sleep_ms(1);
+    }
+    return 0;
 }
 
 static struct regmap map(int addr, int dtype, int order, double unit_si)
@@ -42,22 +66,36 @@ static struct regmap map(int addr, int dtype, int order, double unit_si)
     return m;
 }
 
-/* Waits until the signal has a value published after t_ns with the given status. */
-static int wait_for(const struct mb_signal *s, uint64_t after_ns, int status, int timeout_ms)
+/* Waits until the signal has a value published after t_ns with the given status, at most
+ * WAIT_CAP_MS. 0, or -1 at the cap. */
+static int wait_for(const struct mb_signal *s, uint64_t after_ns, int status)
 {
-    for (int i = 0; i < timeout_ms; i++) {
+    uint64_t end = mb_now_ns() + (uint64_t)WAIT_CAP_MS * 1000000ULL;
+    for (;;) {
         struct hal_sample x;
         mb_signal_read(s, &x);
         if (x.status == status && x.t_ns > after_ns)
             return 0;
+        if (mb_now_ns() > end)
+            return -1;
         sleep_ms(1);
     }
-    return -1;
 }
 
-static int port_base(void)
+/* A free TCP port on loopback, for a peer that cannot be told to take port 0. */
+static int free_port(void)
 {
-    return 20000 + (int)(getpid() % 20000);
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    struct sockaddr_in a = {.sin_family = AF_INET, .sin_port = 0};
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    int port = -1;
+    if (fd >= 0 && bind(fd, (struct sockaddr *)&a, sizeof a) == 0 &&
+        getsockname(fd, (struct sockaddr *)&a, &len) == 0)
+        port = ntohs(a.sin_port);
+    if (fd >= 0)
+        close(fd);
+    return port;
 }
 
 static struct mb_bus_cfg tcp_cfg(int port)
@@ -79,7 +117,7 @@ static void test_tcp_values_and_faults(void **st)
     memset(&sl, 0, sizeof sl);
     sl.tcp = 1;
     snprintf(sl.host, sizeof sl.host, "127.0.0.1");
-    sl.port = port_base();
+    sl.port = 0;
     assert_int_equal(mb_slave_start(&sl, err, sizeof err), 0);
     /* A Keller-style float32 in bar, high word first, and a Laumas-style int32 with status. */
     struct regmap mp = map(2, DT_FLOAT32, ORD_ABCD, 1e5);
@@ -101,8 +139,8 @@ static void test_tcp_values_and_faults(void **st)
     assert_int_equal(mb_bus_add(&bus, &sp, err, sizeof err), 0);
     assert_int_equal(mb_bus_add(&bus, &sc, err, sizeof err), 0);
     assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
-    assert_int_equal(wait_for(&sp, 0, HAL_OK, 2000), 0);
-    assert_int_equal(wait_for(&sc, 0, HAL_OK, 2000), 0);
+    assert_int_equal(wait_for(&sp, 0, HAL_OK), 0);
+    assert_int_equal(wait_for(&sc, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&sp, &x);
     assert_true(fabs(x.value - 53.78e5) < 1.0); /* float32: ~7 digits */
@@ -113,16 +151,20 @@ static void test_tcp_values_and_faults(void **st)
     uint16_t bad = 0x0004;
     mb_slave_set(&sl, 6, &bad, 1);
     uint64_t t = mb_now_ns();
-    assert_int_equal(wait_for(&sc, t, HAL_BAD, 1000), 0);
+    assert_int_equal(wait_for(&sc, t, HAL_BAD), 0);
     uint16_t good = 0;
     mb_slave_set(&sl, 6, &good, 1);
-    assert_int_equal(wait_for(&sc, mb_now_ns(), HAL_OK, 1000), 0);
+    assert_int_equal(wait_for(&sc, mb_now_ns(), HAL_OK), 0);
 
     /* Silent: timeouts counted, no new value (it goes stale), and the loop's read stays
      * immediate while the I/O thread waits out its timeouts. */
     unsigned long to0 = atomic_load(&bus.st.timeouts);
     mb_slave_fault(&sl, MBF_SILENT, 0);
-    sleep_ms(150);
+    assert_int_equal(wait_count(&bus.st.timeouts, to0 + 3), 0);
+    /* The bus is silent now: a read that waited on it would take a response timeout (20 ms),
+     * 200 s for the 10,000. Their bound, 1 s, is a margin for a loaded machine: the worst of 10
+     * runs each with two cores kept busy was 20 us (normal build), 14.8 ms (ASan, -O0) and
+     * 1.3 ms (TSan); 20 us with one or none busy. */
     struct timespec a, b;
     clock_gettime(CLOCK_MONOTONIC, &a);
     for (int i = 0; i < 10000; i++)
@@ -130,36 +172,39 @@ static void test_tcp_values_and_faults(void **st)
     clock_gettime(CLOCK_MONOTONIC, &b);
     double us = (double)(b.tv_sec - a.tv_sec) * 1e6 + (double)(b.tv_nsec - a.tv_nsec) * 1e-3;
     printf("# 10000 reads while the slave is silent: %.0f us in all\n", us);
-    assert_true(us < 50000.0); /* never waits on the bus (an actual wait would be 20 ms each) */
-    assert_true(atomic_load(&bus.st.timeouts) > to0 + 3);
-    uint64_t age_ns = mb_now_ns() - x.t_ns;
-    assert_true(age_ns > 100000000ULL); /* > 100 ms old: the loop judges it stale */
+    assert_true(us < 1e6);
+    /* No value while it is silent (the I/O thread polls one request at a time, so none is in
+     * flight once it has counted timeouts): the value only ages, and the loop judges it stale
+     * past its max age. */
+    struct hal_sample y;
+    sleep_ms(100);
+    mb_signal_read(&sp, &y);
+    assert_true(y.t_ns == x.t_ns);
+    assert_true(mb_now_ns() - y.t_ns >= 100000000ULL);
     mb_slave_fault(&sl, MBF_NONE, 0);
-    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 1000), 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
     /* An exception: published as a fault, counted, then recovered. */
     unsigned long ex0 = atomic_load(&bus.st.exceptions);
     mb_slave_fault(&sl, MBF_EXCEPTION, 0);
-    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_FAULT, 1000), 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_FAULT), 0);
     assert_true(atomic_load(&bus.st.exceptions) > ex0);
     mb_slave_fault(&sl, MBF_NONE, 0);
-    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 1000), 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
-    /* Late answers (past the 20 ms response timeout): timeouts, then fine again. */
+    /* Late answers (60 ms, past the 20 ms response timeout): timeouts, then fine again. */
     to0 = atomic_load(&bus.st.timeouts);
     mb_slave_fault(&sl, MBF_LATE, 60);
-    sleep_ms(300);
-    assert_true(atomic_load(&bus.st.timeouts) > to0);
+    assert_int_equal(wait_count(&bus.st.timeouts, to0), 0);
     mb_slave_fault(&sl, MBF_NONE, 0);
-    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 2000), 0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
     /* The connection dropped: an I/O error, a reconnect, values again without a restart. */
     unsigned long io0 = atomic_load(&bus.st.io_errors);
     mb_slave_fault(&sl, MBF_DROP, 0);
-    sleep_ms(100);
+    assert_int_equal(wait_count(&bus.st.io_errors, io0), 0);
     mb_slave_fault(&sl, MBF_NONE, 0);
-    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK, 2000), 0);
-    assert_true(atomic_load(&bus.st.io_errors) > io0);
+    assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
     printf("# last error: %s\n", modbus_strerror(atomic_load(&bus.st.last_errno)));
     printf("# reads %lu, ok %lu, timeouts %lu, exceptions %lu, io errors %lu, reconnects %lu\n",
            atomic_load(&bus.st.reads), atomic_load(&bus.st.ok), atomic_load(&bus.st.timeouts),
@@ -177,7 +222,7 @@ static void test_tcp_all_types_and_orders(void **st)
     memset(&sl, 0, sizeof sl);
     sl.tcp = 1;
     snprintf(sl.host, sizeof sl.host, "127.0.0.1");
-    sl.port = port_base() + 1;
+    sl.port = 0;
     assert_int_equal(mb_slave_start(&sl, err, sizeof err), 0);
     static struct mb_bus bus;
     struct mb_bus_cfg cfg = tcp_cfg(sl.port);
@@ -201,17 +246,26 @@ static void test_tcp_all_types_and_orders(void **st)
         }
     }
     assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
-    /* A healthy bus polls at the configured rates: 16 signals at 50 Hz. */
-    sleep_ms(100);
+    /* A healthy bus polls at the configured rates: 16 signals at 50 Hz. Never faster, whatever
+     * the machine: a signal's polls are a period apart on its schedule, and one behind skips
+     * forward, so those that start within T number at most 50 T + 2 (deterministic). Not much
+     * slower on a healthy bus: at least 30 % of the rate, a margin for a loaded machine (each
+     * poll is a loopback round trip, and a stalled I/O thread skips forward). The worst of 10
+     * runs each, with two cores kept busy: 95 % of the rate (normal build), 87 % (ASan), 78 %
+     * (TSan); 99 % with one busy, 100 % quiet. The bound allows three times the worst shortfall. */
+    assert_int_equal(wait_for(bus.sig[bus.n_sig - 1], 0, HAL_OK), 0);
+    uint64_t t0 = mb_now_ns();
     unsigned long r0 = atomic_load(&bus.st.reads);
     sleep_ms(1000);
     unsigned long r1 = atomic_load(&bus.st.reads);
-    printf("# %d signals at 50 Hz: %lu reads in 1 s (%lu expected)\n", bus.n_sig, r1 - r0,
-           (unsigned long)bus.n_sig * 50);
-    assert_true(r1 - r0 >= (unsigned long)bus.n_sig * 45);
-    assert_true(r1 - r0 <= (unsigned long)bus.n_sig * 55);
+    double t_s = (double)(mb_now_ns() - t0) * 1e-9;
+    double want_reads = bus.n_sig * 50.0 * t_s;
+    printf("# %d signals at 50 Hz: %lu reads in %.3f s (%.0f at the rate, %.0f %%)\n", bus.n_sig,
+           r1 - r0, t_s, want_reads, 100.0 * (double)(r1 - r0) / want_reads);
+    assert_true((double)(r1 - r0) <= want_reads + 2.0 * bus.n_sig);
+    assert_true((double)(r1 - r0) >= 0.3 * want_reads);
     for (int i = 0; i < bus.n_sig; i++) {
-        assert_int_equal(wait_for(bus.sig[i], 0, HAL_OK, 2000), 0);
+        assert_int_equal(wait_for(bus.sig[i], 0, HAL_OK), 0);
         struct hal_sample x;
         mb_signal_read(bus.sig[i], &x);
         double want = val[bus.sig[i]->map.dtype];
@@ -280,7 +334,7 @@ static void test_rtu_over_socat(void **st)
     mb_signal_init(&s, "rtu", &m, 5, 50.0, 0.5);
     assert_int_equal(mb_bus_add(&bus, &s, err, sizeof err), 0);
     assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
-    assert_int_equal(wait_for(&s, 0, HAL_OK, 3000), 0);
+    assert_int_equal(wait_for(&s, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&s, &x);
     assert_true(fabs(x.value - 42.75) < 1e-6);
@@ -288,15 +342,19 @@ static void test_rtu_over_socat(void **st)
     unsigned long e0 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
                        atomic_load(&bus.st.timeouts);
     mb_slave_fault(&sl, MBF_BAD_CRC, 0);
-    sleep_ms(300);
-    unsigned long e1 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
-                       atomic_load(&bus.st.timeouts);
+    unsigned long e1 = e0;
+    uint64_t end = mb_now_ns() + (uint64_t)WAIT_CAP_MS * 1000000ULL;
+    while (e1 == e0 && mb_now_ns() < end) {
+        sleep_ms(1);
+        e1 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
+             atomic_load(&bus.st.timeouts);
+    }
     printf("# RTU: corrupt replies gave %lu crc errors, %lu io errors, %lu timeouts\n",
            atomic_load(&bus.st.crc_errors), atomic_load(&bus.st.io_errors),
            atomic_load(&bus.st.timeouts));
     assert_true(e1 > e0);
     mb_slave_fault(&sl, MBF_NONE, 0);
-    assert_int_equal(wait_for(&s, mb_now_ns(), HAL_OK, 3000), 0);
+    assert_int_equal(wait_for(&s, mb_now_ns(), HAL_OK), 0);
     mb_bus_stop(&bus);
     mb_slave_stop(&sl);
     kill(socat_pid, SIGTERM);
@@ -310,7 +368,8 @@ static void test_against_pymodbus(void **st)
 {
     (void)st;
     char err[256], port_s[16];
-    int port = port_base() + 2;
+    int port = free_port();
+    assert_true(port > 0);
     snprintf(port_s, sizeof port_s, "%d", port);
     pid_t pid = fork();
     if (pid == 0) {
@@ -334,8 +393,8 @@ static void test_against_pymodbus(void **st)
     assert_int_equal(mb_bus_add(&bus, &i16, err, sizeof err), 0);
     assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
     /* pymodbus takes a moment to start listening: the bus keeps reconnecting meanwhile. */
-    int ok = wait_for(&f, 0, HAL_OK, 15000) == 0 && wait_for(&i32, 0, HAL_OK, 5000) == 0 &&
-             wait_for(&i16, 0, HAL_OK, 5000) == 0;
+    int ok = wait_for(&f, 0, HAL_OK) == 0 && wait_for(&i32, 0, HAL_OK) == 0 &&
+             wait_for(&i16, 0, HAL_OK) == 0;
     struct hal_sample a, b, c;
     mb_signal_read(&f, &a);
     mb_signal_read(&i32, &b);
