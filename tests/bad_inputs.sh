@@ -5,6 +5,18 @@
 # clients that send nothing or hang up early). Each answers with its exit status and a message
 # naming the value and the limit; nothing hangs (every call under timeout), and the server
 # answers the next client. The README's bad-input table lists these cases by name.
+#
+# Timing: the server is ready when it answers "state RUN" (no fixed wait), and runs until the
+# test ends it. Each call's `timeout` is a cap for a hang, not a measure: 300 s for accumctl
+# (the slowest call, paper --out a_file, computes the figures before it finds it cannot write
+# them: 3.0 s in the normal build and 20.2 s under ASan with two cores kept busy), 60 s for a
+# socket client (the slowest, a python3 client, took 1.7 s with two cores busy; the idle
+# client below takes its 2 s), and socat waits up to 30 s (-t 30) for the answer after its
+# input ends (a set waits for the loop's tick, milliseconds). The two clients that test the
+# server's 1 s for a whole line send slower than that by their own sleeps, which are minimums:
+# one is silent for 2 s; one trickles "status\n" a byte every 0.4 s (2.4 s at least for the
+# line), and its answer is judged on the refusal whatever part of the line came in the
+# server's second.
 # usage: bad_inputs.sh ACCUMCTL WORK_DIR
 set -u
 a=$1
@@ -24,7 +36,7 @@ expect() {
     while [ "$1" != "--" ]; do frags+=("$1"); shift; done
     shift
     local out rc
-    out=$(timeout 60 "$a" "$@" 2>&1 </dev/null)
+    out=$(timeout 300 "$a" "$@" 2>&1 </dev/null)
     rc=$?
     local good=1
     [ "$rc" -eq "$want" ] || good=0
@@ -39,7 +51,7 @@ value() {
     local name=$1 param=$2 want=$3
     shift 4
     local got
-    got=$(timeout 60 "$a" params "$@" 2>/dev/null | awk -v p="$param" '$1 == p { print $2 " " $3 }')
+    got=$(timeout 300 "$a" params "$@" 2>/dev/null | awk -v p="$param" '$1 == p { print $2 " " $3 }')
     [ "$got" = "$want" ] && ok || bad "$name: $param is '$got', want '$want'"
 }
 
@@ -56,7 +68,7 @@ if [ "$(id -u)" -ne 0 ]; then
 elif command -v setpriv >/dev/null && setpriv --reuid=65534 --regid=65534 --clear-groups "$a" \
     --help >/dev/null 2>&1; then
     # root reads a mode-000 file: try it as nobody.
-    out=$(timeout 60 setpriv --reuid=65534 --regid=65534 --clear-groups "$a" params \
+    out=$(timeout 300 setpriv --reuid=65534 --regid=65534 --clear-groups "$a" params \
         --config "$w/unreadable.ini" 2>&1)
     rc=$?
     [ $rc -eq 2 ] && grep -qF "unreadable.ini: cannot open config: Permission denied" <<<"$out" &&
@@ -224,28 +236,36 @@ expect id_header_only 2 "header_only.csv: no position column 'x_meas_in' in the 
 command -v socat >/dev/null || { echo "bad_inputs: FAIL: socat missing (package socat)"; exit 1; }
 sock=$w/b.sock
 rm -f "$sock"
-"$a" sim --realtime --scenario hold --set sim.hold_time=60 --socket "$sock" --events "$w/ev.log" \
-    --quiet >"$w/sim.out" 2>&1 &
+"$a" sim --realtime --scenario hold --set sim.hold_time=3600 --socket "$sock" \
+    --events "$w/ev.log" --quiet >"$w/sim.out" 2>&1 &
 sim=$!
-for _ in $(seq 50); do [ -S "$sock" ] && break; sleep 0.1; done
-[ -S "$sock" ] || { echo "bad_inputs: FAIL: no socket at $sock"; kill $sim; exit 1; }
-sleep 0.3
+end=$((SECONDS + 60))
+until [ -S "$sock" ] && timeout 60 "$a" status --socket "$sock" 2>/dev/null | grep -q "^state RUN"
+do
+    if ! kill -0 $sim 2>/dev/null || [ $SECONDS -ge $end ]; then
+        echo "bad_inputs: FAIL: no server answering at $sock"
+        cat "$w/sim.out"
+        kill $sim 2>/dev/null
+        exit 1
+    fi
+    sleep 0.05
+done
 # raw NAME "FRAGMENT" TEXT: TEXT sent as it is (with its newline or without); the answer has
 # FRAGMENT.
 raw() {
     local out
-    out=$(printf '%s' "$3" | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+    out=$(printf '%s' "$3" | timeout 60 socat -t 30 - "UNIX-CONNECT:$sock" 2>&1)
     grep -qF -- "$2" <<<"$out" && ok || { bad "$1: answer:"; echo "$out" | sed 's/^/    /'; }
 }
-getp() { timeout 10 "$a" get "$1" --socket "$sock" 2>&1 | head -1; }
+getp() { timeout 60 "$a" get "$1" --socket "$sock" 2>&1 | head -1; }
 alive() { # the server still answers
     local out
-    out=$(timeout 10 "$a" status --socket "$sock" 2>&1)
+    out=$(timeout 60 "$a" status --socket "$sock" 2>&1)
     grep -q "^state RUN" <<<"$out" && ok || { bad "$1: the server no longer answers: $out"; }
 }
 raw sock_empty_line "error: empty command" $'\n'
 # A NUL byte would end the command early ("set pid.kp 0.00" of "set pid.kp 0.00\0" "3"): refused.
-out=$(printf 'set pid.kp 0.00\0003\n' | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+out=$(printf 'set pid.kp 0.00\0003\n' | timeout 60 socat -t 30 - "UNIX-CONNECT:$sock" 2>&1)
 grep -qF "error: a NUL byte in the command" <<<"$out" && ok ||
     { bad "sock_nul_byte: answer:"; echo "$out" | sed 's/^/    /'; }
 raw sock_blank_line "error: empty command" $'   \t \n'
@@ -278,14 +298,14 @@ raw sock_line_too_long_kept "pid.kp = 0.0022 1/psi" $'get pid.kp\n'
 raw sock_no_newline "error: incomplete command (no newline): 'set pid.kp 0.00'" 'set pid.kp 0.00'
 raw sock_no_newline_kept "pid.kp = 0.0022 1/psi" $'get pid.kp\n'
 # Clients that connect and send nothing: hang up at once, or stay silent past the server's 1 s.
-timeout 10 socat -u /dev/null "UNIX-CONNECT:$sock" >/dev/null 2>&1
+timeout 60 socat -u /dev/null "UNIX-CONNECT:$sock" >/dev/null 2>&1
 alive sock_hangup_silent
-out=$( (sleep 2) | timeout 10 socat -t 5 - "UNIX-CONNECT:$sock" 2>&1)
+out=$( (sleep 2) | timeout 60 socat -t 30 - "UNIX-CONNECT:$sock" 2>&1)
 grep -qF "error: empty command" <<<"$out" && ok || bad "sock_idle_client: answer: $out"
 alive sock_idle_client_next
 # A client that trickles "status\n" a byte every 0.4 s: the line must come whole within the
 # server's 1 s (not 1 s a read, which let one client hold the server for minutes).
-out=$(timeout 10 /usr/bin/python3 -c 'import socket, sys, time
+out=$(timeout 60 /usr/bin/python3 -c 'import socket, sys, time
 s = socket.socket(socket.AF_UNIX)
 s.connect(sys.argv[1])
 try:
@@ -295,7 +315,7 @@ try:
 except OSError:
     pass
 print(s.recv(4096).decode(errors="replace"))' "$sock" 2>&1)
-grep -qF "error: incomplete command (no newline): 'st" <<<"$out" && ok ||
+grep -qF "error: incomplete command (no newline): 's" <<<"$out" && ok ||
     bad "sock_trickle: answer: $out"
 alive sock_trickle_next
 # A client that sends a command and hangs up before the answer: the controller must live on.
@@ -304,18 +324,18 @@ alive sock_trickle_next
 # the answer can slip in before its close.)
 command -v python3 >/dev/null || { echo "bad_inputs: FAIL: python3 missing"; kill $sim; exit 1; }
 for text in status 'log 64'; do
-    timeout 10 python3 -c 'import socket, sys
+    timeout 60 python3 -c 'import socket, sys
 s = socket.socket(socket.AF_UNIX)
 s.connect(sys.argv[1])
 s.sendall(sys.argv[2].encode())
 s.close()' "$sock" "$text"
 done
-sleep 0.3
+# The server takes one client at a time: once it answers the next, it has served those two.
+alive sock_hangup_before_answer_next
 if kill -0 $sim 2>/dev/null; then ok; else
     wait $sim
     bad "sock_hangup_before_answer: the controller died (status $?): $(cat "$w/sim.out")"
 fi
-alive sock_hangup_before_answer_next
 kill $sim 2>/dev/null
 wait $sim 2>/dev/null
 
