@@ -15,6 +15,13 @@
 # judging recovery too early). Recovery takes one poll after the silence (about 20 ms: one
 # response timeout); MIN_ROUNDS_AFTER is 6 rounds, 3 s. Measured, the fault's end came after
 # at most 3 of the 20 rounds (normal build, quiet and with one core kept busy), leaving 17.
+# The reader's response timeout is 0.1 s and its reconnect wait 0.05 s (the defaults are 20 ms
+# and 1 s). With the defaults, on a machine busy with other work, the simulator's answer came
+# later than 20 ms now and then (3 runs in 30, each once); libmodbus takes the late answer for
+# the next request's (a wrong transaction id), the backend rebuilds the connection after its
+# reconnect wait, and 1 s without values made the reader's last round stale. With these, a
+# late answer costs at most about 0.25 s (the timeout, libmodbus's wait of one more before
+# its flush, the reconnect), inside the 500 ms that modbus-read calls fresh.
 set -u
 accumctl=$1
 devsim=$2
@@ -39,23 +46,18 @@ wait_for() {
         sleep 0.05
     done
 }
-# The configuration of the three signals on PORT.
+# The configuration of the three signals on PORT, with the reader's timing for a loaded
+# machine (see above).
 mkcfg() {
-    cat <<INI
-[modbus.pressure]
-enabled = on
-device = keller-30x
-bus = tcp
-port = $1
-[modbus.load_cell]
-enabled = on
-device = laumas-tlu
-port = $1
-scale = 0.1
-[modbus.v_e_ref]
-enabled = on
-port = $1
-INI
+    local s
+    for s in pressure load_cell v_e_ref; do
+        printf '[modbus.%s]\n' "$s"
+        case $s in # the device preset first: later keys override it
+        pressure) printf 'device = keller-30x\nbus = tcp\n' ;;
+        load_cell) printf 'device = laumas-tlu\nscale = 0.1\n' ;;
+        esac
+        printf 'enabled = on\nport = %s\nresponse_timeout = 0.1\nreconnect = 0.05\n' "$1"
+    done
 }
 mkcfg 1502 >"$w/devsim.ini"
 rounds() { grep -c '^$' "$1"; } # a round of modbus-read ends with an empty line
@@ -140,5 +142,11 @@ check "and the signals recovered (exit $rc)" '[ $rc -eq 0 ]'
 kill $pid
 wait $pid
 pid=
+if [ $fail -gt 0 ]; then
+    echo "the reader's last rounds:"
+    tail -16 "$w/read.out" | sed 's/^/    /'
+    echo "the simulator:"
+    sed 's/^/    /' "$w/devsim.out"
+fi
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]
