@@ -61,15 +61,17 @@ mkcfg() {
 }
 mkcfg 1502 >"$w/devsim.ini"
 rounds() { grep -c '^$' "$1"; } # a round of modbus-read ends with an empty line
-# The port the simulator names on its start-up line (matched whole: it may be mid-write).
+# devsim_port FILE: the port the simulator names on its start-up line in FILE (matched whole:
+# it may be mid-write). Each simulator has a file of its own: a `>FILE &` truncates FILE in the
+# background, so a file reused could still show the last one's line.
 devsim_port() {
     wait_for "port from the simulator" \
-        'grep -q "signals on 127.0.0.1:[0-9]*, the plant" "$w/devsim.out"' || return 1
-    sed -n 's/.*signals on 127.0.0.1:\([0-9]*\), the plant.*/\1/p' "$w/devsim.out"
+        "grep -q 'signals on 127.0.0.1:[0-9]*, the plant' '$1'" || return 1
+    sed -n 's/.*signals on 127.0.0.1:\([0-9]*\), the plant.*/\1/p' "$1"
 }
 bail() {
     echo "FAIL: $1"
-    sed 's/^/    /' "$w/devsim.out"
+    cat "$w"/devsim*.out | sed 's/^/    /'
     echo "$pass passed, $((fail + 1)) failed"
     exit 1
 }
@@ -80,9 +82,9 @@ bail() {
 check "--fault silent@sometimes refused (exit $rc)" \
     '[ $rc -eq 2 ] && grep -q "expected KIND@T0-T1 or KIND@signal" "$w/err"'
 "$devsim" --config "$w/devsim.ini" --port 0 --seconds 3600 --fault silent@0-3600 \
-    >"$w/devsim.out" &
+    >"$w/devsim-window.out" &
 pid=$!
-port=$(devsim_port) || bail "the simulator did not start"
+port=$(devsim_port "$w/devsim-window.out") || bail "the simulator did not start"
 mkcfg "$port" >"$w/read.ini"
 out=$("$accumctl" modbus-read --config "$w/read.ini" --seconds 1); rc=$?
 to=$(echo "$out" | sed -n 's/.*timeouts \([0-9]*\),.*/\1/p')
@@ -93,7 +95,7 @@ kill $pid; wait $pid
 "$devsim" --config "$w/devsim.ini" --port 0 --seconds 3600 --fault silent@signal \
     >"$w/devsim.out" &
 pid=$!
-port=$(devsim_port) || bail "the simulator did not start"
+port=$(devsim_port "$w/devsim.out") || bail "the simulator did not start"
 mkcfg "$port" >"$w/read.ini"
 echo "accum_devsim on port $port"
 
