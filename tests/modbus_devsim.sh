@@ -60,7 +60,11 @@ mkcfg() {
     done
 }
 mkcfg 1502 >"$w/devsim.ini"
-rounds() { grep -c '^$' "$1"; } # a round of modbus-read ends with an empty line
+rounds() { # the rounds of modbus-read in FILE so far (each ends with an empty line)
+    local n
+    n=$(grep -c '^$' "$1" 2>/dev/null)
+    echo "${n:-0}"
+}
 # devsim_port FILE: the port the simulator names on its start-up line in FILE (matched whole:
 # it may be mid-write). Each simulator has a file of its own: a `>FILE &` truncates FILE in the
 # background, so a file reused could still show the last one's line.
