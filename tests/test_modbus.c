@@ -164,7 +164,8 @@ static void test_tcp_values_and_faults(void **st)
     /* The bus is silent now: a read that waited on it would take a response timeout (20 ms),
      * 200 s for the 10,000. Their bound, 1 s, is a margin for a loaded machine: the worst of 10
      * runs each with two cores kept busy was 20 us (normal build), 14.8 ms (ASan, -O0) and
-     * 1.3 ms (TSan); 20 us with one or none busy. */
+     * 1.3 ms (TSan); of 40 more in the normal build, quiet and with one core busy, 21 us; of 5
+     * more under TSan with one core busy, 5.0 ms. */
     struct timespec a, b;
     clock_gettime(CLOCK_MONOTONIC, &a);
     for (int i = 0; i < 10000; i++)
