@@ -82,13 +82,16 @@ endif()
 accum_test(test_long_run)
 
 # The simulated soak, shortened: 2 h of roll changes, drift and dropouts, every stability
-# criterion checked (accum_soak --check exits 1 naming the criterion that failed).
+# criterion checked (accum_soak --check exits 1 naming the criterion that failed). It runs on
+# the simulation's clock; its time limit is a cap for a hang: the longest runs measured took
+# 15 s (normal build, other work on the machine) and 65 s (ASan, two cores kept busy).
 add_test(NAME soak_short COMMAND accum_soak --hours 2 --period-min 30 --dropouts-per-hour 12
          --check)
 set_tests_properties(soak_short PROPERTIES TIMEOUT 600)
 
 # A few simulated minutes of the soak under valgrind memcheck: no error, no leak (normal build
-# only: the sanitizers' runtime and valgrind do not mix). Without valgrind the test fails.
+# only: the sanitizers' runtime and valgrind do not mix). Without valgrind the test fails. Its
+# time limit is a cap for a hang: the longest run measured took 50 s, with two cores kept busy.
 if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
   add_test(NAME soak_valgrind COMMAND sh -c
            "command -v valgrind >/dev/null || { echo 'soak_valgrind: valgrind is not installed (Debian: apt-get install valgrind)' >&2; exit 1; }; exec valgrind --tool=memcheck --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect \"$0\" --hours 0.2 --period-min 6 --rc-every-min 4 --dropouts-per-hour 60"
