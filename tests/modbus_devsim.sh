@@ -12,9 +12,10 @@
 # reader runs READ_S seconds (two rounds a second) and judges freshness on its last round, so
 # the rounds after the fault's end are the time it has to recover; the test asserts that at
 # least MIN_ROUNDS_AFTER of them came (a reader too slow for that fails here, named, instead of
-# judging recovery too early). Recovery takes one poll after the silence (about 20 ms: one
-# response timeout); MIN_ROUNDS_AFTER is 6 rounds, 3 s. Measured, the fault's end came after
-# at most 3 of the 20 rounds (normal build, quiet and with one core kept busy), leaving 17.
+# judging recovery too early). Recovery takes the request in flight at the fault's end (at
+# most one response timeout, 0.1 s) and one poll; MIN_ROUNDS_AFTER is 6 rounds, 3 s.
+# Measured, the fault's end came after at most 3 of the 20 rounds (80 runs in the normal
+# build, quiet and with one core kept busy; 5 under TSan with one busy), leaving 17.
 # The reader's response timeout is 0.1 s and its reconnect wait 0.05 s (the defaults are 20 ms
 # and 1 s). With the defaults, on a machine busy with other work, the simulator's answer came
 # later than 20 ms now and then (3 runs in 30, each once); libmodbus takes the late answer for
