@@ -24,9 +24,11 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox)
-# python3-pymodbus's server imports serial and serial_asyncio, which it only recommends.
+# python3-pymodbus's server imports serial and serial_asyncio, which it only recommends;
+# rt-tests is bench-rt's, which the fresh_clone test runs.
 PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-serial
-           python3-serial-asyncio qemu-system-x86 busybox-static valgrind clang libclang-rt-14-dev)
+           python3-serial-asyncio qemu-system-x86 busybox-static valgrind clang libclang-rt-14-dev
+           rt-tests)
 
 # The tests whose threads meet the loop's: the Modbus I/O threads (test_modbus, modbus_devsim),
 # the command socket's server (test_live, ctlsock, fuzz_ctlsock), the HMI server (hmi), the
