@@ -138,65 +138,6 @@ static int rig_wait_until(void *be, uint64_t deadline_ns)
 
 static const struct hal_clock_ops rig_clock_ops = {.now_ns = rig_now, .wait_until = rig_wait_until};
 
-/* --- the sensors: over Modbus if configured there, else the plant's --- */
-
-static void read_sig(struct busrig *r, int sig, struct hal_sample *out)
-{
-    if (r->mbcfg.sig[sig].enabled) {
-        mb_signal_read(&r->mb.sig[sig], out);
-        return;
-    }
-    struct hal *p = &r->plant;
-    struct hal_line_speeds ls;
-    switch (sig) {
-    case MBS_LOAD_CELL:
-        p->load_cell.ops->read(p->load_cell.be, out);
-        return;
-    case MBS_PRESSURE:
-        p->pressure.ops->read(p->pressure.be, out);
-        return;
-    case MBS_POSITION:
-        p->position.ops->read(p->position.be, out);
-        return;
-    default:
-        p->speeds.ops->read(p->speeds.be, &ls);
-        *out = sig == MBS_VP       ? ls.v_p
-               : sig == MBS_VE     ? ls.v_e
-               : sig == MBS_VP_REF ? ls.v_p_ref
-                                   : ls.v_e_ref;
-        return;
-    }
-}
-
-static int rd_load(void *be, struct hal_sample *o)
-{
-    read_sig(be, MBS_LOAD_CELL, o);
-    return 0;
-}
-static int rd_pressure(void *be, struct hal_sample *o)
-{
-    read_sig(be, MBS_PRESSURE, o);
-    return 0;
-}
-static int rd_position(void *be, struct hal_sample *o)
-{
-    read_sig(be, MBS_POSITION, o);
-    return 0;
-}
-static int rd_speeds(void *be, struct hal_line_speeds *o)
-{
-    read_sig(be, MBS_VP, &o->v_p);
-    read_sig(be, MBS_VE, &o->v_e);
-    read_sig(be, MBS_VP_REF, &o->v_p_ref);
-    read_sig(be, MBS_VE_REF, &o->v_e_ref);
-    return 0;
-}
-
-static const struct hal_sensor_ops rig_load_ops = {.read = rd_load};
-static const struct hal_sensor_ops rig_pressure_ops = {.read = rd_pressure};
-static const struct hal_sensor_ops rig_position_ops = {.read = rd_position};
-static const struct hal_speeds_ops rig_speeds_ops = {.read = rd_speeds};
-
 /* A pseudo-terminal for RTU: the slave serves its master side; the client opens its slave side
  * by name. The rig holds the slave side open too, raw, so the line never hangs up between the
  * client's open and close. */
@@ -300,10 +241,18 @@ void busrig_bind(struct busrig *r, struct hal *h)
 {
     h->clock = (struct hal_clock){&rig_clock_ops, r};
     hal_can_bind(&r->can, h); /* after the clock: the master's timers run on it */
-    h->load_cell = (struct hal_sensor){&rig_load_ops, r};
-    h->pressure = (struct hal_sensor){&rig_pressure_ops, r};
-    h->position = (struct hal_sensor){&rig_position_ops, r};
-    h->speeds = (struct hal_speeds){&rig_speeds_ops, r};
+    /* The sensors as accumctl run binds them (a line speed not on Modbus is absent), but a
+     * device with no signal on Modbus reads the plant directly. */
+    hal_modbus_bind(&r->mb, h);
+    const bool *on = r->mb.enabled;
+    if (!on[MBS_LOAD_CELL])
+        h->load_cell = r->plant.load_cell;
+    if (!on[MBS_PRESSURE])
+        h->pressure = r->plant.pressure;
+    if (!on[MBS_POSITION])
+        h->position = r->plant.position;
+    if (!on[MBS_VP] && !on[MBS_VE] && !on[MBS_VP_REF] && !on[MBS_VE_REF])
+        h->speeds = r->plant.speeds;
 }
 
 void busrig_describe(const struct busrig *r, char *buf, size_t len)

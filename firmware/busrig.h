@@ -20,7 +20,8 @@
  *   3. the slave's registers take what the sensors read now;
  *   4. the polls due now go over the bus, stamped with the synthetic time.
  * Then the loop reads its HAL, steps and writes the set-point, which sends the RPDO and SYNC.
- * A signal not configured on Modbus is read from the plant directly.
+ * A device none of whose signals is on Modbus is read from the plant directly; a line speed not
+ * on Modbus beside others that are is absent, as in accumctl run.
  *
  * The lab's, not the daemon's: the I/O blocks (each poll waits for its answer), which is right
  * on a synthetic clock and wrong in a real-time loop. */
@@ -82,7 +83,7 @@ struct busrig {
 int busrig_open(struct busrig *r, const struct accum_config *cfg, int transport, struct hal_sim *hs,
                 char *err, size_t errlen);
 /* The controller's HAL: the rig's clock, the valve on the CAN master, the sensors on the Modbus
- * client (or the plant, for a signal not on Modbus). */
+ * client (or the plant, for a device not on Modbus). */
 void busrig_bind(struct busrig *r, struct hal *h);
 /* What the rig did, one line. */
 void busrig_describe(const struct busrig *r, char *buf, size_t len);

@@ -177,6 +177,95 @@ static int build_profile(const struct accum_config *cfg, struct profile *pr, cha
     return 0;
 }
 
+/* The hook's context: the metrics' windows from the profile (steady motion, each roll change,
+ * the asked-for means). */
+static void ctx_init(struct sim_ctx *x, const struct accum_config *cfg, const struct sim_outputs *o,
+                     const struct profile *pr, struct hal_sim *hs, const struct busrig *rig)
+{
+    memset(x, 0, sizeof *x);
+    x->hs = hs;
+    x->rig = rig;
+    x->decimation = cfg->sim.csv_decimation;
+    x->t_ref_n = cfg->ctl.t_ref_n;
+    x->spool_max = cfg->spool_max;
+    x->window_start_s = pr->t_motion_s;
+    x->t_min = INFINITY;
+    x->t_max = -INFINITY;
+    x->p_min = INFINITY;
+    x->p_max = -INFINITY;
+    x->dt = cfg->hal.tick_s;
+    x->pr = pr;
+    x->n_spans = cfg->plant.n_spans;
+    x->was_stuck = true;
+    /* Steady motion: BC from 2 s after B, EF from 5 s after E (7 breakpoints a roll change). */
+    for (int k = 0; k < pr->n_rc; k++) {
+        int b = 2 + 7 * k, e = 5 + 7 * k;
+        if (e + 1 >= pr->n)
+            break;
+        x->steady[x->n_steady][0] = pr->t_s[b] + 2.0;
+        x->steady[x->n_steady][1] = pr->t_s[b + 1];
+        x->n_steady++;
+        x->steady[x->n_steady][0] = pr->t_s[e] + 5.0;
+        x->steady[x->n_steady][1] = pr->t_s[e + 1];
+        x->n_steady++;
+    }
+    x->n_rc = pr->n_rc;
+    for (int k = 0; k < pr->n_rc; k++)
+        x->rc_start[k] = pr->t_rc_start_s[k];
+    x->win[0] = o->win_t0_s;
+    x->win[1] = o->win_t1_s;
+    x->pre[0] = o->pre_t0_s;
+    x->pre[1] = o->pre_t1_s;
+}
+
+/* The summary from the hook's metrics and the end state (all but the run's length and time). */
+static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
+                         const struct accum_config *cfg, const struct profile *pr,
+                         const struct plant_state *ps, const struct supervisor *sup,
+                         const char *polled)
+{
+    memset(sum, 0, sizeof *sum);
+    snprintf(sum->polled, sizeof sum->polled, "%s", polled);
+    sum->final_state = sup_state_name(sup->state);
+    sum->scenario = scenario_name(cfg->sim.scenario);
+    sum->strategy = ctl_strategy_name(cfg->ctl.strategy);
+    sum->t_ref_lbf = cfg->ctl.t_ref_n / LBF;
+    sum->peak_dev_lbf = x->peak / LBF;
+    sum->rms_dev_lbf = x->n ? sqrt(x->sum_sq / (double)x->n) / LBF : 0.0;
+    sum->peak_dev_pct = 100.0 * x->peak / cfg->ctl.t_ref_n;
+    sum->rms_dev_pct = 100.0 * (x->n ? sqrt(x->sum_sq / (double)x->n) : 0.0) / cfg->ctl.t_ref_n;
+    sum->peak_dev_meas_lbf = x->peak_meas / LBF;
+    sum->min_tension_lbf = x->t_min / LBF;
+    sum->max_tension_lbf = x->t_max / LBF;
+    sum->max_pressure_psi = x->p_max / PSI;
+    sum->min_pressure_psi = x->p_min / PSI;
+    sum->valve_saturated_s = (double)x->sat_ticks * cfg->hal.tick_s;
+    sum->carriage_return_error_in = (ps->x_c_m - cfg->sim.x_start_m) / INCH;
+    sum->carriage_max_rise_in = (x->x_max - cfg->sim.x_start_m) / INCH;
+    sum->window_start_s = pr->t_motion_s;
+    sum->plant_events = ps->events;
+    sum->plant_substeps = ps->substeps;
+    sum->steady_rms_lbf = x->steady_n ? sqrt(x->steady_sq / (double)x->steady_n) / LBF : 0.0;
+    sum->sticks_in_motion = x->sticks;
+    sum->fc_up_est_lbf = x->fc_up / LBF;
+    sum->fc_down_est_lbf = x->fc_down / LBF;
+    sum->n_rc = x->n_rc;
+    for (int k = 0; k < x->n_rc; k++) {
+        sum->rc_peak_lbf[k] = x->rc_peak[k] / LBF;
+        sum->rc_rms_lbf[k] = x->rc_n[k] ? sqrt(x->rc_sq[k] / (double)x->rc_n[k]) / LBF : 0.0;
+    }
+    sum->win_mean_meas_lbf = x->n_win ? x->win_meas / (double)x->n_win / LBF : NAN;
+    sum->win_mean_true_lbf = x->n_win ? x->win_true / (double)x->n_win / LBF : NAN;
+    sum->pre_mean_meas_lbf = x->n_pre ? x->pre_meas / (double)x->n_pre / LBF : NAN;
+    sum->pre_mean_true_lbf = x->n_pre ? x->pre_true / (double)x->n_pre / LBF : NAN;
+    for (int f = 0; f < SUPF_COUNT; f++)
+        if (sup->latched[f]) {
+            size_t n = strlen(sum->faults);
+            snprintf(sum->faults + n, sizeof sum->faults - n, "%s%s", n ? ", " : "",
+                     sup_fault_name(f));
+        }
+}
+
 static void teardown(struct hal_sim *hs, struct busrig *rig)
 {
     if (rig)
@@ -234,40 +323,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
 
     struct sim_ctx x;
-    memset(&x, 0, sizeof x);
-    x.hs = hs;
-    x.rig = rig;
-    x.decimation = cfg->sim.csv_decimation;
-    x.t_ref_n = cfg->ctl.t_ref_n;
-    x.spool_max = cfg->spool_max;
-    x.window_start_s = pr.t_motion_s;
-    x.t_min = INFINITY;
-    x.t_max = -INFINITY;
-    x.p_min = INFINITY;
-    x.p_max = -INFINITY;
-    x.dt = cfg->hal.tick_s;
-    x.pr = &pr;
-    x.n_spans = cfg->plant.n_spans;
-    x.was_stuck = true;
-    /* Steady motion: BC from 2 s after B, EF from 5 s after E (7 breakpoints a roll change). */
-    for (int k = 0; k < pr.n_rc; k++) {
-        int b = 2 + 7 * k, e = 5 + 7 * k;
-        if (e + 1 >= pr.n)
-            break;
-        x.steady[x.n_steady][0] = pr.t_s[b] + 2.0;
-        x.steady[x.n_steady][1] = pr.t_s[b + 1];
-        x.n_steady++;
-        x.steady[x.n_steady][0] = pr.t_s[e] + 5.0;
-        x.steady[x.n_steady][1] = pr.t_s[e + 1];
-        x.n_steady++;
-    }
-    x.n_rc = pr.n_rc;
-    for (int k = 0; k < pr.n_rc; k++)
-        x.rc_start[k] = pr.t_rc_start_s[k];
-    x.win[0] = o->win_t0_s;
-    x.win[1] = o->win_t1_s;
-    x.pre[0] = o->pre_t0_s;
-    x.pre[1] = o->pre_t1_s;
+    ctx_init(&x, cfg, o, &pr, hs, rig);
 
     const char *csv_path = o->csv_path;
     char tmp_csv[4096];
@@ -306,7 +362,6 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
     if (ev.fd >= 0)
         eventlog_note(&ev, "accumctl sim: start (loop time 0 s)");
-    char faults[sizeof sum->faults] = "";
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
@@ -352,7 +407,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     uint64_t n_ticks = (uint64_t)llround(pr.t_end_s / cfg->hal.tick_s);
     /* Over the buses the valve's bring-up comes first (about 20 ticks); a valve that does not
      * come up in this long never will. */
-    const uint64_t bringup_ticks = (uint64_t)llround(10.0 / cfg->hal.tick_s);
+    const double bringup_s = 10.0;
+    const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->hal.tick_s);
     bool stepped = false;
     const char *stop_why = NULL; /* the run stopped short: the event log's last line */
     for (uint64_t k = 0;; k++) {
@@ -363,7 +419,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             snprintf(err, errlen,
                      "--bus %s: the valve did not come up over the socketpair in %.0f s (master "
                      "phase %d, fault '%s', amplifier %s)",
-                     busrig_transport_name(o->bus), 10.0, rig->can.m.phase,
+                     busrig_transport_name(o->bus), bringup_s, rig->can.m.phase,
                      c408_fault_name(rig->can.m.fault), d408_state_name(rig->dev.v.state));
             stop_why = "accumctl sim: the valve did not come up";
             break;
@@ -410,11 +466,6 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         teardown(hs, rig);
         return 1;
     }
-    for (int f = 0; f < SUPF_COUNT; f++)
-        if (sup.latched[f]) {
-            size_t n = strlen(faults);
-            snprintf(faults + n, sizeof faults - n, "%s%s", n ? ", " : "", sup_fault_name(f));
-        }
     if (ev.fd >= 0) {
         eventlog_close(&ev, "accumctl sim: end");
     }
@@ -425,45 +476,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         rc = 1;
     }
 
-    const struct plant_state *ps = hal_sim_plant(hs);
-    memset(sum, 0, sizeof *sum);
-    memcpy(sum->polled, polled, sizeof polled);
-    memcpy(sum->faults, faults, sizeof faults);
-    sum->final_state = sup_state_name(sup.state);
-    sum->scenario = scenario_name(cfg->sim.scenario);
-    sum->strategy = ctl_strategy_name(cfg->ctl.strategy);
-    sum->t_ref_lbf = cfg->ctl.t_ref_n / LBF;
-    sum->peak_dev_lbf = x.peak / LBF;
-    sum->rms_dev_lbf = x.n ? sqrt(x.sum_sq / (double)x.n) / LBF : 0.0;
-    sum->peak_dev_pct = 100.0 * x.peak / cfg->ctl.t_ref_n;
-    sum->rms_dev_pct = 100.0 * (x.n ? sqrt(x.sum_sq / (double)x.n) : 0.0) / cfg->ctl.t_ref_n;
-    sum->peak_dev_meas_lbf = x.peak_meas / LBF;
-    sum->min_tension_lbf = x.t_min / LBF;
-    sum->max_tension_lbf = x.t_max / LBF;
-    sum->max_pressure_psi = x.p_max / PSI;
-    sum->min_pressure_psi = x.p_min / PSI;
-    sum->valve_saturated_s = (double)x.sat_ticks * cfg->hal.tick_s;
-    sum->carriage_return_error_in = (ps->x_c_m - cfg->sim.x_start_m) / INCH;
-    sum->carriage_max_rise_in = (x.x_max - cfg->sim.x_start_m) / INCH;
-    sum->window_start_s = pr.t_motion_s;
+    fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
     sum->sim_seconds = (double)n_ticks * cfg->hal.tick_s;
     sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
     sum->ticks = (unsigned long)r.ticks;
-    sum->plant_events = ps->events;
-    sum->plant_substeps = ps->substeps;
-    sum->steady_rms_lbf = x.steady_n ? sqrt(x.steady_sq / (double)x.steady_n) / LBF : 0.0;
-    sum->sticks_in_motion = x.sticks;
-    sum->fc_up_est_lbf = x.fc_up / LBF;
-    sum->fc_down_est_lbf = x.fc_down / LBF;
-    sum->n_rc = x.n_rc;
-    for (int k = 0; k < x.n_rc; k++) {
-        sum->rc_peak_lbf[k] = x.rc_peak[k] / LBF;
-        sum->rc_rms_lbf[k] = x.rc_n[k] ? sqrt(x.rc_sq[k] / (double)x.rc_n[k]) / LBF : 0.0;
-    }
-    sum->win_mean_meas_lbf = x.n_win ? x.win_meas / (double)x.n_win / LBF : NAN;
-    sum->win_mean_true_lbf = x.n_win ? x.win_true / (double)x.n_win / LBF : NAN;
-    sum->pre_mean_meas_lbf = x.n_pre ? x.pre_meas / (double)x.n_pre / LBF : NAN;
-    sum->pre_mean_true_lbf = x.n_pre ? x.pre_true / (double)x.n_pre / LBF : NAN;
     if (rig)
         busrig_describe(rig, sum->bus, sizeof sum->bus);
     teardown(hs, rig);
