@@ -419,16 +419,20 @@ static double dip_to_rest(const struct ctx *c, int mode, const double *y0, const
     return locate(c, mode, y0, h, 0, g0, sm, gt);
 }
 
+/* The carriage-on-strip mode's natural frequency at carriage position x_c (rad/s): the carriage's
+ * mass on the N spans' springs, A E / L each. */
+static double strip_mode_rad_s(const struct plant_params *p, double x_c_m)
+{
+    return sqrt(p->n_spans * p->strip_ae_n / (plant_span_length(p, x_c_m) * p->m_c_kg));
+}
+
 /* A breakaway at time t_s: the substeps are refined for FINE_PERIODS periods of the
  * carriage-on-strip mode at the current span length (static friction models only). */
 static void note_breakaway(const struct ctx *c, struct plant_state *s, const double *y, double t_s)
 {
     if (c->lugre)
         return;
-    const struct plant_params *p = c->p;
-    double len = plant_span_length(p, y[IX]);
-    double w_strip = sqrt(p->n_spans * p->strip_ae_n / (len * p->m_c_kg));
-    s->fine_until_s = t_s + FINE_PERIODS * 2.0 * M_PI / w_strip;
+    s->fine_until_s = t_s + FINE_PERIODS * 2.0 * M_PI / strip_mode_rad_s(c->p, y[IX]);
 }
 
 static int n_tension(const struct plant_params *p)
@@ -611,7 +615,7 @@ double plant_substep(const struct plant_params *p, double x_c_m)
      * mode the parameters give at this span length. */
     double len = plant_span_length(p, x_c_m);
     double w = 2.0 * M_PI * p->valve_fn_hz;
-    double w_strip = sqrt(p->n_spans * p->strip_ae_n / (len * p->m_c_kg));
+    double w_strip = strip_mode_rad_s(p, x_c_m);
     if (w_strip > w)
         w = w_strip;
     if (p->model == PLANT_SPANS) {
