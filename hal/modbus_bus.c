@@ -212,6 +212,16 @@ fail : {
 }
 }
 
+/* A signal's next poll, 1/rate after the last on its grid; behind (late, or the schedule's
+ * start), one period from now: skipped forward, no burst. */
+static void next_poll(struct mb_signal *s, uint64_t now_ns)
+{
+    uint64_t per = (uint64_t)(1e9 / s->rate_hz);
+    s->next_ns += per;
+    if (s->next_ns < now_ns)
+        s->next_ns = now_ns + per;
+}
+
 static void *bus_thread(void *arg)
 {
     struct mb_bus *b = arg;
@@ -242,11 +252,8 @@ static void *bus_thread(void *arg)
             struct mb_signal *s = b->sig[i];
             if (now >= s->next_ns) {
                 poll_signal(b, s, now);
-                uint64_t per = (uint64_t)(1e9 / s->rate_hz);
-                s->next_ns += per;
                 now = mb_now_ns();
-                if (s->next_ns < now) /* behind: skip forward, no burst */
-                    s->next_ns = now + per;
+                next_poll(s, now);
             }
             if (s->next_ns < earliest)
                 earliest = s->next_ns;
@@ -360,10 +367,7 @@ int mb_bus_poll_due(struct mb_bus *b, uint64_t now_ns)
         if (now_ns < s->next_ns)
             continue;
         failed += !poll_signal(b, s, now_ns);
-        uint64_t per = (uint64_t)(1e9 / s->rate_hz);
-        s->next_ns += per;
-        if (s->next_ns <= now_ns) /* behind (the schedule's start): on from now */
-            s->next_ns = now_ns + per;
+        next_poll(s, now_ns);
     }
     return failed;
 }
