@@ -20,3 +20,5 @@ configure_file(${PROJECT_SOURCE_DIR}/deploy/accumctl.service
                ${CMAKE_CURRENT_BINARY_DIR}/accumctl.service @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/accumctl.service DESTINATION lib/systemd/system)
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The pages the README points to, beside it as in the source tree.
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs DESTINATION ${CMAKE_INSTALL_DOCDIR})

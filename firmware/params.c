@@ -127,7 +127,7 @@ const char *scenario_name(int s)
 #define RESTART 0
 
 /* Defaults: the ALCOA exit accumulator of seed 000. Values the paper gives are marked [paper];
- * the rest are documented assumptions (see README, "The plant preset"). */
+ * the rest are documented assumptions (see docs/plant.md). */
 const struct param_def param_table[] = {
     /* --- control: top level --- */
     ENUM("strategy", ctl.strategy, CTL_STRATEGY_FULL, strategy_names, LIVE,

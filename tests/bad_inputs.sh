@@ -4,7 +4,7 @@
 # files that cannot be written, identify's logs, and the command socket (malformed lines,
 # clients that send nothing or hang up early). Each answers with its exit status and a message
 # naming the value and the limit; nothing hangs (every call under timeout), and the server
-# answers the next client. The README's bad-input table lists these cases by name.
+# answers the next client. The bad-input table (docs/hardening.md) lists these cases by name.
 #
 # Timing: the server is ready when it answers "state RUN" (no fixed wait), and runs until the
 # test ends it. Each call's `timeout` is a cap for a hang, not a measure: 300 s for accumctl

@@ -45,7 +45,7 @@ static void test_roll_change_completes_and_returns(void **st)
     assert_true(model_sum.carriage_max_rise_in > 100.0);
     assert_true(fabs(model_sum.carriage_return_error_in) < 1.0);
     assert_true(model_sum.sim_seconds > 150.0);
-    /* The JSON summary carries the keys the README promises. */
+    /* The JSON summary carries the keys docs/accumctl.md promises. */
     FILE *f = fopen("model.json", "r");
     assert_non_null(f);
     char buf[4096];

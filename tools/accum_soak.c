@@ -661,7 +661,8 @@ int main(int argc, char **argv)
              * other conditions, and makes up the offset: not clean either. */
             x.rc.disturbed = fabs(x.x_meas_m - x.x_start_m) > X_DRIFT_LIMIT_IN * INCH;
             /* Nor one after a FAULT since the last: the cascade came back with the carriage at
-             * rest, and what it picked up then stays until the motion (see the README). */
+             * rest, and what it picked up then stays until the motion (see docs/hardening.md,
+             * Soak). */
             x.rc.after_fault = x.fault_since_rc;
             x.rc.disturbed |= x.rc.after_fault;
             x.fault_since_rc = false;
