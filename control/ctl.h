@@ -55,12 +55,15 @@ struct ctl_model {
     double a_cyl_m2;
     double g_mps2;
     /* hydraulics, for scheduling, linearisation and the flow feedforward */
-    double v_in_m3; /* oil volume of one cylinder and its pipe at x_c = 0 */
-    double beta_pa; /* effective bulk modulus */
-    double k_q;     /* valve flow gain per cylinder, m^3/s per unit spool per sqrt(Pa) */
-    double p_s_pa;  /* supply */
-    double p_r_pa;  /* return */
-    double c_m;     /* leakage, m^3/s per Pa */
+    double v_in_m3;     /* oil volume of one cylinder and its pipe at x_c = 0 */
+    double beta_pa;     /* effective bulk modulus */
+    double k_q;         /* valve flow gain per cylinder, m^3/s per unit spool per sqrt(Pa) */
+    double p_s_pa;      /* supply */
+    double p_r_pa;      /* return */
+    double c_m;         /* leakage, m^3/s per Pa */
+    double valve_fn_hz; /* the spool's natural frequency and damping, for the pressure predictor */
+    double valve_zeta;
+    double p_latency_s; /* the pressure transmitter's own lag beyond its sample times */
 };
 
 /* The controller's friction estimate, referred to the carriage. */

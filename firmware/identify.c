@@ -274,7 +274,8 @@ static void ev_add(struct events *e, double v)
 int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
                 struct id_result *r, char *err, size_t errlen)
 {
-    const struct plant_params *p = &cfg->plant;
+    /* The controller's model: on a line, the log is all there is of the plant. */
+    const struct ctl_model *p = &cfg->ctl.model;
     struct fit up = {0}, dn = {0};
     struct events eu = {0}, ed = {0};
     for (int L = 0; L < n_logs; L++) {

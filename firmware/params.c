@@ -244,6 +244,37 @@ const struct param_def param_table[] = {
          "full strategy: the predicted motion runs this far ahead of the actual motion"),
     REAL("comp.speed_filter", ctl.speed_filter_s, 0.1, 0, 10, Q_TIME, "s", LIVE,
          "filter time constant of the measured line speeds"),
+    /* --- the controller's model of the plant: all it assumes (the plant.*, valve.*,
+     * friction.* and sensor.* groups are the simulated truth, and never reach it) --- */
+    INT("model.n_spans", model.n_spans, 34, 1, 64, RESTART,
+        "controller's model: strip spans N it assumes"),
+    REAL("model.carriage_weight", model.carriage_weight_n, 16134, 100, 1e6, Q_FORCE, "lbf", RESTART,
+         "controller's model: carriage weight M_c g"),
+    REAL("model.a_cyl", model.a_cyl_m2, 71.5, 1, 1000, Q_AREA, "in2", RESTART,
+         "controller's model: rod-side area of one cylinder"),
+    REAL("model.v_in", model.v_in_m3, 550, 1, 1e5, Q_VOLUME, "in3", RESTART,
+         "controller's model: oil volume of one cylinder and its pipe with the carriage at the "
+         "bottom"),
+    REAL("model.beta", model.beta_pa, 150000, 1000, 1e6, Q_PRESSURE, "psi", RESTART,
+         "controller's model: effective bulk modulus"),
+    REAL("model.leakage", model.leakage_m3ps_pa, 0.005, 0, 1, Q_LEAKAGE, "in3/(s*psi)", RESTART,
+         "controller's model: leakage of one cylinder"),
+    REAL("model.valve.q_full", model.valve_q_full_m3ps, 295, 1, 1e5, Q_FLOW, "in3/s", RESTART,
+         "controller's model: flow to one cylinder at full spool and model.valve.q_dp"),
+    REAL("model.valve.q_dp", model.valve_q_dp_pa, 420, 1, 5000, Q_PRESSURE, "psi", RESTART,
+         "controller's model: drop at which model.valve.q_full is stated; the pid.* gains hold "
+         "at this drop"),
+    REAL("model.valve.fn", model.valve_fn_hz, 35, 1, 1000, Q_FREQ, "Hz", RESTART,
+         "controller's model: the spool's natural frequency"),
+    REAL("model.valve.zeta", model.valve_zeta, 0.7, 0.05, 5, Q_NONE, "", RESTART,
+         "controller's model: the spool's damping ratio"),
+    REAL("model.p_supply", model.p_supply_pa, 1200, 100, 5000, Q_PRESSURE, "psi", RESTART,
+         "controller's model: supply pressure"),
+    REAL("model.p_return", model.p_return_pa, 200, 0, 1000, Q_PRESSURE, "psi", RESTART,
+         "controller's model: return pressure"),
+    REAL("model.pressure.latency", model.pressure_latency_s, 0, 0, 0.2, Q_TIME, "s", RESTART,
+         "controller's model: the pressure transmitter's own lag, which its sample times do not "
+         "show (a reading's age is its sample time's plus this)"),
     /* --- plant: carriage and strip --- */
     ENUM("plant.model", plant.model, PLANT_AVERAGE, model_names, RESTART,
          "plant: average (one average span tension, eq. 14) or spans (every span tension and "
@@ -323,36 +354,36 @@ const struct param_def param_table[] = {
     REAL("valve.zeta", plant.valve_zeta, 0.7, 0.05, 5, Q_NONE, "", RESTART,
          "spool damping ratio (assumed)"),
     /* --- plant: friction --- */
-    ENUM("friction.model", plant.fr.model, FRICTION_COULOMB, friction_names, RESTART,
+    ENUM("friction.model", plant_fr.model, FRICTION_COULOMB, friction_names, RESTART,
          "friction model: coulomb (+ viscous + breakaway), stribeck, lugre (Canudas de Wit "
          "1995)"),
-    REAL("friction.coulomb_up", plant.fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", RESTART,
+    REAL("friction.coulomb_up", plant_fr.coulomb_up_n, 10900, 0, 50000, Q_FORCE, "lbf", RESTART,
          "Coulomb friction moving up (Table I: 159 psi x 71.5 in2 with the viscous part)"),
-    REAL("friction.viscous_up", plant.fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in",
+    REAL("friction.viscous_up", plant_fr.viscous_up_nspm, 150, 0, 10000, Q_VISCOUS, "lbf*s/in",
          RESTART, "viscous friction moving up"),
     REAL("friction.static_ratio_up", static_ratio_up, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving up (1.2 in the hard-breakaway preset)"),
     REAL("friction.scale", friction_scale, 1, 0.1, 10, Q_NONE, "", RESTART,
          "scales the plant's friction (all of it, up and down) without telling the controller: "
          "a friction mismatch"),
-    REAL("friction.coulomb_down", plant.fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", RESTART,
+    REAL("friction.coulomb_down", plant_fr.coulomb_down_n, 800, 0, 50000, Q_FORCE, "lbf", RESTART,
          "Coulomb friction moving down (small: lubricated ram)"),
-    REAL("friction.viscous_down", plant.fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
+    REAL("friction.viscous_down", plant_fr.viscous_down_nspm, 100, 0, 10000, Q_VISCOUS, "lbf*s/in",
          RESTART, "viscous friction moving down"),
     REAL("friction.static_ratio_down", static_ratio_down, 1.02, 1, 3, Q_NONE, "", RESTART,
          "breakaway / Coulomb friction moving down"),
-    REAL("friction.stribeck_up", plant.fr.stribeck_up_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
+    REAL("friction.stribeck_up", plant_fr.stribeck_up_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
          RESTART,
          "Stribeck speed moving up (stribeck, lugre): friction falls from breakaway to "
          "Coulomb over it"),
-    REAL("friction.stribeck_down", plant.fr.stribeck_down_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
+    REAL("friction.stribeck_down", plant_fr.stribeck_down_mps, 0.1, 0.0001, 100, Q_SPEED, "in/s",
          RESTART, "Stribeck speed moving down"),
-    REAL("friction.stribeck_exp", plant.fr.stribeck_exp, 2, 0.5, 4, Q_NONE, "", RESTART,
+    REAL("friction.stribeck_exp", plant_fr.stribeck_exp, 2, 0.5, 4, Q_NONE, "", RESTART,
          "exponent of the Stribeck curve"),
-    REAL("friction.lugre_sigma0", plant.fr.lugre_sigma0_npm, 5.7e5, 1, 1e9, Q_STIFFNESS, "lbf/in",
+    REAL("friction.lugre_sigma0", plant_fr.lugre_sigma0_npm, 5.7e5, 1, 1e9, Q_STIFFNESS, "lbf/in",
          RESTART,
          "LuGre bristle stiffness (default: 0.02 in of pre-sliding at Coulomb friction up)"),
-    REAL("friction.lugre_sigma1", plant.fr.lugre_sigma1_nspm, 2500, 0, 1e8, Q_VISCOUS, "lbf*s/in",
+    REAL("friction.lugre_sigma1", plant_fr.lugre_sigma1_nspm, 2500, 0, 1e8, Q_VISCOUS, "lbf*s/in",
          RESTART, "LuGre bristle damping"),
     /* --- gas-charged accumulator on the cylinder line (seed 001) --- */
     BOOL("gas.enabled", plant.gas.enabled, 0, RESTART,
@@ -1003,12 +1034,13 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     p->m_c_kg = c->carriage_weight_n / p->g_mps2;
     p->strip_ae_n = c->strip_thickness_m * c->strip_width_m * c->strip_modulus_pa;
     p->k_q = c->valve_q_full_m3ps / sqrt(c->valve_q_dp_pa);
-    p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
-    p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
+    /* Derived from the settings only, never from an earlier derivation: finalising twice is
+     * finalising once (a live set re-finalises the running configuration). */
+    p->fr = c->plant_fr;
     p->fr.coulomb_up_n *= c->friction_scale;
     p->fr.coulomb_down_n *= c->friction_scale;
-    p->fr.static_up_n *= c->friction_scale;
-    p->fr.static_down_n *= c->friction_scale;
+    p->fr.static_up_n = p->fr.coulomb_up_n * c->static_ratio_up;
+    p->fr.static_down_n = p->fr.coulomb_down_n * c->static_ratio_down;
     p->fr.viscous_up_nspm *= c->friction_scale;
     p->fr.viscous_down_nspm *= c->friction_scale;
     pipe_prepare(&p->pipe);
@@ -1061,17 +1093,26 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
                  c->sup.pressure.min / 6894.757293168, c->sup.pressure.max / 6894.757293168);
         return -1;
     }
-    c->ctl.model.n_spans = p->n_spans;
-    c->ctl.model.m_c_kg = p->m_c_kg;
-    c->ctl.model.a_cyl_m2 = p->a_cyl_m2;
-    c->ctl.model.g_mps2 = p->g_mps2;
-    c->ctl.model.v_in_m3 = p->v_in_m3;
-    c->ctl.model.beta_pa = p->beta_pa;
-    c->ctl.model.k_q = p->k_q;
-    c->ctl.model.p_s_pa = p->p_s_pa;
-    c->ctl.model.p_r_pa = p->p_r_pa;
-    c->ctl.model.c_m = p->c_m_m3ps_pa;
-    c->ctl.dp_ref_pa = c->valve_q_dp_pa;
+    /* The controller's model: model.* alone (standard gravity: the weight is what is stated). */
+    const struct model_settings *ms = &c->model;
+    c->ctl.model.n_spans = ms->n_spans;
+    c->ctl.model.g_mps2 = 9.80665;
+    c->ctl.model.m_c_kg = ms->carriage_weight_n / c->ctl.model.g_mps2;
+    c->ctl.model.a_cyl_m2 = ms->a_cyl_m2;
+    c->ctl.model.v_in_m3 = ms->v_in_m3;
+    c->ctl.model.beta_pa = ms->beta_pa;
+    c->ctl.model.k_q = ms->valve_q_full_m3ps / sqrt(ms->valve_q_dp_pa);
+    c->ctl.model.p_s_pa = ms->p_supply_pa;
+    c->ctl.model.p_r_pa = ms->p_return_pa;
+    c->ctl.model.c_m = ms->leakage_m3ps_pa;
+    c->ctl.model.valve_fn_hz = ms->valve_fn_hz;
+    c->ctl.model.valve_zeta = ms->valve_zeta;
+    c->ctl.model.p_latency_s = ms->pressure_latency_s;
+    c->ctl.dp_ref_pa = ms->valve_q_dp_pa;
+    if (!(ms->p_supply_pa > ms->p_return_pa)) {
+        snprintf(err, errlen, "model.p_supply: must exceed model.p_return");
+        return -1;
+    }
     c->ctl.fr.static_up_n = c->ctl.fr.coulomb_up_n * c->comp_static_ratio_up;
     c->ctl.fr.static_down_n = c->ctl.fr.coulomb_down_n * c->comp_static_ratio_down;
     c->ctl.tension.out_min = -c->tension_trim_max_pa;

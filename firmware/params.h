@@ -38,9 +38,29 @@ struct sim_settings {
     double fault_at_s, fault_for_s;
 };
 
+/* The controller's model of the plant (model.*): what the control law assumes. The simulated
+ * plant's own values (plant.*, valve.*, friction.*, sensor.*) never reach it; on a real line
+ * only these matter. */
+struct model_settings {
+    int n_spans;
+    double carriage_weight_n;
+    double a_cyl_m2;
+    double v_in_m3;
+    double beta_pa;
+    double leakage_m3ps_pa;
+    double valve_q_full_m3ps; /* flow per cylinder at full spool and valve_q_dp_pa */
+    double valve_q_dp_pa;
+    double valve_fn_hz;
+    double valve_zeta;
+    double p_supply_pa, p_return_pa;
+    double pressure_latency_s; /* the transmitter's own lag, which its timestamps do not show */
+};
+
 /* Everything the user can set. */
 struct accum_config {
-    struct plant_params plant;
+    struct plant_params plant;      /* the simulated plant; its friction is derived from plant_fr */
+    struct plant_friction plant_fr; /* friction.* as set: finalize scales it into plant.fr */
+    struct model_settings model;
     double carriage_weight_n; /* M_c g; the mass is derived */
     double strip_thickness_m, strip_width_m, strip_modulus_pa;
     double valve_q_full_m3ps; /* flow per cylinder at full spool at valve_q_dp_pa */

@@ -232,7 +232,7 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
     struct snap s;
     if (tick(h, &next, period_ns, &s) != 0)
         goto clock;
-    double v_hat = (s.v_p - s.v_e) / cfg->plant.n_spans;
+    double v_hat = (s.v_p - s.v_e) / cfg->ctl.model.n_spans;
     if (fabs(v_hat) < 0.3 * INCH) {
         snprintf(err, errlen,
                  "tune: refused: the tension loop is tuned with the carriage moving steadily (now "

@@ -14,6 +14,15 @@
 
 #include "params.h"
 
+/* a == b within tol, naming both on failure (cmocka 1.1 has no double assertion). */
+#define assert_near(a, b, tol)                                                                     \
+    do {                                                                                           \
+        double a_ = (a), b_ = (b);                                                                 \
+        if (!(fabs(a_ - b_) <= (tol)))                                                             \
+            fail_msg("%s = %.12g, expected %s = %.12g (within %g)", #a, a_, #b, b_,                \
+                     (double)(tol));                                                               \
+    } while (0)
+
 static void test_defaults_in_range(void **st)
 {
     (void)st;
@@ -155,7 +164,7 @@ static void test_ini(void **st)
     assert_true(fabs(c.ctl.p_ref_pa - 800 * 6894.757293168) < 1e-6);
     assert_int_equal(c.ctl.strategy, CTL_STRATEGY_PID);
     assert_true(fabs(c.ctl.pressure.kp - 0.002 / 6894.757293168) < 1e-15);
-    assert_true(fabs(c.plant.fr.coulomb_up_n - 9000 * 4.4482216152605) < 1e-6);
+    assert_true(fabs(c.plant_fr.coulomb_up_n - 9000 * 4.4482216152605) < 1e-6);
     unlink(path);
     /* A bad line: the file, the line and the parameter are named. */
     path = write_tmp("p_ref = 800\n[pid]\nkp = -3\n");
@@ -220,6 +229,119 @@ static void test_presets(void **st)
     }
 }
 
+/* Finalising is a function of the settings: twice is once, on every preset and with a friction
+ * mismatch set (a live set re-finalises the running configuration). */
+static void test_finalize_twice_is_once(void **st)
+{
+    (void)st;
+    static struct accum_config a, b;
+    char err[512];
+    for (int i = 0; i < config_preset_count(); i++) {
+        config_defaults(&a);
+        assert_int_equal(config_apply_preset(&a, config_preset_name(i), err, sizeof err), 0);
+        assert_int_equal(param_set(&a, "friction.scale", "2", err, sizeof err), 0);
+        assert_int_equal(config_finalize(&a, err, sizeof err), 0);
+        b = a;
+        assert_int_equal(config_finalize(&b, err, sizeof err), 0);
+        if (memcmp(&a, &b, sizeof a) != 0)
+            fail_msg("preset %s: a second finalize changed the configuration",
+                     config_preset_name(i));
+    }
+    /* The scale acts once: the plant's friction is the setting times the scale, and the setting
+     * reads back as set. */
+    const struct param_def *cu = param_find("friction.coulomb_up");
+    assert_non_null(cu);
+    double set = param_value_si(&a, cu);
+    assert_near(a.plant.fr.coulomb_up_n, 2.0 * set, 1e-9 * set);
+}
+
+/* A live set changes that parameter and what is derived from it, nothing else: for every live
+ * parameter, every other parameter reads as before, and so do the plant and the controller's
+ * model. */
+static void test_live_set_changes_nothing_else(void **st)
+{
+    (void)st;
+    static struct accum_config base, c;
+    char err[512], val[64];
+    config_defaults(&base);
+    assert_int_equal(param_set(&base, "friction.scale", "2", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&base, err, sizeof err), 0);
+    int tried = 0;
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (!(p->flags & PF_LIVE) || p->type == PT_STRING)
+            continue;
+        c = base;
+        double now = param_value_si(&c, p);
+        if (p->type == PT_BOOL)
+            snprintf(val, sizeof val, "%s", now != 0.0 ? "off" : "on");
+        else if (p->type == PT_ENUM)
+            snprintf(val, sizeof val, "%s", p->enum_names[now == 0.0 ? 1 : 0]);
+        else if (p->type == PT_INT)
+            snprintf(val, sizeof val, "%d", (int)now == (int)p->max ? (int)p->min : (int)p->max);
+        else {
+            /* Halfway between the value and a limit, in the table's unit. */
+            double u = now / unit_scale(p->q, p->unit);
+            double to = u < 0.5 * (p->min + p->max) ? p->max : p->min;
+            snprintf(val, sizeof val, "%.9g %s", 0.5 * (u + to), p->unit);
+        }
+        if (param_set(&c, p->name, val, err, sizeof err) != 0)
+            fail_msg("%s = %s: %s", p->name, val, err);
+        if (config_finalize(&c, err, sizeof err) != 0)
+            continue; /* a cross-parameter limit refuses it: nothing is applied */
+        tried++;
+        for (size_t j = 0; j < param_count; j++) {
+            const struct param_def *q = &param_table[j];
+            if (q == p || q->type == PT_STRING)
+                continue;
+            if (param_value_si(&c, q) != param_value_si(&base, q))
+                fail_msg("set %s = %s changed %s", p->name, val, q->name);
+        }
+        if (memcmp(&c.plant, &base.plant, sizeof c.plant) != 0)
+            fail_msg("set %s = %s changed the plant", p->name, val);
+        if (memcmp(&c.ctl.model, &base.ctl.model, sizeof c.ctl.model) != 0)
+            fail_msg("set %s = %s changed the controller's model", p->name, val);
+    }
+    assert_true(tried > 40);
+}
+
+/* The simulated plant and the controller's model are set apart: plant.* moves the plant only,
+ * model.* the controller only. */
+static void test_model_apart_from_plant(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(param_set(&c, "plant.n_spans", "30", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "plant.carriage_weight", "17000 lbf", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "valve.q_full", "354", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "plant.beta", "75000", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "plant.p_supply", "1000", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    assert_int_equal(c.plant.n_spans, 30);
+    assert_int_equal(c.ctl.model.n_spans, 34);
+    assert_near(c.ctl.model.m_c_kg * c.ctl.model.g_mps2, 16134 * 4.4482216152605, 1e-6);
+    assert_near(c.ctl.model.beta_pa, 150000 * 6894.757293168, 1e-3);
+    assert_near(c.ctl.model.p_s_pa, 1200 * 6894.757293168, 1e-6);
+    assert_true(c.plant.k_q > 1.19 * c.ctl.model.k_q);
+    config_defaults(&c);
+    assert_int_equal(param_set(&c, "model.n_spans", "30", err, sizeof err), 0);
+    assert_int_equal(param_set(&c, "model.beta", "75000", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    assert_int_equal(c.plant.n_spans, 34);
+    assert_int_equal(c.ctl.model.n_spans, 30);
+    assert_near(c.plant.beta_pa, 150000 * 6894.757293168, 1e-3);
+    /* The defaults agree: the model is the preset's plant. */
+    config_defaults(&c);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    assert_near(c.ctl.model.k_q, c.plant.k_q, 1e-12 * c.plant.k_q);
+    assert_near(c.ctl.model.v_in_m3, c.plant.v_in_m3, 1e-15);
+    assert_near(c.ctl.model.c_m, c.plant.c_m_m3ps_pa, 1e-20);
+    assert_near(c.ctl.model.a_cyl_m2, c.plant.a_cyl_m2, 1e-15);
+    assert_near(c.ctl.model.p_r_pa, c.plant.p_r_pa, 1e-9);
+}
+
 static void test_params_print(void **st)
 {
     (void)st;
@@ -249,6 +371,9 @@ int main(void)
         cmocka_unit_test(test_ini),
         cmocka_unit_test(test_finalize_cross_checks),
         cmocka_unit_test(test_presets),
+        cmocka_unit_test(test_finalize_twice_is_once),
+        cmocka_unit_test(test_live_set_changes_nothing_else),
+        cmocka_unit_test(test_model_apart_from_plant),
         cmocka_unit_test(test_params_print),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
