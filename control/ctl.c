@@ -37,6 +37,8 @@ const char *ctl_mode_name(int mode)
     return "?";
 }
 
+static void pred_reset(struct ctl_pred *p, double p_meas_pa, double spool);
+
 static double clampd(double v, double lo, double hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -64,6 +66,8 @@ void ctl_init(struct ctl_state *s)
     s->p_m = 0.0;
     s->dp_m = 0.0;
     s->ddp_m = 0.0;
+    s->pred.q_dist = 0.0;
+    pred_reset(&s->pred, 0.0, 0.0);
     s->primed = false;
 }
 
@@ -237,6 +241,72 @@ static double predict(const struct ctl_coef *c, struct ctl_state *s, const struc
     return (v_p - v_e) / (double)c->model.n_spans;
 }
 
+/* Flow into one cylinder through the valve at spool position s (-1..1) and cylinder pressure p:
+ * the square-root law of eq. (28), meter-in from the supply, meter-out to the return. */
+static double valve_flow(const struct ctl_model *m, double s, double p_pa)
+{
+    double dp = s >= 0.0 ? m->p_s_pa - p_pa : p_pa - m->p_r_pa;
+    return dp > 0.0 ? m->k_q * s * sqrt(dp) : 0.0;
+}
+
+/* The pressure predictor starts over from the reading: no history of change, the spool model
+ * at the valve's spool. Its flow correction is kept: it is the model's error, not the state's. */
+static void pred_reset(struct ctl_pred *p, double p_meas_pa, double spool)
+{
+    for (int i = 0; i < CTL_P_HIST; i++)
+        p->r[i] = 0.0;
+    p->head = 0;
+    p->corr = isfinite(p_meas_pa) ? p_meas_pa : 0.0;
+    p->x_s = isfinite(spool) ? spool : 0.0;
+    p->v_s = 0.0;
+    p->on = false;
+}
+
+/* The pressure now from a reading age_s old: the reading plus the change the model integrated
+ * since its instant (a Smith predictor: the reading's low frequencies pass untouched, so a model
+ * error cannot offset the loop). The model's absolute pressure at that instant, compared with
+ * the reading, drives the observer: a critically damped pair that pulls the model's pressure onto
+ * the readings and learns a flow correction (the model's flow gain, leakage or motion off). */
+static double pred_feedback(const struct ctl_coef *c, struct ctl_pred *p, double p_meas_pa,
+                            double age_s, double x_c_m)
+{
+    double steps = age_s > 0.0 ? floor(age_s / c->dt_s + 0.5) : 0.0;
+    int k = steps < (double)(CTL_P_HIST - 1) ? (int)steps : CTL_P_HIST - 1;
+    int j = p->head - k;
+    if (j < 0)
+        j += CTL_P_HIST;
+    double e = p_meas_pa - (p->r[j] + p->corr);
+    double w = 2.0 * M_PI * c->predict_hz;
+    p->corr += c->dt_s * 2.0 * w * e;
+    p->q_dist += c->dt_s * w * w * ctl_oil_volume(&c->model, x_c_m) / c->model.beta_pa * e;
+    return p_meas_pa + p->r[p->head] - p->r[j];
+}
+
+/* One step of the predictor's model under spool command u: the spool's second-order lag, then
+ * the compression of the oil by the valve's flow less the ram's displacement and the leakage. */
+static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u, double p_pa,
+                         double v_hat_mps, double x_c_m)
+{
+    const struct ctl_model *m = &c->model;
+    const double dt = c->dt_s;
+    double wn = 2.0 * M_PI * m->valve_fn_hz;
+    p->v_s += dt * (wn * wn * (u - p->x_s) - 2.0 * m->valve_zeta * wn * p->v_s);
+    p->x_s += dt * p->v_s;
+    double q = valve_flow(m, p->x_s, p_pa) - m->a_cyl_m2 * 0.5 * v_hat_mps -
+               m->c_m * (p_pa - m->p_r_pa) + p->q_dist;
+    double next = p->r[p->head] + dt * m->beta_pa / ctl_oil_volume(m, x_c_m) * q;
+    p->head = p->head + 1 == CTL_P_HIST ? 0 : p->head + 1;
+    p->r[p->head] = next;
+    if (fabs(next) > 1e9) {
+        /* Only differences count: move the integral's level into the correction before it
+         * costs precision. */
+        for (int i = 0; i < CTL_P_HIST; i++)
+            p->r[i] -= next;
+        p->corr += next;
+    }
+    p->on = true;
+}
+
 void ctl_retune(const struct ctl_coef *o, const struct ctl_coef *n, struct ctl_state *s)
 {
     /* u = ff + kp e + integ + d: keep u where it is with the new kp and kd. */
@@ -399,8 +469,21 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     /* The pressure loop. Its gains are stated at x_ref and dp_ref; in the full strategy they
      * are scheduled with the oil volume and its output is a flow (fraction of the full-spool
      * flow at dp_ref), turned into a spool position through the square-root law. */
-    struct pid_coef pc = c->pressure;
     double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+    /* The pressure the loop closes on: predicted to now from an old reading, or the reading. */
+    bool pred_on = full && c->predict && in->enable && in->p_ok;
+    double p_fb = in->p_meas_pa;
+    if (pred_on) {
+        if (!s->pred.on)
+            pred_reset(&s->pred, in->p_meas_pa, in->spool_track);
+        double age = isfinite(in->p_age_s) ? in->p_age_s + m->p_latency_s : m->p_latency_s;
+        p_fb = pred_feedback(c, &s->pred, in->p_meas_pa, age, x);
+    } else {
+        s->pred.on = false;
+    }
+    out->p_fb_pa = p_fb;
+    out->q_dist_m3ps = s->pred.q_dist;
+    struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
     if (full && c->sched) {
         double k = ctl_gain_schedule(c, x);
@@ -412,7 +495,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     double r_up = 1.0, r_dn = 1.0;
     bool lin = full && c->lin;
     if (lin) {
-        double dp_up = m->p_s_pa - in->p_meas_pa, dp_dn = in->p_meas_pa - m->p_r_pa;
+        double dp_up = m->p_s_pa - p_fb, dp_dn = p_fb - m->p_r_pa;
         r_up = sqrt((dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) / c->dp_ref_pa);
         r_dn = sqrt((dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) / c->dp_ref_pa);
         pc.out_max = c->pressure.out_max * r_up; /* the most flow the valve can pass each way */
@@ -425,7 +508,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
          * displacement, and the leakage. */
         double rate = model_on ? s->dp_m + c->valve_lag_s * s->ddp_m : s->dp_base;
         double q = ctl_oil_volume(m, x) / m->beta_pa * rate + m->a_cyl_m2 * 0.5 * v_hat +
-                   m->c_m * (in->p_meas_pa - m->p_r_pa);
+                   m->c_m * (p_fb - m->p_r_pa);
         ff = q / (m->k_q * sqrt(c->dp_ref_pa));
         out->q_ff = ff;
     }
@@ -434,20 +517,22 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     if (!isfinite(track_q)) {
         /* The valve's spool unknown (not under control yet): the loop starts from its model,
          * the feedforward flow, with the integrator empty. */
-        track_q = in->p_ok ? ff + pc.kp * (p_sp - in->p_meas_pa) : 0.0;
+        track_q = in->p_ok ? ff + pc.kp * (p_sp - p_fb) : 0.0;
         if (!isfinite(track_q))
             track_q = 0.0;
     } else if (lin) {
         track_q = in->spool_track >= 0.0 ? in->spool_track * r_up : in->spool_track * r_dn;
     }
-    s->e_p_last = p_on ? p_sp - in->p_meas_pa : 0.0;
+    s->e_p_last = p_on ? p_sp - p_fb : 0.0;
     /* Enabled, the loop continues from its last output; on its first step (enabled from the
      * start) it has none and starts from the tracking value like a disabled one. */
-    double u = pid_step(&pc, &s->pressure, dt, p_sp, in->p_meas_pa, ff, p_on,
+    double u = pid_step(&pc, &s->pressure, dt, p_sp, p_fb, ff, p_on,
                         in->enable && s->pressure.primed ? s->pressure.prev_out : track_q);
     if (lin)
         u = u >= 0.0 ? u / r_up : u / r_dn;
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
+    if (pred_on)
+        pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x);
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;

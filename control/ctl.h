@@ -104,6 +104,12 @@ struct ctl_coef {
                                 rate: a reference the loop can follow, no overshoot, and nothing
                                 near the carriage-on-strip mode */
     double ref_model_hz;     /* its natural frequency */
+    bool predict;            /* full: the pressure loop closes on a prediction of the pressure now:
+                                the reading (sample_age_s old) plus the pressure change a model of
+                                the spool, the valve's flow law, the carriage motion and the
+                                leakage puts between the reading's instant and now; an observer
+                                driven by the reading corrects the model's flow */
+    double predict_hz;       /* the observer's bandwidth (keep below 1 / (2 pi age)) */
     double valve_lag_s;      /* the flow feedforward leads the model's rate by this (the valve) */
     double accel_filter_s;   /* filter of the predicted acceleration */
     double drive_lag_s;      /* the drives' lag behind their references (estimate) */
@@ -129,7 +135,8 @@ struct ctl_in {
     bool t_ok;        /* tension valid (fresh, plausible) */
     double p_meas_pa; /* cylinder pressure */
     bool p_ok;
-    double x_c_m; /* carriage position */
+    double p_age_s; /* how old the reading is: now less its sample time, s (0: fresh) */
+    double x_c_m;   /* carriage position */
     bool x_ok;
     double v_p_mps;      /* measured process speed */
     double v_e_mps;      /* measured exit speed */
@@ -159,11 +166,26 @@ struct ctl_out {
     double fc_up_est_n;  /* adapted Coulomb estimates */
     double fc_down_est_n;
     double q_ff;        /* flow feedforward, fraction of full flow at dp_ref */
+    double p_fb_pa;     /* the pressure the pressure loop closes on (the prediction, or the
+                           reading) */
+    double q_dist_m3ps; /* the observer's flow correction, one cylinder */
     double dp_base_pas; /* rate of the reference's smooth part (p_ff + p_comp), filtered, Pa/s */
     int mode;           /* enum ctl_mode */
     bool sat_pressure;  /* pressure loop output or rate limited */
     bool sat_tension;   /* tension trim limited */
     bool p_ref_limited; /* pressure reference clamped */
+};
+
+/* The pressure predictor's history: at least the oldest reading's age in steps. */
+#define CTL_P_HIST 512
+
+struct ctl_pred {
+    double r[CTL_P_HIST]; /* the model's pressure integral, one a step (only differences count) */
+    int head;             /* r[head] is now */
+    double corr;          /* r + corr is the model's absolute pressure */
+    double q_dist;        /* the observer's flow correction, m^3/s */
+    double x_s, v_s;      /* the spool model: position, rate */
+    bool on;
 };
 
 struct ctl_state {
@@ -186,6 +208,7 @@ struct ctl_state {
     double e_t_last;     /* the tension loop's last error, N */
     double e_p_last;     /* the pressure loop's last error, Pa */
     double k_sched_last; /* the pressure gains' last schedule factor */
+    struct ctl_pred pred;
     bool primed;
 };
 

@@ -205,6 +205,13 @@ const struct param_def param_table[] = {
     REAL("comp.valve_lag", ctl.valve_lag_s, 0.006, 0, 0.1, Q_TIME, "s", LIVE,
          "full strategy: the flow feedforward leads the reference model's rate by this (the "
          "valve's lag)"),
+    BOOL("comp.predict", ctl.predict, 1, LIVE,
+         "full strategy: the pressure loop closes on the pressure predicted to now from the "
+         "reading's age (sample time, plus model.pressure.latency) by a model of the valve and the "
+         "cylinder, corrected by an observer"),
+    REAL("comp.predict_hz", ctl.predict_hz, 2, 0, 20, Q_FREQ, "Hz", LIVE,
+         "full strategy: the predictor's observer bandwidth (below 1/(2 pi) of the reading's age; "
+         "0: no correction of the model's flow)"),
     REAL("comp.static_ratio_up", comp_static_ratio_up, 1.02, 1, 3, Q_NONE, "", LIVE,
          "full strategy: breakaway / Coulomb estimate moving up (the pre-load)"),
     REAL("comp.static_ratio_down", comp_static_ratio_down, 1.02, 1, 3, Q_NONE, "", LIVE,
@@ -443,8 +450,9 @@ const struct param_def param_table[] = {
          "pressure transducer noise, standard deviation"),
     REAL("sensor.pressure.resolution", hal.pressure.resolution, 0.1, 0, 100, Q_PRESSURE, "psi",
          RESTART, "pressure transducer resolution"),
-    REAL("sensor.pressure.max_age", max_age_pressure_s, 0.02, 0.001, 10, Q_TIME, "s", LIVE,
-         "a pressure value older than this is stale"),
+    REAL("sensor.pressure.max_age", max_age_pressure_s, 0.05, 0.001, 10, Q_TIME, "s", LIVE,
+         "a pressure value older than this is stale (the full strategy's predictor bridges "
+         "readings this old: a 50 Hz transmitter 20 ms late is within it)"),
     REAL("sensor.position.rate", hal.position.rate_hz, 100, 0.1, 100000, Q_FREQ, "Hz", RESTART,
          "carriage position sample rate"),
     REAL("sensor.position.noise", hal.position.noise_sd, 0.01, 0, 10, Q_LENGTH, "in", RESTART,

@@ -135,6 +135,7 @@ int runner_tick(struct runner *r)
     rec.in.t_ok = fresh(&tc, now, r->lim.max_age_load_cell_s);
     rec.in.p_meas_pa = value_of(&pc);
     rec.in.p_ok = fresh(&pc, now, r->lim.max_age_pressure_s);
+    rec.in.p_age_s = pc.status == HAL_OK && now >= pc.t_ns ? (double)(now - pc.t_ns) * 1e-9 : 0.0;
     rec.in.v_p_mps = value_of(&sp.v_p);
     rec.in.v_e_mps = value_of(&sp.v_e);
     rec.in.v_p_ref_mps = value_of(&sp.v_p_ref);

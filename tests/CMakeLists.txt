@@ -19,6 +19,7 @@ accum_test(test_control_perf)
 accum_test(test_closed_loop)
 # Halving the plant's substep leaves the roll-change peak within 0.5 lbf on every preset.
 accum_test(test_convergence)
+accum_test(test_robust)
 accum_test(test_regmap)
 accum_test(test_cia408)
 accum_test(test_modbus)

@@ -192,7 +192,8 @@ static void test_pressure_stale(void **st)
     run(INJ_PRESSURE_STALE, t0 * 1e-3, 30.0, 2000, -1, -1);
     int k = first_state(SUP_FAULT, 0, 2000);
     print_message("pressure stale: FAULT %d ticks after the injection\n", k - t0);
-    assert_true(k >= t0 && k - t0 <= 21);
+    int limit = (int)lround(cfg.max_age_pressure_s / cfg.hal.tick_s) + 1; /* max_age + 1 tick */
+    assert_true(k >= t0 && k - t0 <= limit);
     assert_true(logged("FAULT pressure.stale"));
     assert_true(logged("STATE FAULT"));
     double p_last = tr.p_true_pa[t0];
