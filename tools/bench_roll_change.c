@@ -114,14 +114,20 @@ static void plot(const char *dir, const char *name, const char *what)
         fprintf(stderr, "bench_roll_change: gnuplot failed on %s\n", gp);
 }
 
-int main(int argc, char **argv)
+/* A target: counts a miss in the caller's `missed`, prints "met" or "MISSED" and the figures. */
+#define TARGET(cond, ...)                                                                          \
+    do {                                                                                           \
+        int c_ = (cond);                                                                           \
+        missed += !c_;                                                                             \
+        printf("  %-6s ", c_ ? "met" : "MISSED");                                                  \
+        printf(__VA_ARGS__);                                                                       \
+        printf("\n");                                                                              \
+    } while (0)
+
+/* The nominal suite: the scenarios above, the heave rig, the targets. */
+static int suite_nominal(const char *dir)
 {
-    const char *dir = argc > 1 ? argv[1] : "out/bench";
     char err[4400];
-    if (mkdir_p(dir, err, sizeof err) != 0) {
-        fprintf(stderr, "bench_roll_change: %s\n", err);
-        return 1;
-    }
     struct row rows[N_SCEN][3];
     printf("%-15s %-6s %9s %7s %9s %7s %9s %7s %10s %8s %8s\n", "scenario", "strat", "peak lbf",
            "peak %", "RMS lbf", "RMS %", "max psi", "sat s", "steady RMS", "sticks", "x paper");
@@ -169,14 +175,6 @@ int main(int argc, char **argv)
     const struct row *nom = rows[0];
     int missed = 0;
     printf("\ntargets (default preset, the paper's 35 Hz valve):\n");
-#define TARGET(cond, ...)                                                                          \
-    do {                                                                                           \
-        int c_ = (cond);                                                                           \
-        missed += !c_;                                                                             \
-        printf("  %-6s ", c_ ? "met" : "MISSED");                                                  \
-        printf(__VA_ARGS__);                                                                       \
-        printf("\n");                                                                              \
-    } while (0)
     TARGET(nom[2].peak_pct <= 2.0, "full peak %.2f %% <= 2 %% (%.1f lbf)", nom[2].peak_pct,
            nom[2].peak);
     TARGET(nom[2].rms_pct <= 0.3, "full RMS %.3f %% <= 0.3 %%", nom[2].rms_pct);
@@ -206,4 +204,15 @@ int main(int argc, char **argv)
     if (missed)
         printf("%d target%s missed\n", missed, missed == 1 ? "" : "s");
     return 0;
+}
+
+int main(int argc, char **argv)
+{
+    const char *dir = argc > 1 ? argv[1] : "out/bench";
+    char err[4400];
+    if (mkdir_p(dir, err, sizeof err) != 0) {
+        fprintf(stderr, "bench_roll_change: %s\n", err);
+        return 1;
+    }
+    return suite_nominal(dir);
 }
