@@ -2,14 +2,24 @@
  * and the heave rig with the accumulator alone against the accumulator plus the active
  * controller. Prints the table and checks the targets; writes a CSV per run and one plot per
  * scenario (tension against time, paper beside full) into the output directory.
- * A benchmark, not a test: it measures and reports.
+ * A benchmark, not a test: it measures and reports; the exit status says only whether it ran.
  *
- * usage: bench_roll_change [OUTDIR]   (default out/bench) */
+ * --suite robust: the same three strategies on conditions set on the plant only (sensors,
+ * spans, carriage weight, valve, bulk modulus, friction, supply, speed, and any preset of a line
+ * other than ALCOA's), three roll changes each; per roll change peaks and RMS, the robustness
+ * targets, and plots with CSV logs of the three conditions worst for full.
+ *
+ * usage: bench_roll_change [--suite nominal|robust] [OUTDIR]
+ *        (default suite nominal; OUTDIR out/bench, out/robust for the robust suite) */
+#include <errno.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "fsutil.h"
 #include "heave.h"
@@ -206,13 +216,561 @@ static int suite_nominal(const char *dir)
     return 0;
 }
 
+/* The robust suite: each condition changes the plant only (plant.*, friction.*, valve.*,
+ * sensor.*, profile.*); the controller keeps its defaults. Three roll changes a condition,
+ * the three strategies on each; full's targets are the condition's own (0: none) plus, on every
+ * condition, full no worse than pid and than paper / 5 from the second roll change on. */
+#define ROBUST_RC 3 /* profile.count */
+#define MAX_SETS  6
+
+struct condition {
+    const char *name;
+    const char *what;
+    const char *sets[MAX_SETS]; /* "name=value", up to a NULL */
+    const char *preset;         /* applied before the sets (a second line's preset), or NULL */
+    const char *alt_full;       /* one more full run with this setting, or NULL */
+    /* full's targets; 0 or false: none */
+    double rc1_peak_max, rc1_rms_max, rc3_peak_max; /* lbf */
+    double peak_max;                                /* lbf, the peak over every roll change */
+    bool no_oscillation;     /* RC3 RMS <= RC3 peak / 3, steady-motion RMS <= 2 lbf */
+    bool vs_pid;             /* the peak over every roll change no higher than pid's */
+    bool vs_alt;             /* the peak over every roll change no higher than alt_full's */
+    double peak_pct_max;     /* % of the set-point, the peak over every roll change */
+    double paper_factor_min; /* paper's peak / full's, over every roll change */
+};
+
+/* The groups of targets. */
+#define MISMATCH   .rc1_peak_max = 100, .rc3_peak_max = 30
+#define FRICTION   .rc1_peak_max = 120, .rc3_peak_max = 25
+#define EVERY_ONLY .peak_max = 0 /* only the targets on every condition */
+
+/* No apostrophes in `what`: it goes into gnuplot's single-quoted title. */
+static const struct condition robust_conditions[] = {
+    {"nominal",
+     "the default preset, nothing changed",
+     {NULL},
+     .rc1_peak_max = 16,
+     .rc1_rms_max = 0.6},
+    {"p-100hz-10ms",
+     "pressure transducer at 100 Hz with 10 ms latency",
+     {"sensor.pressure.rate=100", "sensor.pressure.latency=0.01", NULL},
+     .peak_max = 35},
+    {"p-50hz-20ms",
+     "pressure transducer at 50 Hz with 20 ms latency",
+     {"sensor.pressure.rate=50", "sensor.pressure.latency=0.02", NULL},
+     .peak_max = 60,
+     .no_oscillation = true},
+    {"spans-30", "30 strip spans (34 by default)", {"plant.n_spans=30", NULL}, MISMATCH},
+    {"spans-38", "38 strip spans (34 by default)", {"plant.n_spans=38", NULL}, MISMATCH},
+    {"heavy-10",
+     "carriage 10 % heavier (16134 lbf x 1.1)",
+     {"plant.carriage_weight=17747.4", NULL},
+     MISMATCH},
+    {"light-10",
+     "carriage 10 % lighter (16134 lbf x 0.9)",
+     {"plant.carriage_weight=14520.6", NULL},
+     MISMATCH},
+    {"flow+20", "valve flow 20 % above (295 in3/s x 1.2)", {"valve.q_full=354", NULL}, MISMATCH},
+    {"flow-20", "valve flow 20 % below (295 in3/s x 0.8)", {"valve.q_full=236", NULL}, MISMATCH},
+    {"valve-20hz", "valve spool at 20 Hz (35 Hz by default)", {"valve.fn=20", NULL}, MISMATCH},
+    {"beta-0.5", "bulk modulus halved (75000 psi)", {"plant.beta=75000", NULL}, MISMATCH},
+    {"friction-0.3", "plant friction x0.3", {"friction.scale=0.3", NULL}, FRICTION},
+    {"friction-0.6", "plant friction x0.6", {"friction.scale=0.6", NULL}, FRICTION},
+    {"friction-1.5", "plant friction x1.5", {"friction.scale=1.5", NULL}, FRICTION},
+    {"friction-2.0", "plant friction x2", {"friction.scale=2.0", NULL}, FRICTION},
+    {"supply-1000",
+     "supply at 1000 psi (1200 by default)",
+     {"plant.p_supply=1000", NULL},
+     .alt_full = "comp.adapt=off",
+     .vs_pid = true,
+     .vs_alt = true},
+    {"lc-20hz-noisy",
+     "load cell at 20 Hz with 6 lbf noise (3x)",
+     {"sensor.load_cell.rate=20", "sensor.load_cell.noise=6", NULL},
+     EVERY_ONLY},
+    {"speed-800",
+     "process speed 800 ft/min (561 by default)",
+     {"profile.v_process=800", NULL},
+     EVERY_ONLY},
+    {"exit-stop-1s",
+     "the exit stops in 1 s (AB, 5 s by default)",
+     {"profile.ab=1", NULL},
+     EVERY_ONLY},
+};
+#define N_ROBUST         (sizeof robust_conditions / sizeof robust_conditions[0])
+#define MAX_PRESET_CONDS 8
+
+struct rres {
+    int status; /* 0, or -1 with err */
+    double rc_peak[ROBUST_RC], rc_rms[ROBUST_RC];
+    double peak, t_ref, steady_rms;
+    char err[300];
+};
+
+struct job {
+    const struct condition *c;
+    const char *strategy;
+    const char *extra; /* one more setting after the condition's, or NULL */
+    char csv[4096];    /* "" for none */
+};
+
+static void run_job(const struct job *jb, struct rres *r)
+{
+    static struct accum_config c;
+    struct sim_summary s;
+    memset(r, 0, sizeof *r);
+    config_defaults(&c);
+    if (jb->c->preset && config_apply_preset(&c, jb->c->preset, r->err, sizeof r->err) != 0)
+        goto bad;
+    char count[16];
+    snprintf(count, sizeof count, "%d", ROBUST_RC);
+    if (param_set(&c, "profile.count", count, r->err, sizeof r->err) != 0)
+        goto bad;
+    for (int i = 0; i < MAX_SETS && jb->c->sets[i]; i++)
+        if (param_set_assignment(&c, jb->c->sets[i], r->err, sizeof r->err) != 0)
+            goto bad;
+    if ((jb->extra && param_set_assignment(&c, jb->extra, r->err, sizeof r->err) != 0) ||
+        param_set(&c, "strategy", jb->strategy, r->err, sizeof r->err) != 0 ||
+        config_finalize(&c, r->err, sizeof r->err) != 0)
+        goto bad;
+    struct sim_outputs o = {.csv_path = jb->csv[0] ? jb->csv : NULL};
+    if (sim_run(&c, &o, &s, r->err, sizeof r->err) != 0)
+        goto bad;
+    if (s.n_rc != ROBUST_RC) {
+        snprintf(r->err, sizeof r->err, "%d roll changes run, %d asked for", s.n_rc, ROBUST_RC);
+        goto bad;
+    }
+    for (int k = 0; k < ROBUST_RC; k++) {
+        r->rc_peak[k] = s.rc_peak_lbf[k];
+        r->rc_rms[k] = s.rc_rms_lbf[k];
+    }
+    r->peak = s.peak_dev_lbf;
+    r->t_ref = s.t_ref_lbf;
+    r->steady_rms = s.steady_rms_lbf;
+    return;
+bad:
+    r->status = -1;
+}
+
+static int write_all(int fd, const void *buf, size_t n)
+{
+    const char *p = buf;
+    while (n) {
+        ssize_t k = write(fd, p, n);
+        if (k < 0 && errno == EINTR)
+            continue;
+        if (k <= 0)
+            return -1;
+        p += k;
+        n -= (size_t)k;
+    }
+    return 0;
+}
+
+static int read_all(int fd, void *buf, size_t n)
+{
+    char *p = buf;
+    while (n) {
+        ssize_t k = read(fd, p, n);
+        if (k < 0 && errno == EINTR)
+            continue;
+        if (k <= 0)
+            return -1;
+        p += k;
+        n -= (size_t)k;
+    }
+    return 0;
+}
+
+/* Runs the jobs, on two worker processes where there are two cores: worker w takes jobs w,
+ * w + 2, ... and sends each result back through its pipe in that order, so that the results,
+ * and what is printed from them, do not depend on which worker finished first. A worker that
+ * cannot be started, or ends early, leaves its jobs to this process. Returns the number of
+ * processes that ran jobs. */
+static int run_jobs(const struct job *jobs, int n, struct rres *res)
+{
+    enum { NW = 2 };
+    int nw = sysconf(_SC_NPROCESSORS_ONLN) >= NW && n >= NW ? NW : 1;
+    int fd[NW] = {-1, -1};
+    pid_t pid[NW] = {-1, -1};
+    if (nw > 1) {
+        fflush(stdout);
+        fflush(stderr);
+        for (int w = 0; w < nw; w++) {
+            int p[2];
+            if (pipe(p) != 0)
+                continue;
+            pid[w] = fork();
+            if (pid[w] == 0) {
+                close(p[0]);
+                for (int k = 0; k < w; k++)
+                    if (fd[k] >= 0)
+                        close(fd[k]);
+                for (int i = w; i < n; i += nw) {
+                    struct rres r;
+                    run_job(&jobs[i], &r);
+                    if (write_all(p[1], &r, sizeof r) != 0)
+                        _exit(1);
+                }
+                _exit(0);
+            }
+            close(p[1]);
+            if (pid[w] < 0)
+                close(p[0]);
+            else
+                fd[w] = p[0];
+        }
+    }
+    int procs = 0;
+    for (int w = 0; w < nw; w++)
+        procs += fd[w] >= 0;
+    procs += procs < nw; /* this one, for a worker not started */
+    for (int w = 0; w < nw; w++) {
+        int i = w;
+        if (fd[w] >= 0) {
+            for (; i < n; i += nw)
+                if (read_all(fd[w], &res[i], sizeof res[i]) != 0)
+                    break;
+            close(fd[w]);
+            int st;
+            waitpid(pid[w], &st, 0);
+        }
+        for (; i < n; i += nw) /* not started, or ended early: here */
+            run_job(&jobs[i], &res[i]);
+    }
+    return procs;
+}
+
+static void plot_robust(const char *dir, const struct condition *c)
+{
+    char gp[4096], cmd[4200];
+    snprintf(gp, sizeof gp, "%s/%s.gp", dir, c->name);
+    FILE *f = fopen(gp, "w");
+    if (!f) {
+        fprintf(stderr, "bench_roll_change: cannot write %s\n", gp);
+        return;
+    }
+    fprintf(f,
+            "set terminal pngcairo size 1400,480 font 'Sans,10'\nset output '%s/%s.png'\n"
+            "set datafile separator ','\nset grid\nset key top right\n"
+            "set title '%s: %s, %d roll changes'\nset xlabel 'time (s)'\n"
+            "set ylabel 'span tension (lbf)'\nset yrange [*:*]\n"
+            "plot '%s/%s-paper.csv' using 1:11 every 5 with lines lc rgb '#d62728' title "
+            "'paper', '%s/%s-pid.csv' using 1:11 every 5 with lines lc rgb "
+            "'#2ca02c' title 'pid', '%s/%s-full.csv' using 1:11 every 5 with lines lw 2 lc rgb "
+            "'#1f77b4' title 'full'\n",
+            dir, c->name, c->name, c->what, ROBUST_RC, dir, c->name, dir, c->name, dir, c->name);
+    fclose(f);
+    snprintf(cmd, sizeof cmd, "gnuplot '%s' 2>/dev/null", gp);
+    int st = system(cmd);
+    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0)
+        fprintf(stderr, "bench_roll_change: gnuplot failed on %s\n", gp);
+}
+
+static double max2(double a, double b)
+{
+    return a > b ? a : b;
+}
+
+/* The higher peak of the second and later roll changes. */
+static double from_rc2(const struct rres *r)
+{
+    double m = 0;
+    for (int k = 1; k < ROBUST_RC; k++)
+        m = max2(m, r->rc_peak[k]);
+    return m;
+}
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+enum { S_PAPER, S_PID, S_FULL, S_ALT, N_SLOT };
+
+static int suite_robust(const char *dir)
+{
+    double t0 = now_s();
+    /* The table's conditions, then one per preset of another line than ALCOA's. */
+    static struct condition conds[N_ROBUST + MAX_PRESET_CONDS];
+    static char what[MAX_PRESET_CONDS][128];
+    int nc = 0, n_preset = 0;
+    for (size_t i = 0; i < N_ROBUST; i++)
+        conds[nc++] = robust_conditions[i];
+    for (int i = 0; i < config_preset_count(); i++) {
+        const char *p = config_preset_name(i);
+        if (!p || strncmp(p, "alcoa", 5) == 0)
+            continue;
+        if (n_preset == MAX_PRESET_CONDS) {
+            fprintf(stderr, "bench_roll_change: more than %d presets of other lines; %s left out\n",
+                    MAX_PRESET_CONDS, p);
+            continue;
+        }
+        snprintf(what[n_preset], sizeof what[n_preset], "preset %s (another line), nothing else",
+                 p);
+        conds[nc++] = (struct condition){.name = p,
+                                         .what = what[n_preset],
+                                         .sets = {NULL},
+                                         .preset = p,
+                                         .peak_pct_max = 3,
+                                         .paper_factor_min = 10};
+        n_preset++;
+    }
+
+    /* Every run, then the three worst conditions for full again with their CSV logs. */
+    static struct job jobs[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
+    static struct rres res[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
+    int slot[N_ROBUST + MAX_PRESET_CONDS][N_SLOT];
+    int nj = 0;
+    for (int i = 0; i < nc; i++)
+        for (int j = 0; j < N_SLOT; j++) {
+            slot[i][j] = -1;
+            if (j == S_ALT && !conds[i].alt_full)
+                continue;
+            jobs[nj] = (struct job){.c = &conds[i],
+                                    .strategy = j == S_ALT ? "full" : strategies[j],
+                                    .extra = j == S_ALT ? conds[i].alt_full : NULL};
+            slot[i][j] = nj++;
+        }
+    int nw = run_jobs(jobs, nj, res);
+    int failed = 0;
+    for (int k = 0; k < nj; k++)
+        if (res[k].status != 0) {
+            fprintf(stderr, "bench_roll_change: %s / %s%s%s: %s\n", jobs[k].c->name,
+                    jobs[k].strategy, jobs[k].extra ? " " : "", jobs[k].extra ? jobs[k].extra : "",
+                    res[k].err[0] ? res[k].err : "the run ended without a result");
+            failed++;
+        }
+    if (failed)
+        return 1;
+#define R(i, j) (&res[slot[i][j]])
+
+    printf("robust suite: %d conditions, each set on the plant only (the controller at its "
+           "defaults; a preset's condition: that preset), %d roll changes (profile.count=%d), "
+           "paper, pid and full\n",
+           nc, ROBUST_RC, ROBUST_RC);
+    for (int i = 0; i < nc; i++) {
+        printf("  %-14s %s", conds[i].name, conds[i].what);
+        for (int k = 0; k < MAX_SETS && conds[i].sets[k]; k++)
+            printf("%s%s", k ? ", " : ": ", conds[i].sets[k]);
+        printf("\n");
+    }
+    printf("\npeaks and RMS of the tension deviation (lbf), each roll change from its point A to "
+           "the next; x paper = paper's peak / the strategy's\n");
+    printf("%-14s %-6s %9s %8s %9s %8s %10s %10s %10s %10s\n", "condition", "strat", "RC1 peak",
+           "RC1 RMS", "RC3 peak", "RC3 RMS", "RC2-3 max", "x paper 1", "x paper 3", "steady RMS");
+    for (int i = 0; i < nc; i++) {
+        const struct rres *pa = R(i, S_PAPER);
+        for (int j = 0; j < N_SLOT; j++) {
+            if (slot[i][j] < 0)
+                continue;
+            const struct rres *r = R(i, j);
+            printf("%-14s %-6s %9.1f %8.2f %9.1f %8.2f %10.1f %9.1fx %9.1fx %10.2f\n",
+                   conds[i].name, j == S_ALT ? "full'" : strategies[j], r->rc_peak[0], r->rc_rms[0],
+                   r->rc_peak[ROBUST_RC - 1], r->rc_rms[ROBUST_RC - 1], from_rc2(r),
+                   pa->rc_peak[0] / r->rc_peak[0],
+                   pa->rc_peak[ROBUST_RC - 1] / r->rc_peak[ROBUST_RC - 1], r->steady_rms);
+        }
+        if (conds[i].alt_full)
+            printf("%-14s (full' = full with %s, for this condition only)\n", "",
+                   conds[i].alt_full);
+    }
+
+    printf("\nsummary (lbf); from RC2 on = the higher peak of RC2 and RC3; x below paper = "
+           "paper's from RC2 on / full's;\nfull<=pid: full's from RC2 on <= pid's; "
+           "full<=paper/5: full's from RC2 on <= paper's from RC2 on / 5\n");
+    printf("%-14s %9s %9s %9s %9s %15s %10s %14s\n", "condition", "full RC1", "full RC3", "pid RC3",
+           "paper RC3", "x below paper", "full<=pid", "full<=paper/5");
+    int n_vs_pid = 0, n_vs_paper = 0;
+    for (int i = 0; i < nc; i++) {
+        const struct rres *fu = R(i, S_FULL), *pi = R(i, S_PID), *pa = R(i, S_PAPER);
+        int ok_pid = from_rc2(fu) <= from_rc2(pi);
+        int ok_paper = from_rc2(fu) <= from_rc2(pa) / 5.0;
+        n_vs_pid += ok_pid;
+        n_vs_paper += ok_paper;
+        printf("%-14s %9.1f %9.1f %9.1f %9.1f %14.1fx %10s %14s\n", conds[i].name, fu->rc_peak[0],
+               fu->rc_peak[ROBUST_RC - 1], pi->rc_peak[ROBUST_RC - 1], pa->rc_peak[ROBUST_RC - 1],
+               from_rc2(pa) / from_rc2(fu), ok_pid ? "yes" : "NO", ok_paper ? "yes" : "NO");
+    }
+
+    int missed = 0;
+    printf("\ntargets (the full strategy; peak = over RC1..RC3; no sustained oscillation = RC3 "
+           "RMS <= RC3 peak / 3\n(a sustained sine's RMS is 0.71 of its peak) and RMS in steady "
+           "motion (BC, EF, every roll change) <= 2 lbf, the load cell's noise):\n");
+    for (int i = 0; i < nc; i++) {
+        const struct condition *c = &conds[i];
+        const struct rres *fu = R(i, S_FULL), *pi = R(i, S_PID), *pa = R(i, S_PAPER);
+        const char *n = c->name;
+        if (c->rc1_peak_max > 0)
+            TARGET(fu->rc_peak[0] <= c->rc1_peak_max, "%s: RC1 peak %.1f <= %g lbf", n,
+                   fu->rc_peak[0], c->rc1_peak_max);
+        if (c->rc1_rms_max > 0)
+            TARGET(fu->rc_rms[0] <= c->rc1_rms_max, "%s: RC1 RMS %.2f <= %g lbf", n, fu->rc_rms[0],
+                   c->rc1_rms_max);
+        if (c->rc3_peak_max > 0)
+            TARGET(fu->rc_peak[ROBUST_RC - 1] <= c->rc3_peak_max, "%s: RC3 peak %.1f <= %g lbf", n,
+                   fu->rc_peak[ROBUST_RC - 1], c->rc3_peak_max);
+        if (c->peak_max > 0)
+            TARGET(fu->peak <= c->peak_max, "%s: peak %.1f <= %g lbf", n, fu->peak, c->peak_max);
+        if (c->no_oscillation) {
+            double p3 = fu->rc_peak[ROBUST_RC - 1], r3 = fu->rc_rms[ROBUST_RC - 1];
+            TARGET(r3 <= p3 / 3.0 && fu->steady_rms <= 2.0,
+                   "%s: no sustained oscillation: RC3 RMS %.2f <= RC3 peak / 3 (%.2f), "
+                   "steady-motion RMS %.2f <= 2 lbf",
+                   n, r3, p3 / 3.0, fu->steady_rms);
+        }
+        if (c->vs_pid)
+            TARGET(fu->peak <= pi->peak, "%s: peak full %.1f <= pid %.1f lbf", n, fu->peak,
+                   pi->peak);
+        if (c->vs_alt && c->alt_full)
+            TARGET(fu->peak <= R(i, S_ALT)->peak, "%s: peak full %.1f <= full with %s %.1f lbf", n,
+                   fu->peak, c->alt_full, R(i, S_ALT)->peak);
+        if (c->peak_pct_max > 0)
+            TARGET(fu->peak <= c->peak_pct_max / 100.0 * fu->t_ref,
+                   "%s: peak %.1f lbf = %.2f %% <= %g %% of its set-point (%.0f lbf)", n, fu->peak,
+                   100.0 * fu->peak / fu->t_ref, c->peak_pct_max, fu->t_ref);
+        if (c->paper_factor_min > 0)
+            TARGET(pa->peak >= c->paper_factor_min * fu->peak,
+                   "%s: peak %.1fx below paper (%.1f lbf; >= %gx)", n, pa->peak / fu->peak,
+                   pa->peak, c->paper_factor_min);
+    }
+    if (n_preset == 0)
+        printf("  (no preset of another line: every preset's name starts with alcoa)\n");
+    /* The targets on every condition: one line each, naming the conditions that missed. */
+    for (int t = 0; t < 2; t++) {
+        int n_ok = t ? n_vs_paper : n_vs_pid;
+        char list[2048] = "";
+        size_t len = 0;
+        for (int i = 0; i < nc; i++) {
+            double f = from_rc2(R(i, S_FULL));
+            double lim = t ? from_rc2(R(i, S_PAPER)) / 5.0 : from_rc2(R(i, S_PID));
+            if (f <= lim || len >= sizeof list)
+                continue;
+            int k = snprintf(list + len, sizeof list - len, "%s %s %.1f > %.1f",
+                             len ? "," : "; missed:", conds[i].name, f, lim);
+            len = k > 0 ? len + (size_t)k : len;
+        }
+        TARGET(n_ok == nc, "every condition, from RC2 on: full <= %s on %d of %d%s",
+               t ? "paper / 5" : "pid", n_ok, nc, list);
+    }
+    if (missed)
+        printf("%d target%s missed\n", missed, missed == 1 ? "" : "s");
+    else
+        printf("every target met\n");
+
+    /* The three worst for full (its peak over every roll change, as a part of the set-point):
+     * run again with their CSV logs, and plotted. */
+    int worst[3], n_worst = 0;
+    for (int w = 0; w < 3 && w < nc; w++) {
+        int best = -1;
+        for (int i = 0; i < nc; i++) {
+            int taken = 0;
+            for (int k = 0; k < n_worst; k++)
+                taken |= worst[k] == i;
+            if (taken)
+                continue;
+            const struct rres *fu = R(i, S_FULL);
+            if (best < 0 || fu->peak / fu->t_ref > R(best, S_FULL)->peak / R(best, S_FULL)->t_ref)
+                best = i;
+        }
+        worst[n_worst++] = best;
+    }
+    static struct job pj[3 * 3];
+    static struct rres pr[3 * 3];
+    int np = 0;
+    for (int w = 0; w < n_worst; w++)
+        for (int j = 0; j < 3; j++) {
+            pj[np] = (struct job){.c = &conds[worst[w]], .strategy = strategies[j]};
+            snprintf(pj[np].csv, sizeof pj[np].csv, "%s/%s-%s.csv", dir, conds[worst[w]].name,
+                     strategies[j]);
+            np++;
+        }
+    run_jobs(pj, np, pr);
+    printf("\nthe three worst conditions for full (its peak over RC1..RC3 against its "
+           "set-point), plotted:\n");
+    for (int w = 0; w < n_worst; w++) {
+        const struct condition *c = &conds[worst[w]];
+        const struct rres *fu = R(worst[w], S_FULL);
+        printf("  %-14s full peak %.1f lbf (%.2f %% of the set-point, %.1fx nominal's)\n", c->name,
+               fu->peak, 100.0 * fu->peak / fu->t_ref, fu->peak / R(0, S_FULL)->peak);
+        for (int j = 0; j < 3; j++) {
+            const struct rres *again = &pr[3 * w + j];
+            if (again->status != 0)
+                fprintf(stderr, "bench_roll_change: %s / %s, with its CSV: %s\n", c->name,
+                        strategies[j], again->err);
+            else if (again->peak != R(worst[w], j)->peak)
+                printf("  note: %s / %s with its CSV: peak %.3f lbf, %.3f without\n", c->name,
+                       strategies[j], again->peak, R(worst[w], j)->peak);
+        }
+        plot_robust(dir, c);
+        printf("                 %s/%s.png; %s/%s-{paper,pid,full}.csv\n", dir, c->name, dir,
+               c->name);
+    }
+    printf("CSV logs (column 11 the true span tension) and plots: %s/ (those three only)\n", dir);
+#undef R
+    printf("wall time %.1f s: %d runs, %d more with CSV logs, on %d process%s\n", now_s() - t0, nj,
+           np, nw, nw == 1 ? "" : "es");
+    return 0;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: bench_roll_change [--suite nominal|robust] [OUTDIR]\n"
+               "  --suite nominal  the scenarios, the heave rig and their targets (the default;\n"
+               "                   OUTDIR out/bench)\n"
+               "  --suite robust   plant-only conditions, three roll changes each, and the\n"
+               "                   robustness targets (OUTDIR out/robust)\n");
+}
+
 int main(int argc, char **argv)
 {
-    const char *dir = argc > 1 ? argv[1] : "out/bench";
+    const char *suite = "nominal", *dir = NULL;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (strcmp(a, "--suite") == 0) {
+            if (i + 1 >= argc) {
+                fprintf(stderr, "bench_roll_change: --suite needs a value (accepted: nominal, "
+                                "robust)\n");
+                usage(stderr);
+                return 2;
+            }
+            suite = argv[++i];
+        } else if (strncmp(a, "--suite=", 8) == 0) {
+            suite = a + 8;
+        } else if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            usage(stdout);
+            return 0;
+        } else if (a[0] == '-' && a[1] != '\0') {
+            fprintf(stderr,
+                    "bench_roll_change: unknown option '%s' (accepted: --suite nominal|robust, "
+                    "--help)\n",
+                    a);
+            usage(stderr);
+            return 2;
+        } else if (dir) {
+            fprintf(stderr, "bench_roll_change: one output directory only, '%s' after '%s'\n", a,
+                    dir);
+            usage(stderr);
+            return 2;
+        } else {
+            dir = a;
+        }
+    }
+    int robust = strcmp(suite, "robust") == 0;
+    if (!robust && strcmp(suite, "nominal") != 0) {
+        fprintf(stderr, "bench_roll_change: unknown suite '%s' (accepted: nominal, robust)\n",
+                suite);
+        usage(stderr);
+        return 2;
+    }
+    if (!dir)
+        dir = robust ? "out/robust" : "out/bench";
     char err[4400];
     if (mkdir_p(dir, err, sizeof err) != 0) {
         fprintf(stderr, "bench_roll_change: %s\n", err);
         return 1;
     }
-    return suite_nominal(dir);
+    return robust ? suite_robust(dir) : suite_nominal(dir);
 }
