@@ -11,6 +11,9 @@
 #   ./run.sh paper   the papers' figures recomputed from the presets, with plots (out/paper/)
 #   ./run.sh bench   the simulation benchmark: real-time factor, steps/s, convergence
 #   ./run.sh bench-control   the control benchmark: every strategy on every scenario
+#   ./run.sh bench-robust    the robustness suite: the strategies on plant-only conditions
+#                    (sensors, spans, weight, valve, friction, supply...), three roll changes
+#                    each, the targets met/MISSED; plots of the three worst (out/robust/)
 #   ./run.sh bench-fieldbus  Modbus TCP poll rate vs bare libmodbus; the CAN master's tick cost
 #   ./run.sh bench-rt [S]    the loop's wake-up latency beside cyclictest's (rt-tests), S s (20)
 #   ./run.sh soak [HOURS]    the simulated soak: HOURS (default 24, at least 0.14) of roll changes,
@@ -103,6 +106,11 @@ bench-control)
     build build
     ./build/tools/bench_roll_change out/bench
     ;;
+bench-robust)
+    install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
+    build build
+    ./build/tools/bench_roll_change --suite robust out/robust
+    ;;
 bench-fieldbus)
     install_missing "${PKGS_BUILD[@]}"
     build build
@@ -138,7 +146,7 @@ test)
     fuzz/run.sh build-fuzz "${FUZZ_SECONDS:-60}"
     ;;
 *)
-    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-fieldbus|bench-rt|soak|deps|build" >&2
+    echo "usage: ./run.sh demo|test|paper|bench|bench-control|bench-robust|bench-fieldbus|bench-rt|soak|deps|build" >&2
     exit 2
     ;;
 esac
