@@ -87,6 +87,10 @@ for s in nominal friction-0.7 friction-1.3 hard-breakaway spans slow-load-cell; 
     has "out/bench/$s.png" "out/bench/$s-paper.csv" "out/bench/$s-pid.csv" "out/bench/$s-full.csv"
 done
 says "targets (default preset"
+run bench-robust
+n_png=$(ls "$c"/out/robust/*.png 2>/dev/null | wc -l)
+[ "$n_png" -eq 3 ] && ok || bad "$cur: $n_png plots in out/robust/, not the three worst conditions"
+says "targets (the full strategy"
 run bench-fieldbus
 says "backend (I/O thread, seqlock)"
 says "master step per tick"
