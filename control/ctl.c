@@ -10,6 +10,17 @@
 /* Below this valve drop the square-root law is not divided out further (avoids huge gains when
  * the cylinder pressure nears the supply or the return). */
 #define DP_FLOOR_PA (20.0 * 6894.757293168)
+/* The breakaway probe's filter of the tension (the load cell's noise against its lag). */
+#define PROBE_FILTER_S 0.01
+/* The share of a probe's residual taken at once: nearly all (a measurement, not a trim), short
+ * of all so that the sum it fixes stays movable. */
+#define PROBE_SHARE 0.99
+/* The weight of each reading's change in the noise estimate. */
+#define PROBE_NOISE_GAIN 0.02
+/* The oldest tension reading a probe works with. */
+#define PROBE_MAX_AGE_S 0.01
+
+enum { PROBE_IDLE, PROBE_UP, PROBE_DOWN, PROBE_BACK, PROBE_DONE };
 
 static const char *const strategy_names[CTL_STRATEGY_COUNT] = {"paper", "pid", "full"};
 
@@ -61,6 +72,18 @@ void ctl_init(struct ctl_state *s)
     s->last_dir = 0;
     s->fc_up_n = -1.0; /* taken from the coefficients on the first step */
     s->fc_down_n = -1.0;
+    s->load_n = 0.0;
+    s->adapt_hold_s = 0.0;
+    s->p_ref_was_limited = false;
+    s->probe = PROBE_IDLE;
+    s->probe_off_n = 0.0;
+    s->probe_rest_s = 0.0;
+    s->probe_tried[0] = s->probe_tried[1] = false;
+    s->t_filt_n = 0.0;
+    s->t_filt_primed = false;
+    s->t_last_n = 0.0;
+    s->t_slow_primed = false;
+    s->t_noise_var = 0.0;
     s->p_base_prev = 0.0;
     s->dp_base = 0.0;
     s->p_m = 0.0;
@@ -131,10 +154,14 @@ int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
                  c->ref_model_hz, 0.1 / c->dt_s);
         return -1;
     }
-    if (!(c->adapt_rate >= 0.0) || !(c->adapt_bound >= 1.0) || !(c->dp_ref_pa > 0.0)) {
+    if (!(c->adapt_rate >= 0.0) || !(c->adapt_rate * c->dt_s < 0.1) ||
+        !(c->adapt_load_max_n >= 0.0) || !(c->adapt_friction_max_n > 0.0) ||
+        !(c->adapt_load_sd_n > 0.0) || !(c->adapt_friction_sd > 0.0) ||
+        !(c->adapt_memory_s >= 0.0) || !(c->adapt_hold_s >= 0.0) || !(c->dp_ref_pa > 0.0)) {
         snprintf(err, errlen,
-                 "control: adaptation rate >= 0, bound >= 1, reference valve drop "
-                 "> 0");
+                 "control: adaptation rate %g 1/s must be >= 0 and below 0.1 a step; its bounds, "
+                 "uncertainties (> 0), memory and hold times >= 0; reference valve drop > 0",
+                 c->adapt_rate);
         return -1;
     }
     return 0;
@@ -307,6 +334,265 @@ static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u,
     p->on = true;
 }
 
+/* The adaptation's prior: how far the model's load (weight and span tensions) and each friction
+ * estimate may be off, as a covariance, N^2. Independent: the load in force, each friction as a
+ * fraction of its estimate. */
+static void adapt_prior(const struct ctl_coef *c, double p[3][3])
+{
+    double sl = c->adapt_load_sd_n, su = c->adapt_friction_sd * c->fr.coulomb_up_n,
+           sd = c->adapt_friction_sd * c->fr.coulomb_down_n;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            p[i][j] = 0.0;
+    p[0][0] = sl * sl;
+    p[1][1] = su * su;
+    p[2][2] = sd * sd;
+}
+
+/* Moves the share a (adapt_rate dt for the tension trim) of the force residual r (N: what the
+ * tension trim adds, moving up if up) into the estimates theta = (load, up friction, down
+ * friction). Steady motion up asks load + friction_up, down load - friction_down: h = (1, 1, 0) or
+ * (1, 0, -1). The move is along P h, normalised so that h'dtheta is the share: of the load and the
+ * friction of this direction, the one less known takes more; and once the other direction's sum is
+ * known (P h_other small), the move leaves it alone. P then shrinks along h by the same share (the
+ * information of the move) and relaxes to the prior with adapt_memory_s, so a plant that changes is
+ * followed. Returns the force taken, h'dtheta after the bounds. */
+static double adapt_move_h(const struct ctl_coef *c, struct ctl_state *s, const double h[3],
+                           double r_n, double a)
+{
+    const double dt = c->dt_s;
+    double(*p)[3] = s->adapt_p;
+    double ph[3];
+    for (int i = 0; i < 3; i++)
+        ph[i] = p[i][0] * h[0] + p[i][1] * h[1] + p[i][2] * h[2];
+    double hph = h[0] * ph[0] + h[1] * ph[1] + h[2] * ph[2];
+    double p0[3][3];
+    adapt_prior(c, p0);
+    double h0 = 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            h0 += h[i] * p0[i][j] * h[j];
+    /* Known this well, a sum is no longer moved along P h but along P0 h: the direction of a
+     * nearly singular P is rounding. */
+    if (!(hph > 1e-6 * h0)) {
+        for (int i = 0; i < 3; i++)
+            ph[i] = p0[i][0] * h[0] + p0[i][1] * h[1] + p0[i][2] * h[2];
+        hph = h0;
+    }
+    if (!(hph > 0.0) || !isfinite(r_n))
+        return 0.0;
+    double th0[3] = {s->load_n, s->fc_up_n, s->fc_down_n};
+    double th[3];
+    for (int i = 0; i < 3; i++)
+        th[i] = th0[i] + a * r_n * ph[i] / hph;
+    th[0] = clampd(th[0], -c->adapt_load_max_n, c->adapt_load_max_n);
+    th[1] = clampd(th[1], 0.0, c->adapt_friction_max_n);
+    th[2] = clampd(th[2], 0.0, c->adapt_friction_max_n);
+    s->load_n = th[0];
+    s->fc_up_n = th[1];
+    s->fc_down_n = th[2];
+    double k = c->adapt_memory_s > 0.0 ? dt / c->adapt_memory_s : 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            p[i][j] += -a * ph[i] * ph[j] / hph + k * (p0[i][j] - p[i][j]);
+    return h[0] * (th[0] - th0[0]) + h[1] * (th[1] - th0[1]) + h[2] * (th[2] - th0[2]);
+}
+
+static double adapt_move(const struct ctl_coef *c, struct ctl_state *s, bool up, double r_n,
+                         double a)
+{
+    const double h[3] = {1.0, up ? 1.0 : 0.0, up ? 0.0 : -1.0};
+    return adapt_move_h(c, s, h, r_n, a);
+}
+
+/* The uncertainty (N) of the force that starts the carriage moving up (up) or down: load and
+ * breakaway of that direction, from the adaptation's covariance. */
+static double breakaway_sd(const struct ctl_coef *c, const double p[3][3], bool up)
+{
+    double r = up ? breakaway_ratio(c, true) : breakaway_ratio(c, false);
+    const double h[3] = {1.0, up ? r : 0.0, up ? 0.0 : -r};
+    double v = 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            v += h[i] * p[i][j] * h[j];
+    return v > 0.0 ? sqrt(v) : 0.0;
+}
+
+/* The force the reference holds at rest beyond the model's load (the load estimate and the last
+ * motion's friction, held): what a probe's move of the estimates shifts under it. */
+static double rest_force(const struct ctl_state *s)
+{
+    double hold = s->last_dir > 0 ? s->fc_up_n : (s->last_dir < 0 ? -s->fc_down_n : 0.0);
+    return s->load_n + hold;
+}
+
+/* The force (beyond the model's weight and span tensions) that starts the carriage moving up or
+ * down, by the estimates. */
+static double start_force(const struct ctl_coef *c, const struct ctl_state *s, bool up)
+{
+    double r = breakaway_ratio(c, up);
+    return up ? s->load_n + r * s->fc_up_n : s->load_n - r * s->fc_down_n;
+}
+
+/* The breakaway probe. While the carriage is held by static friction the strip does not see the
+ * pressure, so at rest the pressure can be walked up until the carriage just starts up (the
+ * tension rises), then down until it just starts down (it falls): the forces that start the
+ * carriage each way, load and breakaway together, measured where the model can only guess them.
+ * A model that is off (spans, weight) or a friction that has changed then costs a bump of a few
+ * lbf at rest instead of a jolt of a lbf of tension per N lbf of force error at the first motion.
+ * The walk goes fast to a quarter short of the force predicted and slowly on; going down it goes
+ * on until the tension is back where it started (the up step leaves the strip stretched by the
+ * carriage's jump, the down one, on its small friction, hardly at all). Each direction is probed
+ * once, while its force is uncertain (variance above half the prior's) and its jump
+ * 2 (breakaway - Coulomb) / N is within probe_bump_max; asked to move, the probe hands over to
+ * the pre-load at once. Returns the force (N) the probe adds to the reference now. */
+static void probe_start(const struct ctl_coef *c, struct ctl_state *s, bool up, bool record)
+{
+    double pred = start_force(c, s, up) - rest_force(s); /* as an offset from the rest level */
+    double sd = breakaway_sd(c, s->adapt_p, up);
+    s->probe = up ? PROBE_UP : PROBE_DOWN;
+    s->probe_record = record;
+    s->probe_cap_n = pred + (up ? 3.0 : -3.0) * sd;
+    /* Up: slowly from 0.6 to 1.25 of the force predicted, fast elsewhere. Down: fast only back
+     * to the rest level (the carriage stays held on the way), slowly below it: the force that
+     * starts it down is small, and a jolt down cannot be taken back. */
+    if (up) {
+        s->probe_fast_to_n = pred > 0.0 ? 0.6 * pred : 0.0;
+        s->probe_slow_to_n = pred > 0.0 ? 1.25 * pred : 0.0;
+    } else {
+        s->probe_fast_to_n = 0.0;
+        s->probe_slow_to_n = -INFINITY;
+    }
+    s->probe_t_edge_n = s->t_filt_n;
+    s->probe_moved = false;
+}
+
+static bool probe_wanted(const struct ctl_coef *c, const struct ctl_state *s, bool up)
+{
+    if (s->probe_tried[up ? 0 : 1])
+        return false;
+    double p0[3][3];
+    adapt_prior(c, p0);
+    double sd = breakaway_sd(c, s->adapt_p, up), sd0 = breakaway_sd(c, p0, up);
+    double fc = up ? s->fc_up_n : s->fc_down_n;
+    double jump = 2.0 * (breakaway_ratio(c, up) - 1.0) * fc / (double)c->model.n_spans;
+    return sd * sd >= 0.5 * sd0 * sd0 && jump <= c->probe_bump_max_n;
+}
+
+/* A probe's move of the estimates, with the probe's offset taking up the change of the rest
+ * level: the reference stays where it is (a step there would jolt the strip). */
+static void probe_move(const struct ctl_coef *c, struct ctl_state *s, const double h[3], double r_n)
+{
+    double before = rest_force(s);
+    adapt_move_h(c, s, h, r_n, PROBE_SHARE);
+    s->probe_off_n -= rest_force(s) - before;
+    s->probe_cap_n -= rest_force(s) - before;
+    s->probe_fast_to_n -= rest_force(s) - before;
+    s->probe_slow_to_n -= rest_force(s) - before;
+}
+
+/* A walk that ends with the carriage still at rest has learned a bound: the force that starts
+ * it this way is beyond the one reached. The estimates move out to it if they fell short. */
+static void probe_bound(const struct ctl_coef *c, struct ctl_state *s)
+{
+    if ((s->probe != PROBE_UP && s->probe != PROBE_DOWN) || s->probe_moved || !s->probe_record)
+        return;
+    bool up = s->probe == PROBE_UP;
+    double r = breakaway_ratio(c, up);
+    double short_n = rest_force(s) + s->probe_off_n - start_force(c, s, up);
+    if (up ? short_n > 0.0 : short_n < 0.0) {
+        const double h[3] = {1.0, up ? r : 0.0, up ? 0.0 : -r};
+        probe_move(c, s, h, short_n);
+    }
+}
+
+static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can, double p_now_pa)
+{
+    const struct ctl_model *m = &c->model;
+    const double dt = c->dt_s;
+    const double rate = c->probe_rate_pas * m->a_cyl_m2; /* N/s */
+    /* The band: the setting, or five times the filtered tension's own noise if that is more (a
+     * slow or noisy load cell); a probe whose band would pass the bump allowed is not run. */
+    double band = 5.0 * sqrt(s->t_noise_var * dt / (2.0 * PROBE_FILTER_S));
+    if (band < c->probe_band_n)
+        band = c->probe_band_n;
+    s->probe_rest_s = can ? s->probe_rest_s + dt : 0.0;
+    if (!can) {
+        probe_bound(c, s);
+        s->probe = PROBE_IDLE;
+        s->probe_off_n = 0.0;
+        return 0.0;
+    }
+    switch (s->probe) {
+    case PROBE_IDLE:
+        if (s->probe_rest_s < c->probe_settle_s || band > c->probe_bump_max_n)
+            break;
+        if (probe_wanted(c, s, true)) {
+            s->probe_tried[0] = true;
+            probe_start(c, s, true, true);
+        } else if (probe_wanted(c, s, false)) {
+            s->probe_tried[1] = true;
+            probe_start(c, s, false, true);
+        }
+        break;
+    case PROBE_UP:
+    case PROBE_DOWN: {
+        bool up = s->probe == PROBE_UP;
+        double sg = up ? 1.0 : -1.0;
+        /* Slowly over a quarter either side of the force predicted, fast elsewhere. */
+        bool slow = s->probe_moved || (up ? s->probe_off_n >= s->probe_fast_to_n &&
+                                                s->probe_off_n <= s->probe_slow_to_n
+                                          : s->probe_off_n <= s->probe_fast_to_n);
+        double ramp = slow ? rate : 4.0 * rate;
+        s->probe_off_n += sg * ramp * dt;
+        if (!s->probe_moved && sg * (s->t_filt_n - s->probe_t_edge_n) > band) {
+            s->probe_moved = true;
+            if (s->probe_record) {
+                /* The carriage has started: the force on it now, less the filter's lag of the
+                 * ramp, is the load and the breakaway of this direction. */
+                double f = (p_now_pa - sg * ramp / m->a_cyl_m2 * PROBE_FILTER_S) * m->a_cyl_m2 -
+                           m->m_c_kg * m->g_mps2 - (double)m->n_spans * s->probe_t_edge_n;
+                double r = breakaway_ratio(c, up);
+                const double h[3] = {1.0, up ? r : 0.0, up ? 0.0 : -r};
+                probe_move(c, s, h, f - start_force(c, s, up));
+            }
+        }
+        /* Moving, the walk goes on while the tension is short of its set-point this way (the
+         * carriage sank at the start, or the last walk's jump is still in the strip). */
+        bool short_of_ref =
+            up ? s->t_filt_n < c->t_ref_n - 0.5 * band : s->t_filt_n > c->t_ref_n + 0.5 * band;
+        if (s->probe_moved && !short_of_ref) {
+            bool rec = up && probe_wanted(c, s, false);
+            if (up && (rec || s->t_filt_n > c->t_ref_n + 0.5 * band)) {
+                /* Down next: to measure it, or only to let the stretched strip go. */
+                s->probe_tried[1] = s->probe_tried[1] || rec;
+                probe_start(c, s, false, rec);
+            } else {
+                s->probe = PROBE_BACK;
+            }
+        } else if (sg * (s->probe_off_n - s->probe_cap_n) > 0.0) {
+            if (!s->probe_moved)
+                probe_bound(c, s); /* nothing moved within three deviations */
+            s->probe = PROBE_BACK;
+        }
+        break;
+    }
+    case PROBE_BACK: {
+        double step = (s->probe_off_n < 0.0 ? 1.0 : 4.0) * rate * dt;
+        if (fabs(s->probe_off_n) <= step) {
+            s->probe_off_n = 0.0;
+            s->probe = PROBE_DONE;
+        } else {
+            s->probe_off_n -= s->probe_off_n > 0.0 ? step : -step;
+        }
+        break;
+    }
+    case PROBE_DONE:
+        break;
+    }
+    return s->probe_off_n;
+}
+
 void ctl_retune(const struct ctl_coef *o, const struct ctl_coef *n, struct ctl_state *s)
 {
     /* u = ff + kp e + integ + d: keep u where it is with the new kp and kd. */
@@ -334,6 +620,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     if (s->fc_up_n < 0.0) {
         s->fc_up_n = c->fr.coulomb_up_n;
         s->fc_down_n = c->fr.coulomb_down_n;
+        s->load_n = 0.0;
+        adapt_prior(c, s->adapt_p);
     }
     double v_hat = predict(c, s, in, full && c->use_speed_ref);
     /* Disabled with the inputs not all there: no motion estimate, so none reaches the
@@ -359,8 +647,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
 
     out->v_hat_mps = v_hat;
     out->a_hat_mps2 = s->a_hat;
-    out->p_ff_pa = (m->m_c_kg * m->g_mps2 + n * c->t_ref_n) / m->a_cyl_m2;
+    out->p_ff_pa = (m->m_c_kg * m->g_mps2 + n * c->t_ref_n + s->load_n) / m->a_cyl_m2;
     out->p_comp_pa = 0.0;
+    out->p_probe_pa = 0.0;
     out->p_trim_pa = 0.0;
     out->f_fric_hat_n = 0.0;
     out->sat_tension = false;
@@ -386,6 +675,37 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             out->f_fric_hat_n = ffr;
         }
         bool tension_on = in->enable && in->t_ok;
+        bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
+        if (full) {
+            if (in->t_ok && isfinite(in->t_meas_n)) {
+                if (!s->t_filt_primed)
+                    s->t_filt_n = in->t_meas_n;
+                s->t_filt_primed = true;
+                s->t_filt_n += dt / (PROBE_FILTER_S + dt) * (in->t_meas_n - s->t_filt_n);
+                /* The readings' noise at rest, from the change between two readings (twice the
+                 * variance), each change clipped at three deviations so that a step of the
+                 * tension itself does not count as noise. */
+                if (at_rest && s->probe == PROBE_IDLE && in->t_meas_n != s->t_last_n) {
+                    double d = in->t_meas_n - s->t_last_n;
+                    double v = 0.5 * d * d, vmax = 9.0 * s->t_noise_var + 1e-6;
+                    if (!s->t_slow_primed) {
+                        s->t_noise_var = c->probe_band_n * c->probe_band_n;
+                        s->t_slow_primed = true;
+                    } else {
+                        s->t_noise_var +=
+                            PROBE_NOISE_GAIN * ((v < vmax ? v : vmax) - s->t_noise_var);
+                    }
+                }
+                s->t_last_n = in->t_meas_n;
+            }
+            /* The tension readings fresh enough that the probe sees the carriage start before
+             * the ramp has gone far past it. */
+            bool can = c->probe && c->adapt && tension_on && at_rest && s->t_filt_primed &&
+                       in->p_ok && !in->p_ref_override && in->t_age_s <= PROBE_MAX_AGE_S;
+            out->p_probe_pa = probe_step(c, s, can, in->p_meas_pa) / m->a_cyl_m2;
+        }
+        /* (the probe's offset is not part of the reference's smooth part: the supervisor's
+         * open-loop hold follows that part's rate, and a fault ends the probe) */
         base = out->p_ff_pa + out->p_comp_pa;
         /* Tracking value when the tension loop is off: the trim that explains the pressure now
          * (bumpless on enable), or the trim held (load cell lost). */
@@ -393,48 +713,56 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         /* A carriage held by static friction does not pass pressure changes on to the strip:
          * integrating a tension error then only winds the trim up for the next start. */
         struct pid_coef tc = c->tension;
-        bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
         if (c->hold_at_rest && at_rest)
             tc.ki = 0.0;
         out->p_trim_pa =
             pid_step(&tc, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
         s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
         out->sat_tension = s->tension.saturated;
-        /* Adaptation: during steady motion the trim is friction the estimate lacks; move it
-         * (not copy: the integrator gives up what the estimate takes, so the reference does not
-         * move) into the estimate of the direction of motion, within its bounds. */
-        if (full && c->adapt && tension_on && !out->sat_tension &&
+        /* Adaptation: during steady motion the trim is what the model lacks; move it (not copy:
+         * the integrator gives up what the estimates take, so the reference does not move) into
+         * the estimates. Frozen while a loop or the valve is at a limit, and for a while after:
+         * the trim then holds the limit's transient, not the plant. */
+        bool limited = out->sat_tension || s->pressure.saturated || s->p_ref_was_limited;
+        if (limited)
+            s->adapt_hold_s = c->adapt_hold_s;
+        else if (s->adapt_hold_s > 0.0)
+            s->adapt_hold_s -= dt;
+        /* Breakaway: from the instant motion is asked until the carriage is well under way, a
+         * strip this stiff turns any error of the compensation into tension within a few
+         * milliseconds, N lbf of force for each lbf of tension; the tension trim is far too slow
+         * for that. The tension error outside a noise band is then taken for a force error of N
+         * times it, at breakaway_rate: a pre-load above what the carriage needs backs off as
+         * soon as the carriage moves early (the tension rises going up), and one below it
+         * grows while the carriage stays stuck. */
+        bool starting = fabs(s->v_ref) > c->rest_v_mps && fabs(v_hat) < c->adapt_v_min_mps;
+        if (full && c->adapt && c->breakaway_rate > 0.0 && tension_on && starting &&
+            s->adapt_hold_s <= 0.0 && isfinite(in->t_meas_n)) {
+            double e = in->t_meas_n - c->t_ref_n, band = c->breakaway_band_n;
+            double ex = e > band ? e - band : (e < -band ? e + band : 0.0);
+            if (ex != 0.0)
+                adapt_move(c, s, s->v_ref > 0.0, -n * ex, c->breakaway_rate * dt);
+        }
+        if (full && c->adapt && tension_on && s->adapt_hold_s <= 0.0 &&
             fabs(v_hat) > c->adapt_v_min_mps && fabs(s->a_hat) < c->adapt_a_max_mps2) {
-            double move_pa = c->adapt_rate * dt * out->p_trim_pa;
-            double df = move_pa * m->a_cyl_m2;
-            double applied;
-            if (v_hat > 0.0) {
-                double lo = c->fr.coulomb_up_n / c->adapt_bound,
-                       hi = c->fr.coulomb_up_n * c->adapt_bound;
-                double nf = clampd(s->fc_up_n + df, lo, hi);
-                applied = (nf - s->fc_up_n) / m->a_cyl_m2;
-                s->fc_up_n = nf;
-            } else {
-                /* Moving down the friction enters with a minus: more force asked, less friction. */
-                double lo = c->fr.coulomb_down_n / c->adapt_bound,
-                       hi = c->fr.coulomb_down_n * c->adapt_bound;
-                double nf = clampd(s->fc_down_n - df, lo, hi);
-                applied = -(nf - s->fc_down_n) / m->a_cyl_m2;
-                s->fc_down_n = nf;
-            }
+            double applied =
+                adapt_move(c, s, v_hat > 0.0, out->p_trim_pa * m->a_cyl_m2, c->adapt_rate * dt) /
+                m->a_cyl_m2;
             s->tension.integ -= applied;
             s->tension.prev_out -= applied;
             out->p_trim_pa -= applied;
         }
-        p_ref = base + out->p_trim_pa;
+        p_ref = base + out->p_trim_pa + out->p_probe_pa;
         out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
     }
     if (in->p_ref_override)
         p_ref = in->p_ref_override_pa;
     out->fc_up_est_n = s->fc_up_n;
     out->fc_down_est_n = s->fc_down_n;
+    out->load_est_n = s->load_n;
     double p_ref_lim = clampd(p_ref, c->p_ref_min_pa, c->p_ref_max_pa);
     out->p_ref_limited = p_ref_lim != p_ref;
+    s->p_ref_was_limited = out->p_ref_limited;
     out->p_ref_pa = p_ref_lim;
 
     /* The rate of the smooth part of the reference, for the flow feedforward. */

@@ -118,13 +118,26 @@ struct ctl_coef {
     double adapt_rate;       /* 1/s: share of the tension trim moved into the estimate a second */
     double adapt_v_min_mps;  /* adapt only above this predicted speed */
     double adapt_a_max_mps2; /* ... and below this predicted acceleration */
-    double adapt_bound;      /* estimates stay within [1/bound, bound] x their start */
-    bool hold_at_rest;       /* cascade: the tension integrator holds while the carriage is and
-                            stays at rest (stiction: the strip does not see the pressure) */
-    double rest_v_mps;       /* "at rest": predicted and reference speeds below this */
-    double x_ref_m;          /* position at which the pressure gains are stated */
-    double dp_ref_pa;        /* valve drop at which the pressure gains are stated */
-    double p_ref_min_pa;     /* limits of the pressure reference */
+    double adapt_load_max_n; /* the load estimate stays within +- this */
+    double adapt_friction_max_n; /* each friction estimate within 0 .. this */
+    double adapt_load_sd_n;      /* how far the model's load may be off (the prior) */
+    double adapt_friction_sd;    /* how far each friction estimate, a fraction of it */
+    double adapt_memory_s;       /* what was learned fades back to the prior over this */
+    double adapt_hold_s;         /* no adaptation this long after a loop or the valve limited */
+    double breakaway_rate;       /* 1/s: as motion starts, a tension error outside the band is
+                                    taken for a force error of N times it at this rate */
+    double breakaway_band_n;     /* that band (the load cell's noise, the start's own wobble) */
+    bool probe;                  /* full: probe the breakaway forces at rest (see ctl.c) */
+    double probe_rate_pas;       /* the probe walks the pressure at this rate */
+    double probe_band_n;         /* a filtered tension change this large: the carriage moved */
+    double probe_settle_s;       /* at rest this long before a probe starts */
+    double probe_bump_max_n;     /* no probe of a direction whose jump would exceed this */
+    bool hold_at_rest;           /* cascade: the tension integrator holds while the carriage is and
+                                stays at rest (stiction: the strip does not see the pressure) */
+    double rest_v_mps;           /* "at rest": predicted and reference speeds below this */
+    double x_ref_m;              /* position at which the pressure gains are stated */
+    double dp_ref_pa;            /* valve drop at which the pressure gains are stated */
+    double p_ref_min_pa;         /* limits of the pressure reference */
     double p_ref_max_pa;
     struct pid_coef tension;  /* tension loop: output is a pressure trim, Pa */
     struct pid_coef pressure; /* pressure loop: output is the spool command, -1..1 */
@@ -133,6 +146,7 @@ struct ctl_coef {
 struct ctl_in {
     double t_meas_n;  /* load-cell tension */
     bool t_ok;        /* tension valid (fresh, plausible) */
+    double t_age_s;   /* how old the reading is: now less its sample time, s (0: fresh) */
     double p_meas_pa; /* cylinder pressure */
     bool p_ok;
     double p_age_s; /* how old the reading is: now less its sample time, s (0: fresh) */
@@ -159,12 +173,14 @@ struct ctl_out {
     double p_ref_pa;     /* pressure reference after limits */
     double p_ff_pa;      /* static feedforward (M g + N t_ref)/A */
     double p_comp_pa;    /* friction + acceleration compensation, or the boost */
+    double p_probe_pa;   /* the breakaway probe's offset */
     double p_trim_pa;    /* tension loop output */
     double v_hat_mps;    /* predicted carriage velocity */
     double a_hat_mps2;   /* predicted carriage acceleration */
     double f_fric_hat_n; /* friction the controller compensates */
     double fc_up_est_n;  /* adapted Coulomb estimates */
     double fc_down_est_n;
+    double load_est_n;  /* adapted load the model lacks (weight, span tensions) */
     double q_ff;        /* flow feedforward, fraction of full flow at dp_ref */
     double p_fb_pa;     /* the pressure the pressure loop closes on (the prediction, or the
                            reading) */
@@ -201,6 +217,25 @@ struct ctl_state {
     int last_dir;    /* direction of the last predicted motion: +1 up, -1 down, 0 none yet */
     double fc_up_n;  /* adapted Coulomb estimates (start from the coefficients) */
     double fc_down_n;
+    double load_n;          /* adapted load the model lacks */
+    double adapt_p[3][3];   /* the adaptation's covariance of (load, up friction, down friction) */
+    double adapt_hold_s;    /* adaptation frozen while > 0 */
+    bool p_ref_was_limited; /* the pressure reference was clamped on the last step */
+    int probe;              /* the breakaway probe's phase */
+    double probe_off_n;     /* its force on the reference */
+    double probe_cap_n;     /* it gives up at this offset */
+    double probe_fast_to_n; /* it ramps slowly from this offset */
+    double probe_slow_to_n; /* ... to this one, fast elsewhere */
+    double probe_t_edge_n;  /* the filtered tension when this direction's walk started */
+    bool probe_moved;       /* the carriage moved on this walk */
+    bool probe_record;      /* this walk measures its direction (else only lets the strip go) */
+    double probe_rest_s;    /* time at rest, enabled */
+    bool probe_tried[2];    /* up, down: probed since the start */
+    double t_filt_n;        /* filtered tension */
+    bool t_filt_primed;
+    double t_last_n;     /* the last tension reading */
+    bool t_slow_primed;  /* the noise estimate started */
+    double t_noise_var;  /* the readings' noise at rest, N^2 */
     double p_base_prev;  /* last feedforward + compensation, for its rate */
     double dp_base;      /* its filtered rate, Pa/s */
     double p_m, dp_m;    /* reference model: pressure and rate */

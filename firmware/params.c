@@ -227,8 +227,39 @@ const struct param_def param_table[] = {
          "full strategy: adapt only while the predicted carriage speed exceeds this"),
     REAL("comp.adapt_a_max", ctl.adapt_a_max_mps2, 0.02, 0, 100, Q_ACCEL, "in/s2", LIVE,
          "full strategy: ... and its acceleration stays below this (steady motion)"),
-    REAL("comp.adapt_bound", ctl.adapt_bound, 2, 1, 10, Q_NONE, "", LIVE,
-         "full strategy: adapted estimates stay within [1/bound, bound] x the comp.* values"),
+    REAL("comp.adapt_load_max", ctl.adapt_load_max_n, 8000, 0, 1e5, Q_FORCE, "lbf", LIVE,
+         "full strategy: the adapted load error (weight, span tensions) stays within +- this"),
+    REAL("comp.adapt_friction_max", ctl.adapt_friction_max_n, 30000, 1, 1e5, Q_FORCE, "lbf", LIVE,
+         "full strategy: each adapted Coulomb estimate stays within 0 .. this"),
+    REAL("comp.adapt_load_sd", ctl.adapt_load_sd_n, 3000, 1, 1e5, Q_FORCE, "lbf", LIVE,
+         "full strategy: how far the model's load may be off; against comp.adapt_friction_sd it "
+         "decides what a first motion's trim is taken for"),
+    REAL("comp.adapt_friction_sd", ctl.adapt_friction_sd, 0.5, 0.01, 10, Q_NONE, "", LIVE,
+         "full strategy: how far each friction estimate may be off, a fraction of it"),
+    REAL("comp.adapt_memory", ctl.adapt_memory_s, 600, 0, 1e6, Q_TIME, "s", LIVE,
+         "full strategy: what was learned of a direction fades back to the prior over this"),
+    REAL("comp.breakaway_rate", ctl.breakaway_rate, 0, 0, 500, Q_FREQ, "Hz", LIVE,
+         "full strategy: from the moment motion is asked until comp.adapt_v_min, a tension error "
+         "outside comp.breakaway_band moves N times it into the estimates at this rate (a "
+         "pre-load too high backs off as the carriage moves early; 0: off)"),
+    REAL("comp.breakaway_band", ctl.breakaway_band_n, 10, 0, 1000, Q_FORCE, "lbf", LIVE,
+         "full strategy: the tension error the breakaway rule leaves alone"),
+    BOOL("comp.probe", ctl.probe, 1, LIVE,
+         "full strategy: at rest, walk the pressure up, then down, until the carriage just starts "
+         "(the tension moves): the forces that start it each way, learned before the first "
+         "motion (while a direction's force is uncertain)"),
+    REAL("comp.probe_rate", ctl.probe_rate_pas, 100, 1, 5000, Q_PRATE, "psi/s", LIVE,
+         "full strategy: the probe's pressure ramp (its bump at breakaway is about this times "
+         "30 ms)"),
+    REAL("comp.probe_band", ctl.probe_band_n, 2.5, 0.1, 100, Q_FORCE, "lbf", LIVE,
+         "full strategy: a filtered tension change this large tells the probe the carriage moved"),
+    REAL("comp.probe_bump_max", ctl.probe_bump_max_n, 20, 0, 1000, Q_FORCE, "lbf", LIVE,
+         "full strategy: a direction is not probed when the carriage's jump at its breakaway, "
+         "2 (breakaway - Coulomb) / N by the estimates, would exceed this"),
+    REAL("comp.probe_settle", ctl.probe_settle_s, 0.2, 0, 60, Q_TIME, "s", LIVE,
+         "full strategy: at rest this long before a probe starts"),
+    REAL("comp.adapt_hold", ctl.adapt_hold_s, 0.5, 0, 60, Q_TIME, "s", LIVE,
+         "full strategy: no adaptation this long after a loop or the valve was at a limit"),
     BOOL("comp.accel", ctl.comp_accel, 1, LIVE,
          "full strategy: carriage acceleration term M_c dv/dt (eq. 9) on"),
     BOOL("comp.speed_ref", ctl.use_speed_ref, 1, LIVE,

@@ -133,6 +133,7 @@ int runner_tick(struct runner *r)
     rec.t_ns = now;
     rec.in.t_meas_n = value_of(&tc);
     rec.in.t_ok = fresh(&tc, now, r->lim.max_age_load_cell_s);
+    rec.in.t_age_s = tc.status == HAL_OK && now >= tc.t_ns ? (double)(now - tc.t_ns) * 1e-9 : 0.0;
     rec.in.p_meas_pa = value_of(&pc);
     rec.in.p_ok = fresh(&pc, now, r->lim.max_age_pressure_s);
     rec.in.p_age_s = pc.status == HAL_OK && now >= pc.t_ns ? (double)(now - pc.t_ns) * 1e-9 : 0.0;

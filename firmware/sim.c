@@ -55,7 +55,7 @@ struct sim_ctx {
     unsigned long sticks;
     const struct profile *pr;
     int n_spans;
-    double fc_up, fc_down;
+    double fc_up, fc_down, load;
     double win[2], pre[2];
     int n_rc;
     double rc_start[PROFILE_MAX_ROLL_CHANGES];
@@ -120,6 +120,7 @@ static void hook(void *user, const struct runner_record *rec)
     x->was_stuck = tr.stuck;
     x->fc_up = rec->out.fc_up_est_n;
     x->fc_down = rec->out.fc_down_est_n;
+    x->load = rec->out.load_est_n;
     if (t >= x->win[0] && t < x->win[1]) {
         x->win_meas += rec->in.t_meas_n;
         x->win_true += tr.t_loadcell_n;
@@ -249,6 +250,7 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
     sum->sticks_in_motion = x->sticks;
     sum->fc_up_est_lbf = x->fc_up / LBF;
     sum->fc_down_est_lbf = x->fc_down / LBF;
+    sum->load_est_lbf = x->load / LBF;
     sum->n_rc = x->n_rc;
     for (int k = 0; k < x->n_rc; k++) {
         sum->rc_peak_lbf[k] = x->rc_peak[k] / LBF;
@@ -557,8 +559,9 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             s->wall_seconds, s->ticks, s->plant_events);
     fprintf(f,
             "  \"steady_rms_lbf\": %.4f,\n  \"sticks_in_motion\": %lu,\n"
-            "  \"fc_up_est_lbf\": %.1f,\n  \"fc_down_est_lbf\": %.1f,\n",
-            s->steady_rms_lbf, s->sticks_in_motion, s->fc_up_est_lbf, s->fc_down_est_lbf);
+            "  \"fc_up_est_lbf\": %.1f,\n  \"fc_down_est_lbf\": %.1f,\n  \"load_est_lbf\": %.1f,\n",
+            s->steady_rms_lbf, s->sticks_in_motion, s->fc_up_est_lbf, s->fc_down_est_lbf,
+            s->load_est_lbf);
     fprintf(f, "  \"roll_change_peak_lbf\": [");
     for (int k = 0; k < s->n_rc; k++)
         fprintf(f, "%s%.3f", k ? ", " : "", s->rc_peak_lbf[k]);

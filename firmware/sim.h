@@ -44,6 +44,7 @@ struct sim_summary {
     double steady_rms_lbf;          /* RMS deviation while the carriage moves steadily (BC, EF) */
     unsigned long sticks_in_motion; /* the carriage sticking while the line asks it to move */
     double fc_up_est_lbf, fc_down_est_lbf; /* the controller's friction estimates at the end */
+    double load_est_lbf;                   /* ... and its estimate of the load its model lacks */
     int n_rc;                              /* roll changes run */
     double rc_peak_lbf[PROFILE_MAX_ROLL_CHANGES]; /* peak deviation of each, A to the next A */
     double rc_rms_lbf[PROFILE_MAX_ROLL_CHANGES];

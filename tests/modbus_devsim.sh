@@ -61,6 +61,9 @@ mkcfg() {
     done
 }
 mkcfg 1502 >"$w/devsim.ini"
+# The reads check the rest pressure, which the breakaway probe walks away from in the run's
+# first seconds.
+printf '[comp]\nprobe = off\n' >>"$w/devsim.ini"
 rounds() { # the rounds of modbus-read in FILE so far (each ends with an empty line)
     local n
     n=$(grep -c '^$' "$1" 2>/dev/null)

@@ -277,11 +277,12 @@ static void test_bumpless_start(void **st)
     (void)st;
     struct sim_summary s;
     const char *csv = "start.csv";
-    assert_int_equal(run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=200",
-                                          "pid.kp=0.0003", "pid.ki=0.003", "sim.scenario=hold",
-                                          "sim.hold_time=3", "sim.csv_decimation=1", NULL},
-                         csv, NULL, &s),
-                     0);
+    assert_int_equal(
+        run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=200",
+                             "pid.kp=0.0003", "pid.ki=0.003", "sim.scenario=hold",
+                             "sim.hold_time=3", "sim.csv_decimation=1", "comp.probe=off", NULL},
+            csv, NULL, &s),
+        0);
     double t_lo, t_hi, p_lo, p_hi, u_lo, u_hi;
     assert_true(col_range(csv, "t_true_lbf", &t_lo, &t_hi) > 2900);
     assert_true(col_range(csv, "p_c_psi", &p_lo, &p_hi) > 2900);

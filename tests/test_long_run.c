@@ -102,7 +102,10 @@ static void test_pid_nan_track(void **st)
 static void test_cascade_recovers_from_nan_load_cell(void **st)
 {
     (void)st;
-    const struct ctl_coef *c = &cfg.ctl;
+    /* At rest: without the breakaway probe, which walks the reference at rest by design. */
+    struct ctl_coef quiet = cfg.ctl;
+    quiet.probe = false;
+    const struct ctl_coef *c = &quiet;
     struct ctl_state s;
     ctl_init(&s);
     struct ctl_in in = {.t_meas_n = c->t_ref_n,
