@@ -728,21 +728,6 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             s->adapt_hold_s = c->adapt_hold_s;
         else if (s->adapt_hold_s > 0.0)
             s->adapt_hold_s -= dt;
-        /* Breakaway: from the instant motion is asked until the carriage is well under way, a
-         * strip this stiff turns any error of the compensation into tension within a few
-         * milliseconds, N lbf of force for each lbf of tension; the tension trim is far too slow
-         * for that. The tension error outside a noise band is then taken for a force error of N
-         * times it, at breakaway_rate: a pre-load above what the carriage needs backs off as
-         * soon as the carriage moves early (the tension rises going up), and one below it
-         * grows while the carriage stays stuck. */
-        bool starting = fabs(s->v_ref) > c->rest_v_mps && fabs(v_hat) < c->adapt_v_min_mps;
-        if (full && c->adapt && c->breakaway_rate > 0.0 && tension_on && starting &&
-            s->adapt_hold_s <= 0.0 && isfinite(in->t_meas_n)) {
-            double e = in->t_meas_n - c->t_ref_n, band = c->breakaway_band_n;
-            double ex = e > band ? e - band : (e < -band ? e + band : 0.0);
-            if (ex != 0.0)
-                adapt_move(c, s, s->v_ref > 0.0, -n * ex, c->breakaway_rate * dt);
-        }
         if (full && c->adapt && tension_on && s->adapt_hold_s <= 0.0 &&
             fabs(v_hat) > c->adapt_v_min_mps && fabs(s->a_hat) < c->adapt_a_max_mps2) {
             double applied =

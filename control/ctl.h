@@ -124,9 +124,6 @@ struct ctl_coef {
     double adapt_friction_sd;    /* how far each friction estimate, a fraction of it */
     double adapt_memory_s;       /* what was learned fades back to the prior over this */
     double adapt_hold_s;         /* no adaptation this long after a loop or the valve limited */
-    double breakaway_rate;       /* 1/s: as motion starts, a tension error outside the band is
-                                    taken for a force error of N times it at this rate */
-    double breakaway_band_n;     /* that band (the load cell's noise, the start's own wobble) */
     bool probe;                  /* full: probe the breakaway forces at rest (see ctl.c) */
     double probe_rate_pas;       /* the probe walks the pressure at this rate */
     double probe_band_n;         /* a filtered tension change this large: the carriage moved */

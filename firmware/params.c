@@ -238,12 +238,6 @@ const struct param_def param_table[] = {
          "full strategy: how far each friction estimate may be off, a fraction of it"),
     REAL("comp.adapt_memory", ctl.adapt_memory_s, 600, 0, 1e6, Q_TIME, "s", LIVE,
          "full strategy: what was learned of a direction fades back to the prior over this"),
-    REAL("comp.breakaway_rate", ctl.breakaway_rate, 0, 0, 500, Q_FREQ, "Hz", LIVE,
-         "full strategy: from the moment motion is asked until comp.adapt_v_min, a tension error "
-         "outside comp.breakaway_band moves N times it into the estimates at this rate (a "
-         "pre-load too high backs off as the carriage moves early; 0: off)"),
-    REAL("comp.breakaway_band", ctl.breakaway_band_n, 10, 0, 1000, Q_FORCE, "lbf", LIVE,
-         "full strategy: the tension error the breakaway rule leaves alone"),
     BOOL("comp.probe", ctl.probe, 1, LIVE,
          "full strategy: at rest, walk the pressure up, then down, until the carriage just starts "
          "(the tension moves): the forces that start it each way, learned before the first "
