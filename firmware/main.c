@@ -570,56 +570,11 @@ static int cmd_tune(int argc, char **argv)
     int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
-    /* The sim backend: the line at rest for the pressure loop, then the exit slowed so the
-     * carriage rises steadily for the tension loop. */
-    struct profile pr;
-    char err[512];
-    if (profile_slow_exit(cfg.rc.v_process_mps, cfg.sim.step_slowdown_mps, 4.0, 2.0, 120.0, &pr,
-                          err, sizeof err) != 0) {
-        fprintf(stderr, "accumctl: %s\n", err);
-        return 2;
-    }
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    if (!hs) {
-        fprintf(stderr, "accumctl: %s\n", err);
-        return 2;
-    }
-    struct hal h;
-    hal_sim_bind(hs, &h);
-    struct tune_opts o;
-    tune_opts_default(&o);
     struct tune_result r;
-    rc = 0;
-    if (tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err) != 0) {
+    char err[512];
+    rc = tune_sim(&cfg, tension, &r, err, sizeof err);
+    if (rc != 0)
         fprintf(stderr, "accumctl: %s\n", err);
-        rc = 1;
-    } else if (tension) {
-        /* Hold the pressure with the new gains until the carriage rises steadily. */
-        struct pid_coef pc = {
-            .kp = r.kp, .ki = r.ki, .out_min = -1.0, .out_max = 1.0, .t_track_s = 0.05};
-        struct pid_state ps;
-        pid_reset(&ps);
-        uint64_t next = h.clock.ops->now_ns(h.clock.be);
-        uint64_t period = (uint64_t)llround(cfg.hal.tick_s * 1e9);
-        uint64_t until = (uint64_t)llround(12.0 * 1e9);
-        struct hal_sample p, sp;
-        h.valve.ops->read_actual(h.valve.be, &sp);
-        double u = sp.value;
-        while (next < until) {
-            next += period;
-            h.clock.ops->wait_until(h.clock.be, next);
-            h.pressure.ops->read(h.pressure.be, &p);
-            u = pid_step(&pc, &ps, cfg.hal.tick_s, r.p0_pa, p.value, 0.0, true, u);
-            h.valve.ops->write(h.valve.be, u);
-        }
-        if (tune_tension(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: %s\n", err);
-            rc = 1;
-        }
-    }
     if (r.ku > 0.0)
         tune_print(&r, stdout);
     if (rc == 0 && write) {
@@ -630,7 +585,6 @@ static int cmd_tune(int argc, char **argv)
             printf("gains written to %s (use: --config %s)\n", write, write);
         }
     }
-    hal_sim_destroy(hs);
     return rc;
 }
 

@@ -64,6 +64,13 @@ int tune_pressure(struct hal *h, double period_s, const struct accum_config *cfg
 int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
                  const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen);
 
+/* accumctl tune on the simulated plant of cfg: the pressure relay with the carriage at rest at
+ * sim.x_start, then (tension) the pressure held while the exit slows by sim.step_slowdown and the
+ * tension relay while the carriage rises. Returns 0; 1 if a relay failed or refused (r->ku > 0
+ * if the pressure loop's result is there); 2 if the sim could not be set up; err says why. */
+int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r, char *err,
+             size_t errlen);
+
 void tune_print(const struct tune_result *r, FILE *out);
 int tune_write_config(const struct tune_result *r, const char *path, char *err, size_t errlen);
 
