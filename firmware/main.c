@@ -542,10 +542,11 @@ static int cmd_tune(int argc, char **argv)
                 "\n"
                 "Relay auto-tune (Astrom-Hagglund) against the bound backend (here the\n"
                 "simulated plant): the pressure loop with the carriage at rest, then the tension\n"
-                "loop while the carriage rises steadily. Prints the ultimate gain and period\n"
-                "measured, the gains suggested and the step overshoot they promise; --write\n"
-                "FILE writes them for --config. Refuses at an end stop or with the pressure\n"
-                "outside p_ref_min .. p_ref_max.\n");
+                "loop, through the cascade's own pressure loop, while the carriage rises steadily\n"
+                "through the roll change's stroke (the smallest ultimate gain on the way counts).\n"
+                "Prints the ultimate gain and period measured, the gains suggested and the step\n"
+                "overshoot they promise; --write FILE writes them for --config. Refuses at an\n"
+                "end stop or with the pressure outside p_ref_min .. p_ref_max.\n");
             return 0;
         }
         if (i >= 2 && (!strcmp(a, "--write") || !strcmp(a, "--loop"))) {

@@ -5,6 +5,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ctl.h"
 #include "fsutil.h"
 #include "hal_sim.h"
 #include "pid.h"
@@ -25,6 +26,7 @@ void tune_opts_default(struct tune_opts *o)
     o->hyst_t_n = 4.0 * LBF;
     o->phase_margin_deg = 60.0;
     o->t_max_s = 20.0;
+    o->x_top_m = 0.0;
 }
 
 double tune_model_overshoot(double k, double tau_s, double kp, double ki)
@@ -53,8 +55,8 @@ double tune_model_overshoot(double k, double tau_s, double kp, double ki)
 
 /* One loop period on the HAL clock, and what the sensors say then. */
 struct snap {
-    double p, x, t, v_p, v_e, spool;
-    bool p_ok, x_ok, t_ok;
+    double p, x, t, v_p, v_e, v_p_ref, v_e_ref, spool;
+    bool p_ok, x_ok, t_ok, v_ok, v_ref_ok, spool_ok;
 };
 
 static int tick(struct hal *h, uint64_t *next, uint64_t period_ns, struct snap *s)
@@ -77,7 +79,12 @@ static int tick(struct hal *h, uint64_t *next, uint64_t period_ns, struct snap *
     s->t_ok = t.status == HAL_OK;
     s->v_p = ls.v_p.value;
     s->v_e = ls.v_e.value;
-    s->spool = sp.status == HAL_OK ? sp.value : 0.0;
+    s->v_ok = ls.v_p.status == HAL_OK && ls.v_e.status == HAL_OK;
+    s->v_p_ref = ls.v_p_ref.value;
+    s->v_e_ref = ls.v_e_ref.value;
+    s->v_ref_ok = ls.v_p_ref.status == HAL_OK && ls.v_e_ref.status == HAL_OK;
+    s->spool_ok = sp.status == HAL_OK;
+    s->spool = s->spool_ok ? sp.value : 0.0;
     return 0;
 }
 
@@ -226,6 +233,41 @@ clock:
     return -1;
 }
 
+int tune_cascade_strategy(const struct accum_config *cfg)
+{
+    return cfg->ctl.strategy == CTL_STRATEGY_PID ? CTL_STRATEGY_PID : CTL_STRATEGY_FULL;
+}
+
+/* One tick of the cascade's own pressure loop regulating set_pa: the controller with its
+ * pressure reference overridden, so everything between the tension trim and the valve is in the
+ * loop the relay measures (in the full strategy the reference model, the scheduling, the
+ * linearisation and the flow feedforward; in pid the bare PI). */
+static double cascade_pressure_step(const struct ctl_coef *cc, struct ctl_state *st,
+                                    const struct snap *s, double set_pa)
+{
+    struct ctl_in in = {
+        .t_meas_n = s->t,
+        .t_ok = s->t_ok,
+        .p_meas_pa = s->p,
+        .p_ok = s->p_ok,
+        .x_c_m = s->x,
+        .x_ok = s->x_ok,
+        .v_p_mps = s->v_p,
+        .v_e_mps = s->v_e,
+        .v_p_ref_mps = s->v_p_ref,
+        .v_e_ref_mps = s->v_e_ref,
+        .v_ref_ok = s->v_ref_ok,
+        .enable = true,
+        .motion_ok = s->v_ok,
+        .p_ref_override = true,
+        .p_ref_override_pa = set_pa,
+        .spool_track = s->spool_ok ? s->spool : NAN,
+    };
+    struct ctl_out out;
+    ctl_step(cc, st, &in, &out);
+    return out.spool_cmd;
+}
+
 int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
                  const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen)
 {
@@ -246,27 +288,43 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
         snprintf(err, errlen, "tune: refused: the load cell must be readable");
         return -1;
     }
-    /* The pressure loop closed on the gains just found. */
-    struct pid_coef pc = {
-        .kp = r->kp, .ki = r->ki, .out_min = -1.0, .out_max = 1.0, .t_track_s = 0.05};
-    struct pid_state ps;
-    pid_reset(&ps);
-    double p_base = s.p, t0 = 0.0;
+    /* The pressure loop the tension trim will drive: the cascade's, on the pressure gains just
+     * found (as written for pid.*). Closed instead on a bare PI, the relay measured a loop
+     * faster than the full strategy's, whose reference model alone costs 90 degrees at its own
+     * frequency: on the default preset the gains it gave made the roll change ring (476 lbf peak,
+     * 170 lbf RMS). */
+    struct ctl_coef cc = cfg->ctl;
+    cc.strategy = tune_cascade_strategy(cfg);
+    cc.pressure.kp = r->kp_ref;
+    cc.pressure.ki = r->ki_ref;
+    cc.pressure.kd = 0.0;
+    r->strategy_t = cc.strategy;
+    struct ctl_state st;
+    ctl_init(&st);
+    double p_base = s.p, t0 = 0.0, x_t_start = s.x;
     int n0 = (int)(0.5 / period_s);
     for (int i = 0; i < n0; i++) {
-        double u = pid_step(&pc, &ps, period_s, p_base, s.p, 0.0, true, s.spool);
-        h->valve.ops->write(h->valve.be, u);
+        h->valve.ops->write(h->valve.be, cascade_pressure_step(&cc, &st, &s, p_base));
         if (tick(h, &next, period_ns, &s) != 0)
             goto clock;
         t0 += s.t / n0;
     }
-    struct cycle c = {.ymin = INFINITY, .ymax = -INFINITY};
+    /* The relay runs while the carriage rises through the stroke asked for (o->x_top_m): the
+     * strip makes the carriage a lightly damped spring-mass whose frequency falls as the spans
+     * lengthen, and near the top it comes down to the loop's own crossing. Every window of
+     * MEASURE_CYCLES cycles gives an ultimate gain; the smallest counts (the least stable place
+     * on the stroke). Measured near the bottom alone, the gains rang at the top of the roll
+     * change. */
+    enum { W = MEASURE_CYCLES };
+    double amp_w[W], per_w[W];
+    int n_cyc = 0, n_switch = 0;
+    double t_last_up = 0.0, ymin = INFINITY, ymax = -INFINITY;
+    double best_amp = -1.0, best_per = 0.0;
     double sp = p_base + o->relay_pa;
     long n_max = (long)(o->t_max_s / period_s);
     bool done = false;
     for (long i = 0; i < n_max && !done; i++) {
-        double u = pid_step(&pc, &ps, period_s, sp, s.p, 0.0, true, s.spool);
-        h->valve.ops->write(h->valve.be, u);
+        h->valve.ops->write(h->valve.be, cascade_pressure_step(&cc, &st, &s, sp));
         if (tick(h, &next, period_ns, &s) != 0)
             goto clock;
         if (fabs(s.t - t0) > 300.0 * LBF || fabs(s.p - p_base) > o->max_dev_pa) {
@@ -276,21 +334,54 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
                      s.t / LBF, s.p / PSI);
             return -1;
         }
-        cycle_sample(&c, s.t);
+        if (s.t < ymin)
+            ymin = s.t;
+        if (s.t > ymax)
+            ymax = s.t;
         double e = t0 - s.t;
         if (e > o->hyst_t_n && sp < p_base) {
             sp = p_base + o->relay_pa;
-            done = cycle_switch_up(&c, (double)i * period_s);
+            double t_now = (double)i * period_s;
+            if (n_switch > DISCARD_CYCLES) {
+                amp_w[n_cyc % W] = 0.5 * (ymax - ymin);
+                per_w[n_cyc % W] = t_now - t_last_up;
+                n_cyc++;
+                if (n_cyc >= W) {
+                    double amp = 0.0, per = 0.0;
+                    for (int k = 0; k < W; k++) {
+                        amp += amp_w[k] / W;
+                        per += per_w[k] / W;
+                    }
+                    if (amp > best_amp) {
+                        best_amp = amp;
+                        best_per = per;
+                        r->x_t_m = s.x;
+                    }
+                    done = !(o->x_top_m > 0.0) || s.x >= o->x_top_m;
+                }
+            }
+            n_switch++;
+            t_last_up = t_now;
+            ymin = INFINITY;
+            ymax = -INFINITY;
         } else if (e < -o->hyst_t_n && sp > p_base) {
             sp = p_base - o->relay_pa;
         }
     }
     if (!done) {
-        snprintf(err, errlen, "tune: no steady tension relay cycle within %.0f s", o->t_max_s);
+        if (o->x_top_m > 0.0)
+            snprintf(err, errlen,
+                     "tune: no steady tension relay cycle up to x_c = %.1f in within %.0f s (%d "
+                     "cycles; the carriage reached %.1f in)",
+                     o->x_top_m / INCH, o->t_max_s, n_cyc, s.x / INCH);
+        else
+            snprintf(err, errlen, "tune: no steady tension relay cycle within %.0f s", o->t_max_s);
         return -1;
     }
-    r->tu_t_s = cycle_period(&c);
-    r->amp_t_n = c.amp_sum / c.n_amp;
+    r->tu_t_s = best_per;
+    r->amp_t_n = best_amp;
+    r->x_t_start_m = x_t_start;
+    r->x_t_end_m = s.x;
     if (r->amp_t_n <= o->hyst_t_n) {
         snprintf(err, errlen, "tune: the tension cycle is inside the hysteresis");
         return -1;
@@ -321,7 +412,12 @@ void tune_print(const struct tune_result *r, FILE *out)
             r->kp_ref * PSI, r->ki_ref * PSI);
     fprintf(out, "  promised step overshoot     %.1f %%\n", r->overshoot_pct);
     if (r->tension_done) {
-        fprintf(out, "tension loop (relay on the pressure set-point, carriage moving):\n");
+        fprintf(out,
+                "tension loop (relay on the pressure set-point through the %s strategy's "
+                "pressure loop, carriage moving):\n",
+                ctl_strategy_name(r->strategy_t));
+        fprintf(out, "  relay over x_c = %.1f .. %.1f in; smallest Ku at x_c = %.1f in\n",
+                r->x_t_start_m / INCH, r->x_t_end_m / INCH, r->x_t_m / INCH);
         fprintf(out, "  ultimate gain Ku  %.4g psi/lbf, period Tu %.1f ms, cycle +- %.1f lbf\n",
                 r->ku_t * LBF / PSI, r->tu_t_s * 1e3, r->amp_t_n / LBF);
         fprintf(out, "  suggested PI (Tyreus-Luyben): kp %.4g psi/lbf, ki %.4g psi/(lbf*s)\n",
@@ -356,9 +452,24 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
 {
     memset(r, 0, sizeof *r);
     /* The line at rest for the pressure loop, then the exit slowed so the carriage rises
-     * steadily for the tension loop. */
+     * steadily for the tension loop, up through the stroke the roll change uses (the top of its
+     * rise, short of the top stop). */
     struct profile pr;
-    if (profile_slow_exit(cfg->rc.v_process_mps, cfg->sim.step_slowdown_mps, 4.0, 2.0, 120.0, &pr,
+    struct tune_opts o;
+    tune_opts_default(&o);
+    if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, &pr, err, (unsigned)errlen) != 0)
+        return 2;
+    o.x_top_m = cfg->sim.x_start_m + profile_max_rise(&pr, cfg->plant.n_spans);
+    if (o.x_top_m > cfg->plant.travel_m - INCH)
+        o.x_top_m = cfg->plant.travel_m - INCH;
+    const double t_hold_s = 12.0;            /* the pressure held until the rise is steady */
+    const double t_relay_s = t_hold_s + 0.5; /* then tune_tension's own 0.5 s */
+    const double t_rise_from_s = 5.0;        /* the exit slows over 4..6 s */
+    double v_rise = cfg->sim.step_slowdown_mps / cfg->plant.n_spans;
+    double t_end_s = t_rise_from_s + (o.x_top_m - cfg->sim.x_start_m) / v_rise + 30.0;
+    if (t_end_s < 120.0)
+        t_end_s = 120.0;
+    if (profile_slow_exit(cfg->rc.v_process_mps, cfg->sim.step_slowdown_mps, 4.0, 2.0, t_end_s, &pr,
                           err, (unsigned)errlen) != 0)
         return 2;
     double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
@@ -369,8 +480,6 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
         return 2;
     struct hal h;
     hal_sim_bind(hs, &h);
-    struct tune_opts o;
-    tune_opts_default(&o);
     int rc = 0;
     if (tune_pressure(&h, cfg->hal.tick_s, cfg, &o, r, err, errlen) != 0) {
         rc = 1;
@@ -382,7 +491,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
         pid_reset(&ps);
         uint64_t next = h.clock.ops->now_ns(h.clock.be);
         uint64_t period = (uint64_t)llround(cfg->hal.tick_s * 1e9);
-        uint64_t until = (uint64_t)llround(12.0 * 1e9);
+        uint64_t until = (uint64_t)llround(t_hold_s * 1e9);
         struct hal_sample p, sp;
         h.valve.ops->read_actual(h.valve.be, &sp);
         double u = sp.value;
@@ -393,6 +502,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
             u = pid_step(&pc, &ps, cfg->hal.tick_s, r->p0_pa, p.value, 0.0, true, u);
             h.valve.ops->write(h.valve.be, u);
         }
+        o.t_max_s = t_end_s - t_relay_s;
         if (tune_tension(&h, cfg->hal.tick_s, cfg, &o, r, err, errlen) != 0)
             rc = 1;
     }

@@ -9,9 +9,12 @@
  * crossover where the phase margin is the one asked for, the integral a decade below; the
  * overshoot it promises is the step response of that model in closed loop.
  * Tension loop, carriage moving steadily (at rest the strip does not see the pressure): the
- * pressure set-point switches +- d around its value, with the pressure loop closed on the gains
- * just found, and the load cell's cycle gives Ku and Tu; the gains follow Tyreus-Luyben (a
- * conservative PI for a slow outer loop). */
+ * pressure set-point switches +- d around its value, with the pressure loop closed as the
+ * cascade closes it (the controller itself, its pressure reference overridden, on the gains
+ * just found), and the load cell's cycle gives Ku and Tu; the gains follow Tyreus-Luyben (a
+ * conservative PI for a slow outer loop). The relay runs on while the carriage rises to
+ * x_top_m and the smallest Ku on the way counts: the carriage-on-strip mode falls in frequency
+ * as the spans lengthen, so the loop is least stable high up the stroke. */
 #ifndef TUNE_H
 #define TUNE_H
 
@@ -30,6 +33,8 @@ struct tune_opts {
     double hyst_t_n;    /* tension relay hysteresis */
     double phase_margin_deg;
     double t_max_s; /* longest relay experiment */
+    double x_top_m; /* tension relay: runs until the carriage has risen to this (0: the first
+                       MEASURE_CYCLES cycles only) */
 };
 
 void tune_opts_default(struct tune_opts *o);
@@ -48,7 +53,14 @@ struct tune_result {
     bool tension_done;
     double ku_t, tu_t_s, amp_t_n; /* Pa of pressure per N of tension */
     double kp_t, ki_t;
+    int strategy_t; /* the cascade whose pressure loop the tension relay ran through */
+    double x_t_start_m, x_t_end_m; /* the stroke the tension relay ran over */
+    double x_t_m;                  /* where its smallest ultimate gain was measured */
 };
+
+/* The cascade strategy the tension gains are tuned for: pid if configured, else full (the
+ * paper strategy has no tension loop). */
+int tune_cascade_strategy(const struct accum_config *cfg);
 
 /* Closed-loop step overshoot (%) of K e^{-tau s}/s under PI (kp, ki). */
 double tune_model_overshoot(double k, double tau_s, double kp, double ki);
@@ -66,8 +78,9 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
 
 /* accumctl tune on the simulated plant of cfg: the pressure relay with the carriage at rest at
  * sim.x_start, then (tension) the pressure held while the exit slows by sim.step_slowdown and the
- * tension relay while the carriage rises. Returns 0; 1 if a relay failed or refused (r->ku > 0
- * if the pressure loop's result is there); 2 if the sim could not be set up; err says why. */
+ * tension relay while the carriage rises to the top of the roll change's rise. Returns 0; 1 if
+ * a relay failed or refused (r->ku > 0 if the pressure loop's result is there); 2 if the sim
+ * could not be set up; err says why. */
 int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r, char *err,
              size_t errlen);
 

@@ -18,6 +18,15 @@
 
 #define PSI 6894.757293168
 
+/* a within rel of b, naming both on failure. */
+#define assert_near_rel(a, b, rel)                                                                 \
+    do {                                                                                           \
+        double a_ = (a), b_ = (b);                                                                 \
+        if (!(fabs(a_ - b_) <= (rel)*fabs(b_)))                                                    \
+            fail_msg("%s = %.9g, expected %s = %.9g (within %g relative)", #a, a_, #b, b_,         \
+                     (double)(rel));                                                               \
+    } while (0)
+
 static struct accum_config cfg;
 static struct profile pr;
 
@@ -159,6 +168,53 @@ static void test_tuned_gains_run_the_roll_change(void **st)
     assert_true(s.rms_dev_lbf < 3.0);
 }
 
+/* Both loops tuned on the sim as accumctl tune does it, the gains written into the preset, and its
+ * roll change (three in a row) with the full strategy, and with the paper's practice. */
+static void tune_and_run(const char *preset, struct tune_result *r, struct sim_summary *full,
+                         struct sim_summary *paper)
+{
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(config_apply_preset(&c, preset, err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    if (tune_sim(&c, true, r, err, sizeof err) != 0)
+        fail_msg("%s: %s", preset, err);
+    assert_true(r->tension_done);
+    printf("# %s: tension relay over %.1f .. %.1f in, smallest Ku %.4g psi/lbf at %.1f in; kp "
+           "%.4g psi/lbf, ki %.4g psi/(lbf*s)\n",
+           preset, r->x_t_start_m / 0.0254, r->x_t_end_m / 0.0254, r->ku_t * 4.4482216152605 / PSI,
+           r->x_t_m / 0.0254, r->kp_t * 4.4482216152605 / PSI, r->ki_t * 4.4482216152605 / PSI);
+    c.ctl.pressure.kp = r->kp_ref;
+    c.ctl.pressure.ki = r->ki_ref;
+    c.ctl.tension.kp = r->kp_t;
+    c.ctl.tension.ki = r->ki_t;
+    c.rc.count = 3;
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct sim_outputs out = {0};
+    assert_int_equal(sim_run(&c, &out, full, err, sizeof err), 0);
+    c.ctl.strategy = CTL_STRATEGY_PAPER;
+    assert_int_equal(sim_run(&c, &out, paper, err, sizeof err), 0);
+    printf("# %s: full peak %.1f lbf (%.2f %%), steady RMS %.2f lbf; paper peak %.1f lbf\n", preset,
+           full->peak_dev_lbf, full->peak_dev_pct, full->steady_rms_lbf, paper->peak_dev_lbf);
+}
+
+/* The tension gains hold the roll change: the relay runs through the cascade's own pressure
+ * loop and over the stroke the roll change uses. (Measured through a bare PI near the bottom of
+ * the stroke, they made the default preset's roll change ring at the carriage-on-strip mode:
+ * 476 lbf peak, 170 lbf RMS in steady motion.) */
+static void test_tuned_tension_gains_hold_the_roll_change(void **st)
+{
+    (void)st;
+    struct tune_result r;
+    struct sim_summary full, paper;
+    tune_and_run("alcoa", &r, &full, &paper);
+    assert_true(r.x_t_m > r.x_t_start_m); /* the least stable place is up the stroke */
+    assert_true(full.peak_dev_pct < 2.0);
+    assert_true(full.steady_rms_lbf < 2.0);
+    assert_true(full.peak_dev_lbf * 15.0 < paper.peak_dev_lbf);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -166,6 +222,7 @@ int main(void)
         cmocka_unit_test(test_pressure_step_has_promised_overshoot),
         cmocka_unit_test(test_refuses_where_unsafe),
         cmocka_unit_test(test_tuned_gains_run_the_roll_change),
+        cmocka_unit_test(test_tuned_tension_gains_hold_the_roll_change),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
