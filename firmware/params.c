@@ -1040,8 +1040,13 @@ int config_apply_preset(struct accum_config *c, const char *name, char *err, siz
                 return -1;
         return 0;
     }
-    snprintf(err, errlen, "--preset %s: unknown preset (alcoa, alcoa-hard-breakaway, alcoa-spans)",
-             name);
+    /* The names from the table, so a preset added there is listed here too. */
+    char list[256] = "";
+    for (size_t i = 0; i < sizeof presets / sizeof presets[0]; i++) {
+        strncat(list, i ? ", " : "", sizeof list - strlen(list) - 1);
+        strncat(list, presets[i].name, sizeof list - strlen(list) - 1);
+    }
+    snprintf(err, errlen, "--preset %s: unknown preset (%s)", name, list);
     return -1;
 }
 
