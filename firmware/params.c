@@ -1023,11 +1023,100 @@ static const char *const preset_alcoa[] = {NULL};
 static const char *const preset_hard[] = {"friction.static_ratio_up=1.2",
                                           "friction.static_ratio_down=1.2", NULL};
 static const char *const preset_spans[] = {"plant.model=spans", NULL};
+/* coil-line-16: a second, smaller exit accumulator: an aluminium coil line with a thinner,
+ * narrower strip. The same hydraulic practice as ALCOA's (1200 psi supply, 200 psi return, the
+ * paper's 35 Hz valve and oil); every size is its own. Arithmetic (1 ft/min = 0.2 in/s):
+ * - Strip 0.020 x 40 in (ALCOA's assumed 0.025 x 50), E = 10e6 psi: A E = 8.0e6 lbf.
+ * - N = 16 spans, 17 rolls, 8 on the carriage. Rolls 14 in (R = 7 in): ALCOA's 18 in x 0.8 for the
+ *   thinner strip. Carriage: ALCOA's 16,134 lbf / 17 carriage rolls = 949 lbf a roll, x 0.8 (roll
+ *   face, 40/50 in) x 14/18 (diameter, same wall) = 590 lbf x 8 = 4,720, so 4,700 lbf. Idler
+ *   J = 5 kg m2 x 0.8 x (7/9)^3 = 1.9 kg m2 (face x R^3); bearing B as ALCOA's. Shortest span
+ *   24 x 14/18 = 18 in.
+ * - Cylinders 6 in bore, 2 in rod: rod side pi/4 (36 - 4) = 25.13 in2 (ALCOA's 71.5 is 10 in x
+ *   3 in). p_ref = 720 psi = 60 % of the supply; the set-point is the reflected tension, as the
+ *   paper derives ALCOA's: t_ref = (720 x 25.13 - 4700) / 16 = 837.2 lbf (1047 psi in the strip,
+ *   ALCOA 933 psi). 60 %, the low end of 60-70 %, because of the seal friction (next): a 2.5 in
+ *   rod (23.37 in2) sits at 774 psi (65 %) but rises at 774 + 321 = 1095 psi (91 %), 105 psi
+ *   left across the valve; with 6 x 2 in the rise is 720 + 281 = 1001 psi (83 %; ALCOA 939,
+ *   78 %), 199 psi across the valve.
+ * - Friction, plant truth: seal friction per inch of seal circumference, ALCOA's scaled by
+ *   (bore + rod) = (6 + 2) / (10 + 3) = 0.615 (both seals see the rod-side pressure; 720 against
+ *   780 psi is ignored, -8 %): up 10,900 -> 6,708 lbf and 150 -> 92.3 lbf s/in, down 800 -> 492
+ *   lbf and 100 -> 61.5 lbf s/in; breakaway 1.02 x Coulomb (same seals); LuGre sigma0 = 6,708 lbf
+ *   / 0.02 in, sigma1 2500 x 0.615. A small cylinder has more seal friction per psi
+ *   (circumference / area ~ 1 / (bore - rod)): 281 psi up at rated speed, ALCOA's 159.
+ * - Line 300 ft/min = 60 in/s: exit stopped, the carriage rises at 60 / 16 = 3.75 in/s (ram
+ *   1.875 in/s) and each cylinder takes 25.13 x 1.875 = 47.1 in3/s. Valve: q_dp = 1200 - 720 = 480
+ *   psi (ALCOA's 420 is 1200 - 780). At the rise's 199 psi across it, 2 x 47.1 in3/s needs
+ *   q_full = 94.2 x sqrt(480 / 199) = 146, so 150 in3/s (3.2 x the rated flow at 480 psi).
+ * - Pipe 1.0 in bore: both cylinders' 94.2 in3/s at 120 in/s (ALCOA 134 in/s in 1.5 in), Re 1136,
+ *   laminar. Lengths ALCOA's x 0.8 (the narrower line): 185 in valve-tee, 220 in tee-cylinder, the
+ *   same fittings; 12.2 psi drop at rated flow (accumctl paper). V_in by ALCOA's rule, half the
+ *   valve-to-cylinder pipe plus dead volume: pi/4 x 405 / 2 = 159 + ALCOA's 1.4 in of area (100 /
+ *   71.5) x 25.13 = 35, so 195 in3. Leakage 2.5 % of rated flow at p_ref - p_r, ALCOA's rule:
+ *   0.025 x 47.1 / 520 = 0.0023 in3/(s psi). beta as ALCOA's (same oil and hose).
+ * - Roll change: AB and CD 5 s, BC 25 s: rise (2.5 + 25 + 2.5) s x 3.75 in/s = 112.5 in, from
+ *   36 in to 148.5 in of a 200 in travel (2 x 100 in ram stroke): 51.5 in to the top stop.
+ *   Storage 16 x 200 in = 267 ft, 53 s at 300 ft/min. Overspeed 80 ft/min (27 % of v_p, ALCOA's
+ *   150 / 561): down at 1.0 in/s.
+ * - Carriage-on-strip mode sqrt((16 x 8e6 / L) / (4700 / 386.09)), L = 18 in + x_c: 70 Hz at the
+ *   start, 40 Hz at the top (ALCOA's roll change 66 .. 38 Hz). With the same valve that keeps
+ *   comp.ref_model_hz (25 Hz) and comp.valve_lag at their defaults.
+ * - boost = 281 psi: the boost that zeroes the load-cell change during the rise, found the way
+ *   ALCOA's 165 psi was (Table I): accumctl identify --boost-sweep on paper-strategy roll changes
+ *   at 0..350 psi gives 281.0 psi, as (6,708 + 92.3 x 3.75) / 25.13 = 280.7. boost_threshold is
+ *   the practice's 25 ft/min.
+ * - tension.trim_max 450 psi: ALCOA's 250 psi is 1.57 x its 159 psi of upward loss; 1.6 x 281.
+ *   sup.safe_pressure 545 psi: the strip at 67.5 % of t_ref, as ALCOA's 600 psi leaves it: (4700 +
+ *   16 x 0.675 x 837.2) / 25.13 = 547. p_ref_min/max as ALCOA's (return + 100, supply - 50).
+ * - model.* = the plant above (the nominal case is nominal).
+ * - pid.* and tension.*: exactly what `accumctl tune --preset coil-line-16 --loop both` suggests
+ *   (its --write output; tune reads none of pid.*, tension.*, comp.*, boost):
+ *     pressure relay at 720 psi: Ku 0.0054906 1/psi, Tu 36.5 ms, promised overshoot 9.8 %;
+ *     tension relay over x_c = 44.7 .. 148.5 in: Ku 0.1839 psi/lbf at 148.3 in, Tu 26.0 ms.
+ * - comp.*: what `accumctl identify` fits from a logged roll change under the pid strategy (the
+ *   cascade needs no friction estimate; every tick logged): the commissioning engineer's entry,
+ *   the down breakaway as identified (1.149 from its one start, against the plant's 1.02). */
+static const char *const preset_coil16[] = {
+    /* strip and carriage */
+    "plant.n_spans=16", "plant.strip_thickness=0.020in", "plant.strip_width=40in",
+    "plant.strip_modulus=10e6psi", "plant.carriage_weight=4700lbf", "plant.roll_radius=7in",
+    "plant.roll_inertia=1.9kg*m2", "plant.bearing=0.1", "plant.span_min=18in", "plant.travel=200in",
+    /* cylinders, oil, pipe, valve */
+    "plant.a_cyl=25.1327in2", "plant.v_in=195in3", "plant.beta=150000psi", "plant.leakage=0.0023",
+    "plant.p_supply=1200psi", "plant.p_return=200psi", "pipe.diameter=1.0in",
+    "pipe.common_length=185in", "pipe.common_k=3.36", "pipe.branch_length=220in",
+    "pipe.branch_k=4.56", "pipe.rated_flow=94.2in3/s", "pump.q_knee=94.2in3/s",
+    "valve.q_full=150in3/s", "valve.q_dp=480psi", "valve.fn=35Hz", "valve.zeta=0.7",
+    /* friction (the plant's truth) */
+    "friction.coulomb_up=6708lbf", "friction.viscous_up=92.3", "friction.static_ratio_up=1.02",
+    "friction.coulomb_down=492lbf", "friction.viscous_down=61.5", "friction.static_ratio_down=1.02",
+    "friction.lugre_sigma0=335400", "friction.lugre_sigma1=1540",
+    /* roll change */
+    "profile.v_process=300ft/min", "profile.ab=5s", "profile.bc=25s", "profile.cd=5s",
+    "profile.de=3s", "profile.fg=3s", "profile.overspeed=80ft/min", "sim.x_start=36in",
+    /* the controller's model: the plant's nominal values */
+    "model.n_spans=16", "model.carriage_weight=4700lbf", "model.a_cyl=25.1327in2",
+    "model.v_in=195in3", "model.beta=150000psi", "model.leakage=0.0023",
+    "model.valve.q_full=150in3/s", "model.valve.q_dp=480psi", "model.valve.fn=35Hz",
+    "model.valve.zeta=0.7", "model.p_supply=1200psi", "model.p_return=200psi",
+    "model.pressure.latency=0s",
+    /* set-points, the paper's practice, limits */
+    "t_ref=837.22lbf", "p_ref=720psi", "boost=281psi", "boost_threshold=25ft/min",
+    "p_ref_min=300psi", "p_ref_max=1150psi", "tension.trim_max=450psi", "sup.safe_pressure=545psi",
+    /* accumctl tune --preset coil-line-16 --loop both --write FILE, as written */
+    "pid.x_ref=36in", "pid.kp=0.00151208", "pid.ki=0.00702482", "tension.kp=0.0574593",
+    "tension.ki=1.00453",
+    /* accumctl identify on a pid-strategy roll change of this preset */
+    "comp.coulomb_up=6708.3lbf", "comp.viscous_up=92.20", "comp.static_ratio_up=1.0129",
+    "comp.coulomb_down=492.3lbf", "comp.viscous_down=61.08", "comp.static_ratio_down=1.1489", NULL};
 static const struct preset presets[] = {
     {"alcoa", "the ALCOA exit accumulator of seed 000 (the defaults)", preset_alcoa},
     {"alcoa-hard-breakaway", "ALCOA with breakaway friction 20% above Coulomb, up and down",
      preset_hard},
     {"alcoa-spans", "ALCOA with every span tension and idler speed (eq. 2-3)", preset_spans},
+    {"coil-line-16", "a 16-span coil line, 0.020 x 40 in strip, 720 psi (see params.c)",
+     preset_coil16},
 };
 
 int config_apply_preset(struct accum_config *c, const char *name, char *err, size_t errlen)

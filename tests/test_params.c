@@ -361,6 +361,46 @@ static void test_params_print(void **st)
     free(buf);
 }
 
+/* The second line's preset: it loads and finalises, its controller's model is its plant (the
+ * nominal case is nominal), its set-point is the reflected tension at its p_ref, and an unknown
+ * preset's message lists every preset of the table. */
+static void test_coil_line_preset(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(config_apply_preset(&c, "coil-line-16", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    const struct plant_params *p = &c.plant;
+    const struct ctl_model *m = &c.ctl.model;
+    assert_int_equal(p->n_spans, 16);
+    assert_int_equal(m->n_spans, p->n_spans);
+    assert_near(m->m_c_kg * m->g_mps2, p->m_c_kg * p->g_mps2, 1e-9 * p->m_c_kg);
+    assert_near(m->a_cyl_m2, p->a_cyl_m2, 1e-15);
+    assert_near(m->v_in_m3, p->v_in_m3, 1e-15);
+    assert_near(m->beta_pa, p->beta_pa, 1e-6);
+    assert_near(m->c_m, p->c_m_m3ps_pa, 1e-20);
+    assert_near(m->k_q, p->k_q, 1e-12 * p->k_q);
+    assert_near(c.ctl.dp_ref_pa, c.valve_q_dp_pa, 1e-9);
+    assert_near(m->p_s_pa, p->p_s_pa, 1e-9);
+    assert_near(m->p_r_pa, p->p_r_pa, 1e-9);
+    assert_near(m->valve_fn_hz, p->valve_fn_hz, 1e-12);
+    assert_near(m->valve_zeta, p->valve_zeta, 1e-12);
+    assert_near(m->p_latency_s, c.hal.pressure.latency_s, 1e-12);
+    /* Not ALCOA's line, and t_ref = (p_ref A - M g) / N. */
+    assert_true(p->n_spans < 34 && p->a_cyl_m2 < 0.5 * 71.5 * 0.0254 * 0.0254);
+    double t_eq = (c.ctl.p_ref_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2) / p->n_spans;
+    assert_near(c.ctl.t_ref_n, t_eq, 0.05 * 4.4482216152605);
+    /* The friction estimates are identified ones: within 1 % of the plant's. */
+    assert_near(c.ctl.fr.coulomb_up_n, p->fr.coulomb_up_n, 0.01 * p->fr.coulomb_up_n);
+    assert_near(c.ctl.fr.coulomb_down_n, p->fr.coulomb_down_n, 0.01 * p->fr.coulomb_down_n);
+    assert_int_equal(config_apply_preset(&c, "nope", err, sizeof err), -1);
+    for (int i = 0; i < config_preset_count(); i++)
+        if (!strstr(err, config_preset_name(i)))
+            fail_msg("'%s' does not list the preset %s", err, config_preset_name(i));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -375,6 +415,7 @@ int main(void)
         cmocka_unit_test(test_live_set_changes_nothing_else),
         cmocka_unit_test(test_model_apart_from_plant),
         cmocka_unit_test(test_params_print),
+        cmocka_unit_test(test_coil_line_preset),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

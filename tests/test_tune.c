@@ -215,6 +215,29 @@ static void test_tuned_tension_gains_hold_the_roll_change(void **st)
     assert_true(full.peak_dev_lbf * 15.0 < paper.peak_dev_lbf);
 }
 
+/* The second line's preset carries the gains tune gives it (re-run accumctl tune --preset
+ * coil-line-16 --loop both and put its output in the preset if this fails), and with them its
+ * roll change meets its targets: full within 3 % of t_ref, 10 x below the paper's practice. */
+static void test_coil_line_gains_are_tunes(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(config_apply_preset(&c, "coil-line-16", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct tune_result r;
+    struct sim_summary full, paper;
+    tune_and_run("coil-line-16", &r, &full, &paper);
+    assert_near_rel(c.ctl.pressure.kp, r.kp_ref, 1e-3);
+    assert_near_rel(c.ctl.pressure.ki, r.ki_ref, 1e-3);
+    assert_near_rel(c.ctl.tension.kp, r.kp_t, 1e-3);
+    assert_near_rel(c.ctl.tension.ki, r.ki_t, 1e-3);
+    assert_true(full.peak_dev_pct <= 3.0);
+    assert_true(full.peak_dev_lbf * 10.0 <= paper.peak_dev_lbf);
+    assert_int_equal(full.sticks_in_motion, 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -223,6 +246,7 @@ int main(void)
         cmocka_unit_test(test_refuses_where_unsafe),
         cmocka_unit_test(test_tuned_gains_run_the_roll_change),
         cmocka_unit_test(test_tuned_tension_gains_hold_the_roll_change),
+        cmocka_unit_test(test_coil_line_gains_are_tunes),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
