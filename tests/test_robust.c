@@ -68,10 +68,108 @@ static void test_late_pressure(void **st)
     assert_string_equal(slow.faults, "");
 }
 
+/* The model wrong, the plant changed, none of it told to the controller: 30 spans where it
+ * believes 34, a carriage 10 % heavier, friction at 0.3 and 2 times its estimate. The probe at
+ * rest measures the forces that start the carriage before the first motion, the adaptation
+ * follows from there: every roll change stays within bounds far below the paper's practice, and
+ * the estimates' sums reach the plant's. Without the probe the first roll change jolts. */
+static void test_wrong_model(void **st)
+{
+    (void)st;
+    static const struct {
+        const char *set;
+        double rc1, rc3;
+    } cases[] = {
+        {"plant.n_spans=30", 100.0, 30.0},
+        {"plant.carriage_weight=17747.4", 100.0, 30.0},
+        {"friction.scale=0.3", 120.0, 25.0},
+        {"friction.scale=2", 120.0, 50.0},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        struct sim_summary s, np;
+        run((const char *[]){cases[i].set, NULL}, &s);
+        run((const char *[]){cases[i].set, "comp.probe=off", NULL}, &np);
+        print_message("%s: RC1 %.1f, RC3 %.1f lbf (without the probe RC1 %.1f)\n", cases[i].set,
+                      s.rc_peak_lbf[0], s.rc_peak_lbf[2], np.rc_peak_lbf[0]);
+        assert_true(s.rc_peak_lbf[0] <= cases[i].rc1);
+        assert_true(s.rc_peak_lbf[2] <= cases[i].rc3);
+        assert_true(np.rc_peak_lbf[0] > 1.3 * s.rc_peak_lbf[0]);
+    }
+}
+
+/* The probe at rest, on the nominal line: its walk moves the tension a few lbf and leaves it
+ * at the set-point; the first roll change is no worse for it. */
+static void test_probe_bump(void **st)
+{
+    (void)st;
+    static struct accum_config cfg;
+    char err[512];
+    config_defaults(&cfg);
+    if (param_set_assignment(&cfg, "sim.csv_decimation=1", err, sizeof err) != 0 ||
+        config_finalize(&cfg, err, sizeof err) != 0)
+        fail_msg("%s", err);
+    const char *csv = "probe.csv";
+    struct sim_outputs o = {.csv_path = csv};
+    struct sim_summary s;
+    if (sim_run(&cfg, &o, &s, err, sizeof err) != 0)
+        fail_msg("%s", err);
+    FILE *f = fopen(csv, "r");
+    assert_non_null(f);
+    char line[1024];
+    assert_non_null(fgets(line, sizeof line, f)); /* header: t_true_lbf is column 11 */
+    double lo = 1e9, hi = -1e9, at_a = NAN, p_hi = 0.0;
+    while (fgets(line, sizeof line, f)) {
+        double v[11];
+        char *q = line;
+        for (int k = 0; k < 11; k++) {
+            v[k] = strtod(q, &q);
+            if (*q == ',')
+                q++;
+        }
+        if (v[0] >= 2.0) {
+            at_a = v[10];
+            break;
+        }
+        lo = v[10] < lo ? v[10] : lo;
+        hi = v[10] > hi ? v[10] : hi;
+        p_hi = v[6] > p_hi ? v[6] : p_hi;
+    }
+    fclose(f);
+    remove(csv);
+    double t_ref = s.t_ref_lbf;
+    print_message("probe: tension %.1f .. %.1f lbf before A (set-point %.1f), %.1f at A; "
+                  "pressure up to %.0f psi; RC1 %.1f lbf\n",
+                  lo, hi, t_ref, at_a, p_hi, s.rc_peak_lbf[0]);
+    assert_true(p_hi > 900.0); /* it walked up to the breakaway (780 + 155 psi) */
+    assert_true(hi - t_ref <= 20.0 && t_ref - lo <= 20.0);
+    assert_true(fabs(at_a - t_ref) <= 5.0);
+    assert_true(s.rc_peak_lbf[0] <= 16.0);
+}
+
+/* The supply at 1000 psi: the valve saturates on the rise. The adaptation freezes while it does,
+ * so it is no worse on than off, and the full strategy stays below the cascade alone. */
+static void test_saturation(void **st)
+{
+    (void)st;
+    struct sim_summary on, off, pid;
+    run((const char *[]){"plant.p_supply=1000", NULL}, &on);
+    run((const char *[]){"plant.p_supply=1000", "comp.adapt=off", NULL}, &off);
+    run((const char *[]){"plant.p_supply=1000", "strategy=pid", NULL}, &pid);
+    print_message("supply 1000 psi: full %.1f, without adaptation %.1f, pid %.1f lbf; valve "
+                  "saturated %.1f s\n",
+                  worst(&on, 1), worst(&off, 1), worst(&pid, 1), on.valve_saturated_s);
+    assert_true(on.valve_saturated_s > 1.0); /* the condition is what it says */
+    assert_true(worst(&on, 1) <= worst(&off, 1) + 1.0);
+    assert_true(worst(&on, 1) < 0.5 * worst(&pid, 1));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_late_pressure),
+        cmocka_unit_test(test_wrong_model),
+        cmocka_unit_test(test_probe_bump),
+        cmocka_unit_test(test_saturation),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
