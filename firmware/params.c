@@ -1295,9 +1295,31 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     return 0;
 }
 
+const char *param_group(const struct param_def *p)
+{
+    static const char *const sim_prefixes[] = {"plant.", "valve.",  "friction.", "pipe.",
+                                               "pump.",  "gas.",    "heave.",    "profile.",
+                                               "sim.",   "sensor.", NULL};
+    const char *n = p->name;
+    if (strncmp(n, "model.", 6) == 0)
+        return "model";
+    /* the loop's own period, its CSV and the age limits serve the daemon too */
+    if (!strcmp(n, "sim.tick") || !strcmp(n, "sim.csv_decimation") || strstr(n, ".max_age"))
+        return "line";
+    for (int i = 0; sim_prefixes[i]; i++)
+        if (strncmp(n, sim_prefixes[i], strlen(sim_prefixes[i])) == 0)
+            return "sim";
+    return "line";
+}
+
 void params_print(const struct accum_config *c, FILE *out)
 {
-    fprintf(out, "%-30s %-18s %-28s %-7s %s\n", "name", "value", "range", "set", "help");
+    fprintf(out,
+            "# for: line = the controller and the daemon on a real line; model = the controller's "
+            "model of\n# the plant (set it to the line's); sim = the simulated plant and run only "
+            "(accumctl sim)\n");
+    fprintf(out, "%-30s %-18s %-28s %-7s %-5s %s\n", "name", "value", "range", "set", "for",
+            "help");
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *p = &param_table[i];
         char val[64], range[64];
@@ -1316,7 +1338,7 @@ void params_print(const struct accum_config *c, FILE *out)
             snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
                      p->unit);
         }
-        fprintf(out, "%-30s %-18s %-28s %-7s %s\n", p->name, val, range,
-                (p->flags & PF_LIVE) ? "live" : "restart", p->help);
+        fprintf(out, "%-30s %-18s %-28s %-7s %-5s %s\n", p->name, val, range,
+                (p->flags & PF_LIVE) ? "live" : "restart", param_group(p), p->help);
     }
 }

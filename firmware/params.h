@@ -165,7 +165,11 @@ const char *config_preset_name(int i);
  * controller's model and step) and checks the cross-parameter limits. */
 int config_finalize(struct accum_config *c, char *err, size_t errlen);
 
-/* Prints every parameter with value, unit, range, live/restart and help. */
+/* Which part a parameter sets: "line" (the controller and the daemon), "model" (the
+ * controller's model of the plant) or "sim" (the simulated plant and run only). */
+const char *param_group(const struct param_def *p);
+
+/* Prints every parameter with value, unit, range, live/restart, its part and help. */
 void params_print(const struct accum_config *c, FILE *out);
 
 const char *scenario_name(int s);

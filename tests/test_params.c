@@ -359,6 +359,12 @@ static void test_params_print(void **st)
     assert_non_null(strstr(buf, "restart"));
     assert_non_null(strstr(buf, "live"));
     free(buf);
+    /* Each group says what it sets: the plant is the simulation's, the model the controller's. */
+    assert_string_equal(param_group(param_find("plant.n_spans")), "sim");
+    assert_string_equal(param_group(param_find("friction.scale")), "sim");
+    assert_string_equal(param_group(param_find("model.n_spans")), "model");
+    assert_string_equal(param_group(param_find("sensor.pressure.max_age")), "line");
+    assert_string_equal(param_group(param_find("comp.predict")), "line");
 }
 
 /* The second line's preset: it loads and finalises, its controller's model is its plant (the
