@@ -334,6 +334,25 @@ static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u,
     p->on = true;
 }
 
+void ctl_pred_start(struct ctl_pred *p, double p_meas_pa, double spool)
+{
+    p->q_dist = 0.0;
+    pred_reset(p, p_meas_pa, spool);
+}
+
+double ctl_pred_now(const struct ctl_coef *c, struct ctl_pred *p, double p_meas_pa, double age_s,
+                    double x_c_m)
+{
+    double age = (isfinite(age_s) ? age_s : 0.0) + c->model.p_latency_s;
+    return pred_feedback(c, p, p_meas_pa, age, x_c_m);
+}
+
+void ctl_pred_step(const struct ctl_coef *c, struct ctl_pred *p, double spool, double p_now_pa,
+                   double v_c_mps, double x_c_m)
+{
+    pred_advance(c, p, spool, p_now_pa, v_c_mps, x_c_m);
+}
+
 /* The adaptation's prior: how far the model's load (weight and span tensions) and each friction
  * estimate may be off, as a covariance, N^2. Independent: the load in force, each friction as a
  * fraction of its estimate. */

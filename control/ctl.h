@@ -262,6 +262,16 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
 double ctl_comp_force(const struct ctl_coef *c, double fc_up_n, double fc_down_n, double v_mps,
                       double v_ref_mps, int last_dir, double a_mps2, double *f_fric_n);
 
+/* The pressure predictor by itself, for a caller that drives the valve directly (the relay
+ * tune closes its relay on what the full strategy's pressure loop sees): start it from a reading
+ * and the valve's spool; then each step take the pressure now from a reading age_s old, and
+ * advance it with the spool commanded, the carriage velocity and position. */
+void ctl_pred_start(struct ctl_pred *p, double p_meas_pa, double spool);
+double ctl_pred_now(const struct ctl_coef *c, struct ctl_pred *p, double p_meas_pa, double age_s,
+                    double x_c_m);
+void ctl_pred_step(const struct ctl_coef *c, struct ctl_pred *p, double spool, double p_now_pa,
+                   double v_c_mps, double x_c_m);
+
 /* The pressure loop's gain scale at carriage position x (1 at x_ref_m; V(x) / V(x_ref)). */
 double ctl_gain_schedule(const struct ctl_coef *c, double x_c_m);
 

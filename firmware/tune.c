@@ -56,6 +56,7 @@ double tune_model_overshoot(double k, double tau_s, double kp, double ki)
 /* One loop period on the HAL clock, and what the sensors say then. */
 struct snap {
     double p, x, t, v_p, v_e, v_p_ref, v_e_ref, spool;
+    double p_age_s; /* how old the pressure reading is */
     bool p_ok, x_ok, t_ok, v_ok, v_ref_ok, spool_ok;
 };
 
@@ -73,6 +74,8 @@ static int tick(struct hal *h, uint64_t *next, uint64_t period_ns, struct snap *
     h->valve.ops->read_actual(h->valve.be, &sp);
     s->p = p.value;
     s->p_ok = p.status == HAL_OK;
+    uint64_t now = h->clock.ops->now_ns(h->clock.be);
+    s->p_age_s = s->p_ok && now >= p.t_ns ? (double)(now - p.t_ns) * 1e-9 : 0.0;
     s->x = x.value;
     s->x_ok = x.status == HAL_OK;
     s->t = t.value;
@@ -168,10 +171,21 @@ int tune_pressure(struct hal *h, double period_s, const struct accum_config *cfg
     double u = u0 + o->relay_spool;
     long n_max = (long)(o->t_max_s / period_s);
     bool done = false;
+    /* The full strategy closes its pressure loop on the pressure predicted to now, not on the
+     * reading: the relay measures that loop, so it switches on the same prediction (else a late
+     * transmitter's dead time is measured, and detuned for, though the loop never sees it). */
+    static struct ctl_pred pred;
+    bool predict = cfg->ctl.strategy == CTL_STRATEGY_FULL && cfg->ctl.predict;
+    if (predict)
+        ctl_pred_start(&pred, s.p, u0);
     for (long i = 0; i < n_max && !done; i++) {
         h->valve.ops->write(h->valve.be, u);
+        if (predict)
+            ctl_pred_step(&cfg->ctl, &pred, u, s.p, 0.0, s.x);
         if (tick(h, &next, period_ns, &s) != 0)
             goto clock;
+        if (predict)
+            s.p = ctl_pred_now(&cfg->ctl, &pred, s.p, s.p_age_s, s.x);
         if (fabs(s.p - p0) > o->max_dev_pa) {
             h->valve.ops->write(h->valve.be, u0);
             snprintf(err, errlen,
@@ -250,6 +264,7 @@ static double cascade_pressure_step(const struct ctl_coef *cc, struct ctl_state 
         .t_ok = s->t_ok,
         .p_meas_pa = s->p,
         .p_ok = s->p_ok,
+        .p_age_s = s->p_age_s,
         .x_c_m = s->x,
         .x_ok = s->x_ok,
         .v_p_mps = s->v_p,

@@ -238,6 +238,39 @@ static void test_coil_line_gains_are_tunes(void **st)
     assert_int_equal(full.sticks_in_motion, 0);
 }
 
+/* A 100 Hz transmitter 10 ms late: the full strategy closes its pressure loop on the pressure
+ * predicted to now, so the relay switches on that prediction too, and tune does not detune for a
+ * dead time the loop never sees (a relay on the late reading measures it, and suggests about a
+ * third of the gains). */
+static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    assert_int_equal(param_set_assignment(&c, "sensor.pressure.rate=100", err, sizeof err), 0);
+    assert_int_equal(param_set_assignment(&c, "sensor.pressure.latency=0.01", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct tune_result r;
+    if (tune_sim(&c, true, &r, err, sizeof err) != 0)
+        fail_msg("%s", err);
+    double kp0 = c.ctl.pressure.kp;
+    c.ctl.pressure.kp = r.kp_ref;
+    c.ctl.pressure.ki = r.ki_ref;
+    c.ctl.tension.kp = r.kp_t;
+    c.ctl.tension.ki = r.ki_t;
+    c.rc.count = 3;
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct sim_outputs out = {0};
+    struct sim_summary s;
+    assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
+    printf("# 100 Hz, 10 ms: pid.kp %.4g 1/psi (fresh-transmitter default %.4g); roll change peak "
+           "%.1f lbf\n",
+           r.kp_ref * PSI, kp0 * PSI, s.peak_dev_lbf);
+    assert_true(r.kp_ref > 0.7 * kp0);
+    assert_true(s.peak_dev_lbf <= 25.0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -247,6 +280,7 @@ int main(void)
         cmocka_unit_test(test_tuned_gains_run_the_roll_change),
         cmocka_unit_test(test_tuned_tension_gains_hold_the_roll_change),
         cmocka_unit_test(test_coil_line_gains_are_tunes),
+        cmocka_unit_test(test_late_transmitter_tuned_for_the_predicted_loop),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
