@@ -83,6 +83,10 @@ void ctl_init(struct ctl_state *s)
     s->t_filt_primed = false;
     s->t_last_n = 0.0;
     s->t_slow_primed = false;
+    s->t_since_s = 0.0;
+    s->t_interval_s = 0.0;
+    s->probe_cap_n = s->probe_fast_to_n = s->probe_slow_to_n = s->probe_t_edge_n = 0.0;
+    s->probe_moved = s->probe_record = false;
     s->t_noise_var = 0.0;
     s->p_base_prev = 0.0;
     s->dp_base = 0.0;
@@ -152,6 +156,23 @@ int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
                  "control: reference model %g Hz must be > 0 and below %g Hz at "
                  "this step",
                  c->ref_model_hz, 0.1 / c->dt_s);
+        return -1;
+    }
+    if (c->predict &&
+        (!(m->valve_fn_hz > 0.0) || !(m->valve_zeta > 0.0) || !(c->predict_hz >= 0.0) ||
+         !(m->p_latency_s >= 0.0) || !isfinite(m->p_latency_s) || !isfinite(c->predict_hz))) {
+        snprintf(err, errlen,
+                 "control: the pressure predictor needs a valve frequency %g Hz and damping %g > "
+                 "0, an observer bandwidth %g Hz and a transmitter lag %g s >= 0",
+                 m->valve_fn_hz, m->valve_zeta, c->predict_hz, m->p_latency_s);
+        return -1;
+    }
+    if (c->probe && (!(c->probe_rate_pas > 0.0) || !(c->probe_band_n > 0.0) ||
+                     !(c->probe_settle_s >= 0.0) || !(c->probe_bump_max_n >= 0.0))) {
+        snprintf(err, errlen,
+                 "control: the breakaway probe needs a rate %g Pa/s and a band %g N > 0, a settle "
+                 "time and a bump limit >= 0",
+                 c->probe_rate_pas, c->probe_band_n);
         return -1;
     }
     if (!(c->adapt_rate >= 0.0) || !(c->adapt_rate * c->dt_s < 0.1) ||
@@ -245,16 +266,21 @@ static double predict(const struct ctl_coef *c, struct ctl_state *s, const struc
         s->v_p_pred = in->v_ref_ok ? in->v_p_ref_mps : in->v_p_mps;
     }
     double kf = dt / (c->speed_filter_s + dt);
-    s->v_p_filt += kf * (in->v_p_mps - s->v_p_filt);
-    s->v_e_filt += kf * (in->v_e_mps - s->v_e_filt);
+    /* A reading lost (NaN) leaves the filters where they were: once in, a NaN would stay. */
+    if (isfinite(in->v_p_mps))
+        s->v_p_filt += kf * (in->v_p_mps - s->v_p_filt);
+    if (isfinite(in->v_e_mps))
+        s->v_e_filt += kf * (in->v_e_mps - s->v_e_filt);
     double v_e, v_p;
     if (use_ref && in->v_ref_ok) {
         double tau = c->drive_lag_s - c->lead_s;
         if (tau < 0.0)
             tau = 0.0;
         double kr = dt / (tau + dt);
-        s->v_e_pred += kr * (in->v_e_ref_mps - s->v_e_pred);
-        s->v_p_pred += kr * (in->v_p_ref_mps - s->v_p_pred);
+        if (isfinite(in->v_e_ref_mps))
+            s->v_e_pred += kr * (in->v_e_ref_mps - s->v_e_pred);
+        if (isfinite(in->v_p_ref_mps))
+            s->v_p_pred += kr * (in->v_p_ref_mps - s->v_p_pred);
         v_e = s->v_e_pred;
         v_p = s->v_p_pred;
     } else {
@@ -298,15 +324,26 @@ static double pred_feedback(const struct ctl_coef *c, struct ctl_pred *p, double
                             double age_s, double x_c_m)
 {
     double steps = age_s > 0.0 ? floor(age_s / c->dt_s + 0.5) : 0.0;
-    int k = steps < (double)(CTL_P_HIST - 1) ? (int)steps : CTL_P_HIST - 1;
+    /* A reading older than the history (or a step this short) is taken as it is: a prediction
+     * over part of its age would leave out the rest, and the observer learn a false flow. */
+    if (!(steps < (double)(CTL_P_HIST - 1)))
+        return p_meas_pa;
+    int k = (int)steps;
     int j = p->head - k;
     if (j < 0)
         j += CTL_P_HIST;
     double e = p_meas_pa - (p->r[j] + p->corr);
-    double w = 2.0 * M_PI * c->predict_hz;
-    p->corr += c->dt_s * 2.0 * w * e;
-    p->q_dist += c->dt_s * w * w * ctl_oil_volume(&c->model, x_c_m) / c->model.beta_pa * e;
-    return p_meas_pa + p->r[p->head] - p->r[j];
+    if (isfinite(e)) {
+        double w = 2.0 * M_PI * c->predict_hz;
+        p->corr += c->dt_s * 2.0 * w * e;
+        p->q_dist += c->dt_s * w * w * ctl_oil_volume(&c->model, x_c_m) / c->model.beta_pa * e;
+        if (!isfinite(p->q_dist) || !isfinite(p->corr)) {
+            p->q_dist = 0.0;
+            p->corr = p_meas_pa - p->r[j];
+        }
+    }
+    double fb = p_meas_pa + p->r[p->head] - p->r[j];
+    return isfinite(fb) ? fb : p_meas_pa;
 }
 
 /* One step of the predictor's model under spool command u: the spool's second-order lag, then
@@ -316,12 +353,31 @@ static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u,
 {
     const struct ctl_model *m = &c->model;
     const double dt = c->dt_s;
+    /* The spool's lag, integrated in substeps short enough to be stable (w h <= 0.2, 2 zeta w h
+     * <= 0.5); a valve so fast against the step that it would take more than 16 follows its
+     * command at once. */
     double wn = 2.0 * M_PI * m->valve_fn_hz;
-    p->v_s += dt * (wn * wn * (u - p->x_s) - 2.0 * m->valve_zeta * wn * p->v_s);
-    p->x_s += dt * p->v_s;
+    double n_sub = ceil(fmax(wn * dt / 0.2, 2.0 * m->valve_zeta * wn * dt / 0.5));
+    if (!(n_sub <= 16.0)) {
+        p->x_s = u;
+        p->v_s = 0.0;
+    } else {
+        double h = dt / n_sub;
+        for (int i = 0; i < (int)n_sub; i++) {
+            p->v_s += h * (wn * wn * (u - p->x_s) - 2.0 * m->valve_zeta * wn * p->v_s);
+            p->x_s += h * p->v_s;
+        }
+    }
+    p->x_s = clampd(p->x_s, -1.0, 1.0);
     double q = valve_flow(m, p->x_s, p_pa) - m->a_cyl_m2 * 0.5 * v_hat_mps -
                m->c_m * (p_pa - m->p_r_pa) + p->q_dist;
     double next = p->r[p->head] + dt * m->beta_pa / ctl_oil_volume(m, x_c_m) * q;
+    if (!isfinite(next)) {
+        /* (a reading or a speed not there): start over from what is known */
+        p->q_dist = 0.0;
+        pred_reset(p, p_pa, u);
+        return;
+    }
     p->head = p->head + 1 == CTL_P_HIST ? 0 : p->head + 1;
     p->r[p->head] = next;
     if (fabs(next) > 1e9) {
@@ -393,7 +449,8 @@ static double adapt_move_h(const struct ctl_coef *c, struct ctl_state *s, const 
             h0 += h[i] * p0[i][j] * h[j];
     /* Known this well, a sum is no longer moved along P h but along P0 h: the direction of a
      * nearly singular P is rounding. */
-    if (!(hph > 1e-6 * h0)) {
+    bool fallback = !(hph > 1e-6 * h0);
+    if (fallback) {
         for (int i = 0; i < 3; i++)
             ph[i] = p0[i][0] * h[0] + p0[i][1] * h[1] + p0[i][2] * h[2];
         hph = h0;
@@ -410,10 +467,12 @@ static double adapt_move_h(const struct ctl_coef *c, struct ctl_state *s, const 
     s->load_n = th[0];
     s->fc_up_n = th[1];
     s->fc_down_n = th[2];
-    double k = c->adapt_memory_s > 0.0 ? dt / c->adapt_memory_s : 0.0;
+    double k = c->adapt_memory_s > 0.0 ? fmin(dt / c->adapt_memory_s, 1.0) : 0.0;
+    /* (no information taken along a direction already known this well: P stays positive) */
+    double info = fallback ? 0.0 : a;
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
-            p[i][j] += -a * ph[i] * ph[j] / hph + k * (p0[i][j] - p[i][j]);
+            p[i][j] += -info * ph[i] * ph[j] / hph + k * (p0[i][j] - p[i][j]);
     return h[0] * (th[0] - th0[0]) + h[1] * (th[1] - th0[1]) + h[2] * (th[2] - th0[2]);
 }
 
@@ -459,12 +518,12 @@ static double start_force(const struct ctl_coef *c, const struct ctl_state *s, b
  * carriage each way, load and breakaway together, measured where the model can only guess them.
  * A model that is off (spans, weight) or a friction that has changed then costs a bump of a few
  * lbf at rest instead of a jolt of a lbf of tension per N lbf of force error at the first motion.
- * The walk goes fast to a quarter short of the force predicted and slowly on; going down it goes
- * on until the tension is back where it started (the up step leaves the strip stretched by the
+ * The walk goes fast to 0.6 of the force predicted and slowly from there; going down it goes on
+ * until the tension is back at its set-point (the up step leaves the strip stretched by the
  * carriage's jump, the down one, on its small friction, hardly at all). Each direction is probed
- * once, while its force is uncertain (variance above half the prior's) and its jump
- * 2 (breakaway - Coulomb) / N is within probe_bump_max; asked to move, the probe hands over to
- * the pre-load at once. Returns the force (N) the probe adds to the reference now. */
+ * until it has been measured, while its force is uncertain (variance above half the prior's) and
+ * its jump 2 (breakaway - Coulomb) / N is within probe_bump_max; asked to move, the probe hands
+ * over to the pre-load at once. */
 static void probe_start(const struct ctl_coef *c, struct ctl_state *s, bool up, bool record)
 {
     double pred = start_force(c, s, up) - rest_force(s); /* as an offset from the rest level */
@@ -504,6 +563,8 @@ static void probe_move(const struct ctl_coef *c, struct ctl_state *s, const doub
 {
     double before = rest_force(s);
     adapt_move_h(c, s, h, r_n, PROBE_SHARE);
+    /* (and the reference's smooth part steps by as much: its rate must not see it) */
+    s->p_base_prev += (rest_force(s) - before) / c->model.a_cyl_m2;
     s->probe_off_n -= rest_force(s) - before;
     s->probe_cap_n -= rest_force(s) - before;
     s->probe_fast_to_n -= rest_force(s) - before;
@@ -512,35 +573,52 @@ static void probe_move(const struct ctl_coef *c, struct ctl_state *s, const doub
 
 /* A walk that ends with the carriage still at rest has learned a bound: the force that starts
  * it this way is beyond the one reached. The estimates move out to it if they fell short. */
-static void probe_bound(const struct ctl_coef *c, struct ctl_state *s)
+static void probe_bound(const struct ctl_coef *c, struct ctl_state *s, double p_now_pa)
 {
-    if ((s->probe != PROBE_UP && s->probe != PROBE_DOWN) || s->probe_moved || !s->probe_record)
+    if ((s->probe != PROBE_UP && s->probe != PROBE_DOWN) || s->probe_moved || !s->probe_record ||
+        s->p_ref_was_limited || s->pressure.saturated)
         return;
     bool up = s->probe == PROBE_UP;
     double r = breakaway_ratio(c, up);
-    double short_n = rest_force(s) + s->probe_off_n - start_force(c, s, up);
+    /* the force that reached the ram, from the pressure measured */
+    const struct ctl_model *m = &c->model;
+    double reached =
+        p_now_pa * m->a_cyl_m2 - m->m_c_kg * m->g_mps2 - (double)m->n_spans * s->probe_t_edge_n;
+    double short_n = reached - start_force(c, s, up);
     if (up ? short_n > 0.0 : short_n < 0.0) {
         const double h[3] = {1.0, up ? r : 0.0, up ? 0.0 : -r};
         probe_move(c, s, h, short_n);
     }
 }
 
-static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can, double p_now_pa)
+/* One step of the probe; returns the force (N) it adds to the reference now. */
+static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can, bool moving,
+                         double p_now_pa)
 {
     const struct ctl_model *m = &c->model;
     const double dt = c->dt_s;
     const double rate = c->probe_rate_pas * m->a_cyl_m2; /* N/s */
     /* The band: the setting, or five times the filtered tension's own noise if that is more (a
      * slow or noisy load cell); a probe whose band would pass the bump allowed is not run. */
-    double band = 5.0 * sqrt(s->t_noise_var * dt / (2.0 * PROBE_FILTER_S));
+    double interval = s->t_interval_s > dt ? s->t_interval_s : dt; /* between two readings */
+    double band = 5.0 * sqrt(s->t_noise_var * interval / (2.0 * PROBE_FILTER_S));
     if (band < c->probe_band_n)
         band = c->probe_band_n;
     s->probe_rest_s = can ? s->probe_rest_s + dt : 0.0;
     if (!can) {
-        probe_bound(c, s);
-        s->probe = PROBE_IDLE;
-        s->probe_off_n = 0.0;
-        return 0.0;
+        /* Asked to move: the pre-load takes over at once (it goes to the same force the walk
+         * was heading for). Anything else (the tension or the pressure lost, a reading late): the
+         * walk ramps back out, and is tried again at the next rest. */
+        if (moving || s->probe == PROBE_IDLE || s->probe == PROBE_DONE) {
+            if (s->probe != PROBE_DONE)
+                s->probe = PROBE_IDLE;
+            s->probe_off_n = 0.0;
+            return 0.0;
+        }
+        if (s->probe == PROBE_UP || s->probe == PROBE_DOWN) {
+            s->probe_tried[s->probe == PROBE_UP ? 0 : 1] = s->probe_moved;
+            s->probe = PROBE_BACK;
+        }
     }
     switch (s->probe) {
     case PROBE_IDLE:
@@ -558,7 +636,6 @@ static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can
     case PROBE_DOWN: {
         bool up = s->probe == PROBE_UP;
         double sg = up ? 1.0 : -1.0;
-        /* Slowly over a quarter either side of the force predicted, fast elsewhere. */
         bool slow = s->probe_moved || (up ? s->probe_off_n >= s->probe_fast_to_n &&
                                                 s->probe_off_n <= s->probe_slow_to_n
                                           : s->probe_off_n <= s->probe_fast_to_n);
@@ -591,7 +668,7 @@ static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can
             }
         } else if (sg * (s->probe_off_n - s->probe_cap_n) > 0.0) {
             if (!s->probe_moved)
-                probe_bound(c, s); /* nothing moved within three deviations */
+                probe_bound(c, s, p_now_pa); /* nothing moved within three deviations */
             s->probe = PROBE_BACK;
         }
         break;
@@ -600,7 +677,8 @@ static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can
         double step = (s->probe_off_n < 0.0 ? 1.0 : 4.0) * rate * dt;
         if (fabs(s->probe_off_n) <= step) {
             s->probe_off_n = 0.0;
-            s->probe = PROBE_DONE;
+            s->probe = PROBE_IDLE;
+            s->probe_rest_s = 0.0;
         } else {
             s->probe_off_n -= s->probe_off_n > 0.0 ? step : -step;
         }
@@ -704,6 +782,12 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
                 /* The readings' noise at rest, from the change between two readings (twice the
                  * variance), each change clipped at three deviations so that a step of the
                  * tension itself does not count as noise. */
+                s->t_since_s += dt;
+                if (in->t_meas_n != s->t_last_n) {
+                    /* how often a reading comes: the filtered noise grows with the interval */
+                    s->t_interval_s += PROBE_NOISE_GAIN * (s->t_since_s - s->t_interval_s);
+                    s->t_since_s = 0.0;
+                }
                 if (at_rest && s->probe == PROBE_IDLE && in->t_meas_n != s->t_last_n) {
                     double d = in->t_meas_n - s->t_last_n;
                     double v = 0.5 * d * d, vmax = 9.0 * s->t_noise_var + 1e-6;
@@ -719,9 +803,10 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             }
             /* The tension readings fresh enough that the probe sees the carriage start before
              * the ramp has gone far past it. */
-            bool can = c->probe && c->adapt && tension_on && at_rest && s->t_filt_primed &&
-                       in->p_ok && !in->p_ref_override && in->t_age_s <= PROBE_MAX_AGE_S;
-            out->p_probe_pa = probe_step(c, s, can, in->p_meas_pa) / m->a_cyl_m2;
+            bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway &&
+                       tension_on && at_rest && s->t_filt_primed && in->p_ok &&
+                       !in->p_ref_override && in->t_age_s <= PROBE_MAX_AGE_S;
+            out->p_probe_pa = probe_step(c, s, can, !at_rest, in->p_meas_pa) / m->a_cyl_m2;
         }
         /* (the probe's offset is not part of the reference's smooth part: the supervisor's
          * open-loop hold follows that part's rate, and a fault ends the probe) */

@@ -19,12 +19,16 @@
  *      breakaway when the strip balance first asks it to move, and follows the Coulomb level
  *      as it speeds up), plus the acceleration term M_c dv^/dt of eq. (9);
  *    * adaptation: what the tension loop's integral holds during steady motion is moved into
- *      the Coulomb estimate of that direction (bounded), so the estimates converge to the
- *      plant's friction and are kept from one roll change to the next;
+ *      estimates of the load the model lacks and of each direction's friction (steady motion
+ *      shows only their sums), through a covariance, within bounds in force, frozen while a loop
+ *      or the valve limits, and kept from one roll change to the next;
+ *    * the breakaway probe: at rest, the pressure walked up and down until the carriage just
+ *      starts, measuring the forces that start it each way before the first motion;
  *    * the pressure loop: its gains scheduled with the oil volume, V(x_c) = V_in + A x_c / 2
  *      (the hydraulic stiffness falls 3x over the stroke), the valve's square-root law (eq.
- *      28) divided out so the loop sees flow, and a feedforward of the flow that the pressure
- *      reference's rate and the carriage motion need.
+ *      28) divided out so the loop sees flow, a feedforward of the flow that the pressure
+ *      reference's rate and the carriage motion need, and closed on the pressure predicted to
+ *      now from a reading of known age (a Smith predictor with an observer).
  * When the tension measurement is invalid the cascade strategies hold their tension trim and go
  * on regulating pressure with the compensation still on (mode CTL_MODE_PRESSURE_ONLY).
  */
@@ -105,7 +109,7 @@ struct ctl_coef {
                                 near the carriage-on-strip mode */
     double ref_model_hz;     /* its natural frequency */
     bool predict;            /* full: the pressure loop closes on a prediction of the pressure now:
-                                the reading (sample_age_s old) plus the pressure change a model of
+                                the reading (p_age_s + model.p_latency_s old) plus the change a model of
                                 the spool, the valve's flow law, the carriage motion and the
                                 leakage puts between the reading's instant and now; an observer
                                 driven by the reading corrects the model's flow */
@@ -122,7 +126,8 @@ struct ctl_coef {
     double adapt_friction_max_n; /* each friction estimate within 0 .. this */
     double adapt_load_sd_n;      /* how far the model's load may be off (the prior) */
     double adapt_friction_sd;    /* how far each friction estimate, a fraction of it */
-    double adapt_memory_s;       /* what was learned fades back to the prior over this */
+    double adapt_memory_s;       /* what was learned fades back to the prior over this (of time
+                                    spent adapting) */
     double adapt_hold_s;         /* no adaptation this long after a loop or the valve limited */
     bool probe;                  /* full: probe the breakaway forces at rest (see ctl.c) */
     double probe_rate_pas;       /* the probe walks the pressure at this rate */
@@ -168,7 +173,7 @@ struct ctl_in {
 struct ctl_out {
     double spool_cmd;    /* -1..1 */
     double p_ref_pa;     /* pressure reference after limits */
-    double p_ff_pa;      /* static feedforward (M g + N t_ref)/A */
+    double p_ff_pa;      /* static feedforward (M g + N t_ref + the load estimate)/A */
     double p_comp_pa;    /* friction + acceleration compensation, or the boost */
     double p_probe_pa;   /* the breakaway probe's offset */
     double p_trim_pa;    /* tension loop output */
@@ -189,7 +194,7 @@ struct ctl_out {
     bool p_ref_limited; /* pressure reference clamped */
 };
 
-/* The pressure predictor's history: at least the oldest reading's age in steps. */
+/* The pressure predictor's history, in steps: a reading older is taken as it is. */
 #define CTL_P_HIST 512
 
 struct ctl_pred {
@@ -233,6 +238,8 @@ struct ctl_state {
     double t_last_n;     /* the last tension reading */
     bool t_slow_primed;  /* the noise estimate started */
     double t_noise_var;  /* the readings' noise at rest, N^2 */
+    double t_since_s;    /* since the tension reading last changed */
+    double t_interval_s; /* the usual interval between two readings */
     double p_base_prev;  /* last feedforward + compensation, for its rate */
     double dp_base;      /* its filtered rate, Pa/s */
     double p_m, dp_m;    /* reference model: pressure and rate */

@@ -349,6 +349,61 @@ static void test_coef_check(void **st)
     assert_true(strcmp(ctl_strategy_name(CTL_STRATEGY_FULL), "full") == 0);
 }
 
+/* Line speeds lost (NaN) while the loop is held, then back: the motion estimate, the predictor and
+ * the outputs come back finite (a NaN once in a filter would stay there). */
+static void test_nan_speeds_do_not_stick(void **st)
+{
+    (void)st;
+    struct ctl_coef c = cfg.ctl;
+    struct ctl_state s;
+    ctl_init(&s);
+    struct ctl_out out;
+    struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    in.p_age_s = 0.01;
+    for (int i = 0; i < 200; i++)
+        ctl_step(&c, &s, &in, &out);
+    in.enable = false;
+    in.v_p_mps = in.v_e_mps = in.v_p_ref_mps = in.v_e_ref_mps = NAN;
+    in.v_ref_ok = false;
+    for (int i = 0; i < 50; i++)
+        ctl_step(&c, &s, &in, &out);
+    in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+    in.p_age_s = 0.01;
+    for (int i = 0; i < 200; i++)
+        ctl_step(&c, &s, &in, &out);
+    assert_true(isfinite(out.v_hat_mps) && isfinite(out.p_ref_pa) && isfinite(out.spool_cmd));
+    assert_true(isfinite(out.p_fb_pa) && isfinite(out.q_dist_m3ps));
+}
+
+/* The predictor's spool model stays bounded at a long step and with a fast, heavily damped valve
+ * model (an explicit step of its lag would diverge there). */
+static void test_predictor_stable_at_any_step(void **st)
+{
+    (void)st;
+    const double dts[3] = {0.005, 0.02, 0.001};
+    const double fns[3] = {35.0, 35.0, 1000.0};
+    const double zetas[3] = {0.7, 5.0, 5.0};
+    for (int k = 0; k < 3; k++) {
+        struct ctl_coef c = cfg.ctl;
+        c.dt_s = dts[k];
+        c.model.valve_fn_hz = fns[k];
+        c.model.valve_zeta = zetas[k];
+        struct ctl_state s;
+        ctl_init(&s);
+        struct ctl_out out;
+        struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN);
+        in.p_age_s = 0.02;
+        for (int i = 0; i < 2000; i++) {
+            in.p_meas_pa = (780 + 5.0 * sin(0.01 * i)) * PSI;
+            ctl_step(&c, &s, &in, &out);
+        }
+        print_message("step %g s, valve %g Hz, zeta %g: spool model %.4f, pressure now %.1f psi\n",
+                      dts[k], fns[k], zetas[k], s.pred.x_s, out.p_fb_pa / PSI);
+        assert_true(fabs(s.pred.x_s) <= 1.0);
+        assert_true(isfinite(out.p_fb_pa) && fabs(out.p_fb_pa / PSI - 780) < 100.0);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -363,6 +418,8 @@ int main(void)
         cmocka_unit_test(test_start_before_inputs),
         cmocka_unit_test(test_takeover_unknown_spool),
         cmocka_unit_test(test_coef_check),
+        cmocka_unit_test(test_nan_speeds_do_not_stick),
+        cmocka_unit_test(test_predictor_stable_at_any_step),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }
