@@ -12,6 +12,15 @@
 #define DP_FLOOR_PA (20.0 * 6894.757293168)
 /* The breakaway probe's filter of the tension (the load cell's noise against its lag). */
 #define PROBE_FILTER_S 0.01
+/* The flow gain's identification: a transient is the reference model's rate above FG_RATE_PAS;
+ * the window after its start; the least change that counts; the share of an error taken at once;
+ * the gain's limits. */
+#define FG_RATE_PAS (1000.0 * 6894.757293168)
+#define FG_WINDOW_S 0.06
+#define FG_MIN_PA   (30.0 * 6894.757293168)
+#define FG_SHARE    0.5
+#define FG_GAIN_MAX 2.0
+#define FG_BAND     0.05
 /* The share of a probe's residual taken at once: nearly all (a measurement, not a trim), short
  * of all so that the sum it fixes stays movable. */
 #define PROBE_SHARE 0.99
@@ -75,6 +84,9 @@ void ctl_init(struct ctl_state *s)
     s->load_n = 0.0;
     s->adapt_hold_s = 0.0;
     s->p_ref_was_limited = false;
+    s->fg_gain = 1.0;
+    s->fg_on = false;
+    s->fg_t = s->fg_p0 = s->fg_r0 = 0.0;
     s->probe = PROBE_IDLE;
     s->probe_off_n = 0.0;
     s->probe_rest_s = 0.0;
@@ -83,7 +95,6 @@ void ctl_init(struct ctl_state *s)
     s->t_filt_primed = false;
     s->t_last_n = 0.0;
     s->t_slow_primed = false;
-    s->t_since_s = 0.0;
     s->t_interval_s = 0.0;
     s->probe_cap_n = s->probe_fast_to_n = s->probe_slow_to_n = s->probe_t_edge_n = 0.0;
     s->probe_moved = s->probe_record = false;
@@ -349,7 +360,7 @@ static double pred_feedback(const struct ctl_coef *c, struct ctl_pred *p, double
 /* One step of the predictor's model under spool command u: the spool's second-order lag, then
  * the compression of the oil by the valve's flow less the ram's displacement and the leakage. */
 static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u, double p_pa,
-                         double v_hat_mps, double x_c_m)
+                         double v_hat_mps, double x_c_m, double g)
 {
     const struct ctl_model *m = &c->model;
     const double dt = c->dt_s;
@@ -369,7 +380,7 @@ static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u,
         }
     }
     p->x_s = clampd(p->x_s, -1.0, 1.0);
-    double q = valve_flow(m, p->x_s, p_pa) - m->a_cyl_m2 * 0.5 * v_hat_mps -
+    double q = g * valve_flow(m, p->x_s, p_pa) - m->a_cyl_m2 * 0.5 * v_hat_mps -
                m->c_m * (p_pa - m->p_r_pa) + p->q_dist;
     double next = p->r[p->head] + dt * m->beta_pa / ctl_oil_volume(m, x_c_m) * q;
     if (!isfinite(next)) {
@@ -406,7 +417,7 @@ double ctl_pred_now(const struct ctl_coef *c, struct ctl_pred *p, double p_meas_
 void ctl_pred_step(const struct ctl_coef *c, struct ctl_pred *p, double spool, double p_now_pa,
                    double v_c_mps, double x_c_m)
 {
-    pred_advance(c, p, spool, p_now_pa, v_c_mps, x_c_m);
+    pred_advance(c, p, spool, p_now_pa, v_c_mps, x_c_m, 1.0);
 }
 
 /* The adaptation's prior: how far the model's load (weight and span tensions) and each friction
@@ -782,12 +793,12 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
                 /* The readings' noise at rest, from the change between two readings (twice the
                  * variance), each change clipped at three deviations so that a step of the
                  * tension itself does not count as noise. */
-                s->t_since_s += dt;
-                if (in->t_meas_n != s->t_last_n) {
-                    /* how often a reading comes: the filtered noise grows with the interval */
-                    s->t_interval_s += PROBE_NOISE_GAIN * (s->t_since_s - s->t_interval_s);
-                    s->t_since_s = 0.0;
-                }
+                /* How often a reading comes, from its age (a held reading ages to the interval
+                 * before the next one): the filtered noise grows with the interval. A decaying
+                 * maximum, over about a second. */
+                double interval =
+                    (isfinite(in->t_age_s) && in->t_age_s > 0.0 ? in->t_age_s : 0.0) + dt;
+                s->t_interval_s = fmax(s->t_interval_s * (1.0 - dt), interval);
                 if (at_rest && s->probe == PROBE_IDLE && in->t_meas_n != s->t_last_n) {
                     double d = in->t_meas_n - s->t_last_n;
                     double v = 0.5 * d * d, vmax = 9.0 * s->t_noise_var + 1e-6;
@@ -900,6 +911,41 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     }
     out->p_fb_pa = p_fb;
     out->q_dist_m3ps = s->pred.q_dist;
+    /* The valve's flow gain against the model's (times the oil's stiffness against the model's:
+     * what the pressure loop's own gain goes with), from the reference model's fast transients:
+     * the pre-load's step at the start of motion and the turn-round's swing. Over one, the
+     * valve's flow dominates every other term, so the pressure change measured against the
+     * change the predictor's model made is that gain's error. Only with a fresh reading (the
+     * window would need the reading's instants otherwise). */
+    double g = full && c->flow_gain_id ? s->fg_gain : 1.0;
+    if (full && c->flow_gain_id && pred_on && model_on) {
+        bool fresh = !(in->p_age_s > 2.0 * dt);
+        if (!s->fg_on && fresh && fabs(s->dp_m) > FG_RATE_PAS) {
+            s->fg_on = true;
+            s->fg_t = 0.0;
+            s->fg_p0 = in->p_meas_pa;
+            s->fg_r0 = s->pred.r[s->pred.head];
+        } else if (s->fg_on) {
+            s->fg_t += dt;
+            if (!fresh) {
+                s->fg_on = false;
+            } else if (s->fg_t >= FG_WINDOW_S) {
+                double dpm = in->p_meas_pa - s->fg_p0, dpr = s->pred.r[s->pred.head] - s->fg_r0;
+                double ratio = dpr != 0.0 ? dpm / dpr : 1.0;
+                /* (a few per cent is the pipe's drop and the model's own detail, not the valve:
+                 * an error that small starts nothing, but refines a gain already moved) */
+                if (fabs(dpm) > FG_MIN_PA && fabs(dpr) > FG_MIN_PA && dpm * dpr > 0.0 &&
+                    (fabs(ratio - 1.0) > FG_BAND || fabs(s->fg_gain - 1.0) > FG_BAND)) {
+                    s->fg_gain = clampd(s->fg_gain * (1.0 + FG_SHARE * (ratio - 1.0)),
+                                        1.0 / FG_GAIN_MAX, FG_GAIN_MAX);
+                }
+                s->fg_on = false;
+            }
+        }
+    } else {
+        s->fg_on = false;
+    }
+    out->flow_gain = g;
     struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
     if (full && c->sched) {
@@ -915,6 +961,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         double dp_up = m->p_s_pa - p_fb, dp_dn = p_fb - m->p_r_pa;
         r_up = sqrt((dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) / c->dp_ref_pa);
         r_dn = sqrt((dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) / c->dp_ref_pa);
+        /* the valve passes g times the model's flow: a spool that much shorter does */
+        r_up *= g;
+        r_dn *= g;
         pc.out_max = c->pressure.out_max * r_up; /* the most flow the valve can pass each way */
         pc.out_min = c->pressure.out_min * r_dn;
     }
@@ -924,8 +973,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
          * model's, led by the valve's lag, or the raw reference's), the carriage's
          * displacement, and the leakage. */
         double rate = model_on ? s->dp_m + c->valve_lag_s * s->ddp_m : s->dp_base;
-        double q = ctl_oil_volume(m, x) / m->beta_pa * rate + m->a_cyl_m2 * 0.5 * v_hat +
-                   m->c_m * (p_fb - m->p_r_pa);
+        double q = ctl_oil_volume(m, x) / m->beta_pa * rate +
+                   (lin ? g : 1.0) * (m->a_cyl_m2 * 0.5 * v_hat + m->c_m * (p_fb - m->p_r_pa));
         ff = q / (m->k_q * sqrt(c->dp_ref_pa));
         out->q_ff = ff;
     }
@@ -949,7 +998,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         u = u >= 0.0 ? u / r_up : u / r_dn;
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
     if (pred_on)
-        pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x);
+        pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g);
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;

@@ -114,6 +114,8 @@ struct ctl_coef {
                                 leakage puts between the reading's instant and now; an observer
                                 driven by the reading corrects the model's flow */
     double predict_hz;       /* the observer's bandwidth (keep below 1 / (2 pi age)) */
+    bool flow_gain_id;       /* full: identify the valve's flow gain from the pressure's fast
+                                transients and use it in the loop, the feedforward, the predictor */
     double valve_lag_s;      /* the flow feedforward leads the model's rate by this (the valve) */
     double accel_filter_s;   /* filter of the predicted acceleration */
     double drive_lag_s;      /* the drives' lag behind their references (estimate) */
@@ -187,6 +189,7 @@ struct ctl_out {
     double p_fb_pa;     /* the pressure the pressure loop closes on (the prediction, or the
                            reading) */
     double q_dist_m3ps; /* the observer's flow correction, one cylinder */
+    double flow_gain;   /* the valve's flow gain in use, against the model's */
     double dp_base_pas; /* rate of the reference's smooth part (p_ff + p_comp), filtered, Pa/s */
     int mode;           /* enum ctl_mode */
     bool sat_pressure;  /* pressure loop output or rate limited */
@@ -223,22 +226,24 @@ struct ctl_state {
     double adapt_p[3][3];   /* the adaptation's covariance of (load, up friction, down friction) */
     double adapt_hold_s;    /* adaptation frozen while > 0 */
     bool p_ref_was_limited; /* the pressure reference was clamped on the last step */
-    int probe;              /* the breakaway probe's phase */
-    double probe_off_n;     /* its force on the reference */
-    double probe_cap_n;     /* it gives up at this offset */
-    double probe_fast_to_n; /* it ramps slowly from this offset */
-    double probe_slow_to_n; /* ... to this one, fast elsewhere */
-    double probe_t_edge_n;  /* the filtered tension when this direction's walk started */
-    bool probe_moved;       /* the carriage moved on this walk */
-    bool probe_record;      /* this walk measures its direction (else only lets the strip go) */
-    double probe_rest_s;    /* time at rest, enabled */
-    bool probe_tried[2];    /* up, down: probed since the start */
-    double t_filt_n;        /* filtered tension */
+    double fg_gain;         /* identified: the valve's flow gain against the model's */
+    bool fg_on;             /* within a transient's window */
+    double fg_t, fg_p0, fg_r0; /* its time, the reading and the model's integral at its start */
+    int probe;                 /* the breakaway probe's phase */
+    double probe_off_n;        /* its force on the reference */
+    double probe_cap_n;        /* it gives up at this offset */
+    double probe_fast_to_n;    /* it ramps slowly from this offset */
+    double probe_slow_to_n;    /* ... to this one, fast elsewhere */
+    double probe_t_edge_n;     /* the filtered tension when this direction's walk started */
+    bool probe_moved;          /* the carriage moved on this walk */
+    bool probe_record;         /* this walk measures its direction (else only lets the strip go) */
+    double probe_rest_s;       /* time at rest, enabled */
+    bool probe_tried[2];       /* up, down: probed since the start */
+    double t_filt_n;           /* filtered tension */
     bool t_filt_primed;
     double t_last_n;     /* the last tension reading */
     bool t_slow_primed;  /* the noise estimate started */
     double t_noise_var;  /* the readings' noise at rest, N^2 */
-    double t_since_s;    /* since the tension reading last changed */
     double t_interval_s; /* the usual interval between two readings */
     double p_base_prev;  /* last feedforward + compensation, for its rate */
     double dp_base;      /* its filtered rate, Pa/s */

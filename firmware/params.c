@@ -212,6 +212,10 @@ const struct param_def param_table[] = {
     REAL("comp.predict_hz", ctl.predict_hz, 2, 0, 20, Q_FREQ, "Hz", LIVE,
          "full strategy: the predictor's observer bandwidth (below 1/(2 pi) of the reading's age; "
          "0: no correction of the model's flow)"),
+    BOOL("comp.flow_gain_id", ctl.flow_gain_id, 1, LIVE,
+         "full strategy: identify the valve's flow gain (times the oil's stiffness) against the "
+         "model's from the pressure's fast transients (the pre-load's step, the turn-round) and "
+         "use it in the pressure loop, its feedforward and the predictor"),
     REAL("comp.static_ratio_up", comp_static_ratio_up, 1.02, 1, 3, Q_NONE, "", LIVE,
          "full strategy: breakaway / Coulomb estimate moving up (the pre-load)"),
     REAL("comp.static_ratio_down", comp_static_ratio_down, 1.02, 1, 3, Q_NONE, "", LIVE,

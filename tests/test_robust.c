@@ -69,10 +69,12 @@ static void test_late_pressure(void **st)
 }
 
 /* The model wrong, the plant changed, none of it told to the controller: 30 spans where it
- * believes 34, a carriage 10 % heavier, friction at 0.3 and 2 times its estimate. The probe at
- * rest measures the forces that start the carriage before the first motion, the adaptation
- * follows from there: every roll change stays within bounds far below the paper's practice, and
- * the estimates' sums reach the plant's. Without the probe the first roll change jolts. */
+ * believes 34, a carriage 10 % heavier, friction at 0.3 and 2 times its estimate, a valve
+ * passing 20 % more or less than its data. The probe at rest measures the forces that start the
+ * carriage before the first motion, the adaptation follows from there, and the pressure's fast
+ * transients give the valve's flow gain: every roll change stays within bounds far below the
+ * paper's practice. Without the probe the first roll change jolts; without the flow gain the
+ * pre-load's step overshoots on every roll change. */
 static void test_wrong_model(void **st)
 {
     (void)st;
@@ -80,20 +82,27 @@ static void test_wrong_model(void **st)
         const char *set;
         double rc1, rc3;
     } cases[] = {
-        {"plant.n_spans=30", 100.0, 30.0},
-        {"plant.carriage_weight=17747.4", 100.0, 30.0},
-        {"friction.scale=0.3", 120.0, 25.0},
-        {"friction.scale=2", 120.0, 50.0},
+        {"plant.n_spans=30", 100.0, 30.0},   {"plant.carriage_weight=17747.4", 100.0, 30.0},
+        {"friction.scale=0.3", 120.0, 25.0}, {"friction.scale=2", 120.0, 50.0},
+        {"valve.q_full=354", 100.0, 30.0},   {"valve.q_full=236", 100.0, 30.0},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         struct sim_summary s, np;
         run((const char *[]){cases[i].set, NULL}, &s);
-        run((const char *[]){cases[i].set, "comp.probe=off", NULL}, &np);
-        print_message("%s: RC1 %.1f, RC3 %.1f lbf (without the probe RC1 %.1f)\n", cases[i].set,
-                      s.rc_peak_lbf[0], s.rc_peak_lbf[2], np.rc_peak_lbf[0]);
+        bool flow = strncmp(cases[i].set, "valve.", 6) == 0;
+        /* the model's error the probe is for, or the one the flow gain's identification is */
+        run((const char *[]){cases[i].set, flow ? "comp.flow_gain_id=off" : "comp.probe=off", NULL},
+            &np);
+        print_message("%s: RC1 %.1f, RC3 %.1f lbf (without the %s: RC1 %.1f, RC3 %.1f)\n",
+                      cases[i].set, s.rc_peak_lbf[0], s.rc_peak_lbf[2],
+                      flow ? "flow gain's identification" : "probe", np.rc_peak_lbf[0],
+                      np.rc_peak_lbf[2]);
         assert_true(s.rc_peak_lbf[0] <= cases[i].rc1);
         assert_true(s.rc_peak_lbf[2] <= cases[i].rc3);
-        assert_true(np.rc_peak_lbf[0] > 1.3 * s.rc_peak_lbf[0]);
+        if (flow)
+            assert_true(np.rc_peak_lbf[2] > s.rc_peak_lbf[2] + 5.0);
+        else
+            assert_true(np.rc_peak_lbf[0] > 1.3 * s.rc_peak_lbf[0]);
     }
 }
 
