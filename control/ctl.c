@@ -12,6 +12,15 @@
 #define DP_FLOOR_PA (20.0 * 6894.757293168)
 /* The breakaway probe's filter of the tension (the load cell's noise against its lag). */
 #define PROBE_FILTER_S 0.01
+/* The valve's identification: its memory, the excitation it needs (a spool error of 5 % for
+ * 0.5 s, or as much), the slowest valve it scales for, and the band below the model's speed it
+ * leaves alone (the fit reads the nominal valve at 0.93 of its model, a fast stop of the exit
+ * as low as 0.8 on its first transients). */
+#define VID_MEMORY_S     60.0
+#define VID_EXCITATION   (0.05 * 0.05)
+#define VID_EXCITATION_S 0.5
+#define VID_RHO_MIN      0.4
+#define VID_BAND         0.25
 /* The flow gain's identification: a transient is the reference model's rate above FG_RATE_PAS;
  * the window after its start; the least change that counts; the share of an error taken at once;
  * the gain's limits. */
@@ -85,6 +94,10 @@ void ctl_init(struct ctl_state *s)
     s->adapt_hold_s = 0.0;
     s->p_ref_was_limited = false;
     s->fg_gain = 1.0;
+    s->vid.rho = 1.0;
+    s->vid.primed = false;
+    s->vid.sxx = s->vid.sxy = s->vid.sxx_m = s->vid.sxy_m = 0.0;
+    s->vid.u_last = s->vid.y_last = s->vid.ym_last = NAN;
     s->fg_on = false;
     s->fg_t = s->fg_p0 = s->fg_r0 = 0.0;
     s->probe = PROBE_IDLE;
@@ -360,14 +373,14 @@ static double pred_feedback(const struct ctl_coef *c, struct ctl_pred *p, double
 /* One step of the predictor's model under spool command u: the spool's second-order lag, then
  * the compression of the oil by the valve's flow less the ram's displacement and the leakage. */
 static void pred_advance(const struct ctl_coef *c, struct ctl_pred *p, double u, double p_pa,
-                         double v_hat_mps, double x_c_m, double g)
+                         double v_hat_mps, double x_c_m, double g, double rho)
 {
     const struct ctl_model *m = &c->model;
     const double dt = c->dt_s;
     /* The spool's lag, integrated in substeps short enough to be stable (w h <= 0.2, 2 zeta w h
      * <= 0.5); a valve so fast against the step that it would take more than 16 follows its
      * command at once. */
-    double wn = 2.0 * M_PI * m->valve_fn_hz;
+    double wn = 2.0 * M_PI * m->valve_fn_hz * rho;
     double n_sub = ceil(fmax(wn * dt / 0.2, 2.0 * m->valve_zeta * wn * dt / 0.5));
     if (!(n_sub <= 16.0)) {
         p->x_s = u;
@@ -417,7 +430,7 @@ double ctl_pred_now(const struct ctl_coef *c, struct ctl_pred *p, double p_meas_
 void ctl_pred_step(const struct ctl_coef *c, struct ctl_pred *p, double spool, double p_now_pa,
                    double v_c_mps, double x_c_m)
 {
-    pred_advance(c, p, spool, p_now_pa, v_c_mps, x_c_m, 1.0);
+    pred_advance(c, p, spool, p_now_pa, v_c_mps, x_c_m, 1.0, 1.0);
 }
 
 /* The adaptation's prior: how far the model's load (weight and span tensions) and each friction
@@ -701,6 +714,44 @@ static double probe_step(const struct ctl_coef *c, struct ctl_state *s, bool can
     return s->probe_off_n;
 }
 
+/* The valve's speed against the model's. Its actual spool (which a proportional valve reports)
+ * against the spool commanded: a first-order fit, d(spool)/dt = (command - spool) / tau, by least
+ * squares with a memory, on the valve and, with the same commands, on the predictor's model of
+ * it. A valve slower than its model (tau longer) leaves the pressure loop tuned for a speed it
+ * does not have; rho = tau_model / tau_valve then scales the loop down with it (a faster valve
+ * than the model keeps the model's tuning). Returns rho, 1 until the transients have said
+ * enough. */
+static double valve_id_step(const struct ctl_coef *c, struct ctl_state *s, double spool_actual,
+                            double spool_model)
+{
+    struct ctl_valve_id *v = &s->vid;
+    const double dt = c->dt_s;
+    if (!isfinite(spool_actual) || !isfinite(spool_model) || !isfinite(v->u_last)) {
+        v->primed = false;
+        return v->rho;
+    }
+    if (v->primed) {
+        double lam = 1.0 - dt / VID_MEMORY_S;
+        double e = v->u_last - v->y_last, d = spool_actual - v->y_last;
+        double em = v->u_last - v->ym_last, dm = spool_model - v->ym_last;
+        v->sxy = lam * v->sxy + d * e;
+        v->sxx = lam * v->sxx + e * e;
+        v->sxy_m = lam * v->sxy_m + dm * em;
+        v->sxx_m = lam * v->sxx_m + em * em;
+        if (v->sxx > VID_EXCITATION * VID_EXCITATION_S / dt && v->sxy > 0.0 && v->sxy_m > 0.0) {
+            double a = v->sxy / v->sxx, am = v->sxy_m / v->sxx_m; /* dt / tau */
+            /* The first-order fit reads a valve slower than its bandwidth ratio (0.50 for a 20 Hz
+             * valve modelled at 35 Hz, 0.57): to the 0.8th power it is that ratio. */
+            double rho = clampd(pow(a / am, 0.8), VID_RHO_MIN, 1.0);
+            v->rho = rho > 1.0 - VID_BAND ? 1.0 : rho;
+        }
+    }
+    v->y_last = spool_actual;
+    v->ym_last = spool_model;
+    v->primed = true;
+    return v->rho;
+}
+
 void ctl_retune(const struct ctl_coef *o, const struct ctl_coef *n, struct ctl_state *s)
 {
     /* u = ff + kp e + integ + d: keep u where it is with the new kp and kd. */
@@ -886,7 +937,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             s->dp_m = 0.0;
             s->ddp_m = 0.0;
         } else {
-            double w = 2.0 * M_PI * c->ref_model_hz;
+            double w = 2.0 * M_PI * c->ref_model_hz * s->vid.rho;
             s->ddp_m = w * w * (p_ref_lim - s->p_m) - 2.0 * w * s->dp_m;
             s->dp_m += dt * s->ddp_m;
             s->p_m += dt * s->dp_m;
@@ -898,6 +949,14 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
      * are scheduled with the oil volume and its output is a flow (fraction of the full-spool
      * flow at dp_ref), turned into a spool position through the square-root law. */
     double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+    /* The valve's speed against its model's: the loop, the reference model, the feedforward's
+     * lead and the predictor's spool follow it. */
+    double rho = 1.0;
+    if (full && c->valve_id && in->enable)
+        rho = valve_id_step(c, s, in->spool_track, s->pred.on ? s->pred.x_s : NAN);
+    else
+        s->vid.primed = false;
+    out->valve_speed = rho;
     /* The pressure the loop closes on: predicted to now from an old reading, or the reading. */
     bool pred_on = full && c->predict && in->enable && in->p_ok;
     double p_fb = in->p_meas_pa;
@@ -948,6 +1007,11 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->flow_gain = g;
     struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
+    if (rho != 1.0) {
+        pc.kp *= rho;
+        pc.ki *= rho * rho;
+        pc.kd *= rho;
+    }
     if (full && c->sched) {
         double k = ctl_gain_schedule(c, x);
         pc.kp *= k;
@@ -972,7 +1036,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         /* The flow that makes the pressure follow: compression at the reference's rate (the
          * model's, led by the valve's lag, or the raw reference's), the carriage's
          * displacement, and the leakage. */
-        double rate = model_on ? s->dp_m + c->valve_lag_s * s->ddp_m : s->dp_base;
+        double rate = model_on ? s->dp_m + c->valve_lag_s / s->vid.rho * s->ddp_m : s->dp_base;
         double q = ctl_oil_volume(m, x) / m->beta_pa * rate +
                    (lin ? g : 1.0) * (m->a_cyl_m2 * 0.5 * v_hat + m->c_m * (p_fb - m->p_r_pa));
         ff = q / (m->k_q * sqrt(c->dp_ref_pa));
@@ -998,7 +1062,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         u = u >= 0.0 ? u / r_up : u / r_dn;
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
     if (pred_on)
-        pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g);
+        pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g, 1.0);
+    s->vid.u_last = out->spool_cmd;
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;

@@ -114,6 +114,8 @@ struct ctl_coef {
                                 leakage puts between the reading's instant and now; an observer
                                 driven by the reading corrects the model's flow */
     double predict_hz;       /* the observer's bandwidth (keep below 1 / (2 pi age)) */
+    bool valve_id;           /* full: identify the valve's speed from its actual spool, and scale
+                                the pressure loop down for a valve slower than its model */
     bool flow_gain_id;       /* full: identify the valve's flow gain from the pressure's fast
                                 transients and use it in the loop, the feedforward, the predictor */
     double valve_lag_s;      /* the flow feedforward leads the model's rate by this (the valve) */
@@ -190,6 +192,7 @@ struct ctl_out {
                            reading) */
     double q_dist_m3ps; /* the observer's flow correction, one cylinder */
     double flow_gain;   /* the valve's flow gain in use, against the model's */
+    double valve_speed; /* the valve's speed in use, against the model's (<= 1) */
     double dp_base_pas; /* rate of the reference's smooth part (p_ff + p_comp), filtered, Pa/s */
     int mode;           /* enum ctl_mode */
     bool sat_pressure;  /* pressure loop output or rate limited */
@@ -207,6 +210,15 @@ struct ctl_pred {
     double q_dist;        /* the observer's flow correction, m^3/s */
     double x_s, v_s;      /* the spool model: position, rate */
     bool on;
+};
+
+/* The valve's speed, identified from its actual spool (see ctl.c). */
+struct ctl_valve_id {
+    double sxy, sxx; /* the valve's fit: sums of d(spool) (command - spool), (command - spool)^2 */
+    double sxy_m, sxx_m; /* the same for the predictor's model of the valve */
+    double u_last, y_last, ym_last;
+    double rho; /* its speed against the model's, <= 1 */
+    bool primed;
 };
 
 struct ctl_state {
@@ -227,7 +239,8 @@ struct ctl_state {
     double adapt_hold_s;    /* adaptation frozen while > 0 */
     bool p_ref_was_limited; /* the pressure reference was clamped on the last step */
     double fg_gain;         /* identified: the valve's flow gain against the model's */
-    bool fg_on;             /* within a transient's window */
+    struct ctl_valve_id vid;
+    bool fg_on;                /* within a transient's window */
     double fg_t, fg_p0, fg_r0; /* its time, the reading and the model's integral at its start */
     int probe;                 /* the breakaway probe's phase */
     double probe_off_n;        /* its force on the reference */

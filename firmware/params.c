@@ -212,6 +212,11 @@ const struct param_def param_table[] = {
     REAL("comp.predict_hz", ctl.predict_hz, 2, 0, 20, Q_FREQ, "Hz", LIVE,
          "full strategy: the predictor's observer bandwidth (below 1/(2 pi) of the reading's age; "
          "0: no correction of the model's flow)"),
+    BOOL("comp.valve_id", ctl.valve_id, 1, LIVE,
+         "full strategy: identify the valve's speed from its actual spool against the command "
+         "(against the model's valve on the same commands) and, for a valve slower than its "
+         "model, scale the pressure loop's gains, its reference model and the feedforward's lead "
+         "with it"),
     BOOL("comp.flow_gain_id", ctl.flow_gain_id, 1, LIVE,
          "full strategy: identify the valve's flow gain (times the oil's stiffness) against the "
          "model's from the pressure's fast transients (the pre-load's step, the turn-round) and "

@@ -70,11 +70,12 @@ static void test_late_pressure(void **st)
 
 /* The model wrong, the plant changed, none of it told to the controller: 30 spans where it
  * believes 34, a carriage 10 % heavier, friction at 0.3 and 2 times its estimate, a valve
- * passing 20 % more or less than its data. The probe at rest measures the forces that start the
- * carriage before the first motion, the adaptation follows from there, and the pressure's fast
- * transients give the valve's flow gain: every roll change stays within bounds far below the
- * paper's practice. Without the probe the first roll change jolts; without the flow gain the
- * pre-load's step overshoots on every roll change. */
+ * passing 20 % more or less than its data, a valve at 20 Hz modelled at 35. The probe at rest
+ * measures the forces that start the carriage before the first motion, the adaptation follows
+ * from there, the pressure's fast transients give the valve's flow gain and its actual spool its
+ * speed: every roll change stays within bounds far below the paper's practice. Without the probe
+ * the first roll change jolts; without the flow gain or the valve's speed the pre-load's step
+ * overshoots on every roll change. */
 static void test_wrong_model(void **st)
 {
     (void)st;
@@ -85,18 +86,22 @@ static void test_wrong_model(void **st)
         {"plant.n_spans=30", 100.0, 30.0},   {"plant.carriage_weight=17747.4", 100.0, 30.0},
         {"friction.scale=0.3", 120.0, 25.0}, {"friction.scale=2", 120.0, 50.0},
         {"valve.q_full=354", 100.0, 30.0},   {"valve.q_full=236", 100.0, 30.0},
+        {"valve.fn=20", 100.0, 40.0},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         struct sim_summary s, np;
         run((const char *[]){cases[i].set, NULL}, &s);
-        bool flow = strncmp(cases[i].set, "valve.", 6) == 0;
-        /* the model's error the probe is for, or the one the flow gain's identification is */
-        run((const char *[]){cases[i].set, flow ? "comp.flow_gain_id=off" : "comp.probe=off", NULL},
-            &np);
-        print_message("%s: RC1 %.1f, RC3 %.1f lbf (without the %s: RC1 %.1f, RC3 %.1f)\n",
-                      cases[i].set, s.rc_peak_lbf[0], s.rc_peak_lbf[2],
-                      flow ? "flow gain's identification" : "probe", np.rc_peak_lbf[0],
+        bool flow = strncmp(cases[i].set, "valve.q", 7) == 0;
+        bool speed = strncmp(cases[i].set, "valve.fn", 8) == 0;
+        /* the model's error the probe is for, or the one the flow gain's or the valve speed's
+         * identification is */
+        const char *off =
+            speed ? "comp.valve_id=off" : (flow ? "comp.flow_gain_id=off" : "comp.probe=off");
+        run((const char *[]){cases[i].set, off, NULL}, &np);
+        print_message("%s: RC1 %.1f, RC3 %.1f lbf (%s: RC1 %.1f, RC3 %.1f)\n", cases[i].set,
+                      s.rc_peak_lbf[0], s.rc_peak_lbf[2], off, np.rc_peak_lbf[0],
                       np.rc_peak_lbf[2]);
+        flow = flow || speed;
         assert_true(s.rc_peak_lbf[0] <= cases[i].rc1);
         assert_true(s.rc_peak_lbf[2] <= cases[i].rc3);
         if (flow)
