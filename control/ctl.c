@@ -96,8 +96,12 @@ void ctl_init(struct ctl_state *s)
     s->fg_gain = 1.0;
     s->vid.rho = 1.0;
     s->vid.primed = false;
-    s->vid.sxx = s->vid.sxy = s->vid.sxx_m = s->vid.sxy_m = 0.0;
-    s->vid.u_last = s->vid.y_last = s->vid.ym_last = NAN;
+    for (int k = 0; k < VID_DELAYS; k++) {
+        s->vid.sxx[k] = s->vid.sxy[k] = 0.0;
+        s->vid.u_hist[k] = NAN;
+    }
+    s->vid.syy = s->vid.sxx_m = s->vid.sxy_m = 0.0;
+    s->vid.y_last = s->vid.ym_last = NAN;
     s->fg_on = false;
     s->fg_t = s->fg_p0 = s->fg_r0 = 0.0;
     s->probe = PROBE_IDLE;
@@ -726,20 +730,37 @@ static double valve_id_step(const struct ctl_coef *c, struct ctl_state *s, doubl
 {
     struct ctl_valve_id *v = &s->vid;
     const double dt = c->dt_s;
-    if (!isfinite(spool_actual) || !isfinite(spool_model) || !isfinite(v->u_last)) {
+    if (!isfinite(spool_actual) || !isfinite(spool_model) || !isfinite(v->u_hist[0])) {
         v->primed = false;
         return v->rho;
     }
     if (v->primed) {
         double lam = 1.0 - dt / VID_MEMORY_S;
-        double e = v->u_last - v->y_last, d = spool_actual - v->y_last;
-        double em = v->u_last - v->ym_last, dm = spool_model - v->ym_last;
-        v->sxy = lam * v->sxy + d * e;
-        v->sxx = lam * v->sxx + e * e;
+        double d = spool_actual - v->y_last;
+        double em = v->u_hist[0] - v->ym_last, dm = spool_model - v->ym_last;
+        /* The spool read may answer a command some steps old (a fieldbus carries the command
+         * out and the spool back a cycle each): the fit is made for each such delay, and the
+         * one that explains the spool best counts. */
+        v->syy = lam * v->syy + d * d;
+        int best = -1;
+        double best_res = INFINITY;
+        for (int k = 0; k < VID_DELAYS; k++) {
+            if (!isfinite(v->u_hist[k]))
+                continue;
+            double e = v->u_hist[k] - v->y_last;
+            v->sxy[k] = lam * v->sxy[k] + d * e;
+            v->sxx[k] = lam * v->sxx[k] + e * e;
+            double res = v->sxx[k] > 0.0 ? v->syy - v->sxy[k] * v->sxy[k] / v->sxx[k] : INFINITY;
+            if (res < best_res) {
+                best_res = res;
+                best = k;
+            }
+        }
         v->sxy_m = lam * v->sxy_m + dm * em;
         v->sxx_m = lam * v->sxx_m + em * em;
-        if (v->sxx > VID_EXCITATION * VID_EXCITATION_S / dt && v->sxy > 0.0 && v->sxy_m > 0.0) {
-            double a = v->sxy / v->sxx, am = v->sxy_m / v->sxx_m; /* dt / tau */
+        if (best >= 0 && v->sxx[best] > VID_EXCITATION * VID_EXCITATION_S / dt &&
+            v->sxy[best] > 0.0 && v->sxy_m > 0.0) {
+            double a = v->sxy[best] / v->sxx[best], am = v->sxy_m / v->sxx_m; /* dt / tau */
             /* The first-order fit reads a valve slower than its bandwidth ratio (0.50 for a 20 Hz
              * valve modelled at 35 Hz, 0.57): to the 0.8th power it is that ratio. */
             double rho = clampd(pow(a / am, 0.8), VID_RHO_MIN, 1.0);
@@ -1063,7 +1084,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
     if (pred_on)
         pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g, 1.0);
-    s->vid.u_last = out->spool_cmd;
+    for (int k = VID_DELAYS - 1; k > 0; k--)
+        s->vid.u_hist[k] = s->vid.u_hist[k - 1];
+    s->vid.u_hist[0] = out->spool_cmd;
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;

@@ -213,10 +213,14 @@ struct ctl_pred {
 };
 
 /* The valve's speed, identified from its actual spool (see ctl.c). */
+#define VID_DELAYS 4 /* the valve's spool read answers a command 1 .. this many steps old */
 struct ctl_valve_id {
-    double sxy, sxx; /* the valve's fit: sums of d(spool) (command - spool), (command - spool)^2 */
-    double sxy_m, sxx_m; /* the same for the predictor's model of the valve */
-    double u_last, y_last, ym_last;
+    double sxy[VID_DELAYS], sxx[VID_DELAYS]; /* the valve's fit, for each delay: sums of
+                                                d(spool) (command - spool), (command - spool)^2 */
+    double syy;                              /* and of d(spool)^2 */
+    double sxy_m, sxx_m;                     /* the same for the predictor's model of the valve */
+    double u_hist[VID_DELAYS];               /* the last commands, the newest first */
+    double y_last, ym_last;
     double rho; /* its speed against the model's, <= 1 */
     bool primed;
 };
