@@ -28,7 +28,9 @@
  *      (the hydraulic stiffness falls 3x over the stroke), the valve's square-root law (eq.
  *      28) divided out so the loop sees flow, a feedforward of the flow that the pressure
  *      reference's rate and the carriage motion need, and closed on the pressure predicted to
- *      now from a reading of known age (a Smith predictor with an observer).
+ *      now from a reading of known age (a Smith predictor with an observer);
+ *    * identification: the valve's flow gain from the pressure's fast transients, its speed from
+ *      its actual spool, each scaling the pressure loop, its feedforward and the predictor.
  * When the tension measurement is invalid the cascade strategies hold their tension trim and go
  * on regulating pressure with the compensation still on (mode CTL_MODE_PRESSURE_ONLY).
  */
