@@ -773,6 +773,98 @@ static double valve_id_step(const struct ctl_coef *c, struct ctl_state *s, doubl
     return v->rho;
 }
 
+/* The probe's view of the tension: the reading filtered, how often a reading comes, and the
+ * readings' noise at rest. */
+static void tension_filter_step(const struct ctl_coef *c, struct ctl_state *s,
+                                const struct ctl_in *in, bool at_rest)
+{
+    const double dt = c->dt_s;
+    if (!in->t_ok || !isfinite(in->t_meas_n))
+        return;
+    if (!s->t_filt_primed)
+        s->t_filt_n = in->t_meas_n;
+    s->t_filt_primed = true;
+    s->t_filt_n += dt / (PROBE_FILTER_S + dt) * (in->t_meas_n - s->t_filt_n);
+    /* How often a reading comes, from its age (a held reading ages to the interval before the
+     * next one): the filtered noise grows with the interval. A decaying maximum, over about a
+     * second. */
+    double interval = (isfinite(in->t_age_s) && in->t_age_s > 0.0 ? in->t_age_s : 0.0) + dt;
+    s->t_interval_s = fmax(s->t_interval_s * (1.0 - dt), interval);
+    /* The readings' noise at rest, from the change between two readings (twice the variance),
+     * each change clipped at three deviations so that a step of the tension itself does not
+     * count as noise. */
+    if (at_rest && s->probe == PROBE_IDLE && in->t_meas_n != s->t_last_n) {
+        double d = in->t_meas_n - s->t_last_n;
+        double v = 0.5 * d * d, vmax = 9.0 * s->t_noise_var + 1e-6;
+        if (!s->t_slow_primed) {
+            s->t_noise_var = c->probe_band_n * c->probe_band_n;
+            s->t_slow_primed = true;
+        } else {
+            s->t_noise_var += PROBE_NOISE_GAIN * ((v < vmax ? v : vmax) - s->t_noise_var);
+        }
+    }
+    s->t_last_n = in->t_meas_n;
+}
+
+/* Adaptation: during steady motion the tension trim is what the model lacks; it is moved (not
+ * copied: the integrator gives up what the estimates take, so the reference does not move) into
+ * the estimates. Frozen while a loop or the valve is at a limit, and for a while after: the trim
+ * then holds the limit's transient, not the plant. Returns the trim left. */
+static double adapt_step(const struct ctl_coef *c, struct ctl_state *s, bool tension_on,
+                         bool sat_tension, double v_hat, double trim_pa)
+{
+    const double dt = c->dt_s, a_cyl = c->model.a_cyl_m2;
+    if (sat_tension || s->pressure.saturated || s->p_ref_was_limited)
+        s->adapt_hold_s = c->adapt_hold_s;
+    else if (s->adapt_hold_s > 0.0)
+        s->adapt_hold_s -= dt;
+    if (!(c->adapt && tension_on && s->adapt_hold_s <= 0.0 && fabs(v_hat) > c->adapt_v_min_mps &&
+          fabs(s->a_hat) < c->adapt_a_max_mps2))
+        return trim_pa;
+    double applied = adapt_move(c, s, v_hat > 0.0, trim_pa * a_cyl, c->adapt_rate * dt) / a_cyl;
+    s->tension.integ -= applied;
+    s->tension.prev_out -= applied;
+    return trim_pa - applied;
+}
+
+/* The valve's flow gain against the model's (times the oil's stiffness against the model's:
+ * what the pressure loop's own gain goes with), from the reference model's fast transients: the
+ * pre-load's step at the start of motion and the turn-round's swing. Over one, the valve's flow
+ * dominates every other term, so the pressure change measured against the change the
+ * predictor's model made is that gain's error. Only with a fresh reading (the window would need
+ * the reading's instants otherwise). */
+static void flow_gain_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                           bool on)
+{
+    const double dt = c->dt_s;
+    bool fresh = !(in->p_age_s > 2.0 * dt);
+    if (!on || (s->fg_on && !fresh)) {
+        s->fg_on = false;
+        return;
+    }
+    if (!s->fg_on) {
+        if (fresh && fabs(s->dp_m) > FG_RATE_PAS) {
+            s->fg_on = true;
+            s->fg_t = 0.0;
+            s->fg_p0 = in->p_meas_pa;
+            s->fg_r0 = s->pred.r[s->pred.head];
+        }
+        return;
+    }
+    s->fg_t += dt;
+    if (s->fg_t < FG_WINDOW_S)
+        return;
+    s->fg_on = false;
+    double dpm = in->p_meas_pa - s->fg_p0, dpr = s->pred.r[s->pred.head] - s->fg_r0;
+    double ratio = dpr != 0.0 ? dpm / dpr : 1.0;
+    /* (a few per cent is the pipe's drop and the model's own detail, not the valve: an error
+     * that small starts nothing, but refines a gain already moved) */
+    if (fabs(dpm) > FG_MIN_PA && fabs(dpr) > FG_MIN_PA && dpm * dpr > 0.0 &&
+        (fabs(ratio - 1.0) > FG_BAND || fabs(s->fg_gain - 1.0) > FG_BAND))
+        s->fg_gain =
+            clampd(s->fg_gain * (1.0 + FG_SHARE * (ratio - 1.0)), 1.0 / FG_GAIN_MAX, FG_GAIN_MAX);
+}
+
 void ctl_retune(const struct ctl_coef *o, const struct ctl_coef *n, struct ctl_state *s)
 {
     /* u = ff + kp e + integ + d: keep u where it is with the new kp and kd. */
@@ -857,33 +949,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         bool tension_on = in->enable && in->t_ok;
         bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
         if (full) {
-            if (in->t_ok && isfinite(in->t_meas_n)) {
-                if (!s->t_filt_primed)
-                    s->t_filt_n = in->t_meas_n;
-                s->t_filt_primed = true;
-                s->t_filt_n += dt / (PROBE_FILTER_S + dt) * (in->t_meas_n - s->t_filt_n);
-                /* The readings' noise at rest, from the change between two readings (twice the
-                 * variance), each change clipped at three deviations so that a step of the
-                 * tension itself does not count as noise. */
-                /* How often a reading comes, from its age (a held reading ages to the interval
-                 * before the next one): the filtered noise grows with the interval. A decaying
-                 * maximum, over about a second. */
-                double interval =
-                    (isfinite(in->t_age_s) && in->t_age_s > 0.0 ? in->t_age_s : 0.0) + dt;
-                s->t_interval_s = fmax(s->t_interval_s * (1.0 - dt), interval);
-                if (at_rest && s->probe == PROBE_IDLE && in->t_meas_n != s->t_last_n) {
-                    double d = in->t_meas_n - s->t_last_n;
-                    double v = 0.5 * d * d, vmax = 9.0 * s->t_noise_var + 1e-6;
-                    if (!s->t_slow_primed) {
-                        s->t_noise_var = c->probe_band_n * c->probe_band_n;
-                        s->t_slow_primed = true;
-                    } else {
-                        s->t_noise_var +=
-                            PROBE_NOISE_GAIN * ((v < vmax ? v : vmax) - s->t_noise_var);
-                    }
-                }
-                s->t_last_n = in->t_meas_n;
-            }
+            tension_filter_step(c, s, in, at_rest);
             /* The tension readings fresh enough that the probe sees the carriage start before
              * the ramp has gone far past it. */
             bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway &&
@@ -906,24 +972,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
             pid_step(&tc, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
         s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
         out->sat_tension = s->tension.saturated;
-        /* Adaptation: during steady motion the trim is what the model lacks; move it (not copy:
-         * the integrator gives up what the estimates take, so the reference does not move) into
-         * the estimates. Frozen while a loop or the valve is at a limit, and for a while after:
-         * the trim then holds the limit's transient, not the plant. */
-        bool limited = out->sat_tension || s->pressure.saturated || s->p_ref_was_limited;
-        if (limited)
-            s->adapt_hold_s = c->adapt_hold_s;
-        else if (s->adapt_hold_s > 0.0)
-            s->adapt_hold_s -= dt;
-        if (full && c->adapt && tension_on && s->adapt_hold_s <= 0.0 &&
-            fabs(v_hat) > c->adapt_v_min_mps && fabs(s->a_hat) < c->adapt_a_max_mps2) {
-            double applied =
-                adapt_move(c, s, v_hat > 0.0, out->p_trim_pa * m->a_cyl_m2, c->adapt_rate * dt) /
-                m->a_cyl_m2;
-            s->tension.integ -= applied;
-            s->tension.prev_out -= applied;
-            out->p_trim_pa -= applied;
-        }
+        if (full)
+            out->p_trim_pa = adapt_step(c, s, tension_on, out->sat_tension, v_hat, out->p_trim_pa);
         p_ref = base + out->p_trim_pa + out->p_probe_pa;
         out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
     }
@@ -991,40 +1041,8 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     }
     out->p_fb_pa = p_fb;
     out->q_dist_m3ps = s->pred.q_dist;
-    /* The valve's flow gain against the model's (times the oil's stiffness against the model's:
-     * what the pressure loop's own gain goes with), from the reference model's fast transients:
-     * the pre-load's step at the start of motion and the turn-round's swing. Over one, the
-     * valve's flow dominates every other term, so the pressure change measured against the
-     * change the predictor's model made is that gain's error. Only with a fresh reading (the
-     * window would need the reading's instants otherwise). */
     double g = full && c->flow_gain_id ? s->fg_gain : 1.0;
-    if (full && c->flow_gain_id && pred_on && model_on) {
-        bool fresh = !(in->p_age_s > 2.0 * dt);
-        if (!s->fg_on && fresh && fabs(s->dp_m) > FG_RATE_PAS) {
-            s->fg_on = true;
-            s->fg_t = 0.0;
-            s->fg_p0 = in->p_meas_pa;
-            s->fg_r0 = s->pred.r[s->pred.head];
-        } else if (s->fg_on) {
-            s->fg_t += dt;
-            if (!fresh) {
-                s->fg_on = false;
-            } else if (s->fg_t >= FG_WINDOW_S) {
-                double dpm = in->p_meas_pa - s->fg_p0, dpr = s->pred.r[s->pred.head] - s->fg_r0;
-                double ratio = dpr != 0.0 ? dpm / dpr : 1.0;
-                /* (a few per cent is the pipe's drop and the model's own detail, not the valve:
-                 * an error that small starts nothing, but refines a gain already moved) */
-                if (fabs(dpm) > FG_MIN_PA && fabs(dpr) > FG_MIN_PA && dpm * dpr > 0.0 &&
-                    (fabs(ratio - 1.0) > FG_BAND || fabs(s->fg_gain - 1.0) > FG_BAND)) {
-                    s->fg_gain = clampd(s->fg_gain * (1.0 + FG_SHARE * (ratio - 1.0)),
-                                        1.0 / FG_GAIN_MAX, FG_GAIN_MAX);
-                }
-                s->fg_on = false;
-            }
-        }
-    } else {
-        s->fg_on = false;
-    }
+    flow_gain_step(c, s, in, full && c->flow_gain_id && pred_on && model_on);
     out->flow_gain = g;
     struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
