@@ -84,7 +84,8 @@ double pqv_step(const struct pqv_params *p, struct pqv_state *s, double p_set_pa
         s->u = 0.0;
         return 0.0;
     }
-    double e = p_set_pa - s->p_f;
+    /* The set-point is held in the transducer's increments, as the valve takes it (0x6380). */
+    double e = pqv_transducer(p, p_set_pa) - s->p_f;
     double pk = p->kp_per_pa * e;
     s->p_part = p->kp_lag_s > 0.0 ? s->p_part + dt_s / (p->kp_lag_s + dt_s) * (pk - s->p_part) : pk;
     double rate = (s->p_f - s->p_last) / dt_s;

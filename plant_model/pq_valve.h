@@ -43,7 +43,8 @@ int pqv_params_check(const struct pqv_params *p, char *err, unsigned errlen);
 void pqv_start(struct pqv_state *s, double p_pa, double spool_now);
 /* What the transducer reports of a true pressure: clamped to its range, in its increments. */
 double pqv_transducer(const struct pqv_params *p, double p_true_pa);
-/* One period: the spool command, within +-q_limit (0..1; 0 closes the spool). */
+/* One period: the spool command, within +-q_limit (0..1; 0 closes the spool). The set-point is
+ * taken as the valve holds it: clamped to the range, in the transducer's increments. */
 double pqv_step(const struct pqv_params *p, struct pqv_state *s, double p_set_pa, double q_limit,
                 double p_true_pa, double dt_s);
 

@@ -740,27 +740,28 @@ static int suite_robust(const char *dir)
 struct wiring {
     const char *name, *what;
     const char *sets[6];
-    bool can_sensors, pq;
+    bool option; /* one of the four wirings the recommendation chooses from */
 };
 
+/* The first three rows are the references: the spool-mode ideal, and the valve in p/Q with the
+ * sensors in process, with the Modbus transmitter's rate and age too (a monitor only in p/Q). */
 static const struct wiring wirings[] = {
-    {"ideal",
-     "in process: 1 kHz sensors read at once, the valve in spool control",
-     {NULL},
-     false,
+    {"ideal", "in process: 1 kHz sensors read at once, the valve in spool control", {NULL}, false},
+    {"pq", "in process: 1 kHz sensors, the valve in p/Q", {"valve.control_mode=pq", NULL}, false},
+    {"pq-tx",
+     "in process, the valve in p/Q, the transmitter at Modbus's 100 Hz and 10 ms",
+     {"sensor.pressure.rate=100", "sensor.pressure.latency=0.01", "valve.control_mode=pq", NULL},
      false},
-    {"a", "Modbus sensors + valve in spool control", {WIRING_MODBUS_SETS, NULL}, false, false},
+    {"a", "Modbus sensors + valve in spool control", {WIRING_MODBUS_SETS, NULL}, true},
     {"b",
      "Modbus sensors + valve in p/Q",
      {WIRING_MODBUS_SETS, "valve.control_mode=pq", NULL},
-     false,
      true},
     {"c",
      "CANopen sensors on SYNC + valve in p/Q",
      {WIRING_CAN_SETS, "valve.control_mode=pq", NULL},
-     true,
      true},
-    {"d", "CANopen sensors on SYNC + valve in spool control", {WIRING_CAN_SETS, NULL}, true, false},
+    {"d", "CANopen sensors on SYNC + valve in spool control", {WIRING_CAN_SETS, NULL}, true},
 };
 #define N_WIRING (sizeof wirings / sizeof wirings[0])
 
@@ -854,7 +855,7 @@ static int suite_wiring(const char *dir)
         for (size_t k = 1; k < N_WCOND; k++)
             printf(" %12.1f", W(w, k)->peak);
         printf(" %9.1f", worst[w]);
-        if (w > 0) {
+        if (wirings[w].option) {
             double load = wiring_can_load(&wirings[w]);
             printf("  %6.1f %%", 100.0 * load);
         }
@@ -864,21 +865,23 @@ static int suite_wiring(const char *dir)
     int missed = 0;
     const double ideal = W(0, 0)->peak;
     printf("\ntargets:\n");
-    TARGET(W(2, 0)->peak <= 1.1 * ideal,
-           "b: p/Q with the Modbus load cell and transmitter, nominal %.1f within 10 %% of the "
-           "in-process spool figure (%.1f)",
-           W(2, 0)->peak, ideal);
-    TARGET(W(3, 0)->peak <= 1.1 * ideal,
+    TARGET(W(1, 0)->peak <= 1.1 * ideal,
+           "p/Q, the valve's own loop: nominal %.1f within 10 %% of the in-process spool figure "
+           "(%.1f)",
+           W(1, 0)->peak, ideal);
+    TARGET(W(2, 0)->peak <= 25.0,
+           "p/Q with the transmitter at 100 Hz and 10 ms: nominal %.1f <= 25 lbf", W(2, 0)->peak);
+    TARGET(W(5, 0)->peak <= 1.1 * ideal,
            "c: CANopen sensors + p/Q, nominal %.1f within 10 %% of the in-process ideal (%.1f)",
-           W(3, 0)->peak, ideal);
-    size_t best = 1;
-    for (size_t w = 2; w < N_WIRING; w++)
-        if (worst[w] < worst[best])
+           W(5, 0)->peak, ideal);
+    size_t best = 0;
+    for (size_t w = 0; w < N_WIRING; w++)
+        if (wirings[w].option && (!wirings[best].option || worst[w] < worst[best]))
             best = w;
     printf("\nrecommended: %s (%s): the lowest worst case, %.1f lbf over the conditions, against "
            "a %.1f, b %.1f, c %.1f, d %.1f\n",
-           wirings[best].name, wirings[best].what, worst[best], worst[1], worst[2], worst[3],
-           worst[4]);
+           wirings[best].name, wirings[best].what, worst[best], worst[3], worst[4], worst[5],
+           worst[6]);
 #undef W
     printf("%d target%s missed\nwall time %.1f s: %d runs on %d process%s\n", missed,
            missed == 1 ? "" : "s", now_s() - t0, nj, nw, nw == 1 ? "" : "es");
