@@ -395,11 +395,10 @@ int id_write_config(const struct id_result *r, const char *path, char *err, size
 {
     if (mkdir_parent(path, err, errlen) != 0)
         return -1;
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+    struct outfile out;
+    FILE *f = outfile_open(&out, path, OUT_REPLACE, err, errlen);
+    if (!f)
         return -1;
-    }
     double ru = r->up.static_n / r->up.coulomb_n, rd = r->down.static_n / r->down.coulomb_n;
     fprintf(f,
             "; friction compensation identified by accumctl identify\n[comp]\n"
@@ -408,11 +407,7 @@ int id_write_config(const struct id_result *r, const char *path, char *err, size
             r->up.coulomb_n / LBF, fmax(r->up.viscous_nspm, 0.0) * INCH / LBF,
             ru < 1.0 ? 1.0 : (ru > 3.0 ? 3.0 : ru), r->down.coulomb_n / LBF,
             fmax(r->down.viscous_nspm, 0.0) * INCH / LBF, rd < 1.0 ? 1.0 : (rd > 3.0 ? 3.0 : rd));
-    if (fclose(f) != 0) {
-        snprintf(err, errlen, "%s: write failed", path);
-        return -1;
-    }
-    return 0;
+    return outfile_close(&out, err, errlen);
 }
 
 int id_boost_sweep(struct id_log *logs, int n_logs, struct boost_sweep *out, char *err,

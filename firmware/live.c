@@ -15,6 +15,7 @@
 
 #include "ctlsock.h"
 #include "eventlog.h"
+#include "fsutil.h"
 #include "hmi.h"
 #include "hal_can.h"
 #include "hal_cansensor.h"
@@ -60,9 +61,11 @@ struct live_row {
 
 static int write_csv(const char *path, const struct live_stats *s, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "w");
+    struct outfile out;
+    char why[4400];
+    FILE *f = outfile_open(&out, path, OUT_REPLACE, why, sizeof why);
     if (!f) {
-        snprintf(err, errlen, "--csv %s: %s", path, strerror(errno));
+        snprintf(err, errlen, "--csv %s", why);
         return -1;
     }
     fprintf(f, "time_s,t_meas_lbf,p_meas_psi,p_ref_psi,p_comp_psi,p_trim_psi,spool_cmd,spool_"
@@ -75,8 +78,8 @@ static int write_csv(const char *path, const struct live_stats *s, char *err, si
                 w->spool_cmd, w->spool_actual, w->v_hat_in_s, w->t_ok, w->p_ok, w->v_ref_ok,
                 ctl_mode_name(w->mode));
     }
-    if (fclose(f) != 0) {
-        snprintf(err, errlen, "--csv %s: %s", path, strerror(errno));
+    if (outfile_close(&out, why, sizeof why) != 0) {
+        snprintf(err, errlen, "--csv %s", why);
         return -1;
     }
     return 0;

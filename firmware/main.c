@@ -160,22 +160,21 @@ static int output_folder(const char *opt, const char *path)
 
 /* An output written only at the end of the work (the run's CSV, the plot, the JSON summary):
  * a path that cannot be written is refused before the work, not after it. Its folder is made;
- * a file made for the check is removed again. Returns 0, or 1 after printing the error. */
+ * the file is opened as it will be (its temporary beside it), then dropped, PATH untouched.
+ * Returns 0, or 1 after printing the error. */
 static int check_output(const char *opt, const char *path)
 {
     if (!path)
         return 0;
     if (output_folder(opt, path))
         return 1;
-    bool existed = access(path, F_OK) == 0;
-    FILE *f = fopen(path, "a");
-    if (!f) {
-        fprintf(stderr, "accumctl: %s %s: cannot write: %s\n", opt, path, strerror(errno));
+    struct outfile o;
+    char err[4400];
+    if (!outfile_open(&o, path, OUT_REPLACE, err, sizeof err)) {
+        fprintf(stderr, "accumctl: %s %s\n", opt, err);
         return 1;
     }
-    fclose(f);
-    if (!existed)
-        remove(path);
+    outfile_abort(&o);
     return 0;
 }
 

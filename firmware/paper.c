@@ -135,18 +135,6 @@ int paper_table1(const struct accum_config *cfg, struct table1_result *out, char
     return 0;
 }
 
-static int run_gnuplot(const char *script, char *err, size_t errlen)
-{
-    char cmd[4400];
-    snprintf(cmd, sizeof cmd, "gnuplot '%s'", script);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-        snprintf(err, errlen, "gnuplot failed on %s", script);
-        return -1;
-    }
-    return 0;
-}
-
 int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err, size_t errlen)
 {
     if (mkdir_p(dir, err, errlen) != 0)
@@ -180,23 +168,22 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             t.slope_paper, t.slope_sim, 100.0 * (t.slope_sim - t.slope_paper) / t.slope_paper,
             t.zero_paper_psi, t.zero_sim_psi);
 
-    char path[4096], gp[4200];
+    char path[4096], gp[4200], png[4200];
     snprintf(path, sizeof path, "%s/table1.dat", dir);
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+    struct outfile of;
+    FILE *f = outfile_open(&of, path, OUT_REPLACE, err, errlen);
+    if (!f)
         return 1;
-    }
     fprintf(f, "# boost_psi paper_dT_lbf sim_dT_lbf\n");
     for (int i = 0; i < TABLE1_ROWS; i++)
         fprintf(f, "%g %g %.3f\n", table1_boost_psi[i], table1_dt_lbf[i], t.sim_dt_lbf[i]);
-    fclose(f);
-    snprintf(gp, sizeof gp, "%s/table1.gp", dir);
-    f = fopen(gp, "w");
-    if (!f) {
-        snprintf(err, errlen, "%s: %s", gp, strerror(errno));
+    if (outfile_close(&of, err, errlen) != 0)
         return 1;
-    }
+    snprintf(gp, sizeof gp, "%s/table1.gp", dir);
+    snprintf(png, sizeof png, "%s/table1.png", dir);
+    f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
+    if (!f)
+        return 1;
     fprintf(f,
             "set terminal pngcairo size 900,600 font 'Sans,11'\nset output '%s/table1.png'\n"
             "set title 'Table I: load-cell change during upward motion vs pressure boost'\n"
@@ -205,8 +192,8 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             "plot '%s' using 1:2 with linespoints pt 7 ps 1.5 lw 2 title 'paper (ALCOA line)', "
             "'' using 1:3 with linespoints pt 5 ps 1.2 lw 2 title 'simulated (preset)'\n",
             dir, path);
-    fclose(f);
-    if (run_gnuplot(gp, err, errlen) != 0)
+    const char *pngs[] = {png};
+    if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
         return 1;
     fprintf(out, "plots: %s/table1.png\n\n", dir);
     rc = paper_spans_plot(cfg, dir, out, err, errlen);
@@ -233,16 +220,16 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     struct plant_state s;
     double p0 = (p.m_c_kg * p.g_mps2 + p.n_spans * c.t_ref_n) / p.a_cyl_m2;
     plant_init_equilibrium(&p, &s, cfg->sim.x_start_m, p0, pr.v_p_mps);
-    char path[4096], prof[4096], gp[4096];
+    char path[4096], prof[4096], gp[4096], png[4200];
     snprintf(path, sizeof path, "%s/spans_time.dat", dir);
     snprintf(prof, sizeof prof, "%s/spans_profile.dat", dir);
-    FILE *f = fopen(path, "w"), *fp = fopen(prof, "w");
-    if (!f || !fp) {
-        snprintf(err, errlen, "%s: %s", dir, strerror(errno));
-        if (f)
-            fclose(f);
-        if (fp)
-            fclose(fp);
+    struct outfile of, ofp;
+    FILE *f = outfile_open(&of, path, OUT_REPLACE, err, errlen);
+    if (!f)
+        return 1;
+    FILE *fp = outfile_open(&ofp, prof, OUT_REPLACE, err, errlen);
+    if (!fp) {
+        outfile_abort(&of);
         return 1;
     }
     double t_rest = rc.t_start_s - 0.5, t_acc = rc.t_start_s + 0.5 * rc.ab_s,
@@ -279,14 +266,17 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     for (int j = 0; j < p.n_spans; j++)
         fprintf(fp, "%d %.3f %.3f %.3f\n", j + 1, snap[0][j] / LBF, snap[1][j] / LBF,
                 snap[2][j] / LBF);
-    fclose(f);
-    fclose(fp);
-    snprintf(gp, sizeof gp, "%s/spans.gp", dir);
-    f = fopen(gp, "w");
-    if (!f) {
-        snprintf(err, errlen, "%s: %s", gp, strerror(errno));
+    if (outfile_close(&of, err, errlen) != 0) {
+        outfile_abort(&ofp);
         return 1;
     }
+    if (outfile_close(&ofp, err, errlen) != 0)
+        return 1;
+    snprintf(gp, sizeof gp, "%s/spans.gp", dir);
+    snprintf(png, sizeof png, "%s/spans.png", dir);
+    f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
+    if (!f)
+        return 1;
     fprintf(f,
             "set terminal pngcairo size 1000,800 font 'Sans,11'\nset output '%s/spans.png'\n"
             "set grid\nset multiplot layout 2,1 title '34-span model (J %.3g kg m2, B %.3g N m s "
@@ -302,14 +292,9 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
             "dt 2 title 'average'\n"
             "unset multiplot\n",
             dir, p.roll_inertia_kgm2, p.bearing_nms, prof, path);
-    fclose(f);
-    char cmd[4400];
-    snprintf(cmd, sizeof cmd, "gnuplot '%s'", gp);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-        snprintf(err, errlen, "gnuplot failed on %s", gp);
+    const char *pngs[] = {png};
+    if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
         return 1;
-    }
     fprintf(out,
             "Seed 000, the span model: exit - entry span tension %.1f lbf at rest (bearing "
             "friction), %.1f lbf while the exit decelerates (idler inertia), %.1f lbf in "

@@ -5,6 +5,7 @@
 #include <string.h>
 #include <sys/wait.h>
 
+#include "fsutil.h"
 #include "paper.h"
 
 #define KGF 9.80665
@@ -96,26 +97,11 @@ static void trace_sample(void *user, const struct heave_state *s)
                 s->p_cyl_pa * 1e-5, s->tension_n / KGF);
 }
 
-static int plot(const char *gp, char *err, size_t errlen)
-{
-    char cmd[4400];
-    snprintf(cmd, sizeof cmd, "gnuplot '%s'", gp);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-        snprintf(err, errlen, "gnuplot failed on %s", gp);
-        return -1;
-    }
-    return 0;
-}
-
-static FILE *open_in(const char *dir, const char *name, char *path, size_t plen, char *err,
-                     size_t errlen)
+static FILE *open_in(struct outfile *o, const char *dir, const char *name, char *path, size_t plen,
+                     char *err, size_t errlen)
 {
     snprintf(path, plen, "%s/%s", dir, name);
-    FILE *f = fopen(path, "w");
-    if (!f)
-        snprintf(err, errlen, "%s: %s", path, strerror(errno));
-    return f;
+    return outfile_open(o, path, OUT_REPLACE, err, errlen);
 }
 
 int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
@@ -192,7 +178,8 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     fprintf(out, "    amplified (> 1) below lambda = sqrt(2), isolated above it\n");
 
     /* Plots. */
-    FILE *f = open_in(dir, "heave_trace.dat", path, sizeof path, err, errlen);
+    struct outfile of;
+    FILE *f = open_in(&of, dir, "heave_trace.dat", path, sizeof path, err, errlen);
     if (!f)
         return 1;
     struct heave_params hp = cfg->heave;
@@ -200,21 +187,24 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     struct trace_ctx tc = {f, (long)(0.02 / hp.dt_s), 0};
     struct heave_result r;
     heave_run(&hp, 3, 1, &r, trace_sample, &tc);
-    fclose(f);
-    f = open_in(dir, "heave_volume.dat", path, sizeof path, err, errlen);
+    if (outfile_close(&of, err, errlen) != 0)
+        return 1;
+    f = open_in(&of, dir, "heave_volume.dat", path, sizeof path, err, errlen);
     if (!f)
         return 1;
     for (int i = 0; i < ns; i++)
         fprintf(f, "%.4f %.3f %.4f\n", cfg->heave.gas.v0_m3 * scale[i] * 1e3, rip[i] / KGF,
                 prip[i] * 1e-5);
-    fclose(f);
-    f = open_in(dir, "heave_amp.dat", path, sizeof path, err, errlen);
+    if (outfile_close(&of, err, errlen) != 0)
+        return 1;
+    f = open_in(&of, dir, "heave_amp.dat", path, sizeof path, err, errlen);
     if (!f)
         return 1;
     for (int i = 0; i < nl; i++)
         fprintf(f, "%.4f %.5f\n", lam[i], amp[i]);
-    fclose(f);
-    f = open_in(dir, "heave.gp", gp, sizeof gp, err, errlen);
+    if (outfile_close(&of, err, errlen) != 0)
+        return 1;
+    f = open_in(&of, dir, "heave.gp", gp, sizeof gp, err, errlen);
     if (!f)
         return 1;
     fprintf(f,
@@ -250,8 +240,14 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
             "plot [0.2:3.2] b(x) with lines lw 2 title 'eq. (2)', '%s/heave_amp.dat' using 1:2 "
             "with points pt 7 ps 1.5 title 'simulated rig', 1 with lines dt 3 notitle\n",
             dir, dir, dir, dir, dir, dir, zeta, zeta, zeta, dir);
-    fclose(f);
-    if (plot(gp, err, errlen) != 0)
+    if (outfile_close(&of, err, errlen) != 0)
+        return 1;
+    char png[3][4200];
+    const char *pngs[3] = {png[0], png[1], png[2]};
+    snprintf(png[0], sizeof png[0], "%s/heave_pressure.png", dir);
+    snprintf(png[1], sizeof png[1], "%s/heave_volume.png", dir);
+    snprintf(png[2], sizeof png[2], "%s/heave_amplification.png", dir);
+    if (gnuplot_run(gp, pngs, 3, false, err, errlen) != 0)
         return 1;
     fprintf(out, "plots: %s/heave_pressure.png %s/heave_volume.png %s/heave_amplification.png\n",
             dir, dir, dir);

@@ -13,6 +13,7 @@
 #include "hal_modbus.h"
 #include "ctlsock.h"
 #include "eventlog.h"
+#include "fsutil.h"
 #include "hmi.h"
 #include "hal_sim.h"
 #include "inject.h"
@@ -367,8 +368,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         snprintf(tmp_csv, sizeof tmp_csv, "%s.csv", o->plot_path);
         csv_path = tmp_csv;
     }
+    struct outfile csv_out;
     if (csv_path) {
-        x.csv = fopen(csv_path, "w");
+        x.csv = outfile_open(&csv_out, csv_path, OUT_STREAM, err, errlen);
         if (!x.csv) {
             snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
             teardown(hs, rig);
@@ -392,7 +394,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct eventlog ev = {.fd = -1};
     if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
         if (x.csv)
-            fclose(x.csv);
+            outfile_abort(&csv_out);
         teardown(hs, rig);
         return 1;
     }
@@ -432,7 +434,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             if (ev.fd >= 0)
                 eventlog_close(&ev, "accumctl sim: the command socket failed");
             if (x.csv)
-                fclose(x.csv);
+                outfile_abort(&csv_out);
             teardown(hs, rig);
             return rc_early;
         }
@@ -496,7 +498,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
     if (stop_why) {
         if (x.csv)
-            fclose(x.csv);
+            outfile_abort(&csv_out);
         if (ev.fd >= 0)
             eventlog_close(&ev, stop_why);
         teardown(hs, rig);
@@ -507,10 +509,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     }
     clock_gettime(CLOCK_MONOTONIC, &w1);
     int rc = 0;
-    if (x.csv && fclose(x.csv) != 0) {
-        snprintf(err, errlen, "%s: write failed: %s", csv_path, strerror(errno));
+    if (x.csv && outfile_close(&csv_out, err, errlen) != 0)
         rc = 1;
-    }
 
     fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
     snprintf(sum->can, sizeof sum->can, "%s", on_can);
@@ -574,7 +574,8 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
 
 int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "w");
+    struct outfile out;
+    FILE *f = outfile_open(&out, path, OUT_REPLACE, err, errlen);
     if (!f) {
         snprintf(err, errlen, "%s: cannot write JSON summary: %s", path, strerror(errno));
         return -1;
@@ -606,11 +607,7 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
     for (int k = 0; k < s->n_rc; k++)
         fprintf(f, "%s%.4f", k ? ", " : "", s->rc_rms_lbf[k]);
     fprintf(f, "]\n}\n");
-    if (fclose(f) != 0) {
-        snprintf(err, errlen, "%s: write failed: %s", path, strerror(errno));
-        return -1;
-    }
-    return 0;
+    return outfile_close(&out, err, errlen);
 }
 
 int sim_plot(const char *csv_path, const char *png_path, const char *title, char *err,
@@ -618,7 +615,8 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
 {
     char gp[4096];
     snprintf(gp, sizeof gp, "%s.gp", png_path);
-    FILE *f = fopen(gp, "w");
+    struct outfile out;
+    FILE *f = outfile_open(&out, gp, OUT_REPLACE, err, errlen);
     if (!f) {
         snprintf(err, errlen, "%s: cannot write plot script: %s", gp, strerror(errno));
         return -1;
@@ -648,18 +646,8 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
             "'' using 1:4 with lines dt 2 lc rgb '#e377c2' title 'v_e reference'\n"
             "unset multiplot\n",
             png_path, title, csv_path, csv_path, csv_path, csv_path);
-    if (fclose(f) != 0) {
-        snprintf(err, errlen, "%s: write failed", gp);
+    if (outfile_close(&out, err, errlen) != 0)
         return -1;
-    }
-    char cmd[8400];
-    snprintf(cmd, sizeof cmd, "gnuplot '%s'", gp);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-        snprintf(err, errlen,
-                 "gnuplot failed on %s (exit %d); is gnuplot installed (Debian: gnuplot-nox)?", gp,
-                 WIFEXITED(st) ? WEXITSTATUS(st) : -1);
-        return -1;
-    }
-    return 0;
+    const char *png[] = {png_path};
+    return gnuplot_run(gp, png, 1, false, err, errlen);
 }

@@ -444,22 +444,17 @@ int tune_write_config(const struct tune_result *r, const char *path, char *err, 
 {
     if (mkdir_parent(path, err, errlen) != 0)
         return -1;
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        snprintf(err, errlen, "%s: cannot write: %s", path, strerror(errno));
+    struct outfile out;
+    FILE *f = outfile_open(&out, path, OUT_REPLACE, err, errlen);
+    if (!f)
         return -1;
-    }
     fprintf(f,
             "; gains suggested by accumctl tune (relay: Ku %.5g 1/psi, Tu %.1f ms; promised "
             "overshoot %.1f %%)\n[pid]\nkp = %.6g\nki = %.6g\n",
             r->ku * PSI, r->tu_s * 1e3, r->overshoot_pct, r->kp_ref * PSI, r->ki_ref * PSI);
     if (r->tension_done)
         fprintf(f, "[tension]\nkp = %.6g\nki = %.6g\n", r->kp_t * LBF / PSI, r->ki_t * LBF / PSI);
-    if (fclose(f) != 0) {
-        snprintf(err, errlen, "%s: write failed", path);
-        return -1;
-    }
-    return 0;
+    return outfile_close(&out, err, errlen);
 }
 
 int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r, char *err,

@@ -52,6 +52,7 @@
 #include <time.h>
 
 #include "busrig.h"
+#include "fsutil.h"
 #include "can_sensor_dev.h"
 #include "can_valve_dev.h"
 #include "hal_clock.h"
@@ -300,10 +301,11 @@ int main(int argc, char **argv)
             goto bad;
     }
     FILE *csv = NULL;
+    static struct outfile csv_out;
     if (csv_path) {
-        csv = fopen(csv_path, "w");
+        csv = outfile_open(&csv_out, csv_path, OUT_STREAM, err, sizeof err);
         if (!csv) {
-            snprintf(err, sizeof err, "--csv %s: %s", csv_path, strerror(errno));
+            snprintf(err, sizeof err, "--csv %.400s: %s", csv_path, strerror(errno));
             goto bad;
         }
         /* A buffer large enough that the run writes to the file at the end, not in the loop. */
@@ -500,9 +502,11 @@ int main(int argc, char **argv)
         printf("accum_devsim: mean of the %d roll changes' peaks %.1f lbf\n", pr.n_rc,
                sum / pr.n_rc);
     }
-    if (csv)
-        fclose(csv);
     hal_sim_destroy(hs);
+    if (csv && outfile_close(&csv_out, err, sizeof err) != 0) {
+        fprintf(stderr, "accum_devsim: --csv %s\n", err);
+        return 1;
+    }
     return 0;
 bad:
     fprintf(stderr, "accum_devsim: %s\n", err);

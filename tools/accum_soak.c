@@ -498,12 +498,13 @@ int main(int argc, char **argv)
     }
 
     FILE *csv = NULL;
+    static struct outfile csv_out;
     if (o.csv) {
         if (mkdir_parent(o.csv, err, sizeof err) != 0) {
             fprintf(stderr, "accum_soak: --csv %s\n", err);
             return 1;
         }
-        csv = fopen(o.csv, "w");
+        csv = outfile_open(&csv_out, o.csv, OUT_STREAM, err, sizeof err);
         if (!csv) {
             fprintf(stderr, "accum_soak: %s: cannot write CSV: %s\n", o.csv, strerror(errno));
             return 1;
@@ -534,7 +535,7 @@ int main(int argc, char **argv)
     if (profile_roll_change(&rcp, n_spans, &pr, err, sizeof err) != 0) {
         fprintf(stderr, "accum_soak: %s\n", err);
         if (csv)
-            fclose(csv);
+            outfile_abort(&csv_out);
         return 2;
     }
     double p0 =
@@ -544,7 +545,7 @@ int main(int argc, char **argv)
     if (!hs) {
         fprintf(stderr, "accum_soak: %s\n", err);
         if (csv)
-            fclose(csv);
+            outfile_abort(&csv_out);
         return 2;
     }
     static struct hal h;
@@ -647,7 +648,7 @@ int main(int argc, char **argv)
                     fprintf(stderr, "accum_soak: at %.0f s: %s\n", t, err);
                     hal_sim_destroy(hs);
                     if (csv)
-                        fclose(csv);
+                        outfile_abort(&csv_out);
                     return 1;
                 }
                 hal_sim_set_profile(hs, &pr);
@@ -766,7 +767,7 @@ int main(int argc, char **argv)
             fprintf(stderr, "accum_soak: the sim clock failed at tick %" PRIu64 "\n", k);
             hal_sim_destroy(hs);
             if (csv)
-                fclose(csv);
+                outfile_abort(&csv_out);
             return 1;
         }
         /* The supervisor's events: a fault raised is the dropout's own, or unexpected. A
@@ -874,8 +875,8 @@ int main(int argc, char **argv)
     }
     double wall_total = wall_now() - wall0;
     int rc_exit = 0;
-    if (csv && fclose(csv) != 0) {
-        fprintf(stderr, "accum_soak: %s: write failed: %s\n", o.csv, strerror(errno));
+    if (csv && outfile_close(&csv_out, err, sizeof err) != 0) {
+        fprintf(stderr, "accum_soak: %s\n", err);
         rc_exit = 1;
     }
 

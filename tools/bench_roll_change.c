@@ -103,11 +103,15 @@ bad:
 
 static void plot(const char *dir, const char *name, const char *what)
 {
-    char gp[4096], cmd[4200];
+    char gp[4096], png[4200], err[8400];
     snprintf(gp, sizeof gp, "%s/%s.gp", dir, name);
-    FILE *f = fopen(gp, "w");
-    if (!f)
+    snprintf(png, sizeof png, "%s/%s.png", dir, name);
+    struct outfile of;
+    FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
+    if (!f) {
+        fprintf(stderr, "bench_roll_change: %s\n", err);
         return;
+    }
     fprintf(f,
             "set terminal pngcairo size 1100,420 font 'Sans,10'\nset output '%s/%s.png'\n"
             "set datafile separator ','\nset grid\nset key top right\n"
@@ -117,11 +121,11 @@ static void plot(const char *dir, const char *name, const char *what)
             "'paper (780 psi + boost)', '%s/%s-full.csv' using 1:11 every 5 with lines lw 2 lc "
             "rgb '#1f77b4' title 'full'\n",
             dir, name, name, what, dir, name, dir, name);
-    fclose(f);
-    snprintf(cmd, sizeof cmd, "gnuplot '%s' 2>/dev/null", gp);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0)
-        fprintf(stderr, "bench_roll_change: gnuplot failed on %s\n", gp);
+    /* A plot that fails is said, and the suite's figures stand: the plots are its extras. */
+    const char *pngs[] = {png};
+    if (outfile_close(&of, err, sizeof err) != 0 ||
+        gnuplot_run(gp, pngs, 1, true, err, sizeof err) != 0)
+        fprintf(stderr, "bench_roll_change: %s\n", err);
 }
 
 /* A target: counts a miss in the caller's `missed`, prints "met" or "MISSED" and the figures. */
@@ -452,11 +456,13 @@ static int run_jobs(const struct job *jobs, int n, struct rres *res)
 
 static void plot_robust(const char *dir, const struct condition *c)
 {
-    char gp[4096], cmd[4200];
+    char gp[4096], png[4200], err[8400];
     snprintf(gp, sizeof gp, "%s/%s.gp", dir, c->name);
-    FILE *f = fopen(gp, "w");
+    snprintf(png, sizeof png, "%s/%s.png", dir, c->name);
+    struct outfile of;
+    FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
     if (!f) {
-        fprintf(stderr, "bench_roll_change: cannot write %s\n", gp);
+        fprintf(stderr, "bench_roll_change: %s\n", err);
         return;
     }
     fprintf(f,
@@ -469,11 +475,10 @@ static void plot_robust(const char *dir, const struct condition *c)
             "'#2ca02c' title 'pid', '%s/%s-full.csv' using 1:11 every 5 with lines lw 2 lc rgb "
             "'#1f77b4' title 'full'\n",
             dir, c->name, c->name, c->what, ROBUST_RC, dir, c->name, dir, c->name, dir, c->name);
-    fclose(f);
-    snprintf(cmd, sizeof cmd, "gnuplot '%s' 2>/dev/null", gp);
-    int st = system(cmd);
-    if (st == -1 || !WIFEXITED(st) || WEXITSTATUS(st) != 0)
-        fprintf(stderr, "bench_roll_change: gnuplot failed on %s\n", gp);
+    const char *pngs[] = {png};
+    if (outfile_close(&of, err, sizeof err) != 0 ||
+        gnuplot_run(gp, pngs, 1, true, err, sizeof err) != 0)
+        fprintf(stderr, "bench_roll_change: %s\n", err);
 }
 
 static double max2(double a, double b)
