@@ -11,6 +11,21 @@
 #include <time.h>
 #include <unistd.h>
 
+static void failed(struct eventlog *l, int e)
+{
+    l->write_errors++;
+    if (!l->first_errno)
+        l->first_errno = e;
+}
+
+/* A FAULT line is on the disk before the next one is written. EINVAL: a file that cannot be
+ * synced (/dev/null, a pipe), nothing to sync. */
+static void sync_log(struct eventlog *l)
+{
+    if (fdatasync(l->fd) != 0 && errno != EINVAL)
+        failed(l, errno);
+}
+
 static void put(struct eventlog *l, const char *text, bool sync)
 {
     char line[256], stamp[32];
@@ -30,15 +45,15 @@ static void put(struct eventlog *l, const char *text, bool sync)
         if (w < 0 && errno == EINTR)
             continue;
         if (w <= 0) {
-            l->write_errors++;
+            failed(l, w < 0 ? errno : EIO);
             return;
         }
         p += w;
         n -= (int)w;
     }
     l->lines++;
-    if (sync && fdatasync(l->fd) != 0)
-        l->write_errors++;
+    if (sync)
+        sync_log(l);
 }
 
 int eventlog_open(struct eventlog *l, const char *path, struct supervisor *s, char *err,
@@ -47,6 +62,7 @@ int eventlog_open(struct eventlog *l, const char *path, struct supervisor *s, ch
     memset(l, 0, sizeof *l);
     l->sup = s;
     atomic_init(&l->stop, false);
+    l->path = path;
     l->fd = open(path, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0640);
     if (l->fd < 0) {
         snprintf(err, errlen, "event log %s: %s", path, strerror(errno));
@@ -133,8 +149,18 @@ void eventlog_close(struct eventlog *l, const char *last_note)
         eventlog_drain(l);
         if (last_note)
             put(l, last_note, false);
-        fdatasync(l->fd);
-        close(l->fd);
+        sync_log(l);
+        if (close(l->fd) != 0)
+            failed(l, errno);
         l->fd = -1;
     }
+}
+
+int eventlog_error(const struct eventlog *l, char *err, size_t errlen)
+{
+    if (!l->first_errno)
+        return 0;
+    snprintf(err, errlen, "event log %s: %s (%lu write%s failed)", l->path,
+             strerror(l->first_errno), l->write_errors, l->write_errors == 1 ? "" : "s");
+    return -1;
 }

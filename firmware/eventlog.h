@@ -15,8 +15,10 @@
 
 struct eventlog {
     int fd;
+    const char *path;
     struct supervisor *sup;
     unsigned long lines, faults, write_errors;
+    int first_errno; /* the first write's, sync's or close's failure; 0 */
     pthread_t thread;
     bool threaded;
     atomic_bool stop;
@@ -31,7 +33,12 @@ int eventlog_drain(struct eventlog *l);
 void eventlog_note(struct eventlog *l, const char *text);
 /* Drains from a thread of its own every 5 ms until eventlog_close. */
 int eventlog_start_thread(struct eventlog *l, char *err, size_t errlen);
-/* Stops the thread, drains what is left, writes last_note (if not NULL), closes. */
+/* Stops the thread, drains what is left, writes last_note (if not NULL), syncs, closes. */
 void eventlog_close(struct eventlog *l, const char *last_note);
+/* The log is where the faults are kept: 0 while every line has been written (and synced, and
+ * the file closed), else -1 with ERR "event log PATH: <first reason> (N writes failed)". A
+ * failing line is counted and the run goes on (the loop is not stopped for its log); the
+ * caller asks after the start note (and refuses to start) and after eventlog_close. */
+int eventlog_error(const struct eventlog *l, char *err, size_t errlen);
 
 #endif

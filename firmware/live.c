@@ -337,7 +337,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     snprintf(note, sizeof note, "accumctl run: start, valve node %d on %s, %g s",
              cfg->can.valve_node, cfg->can.ifname, o->seconds);
     eventlog_note(&ev, note);
-    if (eventlog_start_thread(&ev, err, errlen) != 0)
+    /* The faults' log that cannot be written is found before the loop starts. */
+    if (eventlog_error(&ev, err, errlen) != 0 || eventlog_start_thread(&ev, err, errlen) != 0)
         goto fail_log;
     static struct ctlsock cs;
     if (ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen) != 0 ||
@@ -468,6 +469,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     eventlog_close(&ev, note); /* stops the thread, drains, notes */
     printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, ev.lines, ev.faults);
     if (o->csv && write_csv(o->csv, &st, err, errlen) != 0)
+        rc = 1;
+    else if (rc == 0 && eventlog_error(&ev, err, errlen) != 0)
         rc = 1;
     free(st.rows);
     return rc;

@@ -398,8 +398,17 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         teardown(hs, rig);
         return 1;
     }
-    if (ev.fd >= 0)
+    if (ev.fd >= 0) {
+        /* A log that cannot be written is found before the run, not after it. */
         eventlog_note(&ev, "accumctl sim: start (loop time 0 s)");
+        if (eventlog_error(&ev, err, errlen) != 0) {
+            eventlog_close(&ev, NULL);
+            if (x.csv)
+                outfile_abort(&csv_out);
+            teardown(hs, rig);
+            return 1;
+        }
+    }
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
@@ -504,8 +513,12 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         teardown(hs, rig);
         return 1;
     }
+    /* The run's other outputs are still written when the event log failed; its error is the
+     * one returned, at the end. */
+    char ev_err[4400] = "";
     if (ev.fd >= 0) {
         eventlog_close(&ev, "accumctl sim: end");
+        eventlog_error(&ev, ev_err, sizeof ev_err);
     }
     clock_gettime(CLOCK_MONOTONIC, &w1);
     int rc = 0;
@@ -530,6 +543,10 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         snprintf(title, sizeof title, "%s, strategy %s", sum->scenario, sum->strategy);
         if (sim_plot(csv_path, o->plot_path, title, err, errlen) != 0)
             return 1;
+    }
+    if (ev_err[0]) {
+        snprintf(err, errlen, "%s", ev_err);
+        return 1;
     }
     return 0;
 }
