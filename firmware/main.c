@@ -884,12 +884,29 @@ static int cmd_modbus_read(int argc, char **argv)
     return fresh_all ? 0 : 1;
 }
 
-int main(int argc, char **argv)
+/* The status main returns, for check_stdout. */
+static int exit_status;
+
+/* At exit, whichever way the command ended: what was printed must have reached stdout (a full
+ * disk, a file-size limit, a closed pipe with SIGPIPE ignored). A failure exits 1 (or the
+ * command's own failure status) with "stdout: <reason>". */
+static void check_stdout(void)
 {
-    if (argc < 2) {
-        usage(stderr);
-        return 2;
+    errno = 0;
+    bool bad = fflush(stdout) != 0 || ferror(stdout);
+    int e = errno;
+    if (fclose(stdout) != 0 && !bad) {
+        bad = true;
+        e = errno;
     }
+    if (!bad)
+        return;
+    fprintf(stderr, "accumctl: stdout: %s\n", strerror(e ? e : EIO));
+    _exit(exit_status ? exit_status : 1);
+}
+
+static int run_command(int argc, char **argv)
+{
     const char *cmd = argv[1];
     if (!strcmp(cmd, "sim"))
         return cmd_sim(argc, argv);
@@ -915,4 +932,18 @@ int main(int argc, char **argv)
     fprintf(stderr, "accumctl: unknown command '%s'\n\n", cmd);
     usage(stderr);
     return 2;
+}
+
+int main(int argc, char **argv)
+{
+    atexit(check_stdout);
+    /* Past a file-size limit a write fails with EFBIG, which names the file, rather than the
+     * signal ending the program with nothing said (gnuplot inherits this too). */
+    signal(SIGXFSZ, SIG_IGN);
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    exit_status = run_command(argc, argv);
+    return exit_status;
 }
