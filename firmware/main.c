@@ -178,6 +178,32 @@ static int check_output(const char *opt, const char *path)
     return 0;
 }
 
+/* The configuration file the common options name (the last --config, as parse_common takes
+ * it), or NULL. */
+static const char *config_arg(int argc, char **argv)
+{
+    const char *c = NULL;
+    for (int i = 2; i + 1 < argc; i++)
+        if (!strcmp(argv[i], "--config") || !strcmp(argv[i], "--preset") ||
+            !strcmp(argv[i], "--set")) {
+            if (!strcmp(argv[i], "--config"))
+                c = argv[i + 1];
+            i++;
+        }
+    return c;
+}
+
+/* Returns 1 after printing the error when two of the paths are one file (see paths_distinct),
+ * with HINT after it if not NULL; else 0. */
+static int refuse_same_files(const struct named_path *p, int n, const char *hint)
+{
+    char err[8400];
+    if (paths_distinct(p, n, err, sizeof err) == 0)
+        return 0;
+    fprintf(stderr, "accumctl: %s%s\n", err, hint ? hint : "");
+    return 1;
+}
+
 /* A number of seconds: plain decimal (strtod alone would take 0x10 for 16), finite, in
  * (0, max]. Returns 0 with *out, or -1. */
 static int parse_seconds(const char *v, double max, double *out)
@@ -304,6 +330,26 @@ static int cmd_sim(int argc, char **argv)
                 quoted);
         return 2;
     }
+    /* Two options naming one file would overwrite or interleave each other, or the output its
+     * own input: refused before anything is written. --plot writes its data beside the image
+     * when no --csv is given, and its script always. */
+    char plot_csv[4200], plot_gp[4200];
+    if (c.out.plot_path) {
+        snprintf(plot_csv, sizeof plot_csv, "%s.csv", c.out.plot_path);
+        snprintf(plot_gp, sizeof plot_gp, "%s.gp", c.out.plot_path);
+    }
+    const struct named_path paths[] = {
+        {"--config", c.config, false},
+        {"--csv", c.out.csv_path, true},
+        {"--summary-json", c.out.json_path, true},
+        {"--events", c.out.events_path, true},
+        {"--plot", c.out.plot_path, true},
+        {"--plot's data", c.out.plot_path && !c.out.csv_path ? plot_csv : NULL, true},
+        {"--plot's script", c.out.plot_path ? plot_gp : NULL, true},
+        {"--socket", c.out.socket_path, true},
+    };
+    if (refuse_same_files(paths, (int)(sizeof paths / sizeof paths[0]), NULL))
+        return 2;
     if (output_folder("--csv", c.out.csv_path) || output_folder("--events", c.out.events_path) ||
         check_output("--plot", c.out.plot_path) || check_output("--summary-json", c.out.json_path))
         return 1;
@@ -489,6 +535,16 @@ static int cmd_identify(int argc, char **argv)
                 "accumctl: identify needs at least one log (see accumctl identify --help)\n");
         return 2;
     }
+    /* --write over a log or the configuration would destroy what the fit is read from (the
+     * file would hold the comp.* lines alone): refused, nothing read or written. */
+    if (write) {
+        struct named_path paths[66] = {{"--write", write, true},
+                                       {"--config", config_arg(n, rest), false}};
+        for (int i = 0; i < nf; i++)
+            paths[2 + i] = (struct named_path){"the log", files[i], false};
+        if (refuse_same_files(paths, 2 + nf, NULL))
+            return 2;
+    }
     static struct accum_config cfg;
     int rc = config_from(n, rest, &cfg);
     if (rc)
@@ -581,6 +637,15 @@ static int cmd_tune(int argc, char **argv)
         }
         rest[n++] = argv[i];
     }
+    /* --write writes the gains alone ([pid], [tension]): over the --config file it would
+     * replace the configuration with them. Refused before the tuning; the user's file is not
+     * rewritten behind their back (its comments, units and layout are theirs). */
+    const struct named_path paths[] = {{"--write", write, true},
+                                       {"--config", config_arg(n, rest), false}};
+    if (refuse_same_files(paths, 2,
+                          " (--write writes only the gains, [pid] and [tension]: write them to "
+                          "another file and copy its lines into the configuration)"))
+        return 2;
     static struct accum_config cfg;
     int rc = config_from(n, rest, &cfg);
     if (rc)
@@ -790,6 +855,12 @@ static int cmd_run(int argc, char **argv)
                         "must each have a device: the loops need both\n");
         return 2;
     }
+    const struct named_path paths[] = {{"--config", reload_cli.config, false},
+                                       {"--csv", o.csv, true},
+                                       {"log.events", cfg.events_path, true},
+                                       {"sock.path", cfg.sock_path, true}};
+    if (refuse_same_files(paths, 4, NULL))
+        return 2;
     /* The CSV is written at the end: a run of hours must not find out then. */
     if (check_output("--csv", o.csv) || output_folder("log.events", cfg.events_path))
         return 1;
