@@ -52,6 +52,10 @@ add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TAR
 # Bad inputs (config files, CLI values, output files, logs, socket commands), the table in docs/hardening.md.
 add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/bad_inputs)
+# Outputs that cannot be written or must not be (a full device, a file-size limit, stdout, two
+# options naming one file, an output over its input): the failure named, nothing lost.
+add_test(NAME refuse_outputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_outputs.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/refuse_outputs)
 # bench_roll_change: an unknown suite or option exits 2 naming the value and the accepted ones.
 add_test(NAME bench_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_args.sh
          $<TARGET_FILE:bench_roll_change> ${CMAKE_BINARY_DIR}/bench_args)
