@@ -694,6 +694,11 @@ const struct param_def param_table[] = {
     INT("hmi.port", hmi_port, 5020, 1, 65535, RESTART, "the HMI server's TCP port"),
     BOOL("hmi.write", hmi_write, 0, RESTART,
          "the HMI may write the live parameters (off: writes answer ILLEGAL FUNCTION)"),
+    INT("hmi.max_clients", hmi_max_clients, 16, 1, 64, RESTART,
+        "the HMI server's connections at once (SCADA panels keep theirs open); one more is "
+        "accepted and closed at once"),
+    REAL("hmi.idle_timeout", hmi_idle_s, 60, 0.1, 3600, Q_TIME, "s", RESTART,
+         "the HMI server closes a connection that has sent no whole request for this long"),
     ENUM("rt.policy", rt.policy, 1, policy_names, RESTART,
          "accumctl run: scheduling of the loop's thread: fifo (SCHED_FIFO at rt.priority) or "
          "other"),
