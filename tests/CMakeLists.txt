@@ -62,6 +62,13 @@ add_test(NAME bench_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_args.sh
 add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
+# The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean
+# and numeric tags take only exact values; 8 panels at once, none holding another, at most
+# hmi.max_clients, idle ones closed; addresses outside the map answer exception 2.
+foreach(c IN ITEMS enum bool number clients idle map)
+  add_test(NAME hmi_${c} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/hmi_refuse.py
+           $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi_refuse ${c})
+endforeach()
 # accum_devsim's CAN sensor options: bad uses exit 2 naming the value and the rule.
 add_test(NAME devsim_can_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/devsim_can_args.sh $<TARGET_FILE:accum_devsim>)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
