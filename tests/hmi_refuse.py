@@ -270,27 +270,31 @@ def case_number():
 
 def case_clients():
     proc, port = start()
-    # 8 panels, connected and idle, and one that sent half a request and stopped: each panel in
-    # turn is answered while the others hold their connections.
+    # 8 panels, connected one by one and then idle: each time, every panel connected so far is
+    # answered while the others hold their connections. Then one sends half a request and
+    # stops, and each panel is answered again.
     panels = []
-    for i in range(8):
-        try:
-            panels.append(Client(port))
-        except OSError as e:
-            bad("panel %d of 8: cannot connect while the others are connected (%s)" % (i + 1, e))
-            proc.kill()
-            proc.wait()
-            return
-    half = socket.create_connection(("127.0.0.1", port), timeout=REPLY_S)
-    half.sendall(struct.pack(">HHHB", 1, 0, 6, 1) + b"\x04")  # the header and the function
-    for rounds in range(2):
+    half = None
+    for rounds in range(9):
+        if rounds < 8:
+            try:
+                panels.append(Client(port))
+            except OSError as e:
+                bad("panel %d of 8: cannot connect while the others are connected (%s)" %
+                    (rounds + 1, e))
+                proc.kill()
+                proc.wait()
+                return
+        else:
+            half = socket.create_connection(("127.0.0.1", port), timeout=REPLY_S)
+            half.sendall(struct.pack(">HHHB", 1, 0, 6, 1) + b"\x04")  # the header, the function
         for i, c in enumerate(panels):
             try:
                 r = c.read(4, 0, 1)
                 check(r[0] == 4 and r[1][0] == 2, "panel %d: %s" % (i + 1, describe(r)))
             except (OSError, ValueError) as e:
-                bad("panel %d of 8, round %d: no answer while the others are connected (%s)" %
-                    (i + 1, rounds + 1, e))
+                bad("panel %d of %d: no answer while the others are connected (%s)" %
+                    (i + 1, len(panels), e))
                 proc.kill()
                 proc.wait()
                 return
@@ -417,5 +421,10 @@ cases = {"enum": case_enum, "bool": case_bool, "number": case_number, "clients":
 if case not in cases:
     raise SystemExit("hmi_refuse: unknown case %s (%s)" % (case, ", ".join(cases)))
 cases[case]()
+# A sanitizer build's report (the HMI is a thread of its own: ./run.sh test runs these under
+# ThreadSanitizer) fails the test even where the controller ran on.
+with open(err_path) as f:
+    err = f.read()
+check("Sanitizer" not in err and "runtime error:" not in err, "a sanitizer's report:\n" + err)
 print("hmi_%s: %d passed, %d failed" % (case, passed, failed))
 sys.exit(1 if failed else 0)
