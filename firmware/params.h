@@ -127,8 +127,8 @@ struct accum_config {
     bool hmi_enabled, hmi_write; /* the HMI tags' Modbus TCP server */
     char hmi_host[64];
     int hmi_port;
-    int hmi_max_clients; /* connections served at once; one more is closed at once */
-    double hmi_idle_s;   /* a connection with no whole request this long is closed */
+    int hmi_max_clients;       /* connections served at once; one more is closed at once */
+    double hmi_idle_s;         /* a connection with no whole request this long is closed */
     int rt_overrun_count;      /* fault after this many consecutive overruns (0: never) */
     double rt_overrun_periods; /* fault on one cycle this many periods late (0: never) */
     struct sim_settings sim;
