@@ -8,7 +8,6 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
 
 #define OFF(field) offsetof(struct accum_config, field)
 
@@ -970,6 +969,11 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
                      p->unit);
             return -1;
         }
+        /* Within the rounding, a value past a limit is the limit: none is stored beyond it. */
+        if (v < p->min)
+            si = to_si(p, p->min);
+        else if (v > p->max)
+            si = to_si(p, p->max);
         store(c, p, si);
         return 0;
     }
@@ -977,10 +981,16 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
         char *end;
         errno = 0;
         long l = strtol(value, &end, 10);
+        bool overflow = errno == ERANGE;
         while (*end == ' ' || *end == '\t')
             end++;
-        if (end == value || *end != '\0' || errno == ERANGE) {
+        if (end == value || *end != '\0') {
             snprintf(err, errlen, "%s: '%s' is not a whole number", name, value);
+            return -1;
+        }
+        if (overflow) { /* whole, but beyond a long: beyond any limit too */
+            snprintf(err, errlen, "%s: '%s' is out of range: must be %s %.0f (range %.0f .. %.0f)",
+                     name, value, l < 0 ? ">=" : "<=", l < 0 ? p->min : p->max, p->min, p->max);
             return -1;
         }
         if (l < (long)p->min || l > (long)p->max) {
@@ -993,11 +1003,13 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
         break;
     }
     case PT_BOOL:
-        if (!strcasecmp(value, "1") || !strcasecmp(value, "true") || !strcasecmp(value, "on") ||
-            !strcasecmp(value, "yes"))
+        /* Exactly as written, as a choice is: "ON" or "On" is no more a boolean than "Hold" is
+         * a choice of hold. */
+        if (!strcmp(value, "1") || !strcmp(value, "true") || !strcmp(value, "on") ||
+            !strcmp(value, "yes"))
             v = 1.0;
-        else if (!strcasecmp(value, "0") || !strcasecmp(value, "false") ||
-                 !strcasecmp(value, "off") || !strcasecmp(value, "no"))
+        else if (!strcmp(value, "0") || !strcmp(value, "false") || !strcmp(value, "off") ||
+                 !strcmp(value, "no"))
             v = 0.0;
         else {
             snprintf(err, errlen, "%s: '%s' is not a boolean (use on/off, true/false, 1/0)", name,

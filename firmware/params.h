@@ -191,8 +191,11 @@ int config_can_budget(const struct accum_config *c, struct can_budget *b, char *
  * Returns 0, or -1 with the message. */
 int config_print_can_budget(const struct accum_config *c, FILE *out, char *err, size_t errlen);
 
-/* Sets one parameter from text. Returns 0, or -1 with a message that names the parameter and
- * the limit (unknown name, malformed number, wrong unit, out of range, unknown choice). */
+/* Sets one parameter from text, taken whole: a number in plain decimal (no hex, no inf or nan,
+ * nothing after it but a unit of its quantity), a whole number in decimal digits, a choice or a
+ * boolean (on/off, true/false, yes/no, 1/0) exactly as written, in lower case. Returns 0, or -1
+ * with a message that names the parameter and the limit (unknown name, malformed number, wrong
+ * unit, out of range, unknown choice); then nothing is changed. */
 int param_set(struct accum_config *c, const char *name, const char *value, char *err,
               size_t errlen);
 

@@ -142,7 +142,7 @@ expect cli_int_hex 2 "sim.csv_decimation: '0x10' is not a whole number" -- \
     params --set sim.csv_decimation=0x10
 expect cli_int_exponent 2 "sim.csv_decimation: '1e3' is not a whole number" -- \
     params --set sim.csv_decimation=1e3
-expect cli_int_overflow 2 "sim.csv_decimation: '99999999999999999999' is not a whole number" -- \
+expect cli_int_overflow 2 "sim.csv_decimation: '99999999999999999999' is out of range: must be <= 1000000" -- \
     params --set sim.csv_decimation=99999999999999999999
 expect cli_int_negative 2 "sim.csv_decimation: -1 is out of range: must be >= 1 (range 1 .. " -- \
     params --set sim.csv_decimation=-1

@@ -226,6 +226,15 @@ static void test_refusals_change_nothing(void **st)
     assert_non_null(strstr(reply, "unknown parameter"));
     ctlsock_command(&cs, "set sup.load_cell.min 9000", reply, sizeof reply);
     assert_non_null(strstr(reply, "must be below sup.load_cell.max"));
+    /* a value is taken whole and exactly as written, here as in the file */
+    ctlsock_command(&cs, "set sup.auto_run ON", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: sup.auto_run: 'ON' is not a boolean"));
+    ctlsock_command(&cs, "set sup.on_pressure Ramp", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: sup.on_pressure: 'Ramp' is not one of"));
+    ctlsock_command(&cs, "set pid.kp 0x1p-9", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: pid.kp: '0x1p-9' is not a decimal number"));
+    ctlsock_command(&cs, "set pid.kp 0.003garbage", reply, sizeof reply);
+    assert_non_null(strstr(reply, "error: pid.kp: unit 'garbage'"));
     ctlsock_command(&cs, "frobnicate", reply, sizeof reply);
     assert_non_null(strstr(reply, "error: unknown command"));
     assert_false(atomic_load(&cs.pending));

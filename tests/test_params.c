@@ -128,6 +128,77 @@ static void test_bad_values_refused(void **st)
     refuse("can.sensor_stale", "0", (const char *[]){"can.sensor_stale", ">= 1", NULL});
 }
 
+/* Every number is taken whole and in range, a choice or a boolean exactly as written (the
+ * same parser serves the INI file, --set and the socket's set). */
+static void test_values_taken_whole(void **st)
+{
+    (void)st;
+    refuse("sup.safe_pressure", "780.5garbage",
+           (const char *[]){"sup.safe_pressure", "unit 'garbage' is not a pressure unit", NULL});
+    refuse("sup.safe_pressure", "780.5 psi x", (const char *[]){"unit 'psi x'", NULL});
+    refuse("sup.safe_pressure", "0x30c", (const char *[]){"'0x30c' is not a decimal number", NULL});
+    refuse("sup.safe_pressure", "0x1p3", (const char *[]){"not a decimal number", NULL});
+    refuse("sup.safe_pressure", "nan", (const char *[]){"'nan' is not a finite number", NULL});
+    refuse("sup.safe_pressure", "-inf", (const char *[]){"'-inf' is not a finite number", NULL});
+    refuse("sup.safe_pressure", "infinity", (const char *[]){"not a finite number", NULL});
+    refuse("sup.safe_pressure", "1e309", (const char *[]){"not a finite number", NULL});
+    refuse("sup.safe_pressure", "5000.5",
+           (const char *[]){"5000.5 psi is out of range: must be <= 5000 psi", NULL});
+    refuse("sup.safe_pressure", "1e300 MPa", (const char *[]){"out of range", NULL});
+    refuse("modbus.pressure.port", "0x1f6",
+           (const char *[]){"'0x1f6' is not a whole number", NULL});
+    refuse("modbus.pressure.port", "502.0", (const char *[]){"not a whole number", NULL});
+    refuse("modbus.pressure.port", "5e2", (const char *[]){"not a whole number", NULL});
+    refuse("modbus.pressure.port", "502x", (const char *[]){"not a whole number", NULL});
+    /* whole, but longer than any limit: out of range, and the limit named */
+    refuse("modbus.pressure.port", "99999999999999999999",
+           (const char *[]){"'99999999999999999999' is out of range: must be <= 65535",
+                            "(range 1 .. 65535)", NULL});
+    refuse("modbus.pressure.status_address", "-99999999999999999999",
+           (const char *[]){"is out of range: must be >= -1", NULL});
+    refuse("sup.on_pressure", "HOLD", (const char *[]){"'HOLD' is not one of: hold, ramp", NULL});
+    refuse("sup.on_pressure", "ho", (const char *[]){"'ho' is not one of", NULL});
+    refuse("sup.on_pressure", "hold ", (const char *[]){"is not one of", NULL});
+    refuse("sup.on_pressure", "1", (const char *[]){"'1' is not one of", NULL});
+    refuse("sup.auto_run", "7.5", (const char *[]){"'7.5' is not a boolean", NULL});
+    refuse("sup.auto_run", "2", (const char *[]){"not a boolean", NULL});
+    refuse("sup.auto_run", "1.0", (const char *[]){"not a boolean", NULL});
+    refuse("sup.auto_run", "o", (const char *[]){"not a boolean", NULL});
+    refuse("sup.auto_run", "ON", (const char *[]){"'ON' is not a boolean", NULL});
+    refuse("sup.auto_run", "True", (const char *[]){"'True' is not a boolean", NULL});
+    refuse("sup.auto_run", "NO", (const char *[]){"not a boolean", NULL});
+    /* what is taken */
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    const char *const yes[] = {"on", "true", "yes", "1"}, *const no[] = {"off", "false", "no", "0"};
+    for (int i = 0; i < 4; i++) {
+        assert_int_equal(param_set(&c, "sup.auto_run", yes[i], err, sizeof err), 0);
+        assert_true(c.sup.auto_run);
+        assert_int_equal(param_set(&c, "sup.auto_run", no[i], err, sizeof err), 0);
+        assert_false(c.sup.auto_run);
+    }
+    assert_int_equal(param_set(&c, "modbus.pressure.port", " 1502 ", err, sizeof err), 0);
+    assert_int_equal(c.mb.sig[MBS_PRESSURE].port, 1502);
+}
+
+/* A value past a limit by no more than a unit's round trip is taken as the limit itself:
+ * nothing is stored beyond the range. */
+static void test_limit_within_rounding(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    const struct param_def *p = param_find("p_ref");
+    assert_non_null(p);
+    assert_int_equal(param_set(&c, "p_ref", "1200.0000001 psi", err, sizeof err), 0);
+    assert_true(c.ctl.p_ref_pa == p->max * unit_scale(p->q, p->unit));
+    assert_int_equal(param_set(&c, "p_ref", "199.9999999999", err, sizeof err), 0);
+    assert_true(c.ctl.p_ref_pa == p->min * unit_scale(p->q, p->unit));
+    refuse("p_ref", "1200.01", (const char *[]){"<= 1200 psi", NULL});
+}
+
 static void test_assignment(void **st)
 {
     (void)st;
@@ -679,6 +750,8 @@ int main(void)
         cmocka_unit_test(test_units_convert),
         cmocka_unit_test(test_bad_values_refused),
         cmocka_unit_test(test_assignment),
+        cmocka_unit_test(test_values_taken_whole),
+        cmocka_unit_test(test_limit_within_rounding),
         cmocka_unit_test(test_ini),
         cmocka_unit_test(test_finalize_cross_checks),
         cmocka_unit_test(test_presets),
