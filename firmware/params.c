@@ -3,6 +3,8 @@
 
 #include "inject.h"
 
+#include <arpa/inet.h>
+#include <ctype.h>
 #include <errno.h>
 #include <ini.h>
 #include <math.h>
@@ -40,6 +42,98 @@ static void mb_device_hook(struct accum_config *c, const struct param_def *p, in
     hal_modbus_apply_device(s, value);
 }
 
+/* Whether text is a host name by RFC 1123: labels of letters, digits and '-' (not first or
+ * last), 1 .. 63 characters each, 253 in all, the last label not all digits. Returns NULL, or
+ * why not. */
+static const char *host_name_fault(const char *v, char *buf, size_t len)
+{
+    size_t n = strlen(v);
+    size_t bad = strspn(v, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-.");
+    if (bad < n) {
+        if ((unsigned char)v[bad] >= 0x80)
+            snprintf(buf, len, "a byte 0x%02x is not allowed in one", (unsigned char)v[bad]);
+        else
+            snprintf(buf, len, "'%c' is not allowed in one", v[bad]);
+        return buf;
+    }
+    if (n > 253)
+        return "longer than 253 characters";
+    bool last_all_digits = false; /* the last label's */
+    for (const char *label = v; *label;) {
+        size_t k = strcspn(label, ".");
+        if (k == 0)
+            return "an empty label: two dots, or a dot first";
+        if (k > 63)
+            return "a label longer than 63 characters";
+        if (label[0] == '-' || label[k - 1] == '-')
+            return "a label that starts or ends with '-'";
+        last_all_digits = strspn(label, "0123456789") >= k;
+        label += k;
+        if (*label == '.')
+            label++; /* one dot at the end is the root's */
+    }
+    if (last_all_digits)
+        return "its last label is all digits";
+    return NULL;
+}
+
+/* A Modbus TCP device's host. libmodbus's TCP client (modbus_new_tcp) takes an IPv4 address as
+ * inet_pton reads it and resolves no names: a host name or an IPv6 address is refused here with
+ * the reason, where it would otherwise be taken and then never connect, silently. */
+static int mb_host_check(const char *v, char *err, size_t errlen)
+{
+    static const char allowed[] = "allowed: an IPv4 address, four numbers 0 .. 255 (e.g. "
+                                  "192.168.10.21)";
+    struct in_addr a4;
+    struct in6_addr a6;
+    if (!*v) {
+        snprintf(err, errlen, "empty: the Modbus device's address is needed; %s", allowed);
+        return -1;
+    }
+    if (inet_pton(AF_INET, v, &a4) == 1)
+        return 0;
+    if (inet_pton(AF_INET6, v, &a6) == 1) {
+        snprintf(err, errlen,
+                 "'%s' is an IPv6 address: the Modbus TCP client connects over IPv4 only; %s", v,
+                 allowed);
+        return -1;
+    }
+    if (strspn(v, "0123456789.") == strlen(v)) {
+        /* dotted numbers that are no address: say which part */
+        char why[96] = "";
+        int parts = 0;
+        for (const char *c = v;; c++) {
+            size_t k = strspn(c, "0123456789");
+            parts++;
+            if (k == 0)
+                snprintf(why, sizeof why, "an empty part");
+            else if (k > 3 || (k == 3 && strncmp(c, "255", 3) > 0))
+                snprintf(why, sizeof why, "%.*s is above 255", (int)k, c);
+            else if (k > 1 && c[0] == '0')
+                snprintf(why, sizeof why, "%.*s has a leading zero", (int)k, c);
+            if (why[0] || c[k] == '\0')
+                break;
+            c += k;
+        }
+        if (!why[0])
+            snprintf(why, sizeof why, "%d part%s, not 4", parts, parts == 1 ? "" : "s");
+        snprintf(err, errlen, "'%s' is not an IPv4 address: %s; %s", v, why, allowed);
+        return -1;
+    }
+    char buf[96];
+    const char *why = host_name_fault(v, buf, sizeof buf);
+    if (why) {
+        snprintf(err, errlen, "'%s' is neither an address nor a host name (%s); %s", v, why,
+                 allowed);
+        return -1;
+    }
+    snprintf(err, errlen,
+             "'%s' is a host name: the Modbus TCP client (libmodbus modbus_new_tcp) resolves no "
+             "names; %s",
+             v, allowed);
+    return -1;
+}
+
 /* One signal's rows. */
 #define MB_SIG(ch, i, addr, unit_s, help_s)                                                        \
     BOOL("modbus." ch ".enabled", mb.sig[i].enabled, 0, RESTART,                                   \
@@ -50,7 +144,8 @@ static void mb_device_hook(struct accum_config *c, const struct param_def *p, in
                   mb_device_hook),                                                                 \
         ENUM("modbus." ch ".bus", mb.sig[i].bus_type, MB_TCP, mb_bus_names, RESTART,               \
              "Modbus: tcp or rtu"),                                                                \
-        STR("modbus." ch ".host", mb.sig[i].host, "127.0.0.1", RESTART, "Modbus TCP: host"),       \
+        STR_CHECK("modbus." ch ".host", mb.sig[i].host, "127.0.0.1", RESTART,                      \
+                  "Modbus TCP: the device's IPv4 address (no host names)", mb_host_check),         \
         INT("modbus." ch ".port", mb.sig[i].port, 502, 1, 65535, RESTART, "Modbus TCP: port"),     \
         STR("modbus." ch ".serial", mb.sig[i].serial, "/dev/ttyUSB0", RESTART,                     \
             "Modbus RTU: serial device"),                                                          \
@@ -102,28 +197,33 @@ const char *scenario_name(int s)
 
 #define REAL(n, f, d, lo, hi, qq, u, fl, h)                                                        \
     {                                                                                              \
-        n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h, NULL, 0, NULL                          \
+        n, PT_REAL, OFF(f), d, lo, hi, &qq, u, fl, NULL, h, NULL, 0, NULL, NULL                    \
     }
 #define INT(n, f, d, lo, hi, fl, h)                                                                \
     {                                                                                              \
-        n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h, NULL, 0, NULL                         \
+        n, PT_INT, OFF(f), d, lo, hi, NULL, "", fl, NULL, h, NULL, 0, NULL, NULL                   \
     }
 #define BOOL(n, f, d, fl, h)                                                                       \
     {                                                                                              \
-        n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h, NULL, 0, NULL                          \
+        n, PT_BOOL, OFF(f), d, 0, 1, NULL, "", fl, NULL, h, NULL, 0, NULL, NULL                    \
     }
 #define ENUM(n, f, d, names, fl, h)                                                                \
     {                                                                                              \
-        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, NULL                         \
+        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, NULL, NULL                   \
     }
 #define STR(n, f, d, fl, h)                                                                        \
     {                                                                                              \
         n, PT_STRING, OFF(f), 0, 0, 0, NULL, "", fl, NULL, h, d,                                   \
-            sizeof(((struct accum_config *)0)->f), NULL                                            \
+            sizeof(((struct accum_config *)0)->f), NULL, NULL                                      \
+    }
+#define STR_CHECK(n, f, d, fl, h, chk)                                                             \
+    {                                                                                              \
+        n, PT_STRING, OFF(f), 0, 0, 0, NULL, "", fl, NULL, h, d,                                   \
+            sizeof(((struct accum_config *)0)->f), NULL, chk                                       \
     }
 #define ENUM_HOOK(n, f, d, names, fl, h, hook)                                                     \
     {                                                                                              \
-        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, hook                         \
+        n, PT_ENUM, OFF(f), d, 0, 0, NULL, "", fl, names, h, NULL, 0, hook, NULL                   \
     }
 #define LIVE    PF_LIVE
 #define RESTART 0
@@ -1029,6 +1129,10 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
                 snprintf(err, errlen, "%s: a control character in the value", name);
                 return -1;
             }
+        }
+        if (p->check && p->check(value, msg, sizeof msg) != 0) {
+            snprintf(err, errlen, "%s: %s", name, msg);
+            return -1;
         }
         snprintf((char *)c + p->offset, p->str_size, "%s", value);
         return 0;

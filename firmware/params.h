@@ -155,6 +155,9 @@ struct param_def {
     size_t str_size;     /* PT_STRING: the field's size */
     /* called after a successful set (a device preset filling in its register map) */
     void (*on_set)(struct accum_config *c, const struct param_def *p, int value);
+    /* PT_STRING: what the text must be beyond its length (a Modbus host's address); 0, or -1
+     * with the message (naming the value and what is allowed) */
+    int (*check)(const char *value, char *err, size_t errlen);
 };
 
 extern const struct param_def param_table[];

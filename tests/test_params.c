@@ -199,6 +199,56 @@ static void test_limit_within_rounding(void **st)
     refuse("p_ref", "1200.01", (const char *[]){"<= 1200 psi", NULL});
 }
 
+/* A Modbus TCP host is an IPv4 address (libmodbus's TCP client resolves no names and takes no
+ * IPv6): anything else is refused by name with what is allowed, since taken it would never
+ * connect, and say nothing. */
+static void test_modbus_host(void **st)
+{
+    (void)st;
+    const char *allowed = "allowed: an IPv4 address, four numbers 0 .. 255";
+    refuse("modbus.pressure.host", "",
+           (const char *[]){"modbus.pressure.host: empty", allowed, NULL});
+    refuse("modbus.pressure.host", "a b",
+           (const char *[]){"'a b' is neither an address nor a host name", "' ' is not allowed",
+                            allowed, NULL});
+    refuse("modbus.pressure.host", "256.1.1.1",
+           (const char *[]){"'256.1.1.1' is not an IPv4 address: 256 is above 255", allowed, NULL});
+    refuse("modbus.pressure.host", "1.2.3.1000", (const char *[]){"1000 is above 255", NULL});
+    refuse("modbus.pressure.host", "1.2.3", (const char *[]){"3 parts, not 4", NULL});
+    refuse("modbus.pressure.host", "1.2.3.4.5", (const char *[]){"5 parts, not 4", NULL});
+    refuse("modbus.pressure.host", "1..2.3", (const char *[]){"an empty part", NULL});
+    refuse("modbus.pressure.host", "1.2.3.4.", (const char *[]){"an empty part", NULL});
+    refuse("modbus.pressure.host", "010.1.1.1", (const char *[]){"010 has a leading zero", NULL});
+    refuse("modbus.pressure.host", "plc_1", (const char *[]){"'_' is not allowed", NULL});
+    refuse("modbus.pressure.host", "-plc", (const char *[]){"starts or ends with '-'", NULL});
+    refuse("modbus.pressure.host", "plc..local", (const char *[]){"an empty label", NULL});
+    refuse("modbus.pressure.host", "plc.123", (const char *[]){"last label is all digits", NULL});
+    refuse("modbus.pressure.host", "pl\xc3\xa9", (const char *[]){"a byte 0xc3", NULL});
+    refuse("modbus.load_cell.host", "plc-1.local",
+           (const char *[]){"'plc-1.local' is a host name", "resolves no names", allowed, NULL});
+    refuse("modbus.v_p.host", "::1",
+           (const char *[]){"'::1' is an IPv6 address", "IPv4 only", NULL});
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    const char *const good[] = {"192.168.10.21", "10.0.0.1", "255.255.255.255", "127.0.0.1"};
+    for (int i = 0; i < 4; i++) {
+        assert_int_equal(param_set(&c, "modbus.pressure.host", good[i], err, sizeof err), 0);
+        assert_string_equal(c.mb.sig[MBS_PRESSURE].host, good[i]);
+    }
+    /* every signal's host is checked, and every default passes */
+    int hosts = 0;
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (strncmp(p->name, "modbus.", 7) || !strstr(p->name, ".host"))
+            continue;
+        hosts++;
+        assert_non_null(p->check);
+        assert_int_equal(p->check(p->def_str, err, sizeof err), 0);
+    }
+    assert_int_equal(hosts, MBS_COUNT);
+}
+
 static void test_assignment(void **st)
 {
     (void)st;
@@ -752,6 +802,7 @@ int main(void)
         cmocka_unit_test(test_assignment),
         cmocka_unit_test(test_values_taken_whole),
         cmocka_unit_test(test_limit_within_rounding),
+        cmocka_unit_test(test_modbus_host),
         cmocka_unit_test(test_ini),
         cmocka_unit_test(test_finalize_cross_checks),
         cmocka_unit_test(test_presets),
