@@ -1209,14 +1209,66 @@ void param_format(const struct accum_config *c, const struct param_def *p, char 
 /* inih's reader, in place of its fgets: it counts the lines, and a line longer than the
  * parser's buffer or with a NUL byte in it ends the read with an error. (With fgets, inih takes
  * the rest of a long line for a line of its own, so the tail of a long comment can be read as a
- * setting; and a NUL ends a line early, unseen: what follows it is lost.) */
+ * setting; and a NUL ends a line early, unseen: what follows it is lost.)
+ *
+ * It also ends the read at an indented line after a key: inih takes such a line for more of the
+ * key's value (its multi-line continuation, a build option that Debian's libinih has on), so
+ * "safe_pressure = 600 psi" and then "    1200" would set 1200. The rule is inih's own: a line
+ * that starts with white space and is no comment, once a key has been read and until the next
+ * [section]. */
 struct ini_reader {
     FILE *f;
     int line;     /* the lines read so far: the current one */
-    int bad_line; /* the first line too long or with a NUL byte; 0 if none */
+    int bad_line; /* the first line refused; 0 if none */
     const char *why;
-    int max; /* too long: the longest line the parser takes */
+    int max;           /* too long: the longest line the parser takes */
+    bool key;          /* a key has been read since the last [section] */
+    char section[64];  /* the current [section] */
+    char last_key[96]; /* that key, for the message */
+    char why_buf[300]; /* a continuation's message */
 };
+
+/* Follows the parser's view of the line just read: its section, its last key; refuses a
+ * continuation. Returns false for a refused line. */
+static bool ini_track(struct ini_reader *r, const char *line)
+{
+    const char *s = line;
+    if (r->line == 1 && !strncmp(s, "\xEF\xBB\xBF", 3))
+        s += 3; /* the UTF-8 byte order mark, which inih skips */
+    const char *start = s;
+    while (isspace((unsigned char)*start))
+        start++;
+    if (*start == '\0' || *start == ';' || *start == '#')
+        return true; /* blank, or a comment: inih keeps its last key over them */
+    size_t n = strlen(start);
+    while (n > 0 && isspace((unsigned char)start[n - 1]))
+        n--;
+    if (start > s && r->key) {
+        snprintf(r->why_buf, sizeof r->why_buf,
+                 "an indented line after the key %s%s%s ('%.*s'): the parser would take it for "
+                 "more of that value; a value is one line (remove the indentation)",
+                 r->section, r->section[0] ? "." : "", r->last_key, n > 60 ? 60 : (int)n, start);
+        r->why = r->why_buf;
+        r->bad_line = r->line;
+        return false;
+    }
+    if (*start == '[') {
+        size_t k = strcspn(start + 1, "]");
+        if (start[1 + k] == ']') {
+            snprintf(r->section, sizeof r->section, "%.*s", (int)k, start + 1);
+            r->key = false;
+        }
+        return true;
+    }
+    size_t k = strcspn(start, "=:");
+    if (start[k] == '\0')
+        return true; /* no key: the parser's syntax error */
+    while (k > 0 && isspace((unsigned char)start[k - 1]))
+        k--;
+    snprintf(r->last_key, sizeof r->last_key, "%.*s", (int)k, start);
+    r->key = true;
+    return true;
+}
 
 static char *ini_read_line(char *str, int num, void *stream)
 {
@@ -1247,6 +1299,8 @@ static char *ini_read_line(char *str, int num, void *stream)
             return NULL;
         }
     }
+    if (!ini_track(r, str))
+        return NULL;
     return str;
 }
 
@@ -1301,7 +1355,7 @@ int config_load_ini(struct accum_config *c, const char *path, char *err, size_t 
 int config_load_ini_stream(struct accum_config *c, FILE *f, const char *path, char *err,
                            size_t errlen)
 {
-    struct ini_reader rd = {f, 0, 0, NULL, 0};
+    struct ini_reader rd = {.f = f};
     struct ini_ctx x = {c, err, errlen, path, 0, &rd};
     errno = 0;
     int rc = ini_parse_stream(ini_read_line, &rd, cfg_ini_handler, &x);

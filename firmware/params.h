@@ -212,6 +212,8 @@ double param_value_si(const struct accum_config *c, const struct param_def *p);
 void param_format(const struct accum_config *c, const struct param_def *p, char *buf, size_t len);
 
 /* Reads an INI file: keys before any section are top-level names; keys in [sec] are "sec.key".
+ * An indented line after a key is refused: the parser would take it for more of that key's
+ * value (a continuation line), which a typo or a stray indent makes silently.
  * Returns 0, or -1 with "FILE:LINE: message". */
 int config_load_ini(struct accum_config *c, const char *path, char *err, size_t errlen);
 

@@ -303,6 +303,51 @@ static void test_ini(void **st)
     assert_non_null(strstr(err, "/nonexistent/accum.ini"));
 }
 
+/* An indented line after a key is more of the key's value to the INI parser (its multi-line
+ * continuation): "safe_pressure = 600 psi" then "    1200" set 1200 psi. It is refused at its
+ * line, naming the key; an indented first key of a section (no key before it) is a key. */
+static void ini_refused(const char *text, const char *const *frags)
+{
+    static struct accum_config c;
+    char err[512] = "";
+    config_defaults(&c);
+    char *path = write_tmp(text);
+    if (config_load_ini(&c, path, err, sizeof err) == 0)
+        fail_msg("'%s' was accepted", text);
+    for (int i = 0; frags[i]; i++)
+        if (!strstr(err, frags[i]))
+            fail_msg("'%s': message '%s' lacks '%s'", text, err, frags[i]);
+    assert_non_null(strstr(err, path));
+    unlink(path);
+}
+
+static void test_ini_continuation(void **st)
+{
+    (void)st;
+    ini_refused("[sup]\nsafe_pressure = 600 psi\n    1200\n",
+                (const char *[]){":3: an indented line after the key sup.safe_pressure ('1200')",
+                                 "more of that value", NULL});
+    ini_refused("pid.kp = 0.003\n\n; a comment\n  # indented\n\t0.009\n",
+                (const char *[]){":5: an indented line after the key pid.kp ('0.009')", NULL});
+    ini_refused("pid.kp = 0.003\n  tension.ki = 2\n", (const char *[]){":2:", "pid.kp", NULL});
+    ini_refused("pid.kp = 0.003\n  [sup]\nsafe_pressure = 1\n",
+                (const char *[]){":2:", "('[sup]')", NULL});
+    ini_refused("pid.kp = 0.003\r\n   1\r\n", (const char *[]){":2:", "('1')", NULL});
+    ini_refused("\xEF\xBB\xBFpid.kp = 0.003\n 1\n", (const char *[]){":2:", "pid.kp", NULL});
+    /* an earlier error is the one reported */
+    ini_refused("pid.kp = -1\n  0.003\n", (const char *[]){":1: pid.kp: -1 1/psi is out", NULL});
+    static struct accum_config c;
+    char err[512];
+    config_defaults(&c);
+    /* indented comments and blank lines, and the first key of a section, are fine */
+    char *path = write_tmp("  ; indented comment\n[sup]\n  safe_pressure = 700\n\n   \n"
+                           "[pid]\n\tkp = 0.003 ; trailing\n  ; more\n");
+    assert_int_equal(config_load_ini(&c, path, err, sizeof err), 0);
+    assert_near(c.sup.safe_pressure_pa, 700 * 6894.757293168, 1e-6);
+    assert_near(c.ctl.pressure.kp, 0.003 / 6894.757293168, 1e-15);
+    unlink(path);
+}
+
 static void test_finalize_cross_checks(void **st)
 {
     (void)st;
@@ -804,6 +849,7 @@ int main(void)
         cmocka_unit_test(test_limit_within_rounding),
         cmocka_unit_test(test_modbus_host),
         cmocka_unit_test(test_ini),
+        cmocka_unit_test(test_ini_continuation),
         cmocka_unit_test(test_finalize_cross_checks),
         cmocka_unit_test(test_presets),
         cmocka_unit_test(test_finalize_twice_is_once),
