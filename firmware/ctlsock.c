@@ -57,7 +57,8 @@ void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup)
     r->lim = cs->lim_staged;
     if (sup) {
         sup->cfg = cs->sup_staged;
-        sup_note(sup, r->next_ns, SUPE_SET, cs->staged_param, cs->staged_value);
+        for (int i = 0; i < cs->staged_n; i++)
+            sup_note(sup, r->next_ns, SUPE_SET, cs->staged_param[i], cs->staged_value[i]);
     }
     atomic_store_explicit(&cs->applied_tick, (unsigned long)r->ticks, memory_order_relaxed);
     atomic_store_explicit(&cs->pending, false, memory_order_release);
@@ -136,6 +137,41 @@ static void add(char *out, size_t len, const char *fmt, ...)
     va_end(ap);
 }
 
+/* Hands `next` (finalized) to the loop, which takes it whole at one tick boundary, with a SET
+ * event for each of the n parameters params[] names. Waits (here, not in the loop) for the last
+ * change to be taken first, then up to 2 s for this one. Returns 1 if the loop took it (at
+ * *tick), 0 if it is staged but not yet taken, -1 if nothing was staged (the loop has not taken
+ * the last change). */
+static int stage(struct ctlsock *cs, const struct accum_config *next, const int *params, int n,
+                 unsigned long *tick)
+{
+    for (int i = 0; i < 1000 && atomic_load(&cs->pending); i++)
+        sleep_ms(1);
+    if (atomic_load(&cs->pending))
+        return -1;
+    cs->coef_staged = next->ctl;
+    cs->sup_staged = next->sup;
+    cs->lim_staged = (struct runner_limits){.max_age_load_cell_s = next->max_age_load_cell_s,
+                                            .max_age_pressure_s = next->max_age_pressure_s,
+                                            .max_age_speed_s = next->max_age_speed_s,
+                                            .overrun_fault_count = next->rt_overrun_count,
+                                            .overrun_fault_periods = next->rt_overrun_periods};
+    cs->staged_n = n < CTLSOCK_STAGED_MAX ? n : CTLSOCK_STAGED_MAX;
+    for (int i = 0; i < cs->staged_n; i++) {
+        cs->staged_param[i] = params[i];
+        cs->staged_value[i] = param_value_si(next, &param_table[params[i]]);
+    }
+    atomic_store_explicit(&cs->pending, true, memory_order_release);
+    *cs->cfg = *next;
+    cs->sets++;
+    for (int i = 0; i < 2000 && atomic_load(&cs->pending); i++)
+        sleep_ms(1);
+    if (atomic_load(&cs->pending))
+        return 0;
+    *tick = atomic_load(&cs->applied_tick);
+    return 1;
+}
+
 static void cmd_set(struct ctlsock *cs, const char *name, const char *value, char *out, size_t len)
 {
     const struct param_def *p = param_find(name);
@@ -155,35 +191,17 @@ static void cmd_set(struct ctlsock *cs, const char *name, const char *value, cha
         add(out, len, "error: %s\n", err);
         return;
     }
-    /* Hand it to the loop: wait (here, not in the loop) for the last change to be taken. */
-    for (int i = 0; i < 1000 && atomic_load(&cs->pending); i++)
-        sleep_ms(1);
-    if (atomic_load(&cs->pending)) {
-        add(out, len, "error: the loop has not taken the last change (is it running?)\n");
-        return;
-    }
-    cs->coef_staged = scratch.ctl;
-    cs->sup_staged = scratch.sup;
-    cs->lim_staged = (struct runner_limits){.max_age_load_cell_s = scratch.max_age_load_cell_s,
-                                            .max_age_pressure_s = scratch.max_age_pressure_s,
-                                            .max_age_speed_s = scratch.max_age_speed_s,
-                                            .overrun_fault_count = scratch.rt_overrun_count,
-                                            .overrun_fault_periods = scratch.rt_overrun_periods};
-    cs->staged_param = (int)(p - param_table);
-    cs->staged_value = param_value_si(&scratch, p);
-    atomic_store_explicit(&cs->pending, true, memory_order_release);
-    *cs->cfg = scratch;
-    cs->sets++;
-    int i = 0;
-    for (; i < 2000 && atomic_load(&cs->pending); i++)
-        sleep_ms(1);
+    int idx = (int)(p - param_table);
+    unsigned long tick = 0;
+    int rc = stage(cs, &scratch, &idx, 1, &tick);
     char buf[128];
     param_format(cs->cfg, p, buf, sizeof buf);
-    if (atomic_load(&cs->pending))
+    if (rc < 0)
+        add(out, len, "error: the loop has not taken the last change (is it running?)\n");
+    else if (rc == 0)
         add(out, len, "ok %s = %s (staged; the loop has not taken it yet)\n", name, buf);
     else
-        add(out, len, "ok %s = %s (applied at tick %lu)\n", name, buf,
-            atomic_load(&cs->applied_tick));
+        add(out, len, "ok %s = %s (applied at tick %lu)\n", name, buf, tick);
 }
 
 static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
@@ -404,34 +422,62 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
         add(out, len, "reload: no configuration source\n");
         return -1;
     }
-    static struct accum_config fresh; /* the server thread's alone */
+    static struct accum_config fresh, next; /* the server thread's alone */
     if (cs->reload(&fresh) != 0) {
         add(out, len, "reload: the configuration did not load; nothing changed\n");
         return -1;
     }
     pthread_mutex_lock(&cs->cmd_lock);
     cs->reloads++;
-    int n = 0;
+    /* All or nothing: the new configuration checked whole, then its live changes together. */
+    char err[512];
+    int n = config_finalize(&fresh, err, sizeof err) == 0
+                ? config_reload_merge(cs->cfg, &fresh, &next, err, sizeof err)
+                : -1;
+    static int changed[CTLSOCK_STAGED_MAX];
+    static char lines[8192]; /* each live change, reported once it is applied */
+    char names[512] = "";
+    int n_live = 0;
+    lines[0] = '\0';
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *p = &param_table[i];
+        if (!param_differs(cs->cfg, &fresh, p))
+            continue;
         char was[160], now[160];
         param_format(cs->cfg, p, was, sizeof was);
         param_format(&fresh, p, now, sizeof now);
-        if (!strcmp(was, now))
-            continue;
-        if (!(p->flags & PF_LIVE) || p->type == PT_STRING) {
+        if (!param_live(p)) {
             add(out, len, "reload: %s changed (%s -> %s): restart-only, at the next start\n",
                 p->name, was, now);
             continue;
         }
-        char reply[512] = "";
-        cmd_set(cs, p->name, now, reply, sizeof reply);
-        add(out, len, "reload: %s", reply);
-        if (!strncmp(reply, "ok", 2))
-            n++;
+        add(lines, sizeof lines, "reload: %s %s -> %s\n", p->name, was, now);
+        add(names, sizeof names, "%s%s", n_live ? ", " : " (", p->name);
+        if (n_live < CTLSOCK_STAGED_MAX)
+            changed[n_live++] = (int)i;
+    }
+    unsigned long tick = 0;
+    int rc = n > 0 ? stage(cs, &next, changed, n_live, &tick) : 1;
+    if (n > 0 && rc < 0) {
+        snprintf(err, sizeof err, "the loop has not taken the last change (is it running?)");
+        n = -1;
+    }
+    if (n < 0) {
+        add(out, len, "reload: refused, nothing changed%s%s: %s\n", names, names[0] ? ")" : "",
+            err);
+    } else if (n == 0) {
+        add(out, len, "reload: 0 live parameters set\n");
+    } else {
+        add(out, len, "%s", lines);
+        if (rc == 0)
+            add(out, len,
+                "reload: %d live parameter%s set (staged; the loop has not taken them yet)\n", n,
+                n == 1 ? "" : "s");
+        else
+            add(out, len, "reload: %d live parameter%s set (applied at tick %lu)\n", n,
+                n == 1 ? "" : "s", tick);
     }
     pthread_mutex_unlock(&cs->cmd_lock);
-    add(out, len, "reload: %d live parameter%s set\n", n, n == 1 ? "" : "s");
     return n;
 }
 

@@ -43,6 +43,10 @@ struct ctl_status_pub {
     _Atomic uint64_t w[CTL_STATUS_WORDS];
 };
 
+/* The most parameters one change names in the event log (a reload's; the live parameters are
+ * fewer). */
+#define CTLSOCK_STAGED_MAX 128
+
 struct ctlsock {
     /* loop side */
     struct ctl_coef coef[2];
@@ -50,8 +54,9 @@ struct ctlsock {
     struct ctl_coef coef_staged;
     struct sup_cfg sup_staged;
     struct runner_limits lim_staged;
-    int staged_param;    /* its index in param_table, for the event */
-    double staged_value; /* its value, SI (numeric parameters) */
+    int staged_n;                            /* the parameters it changes, for the events: */
+    int staged_param[CTLSOCK_STAGED_MAX];    /* their indices in param_table */
+    double staged_value[CTLSOCK_STAGED_MAX]; /* their values, SI */
     atomic_bool pending;
     atomic_ulong applied_tick;
     struct ctl_status_pub st;
@@ -67,8 +72,9 @@ struct ctlsock {
     unsigned long commands, sets;
     pthread_mutex_t cmd_lock; /* one command at a time (the socket's and the HMI's threads) */
     /* SIGHUP: builds the configuration again from its sources (preset, file, --set); the server
-     * thread then sets every live parameter that changed, as `set` does, and reports the
-     * restart-only ones that changed. */
+     * thread then sets every live parameter that changed, all together at one tick boundary or
+     * none (the new values are checked together, as `set` checks one), and reports the
+     * restart-only ones that changed, which wait for a restart. */
     int (*reload)(struct accum_config *out);
     atomic_bool reload_req;
     unsigned long reloads;
@@ -94,7 +100,7 @@ void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t out
 /* Asks the server thread to reload (async-signal-safe: an atomic store). */
 void ctlsock_request_reload(struct ctlsock *cs);
 /* The reload itself, in the calling thread; the report to out. Returns the number of live
- * parameters set, or -1 if the configuration did not load (nothing changed). */
+ * parameters set, or -1 if the configuration did not load or was refused (nothing changed). */
 int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 
 /* The latest status the loop published (any thread). */

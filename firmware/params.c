@@ -1178,6 +1178,45 @@ int param_set_assignment(struct accum_config *c, const char *assignment, char *e
     return param_set(c, name, eq + 1, err, errlen);
 }
 
+bool param_live(const struct param_def *p)
+{
+    return (p->flags & PF_LIVE) && p->type != PT_STRING;
+}
+
+bool param_differs(const struct accum_config *a, const struct accum_config *b,
+                   const struct param_def *p)
+{
+    if (p->type == PT_STRING)
+        return strcmp((const char *)a + p->offset, (const char *)b + p->offset) != 0;
+    return load(a, p) != load(b, p);
+}
+
+int config_reload_merge(const struct accum_config *running, const struct accum_config *fresh,
+                        struct accum_config *out, char *err, size_t errlen)
+{
+    *out = *running;
+    int n = 0;
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (!param_live(p) || !param_differs(running, fresh, p))
+            continue;
+        store(out, p, load(fresh, p)); /* the value itself, not its 6-digit display */
+        n++;
+    }
+    if (n == 0)
+        return 0;
+    char msg[400];
+    if (config_finalize(out, msg, sizeof msg) != 0) {
+        snprintf(err, errlen,
+                 "%s (the new live values checked together, with the restart-only ones at "
+                 "their running values until a restart)",
+                 msg);
+        *out = *running;
+        return -1;
+    }
+    return n;
+}
+
 double param_value_si(const struct accum_config *c, const struct param_def *p)
 {
     return p->type == PT_STRING ? 0.0 : load(c, p);

@@ -153,7 +153,8 @@ struct param_def {
     const char *help;
     const char *def_str; /* PT_STRING: default */
     size_t str_size;     /* PT_STRING: the field's size */
-    /* called after a successful set (a device preset filling in its register map) */
+    /* called after a successful set (a device preset filling in its register map); only
+     * restart-only parameters have one (a reload copies live values without it) */
     void (*on_set)(struct accum_config *c, const struct param_def *p, int value);
     /* PT_STRING: what the text must be beyond its length (a Modbus host's address); 0, or -1
      * with the message (naming the value and what is allowed) */
@@ -204,6 +205,22 @@ int param_set(struct accum_config *c, const char *name, const char *value, char 
 
 /* "name=value" form of param_set. */
 int param_set_assignment(struct accum_config *c, const char *assignment, char *err, size_t errlen);
+
+/* Whether p may change while running (PF_LIVE; a string never does). */
+bool param_live(const struct param_def *p);
+
+/* Whether p's value differs between a and b (strings by their text, the rest by value). */
+bool param_differs(const struct accum_config *a, const struct accum_config *b,
+                   const struct param_def *p);
+
+/* A reload's new running configuration, all or nothing: *out is `running` with every live
+ * parameter that differs in `fresh` taken from it, finalized as a whole, so that the
+ * cross-parameter limits hold for the new values together (not for each one against the values
+ * it replaces). The restart-only parameters keep their running values. The caller has checked
+ * `fresh` whole (config_finalize). Returns the number of live parameters taken (*out ==
+ * *running for 0), or -1 with the reason in err: then none of them is to be applied. */
+int config_reload_merge(const struct accum_config *running, const struct accum_config *fresh,
+                        struct accum_config *out, char *err, size_t errlen);
 
 /* The current value, SI (enumerations and booleans as their index; strings 0). */
 double param_value_si(const struct accum_config *c, const struct param_def *p);

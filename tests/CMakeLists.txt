@@ -60,6 +60,10 @@ add_test(NAME refuse_outputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_outputs.
 add_test(NAME bench_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_args.sh
          $<TARGET_FILE:bench_roll_change> ${CMAKE_BINARY_DIR}/bench_args)
 add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
+# SIGHUP's reload, all or nothing: live changes that hold only together applied at one tick; a
+# change refused whole.
+add_test(NAME ctlsock_reload COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock_reload.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/ctlsock_reload)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean

@@ -296,6 +296,141 @@ static void test_command_parsing(void **st)
     stop();
 }
 
+/* SIGHUP's reload: the configuration its source gives (the defaults with these assignments,
+ * finalized, as accumctl's sources build it), run in its own thread (the server's) while the
+ * loop ticks. */
+static const char *const *reload_sets;
+static int reload_source(struct accum_config *out)
+{
+    char err[256];
+    config_defaults(out);
+    for (int i = 0; reload_sets[i]; i++)
+        if (param_set_assignment(out, reload_sets[i], err, sizeof err) != 0)
+            return 2;
+    return config_finalize(out, err, sizeof err) == 0 ? 0 : 2;
+}
+
+struct reload_job {
+    char report[8192];
+    int rc;
+    atomic_bool done;
+};
+
+static void *reload_thread(void *arg)
+{
+    struct reload_job *j = arg;
+    j->rc = ctlsock_reload(&cs, j->report, sizeof j->report);
+    atomic_store(&j->done, true);
+    return NULL;
+}
+
+static int reload_while_ticking(const char *const *sets, char *report, size_t len)
+{
+    static struct reload_job j;
+    reload_sets = sets;
+    cs.reload = reload_source;
+    atomic_store(&j.done, false);
+    pthread_t th;
+    assert_int_equal(pthread_create(&th, NULL, reload_thread, &j), 0);
+    while (!atomic_load(&j.done))
+        if (atomic_load(&cs.pending) && r.ticks < MAX_T - 1)
+            tick();
+        else
+            sched_yield();
+    pthread_join(th, NULL);
+    snprintf(report, len, "%s", j.report);
+    return j.rc;
+}
+
+/* A reload that moves sup.load_cell.min and .max together to 5000 .. 8000 lbf (from -200 ..
+ * 4000): each alone against the other's running value crosses them (5000 above 4000), so set
+ * one by one the min would be refused and the max applied, half a change. Both are applied at
+ * one tick boundary (two SET events at the same time), and the restart-only parameter in the
+ * same file is reported and left as it runs. */
+static void test_reload_all_together(void **st)
+{
+    (void)st;
+    const double lbf = 4.4482216152605;
+    start();
+    for (int i = 0; i < 100; i++)
+        tick();
+    struct sup_event e;
+    while (sup_next_event(&sup, &e))
+        ;
+    double leak = cfg.plant.c_m_m3ps_pa;
+    char report[8192];
+    static const char *const sets[] = {"sup.load_cell.min=5000", "sup.load_cell.max=8000",
+                                       "plant.leakage=0.006", NULL};
+    int n = reload_while_ticking(sets, report, sizeof report);
+    print_message("%s", report);
+    assert_int_equal(n, 2);
+    assert_non_null(strstr(report, "reload: sup.load_cell.min -200 lbf -> 5000 lbf\n"));
+    assert_non_null(strstr(report, "reload: sup.load_cell.max 4000 lbf -> 8000 lbf\n"));
+    assert_non_null(strstr(report, "reload: 2 live parameters set (applied at tick "));
+    assert_non_null(strstr(report, "reload: plant.leakage changed"));
+    assert_non_null(strstr(report, "restart-only, at the next start"));
+    assert_null(strstr(report, "error"));
+    assert_true(fabs(sup.cfg.load_cell.min - 5000 * lbf) < 1e-6);
+    assert_true(fabs(sup.cfg.load_cell.max - 8000 * lbf) < 1e-6);
+    assert_true(cs.cfg->plant.c_m_m3ps_pa == leak);
+    int sets_seen = 0;
+    uint64_t t_first = 0;
+    while (sup_next_event(&sup, &e)) {
+        if (e.kind != SUPE_SET)
+            continue;
+        if (sets_seen++ == 0)
+            t_first = e.t_ns;
+        assert_true(e.t_ns == t_first); /* one tick boundary */
+        const char *name = param_table[e.code].name;
+        assert_true(!strcmp(name, "sup.load_cell.min") || !strcmp(name, "sup.load_cell.max"));
+    }
+    assert_int_equal(sets_seen, 2);
+    /* Every live parameter fits one change's events. */
+    int live = 0;
+    for (size_t i = 0; i < param_count; i++)
+        live += param_live(&param_table[i]);
+    assert_true(live <= CTLSOCK_STAGED_MAX);
+    stop();
+}
+
+/* A reload whose live changes hold only with a restart-only change of the same file: the file
+ * is valid whole (comp.ref_model_hz 100 Hz is below a tenth of the 0.5 ms tick's rate), but the
+ * tick stays 1 ms until a restart, and 100 Hz at 1 ms is refused. Then none of the live
+ * changes is applied (pid.kp, fine alone, neither: the change is one), and the report names
+ * them and the reason. */
+static void test_reload_refused_whole(void **st)
+{
+    (void)st;
+    start();
+    for (int i = 0; i < 100; i++)
+        tick();
+    static struct accum_config before;
+    before = *cs.cfg;
+    double kp = cs.coef[cs.active].pressure.kp;
+    char report[8192];
+    static const char *const sets[] = {"pid.kp=0.003", "comp.ref_model_hz=100", "sim.tick=0.5ms",
+                                       NULL};
+    int n = reload_while_ticking(sets, report, sizeof report);
+    print_message("%s", report);
+    assert_int_equal(n, -1);
+    assert_non_null(strstr(report, "reload: sim.tick changed"));
+    assert_non_null(strstr(report, "reload: refused, nothing changed (pid.kp, comp.ref_model_hz): "
+                                   "control: reference model 100 Hz must be > 0 and below "
+                                   "100 Hz at this step"));
+    assert_null(strstr(report, "live parameters set"));
+    assert_false(atomic_load(&cs.pending));
+    assert_true(cs.coef[cs.active].pressure.kp == kp);
+    assert_memory_equal(cs.cfg, &before, sizeof before);
+    /* The same file without the change that needs the restart: applied whole. */
+    static const char *const fixed[] = {"pid.kp=0.003", "comp.ref_model_hz=50", NULL};
+    n = reload_while_ticking(fixed, report, sizeof report);
+    assert_int_equal(n, 2);
+    assert_non_null(strstr(report, "reload: 2 live parameters set (applied at tick "));
+    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.003 / PSI) < 1e-15);
+    assert_true(cs.coef[cs.active].ref_model_hz == 50.0);
+    stop();
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -304,6 +439,8 @@ int main(void)
         cmocka_unit_test(test_tension_gain_bumpless),
         cmocka_unit_test(test_set_while_running),
         cmocka_unit_test(test_refusals_change_nothing),
+        cmocka_unit_test(test_reload_all_together),
+        cmocka_unit_test(test_reload_refused_whole),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

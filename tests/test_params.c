@@ -348,6 +348,58 @@ static void test_ini_continuation(void **st)
     unlink(path);
 }
 
+/* A reload takes every live change together, checked against the new values together: min
+ * and max moved past each other's old values are taken both; a change that fails as a whole
+ * is taken not at all; restart-only changes stay as they run. */
+static void test_reload_merge(void **st)
+{
+    (void)st;
+    static struct accum_config run, fresh, out;
+    char err[512];
+    const double lbf = 4.4482216152605;
+    config_defaults(&run);
+    assert_int_equal(config_finalize(&run, err, sizeof err), 0);
+    fresh = run;
+    assert_int_equal(param_set(&fresh, "sup.load_cell.min", "5000", err, sizeof err), 0);
+    assert_int_equal(param_set(&fresh, "sup.load_cell.max", "8000", err, sizeof err), 0);
+    assert_int_equal(param_set(&fresh, "plant.leakage", "0.006", err, sizeof err), 0);
+    assert_int_equal(param_set(&fresh, "pid.kp", "0.00312345678", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&fresh, err, sizeof err), 0);
+    assert_int_equal(config_reload_merge(&run, &fresh, &out, err, sizeof err), 3);
+    assert_near(out.sup.load_cell.min, 5000 * lbf, 1e-9);
+    assert_near(out.sup.load_cell.max, 8000 * lbf, 1e-9);
+    assert_true(out.ctl.pressure.kp == fresh.ctl.pressure.kp); /* the value, not 6 digits */
+    assert_true(out.plant.c_m_m3ps_pa == run.plant.c_m_m3ps_pa);
+    const struct param_def *leak = param_find("plant.leakage");
+    assert_true(param_differs(&run, &fresh, leak) && !param_live(leak));
+    assert_false(param_differs(&run, &out, leak));
+    /* one at a time against the running values, the min would be refused */
+    static struct accum_config one;
+    one = run;
+    assert_int_equal(param_set(&one, "sup.load_cell.min", "5000", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&one, err, sizeof err), -1);
+    /* live changes that hold only with a restart-only one: refused whole, *out as running */
+    fresh = run;
+    assert_int_equal(param_set(&fresh, "pid.kp", "0.003", err, sizeof err), 0);
+    assert_int_equal(param_set(&fresh, "comp.ref_model_hz", "100", err, sizeof err), 0);
+    assert_int_equal(param_set(&fresh, "sim.tick", "0.5ms", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&fresh, err, sizeof err), 0);
+    assert_int_equal(config_reload_merge(&run, &fresh, &out, err, sizeof err), -1);
+    assert_non_null(strstr(err, "reference model 100 Hz"));
+    assert_non_null(strstr(err, "restart-only ones at their running values"));
+    assert_memory_equal(&out, &run, sizeof run);
+    /* nothing live changed: 0, *out as running */
+    fresh = run;
+    assert_int_equal(param_set(&fresh, "plant.leakage", "0.006", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&fresh, err, sizeof err), 0);
+    assert_int_equal(config_reload_merge(&run, &fresh, &out, err, sizeof err), 0);
+    assert_memory_equal(&out, &run, sizeof run);
+    /* a reload copies values without on_set: only restart-only parameters may have one */
+    for (size_t i = 0; i < param_count; i++)
+        if (param_table[i].on_set && param_live(&param_table[i]))
+            fail_msg("%s is live and has an on_set hook", param_table[i].name);
+}
+
 static void test_finalize_cross_checks(void **st)
 {
     (void)st;
@@ -850,6 +902,7 @@ int main(void)
         cmocka_unit_test(test_modbus_host),
         cmocka_unit_test(test_ini),
         cmocka_unit_test(test_ini_continuation),
+        cmocka_unit_test(test_reload_merge),
         cmocka_unit_test(test_finalize_cross_checks),
         cmocka_unit_test(test_presets),
         cmocka_unit_test(test_finalize_twice_is_once),
