@@ -64,6 +64,10 @@ add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FI
 # change refused whole.
 add_test(NAME ctlsock_reload COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock_reload.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/ctlsock_reload)
+# Values refused whole at configuration time (continuation lines, Modbus hosts, numbers,
+# choices, booleans), rows of the bad-input table in docs/hardening.md.
+add_test(NAME bad_inputs_refuse_config COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_config.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/refuse_config)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean
