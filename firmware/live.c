@@ -446,13 +446,10 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     for (int k = 0; k < mb.n_bus; k++) {
         const struct mb_bus *b = &mb.bus[k];
         unsigned long n = atomic_load(&b->st.reads);
-        printf(
-            "  Modbus bus %d: %lu reads (%.0f/s), ok %lu, timeouts %lu, exceptions %lu, crc %lu, "
-            "io %lu, reconnects %lu\n",
-            k + 1, n, wall_s > 0 ? (double)n / wall_s : 0.0, atomic_load(&b->st.ok),
-            atomic_load(&b->st.timeouts), atomic_load(&b->st.exceptions),
-            atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
-            atomic_load(&b->st.reconnects));
+        char counts[1024];
+        mb_stats_format(&b->st, counts, sizeof counts);
+        printf("  Modbus bus %d: %.0f reads/s; %s\n", k + 1, wall_s > 0 ? (double)n / wall_s : 0.0,
+               counts);
     }
     if (nt.running) {
         atomic_store(&nt.stop, true);

@@ -929,27 +929,36 @@ static int cmd_modbus_read(int argc, char **argv)
             if (!m.enabled[i])
                 continue;
             struct hal_sample x;
-            mb_signal_read(&m.sig[i], &x);
+            int e, code;
+            mb_signal_read_err(&m.sig[i], &x, &e, &code);
             /* The clock is read after the sample: the I/O thread may publish in between. */
             uint64_t now = mb_now_ns();
             double age = x.t_ns ? (double)(now - x.t_ns) * 1e-6 : -1.0;
             bool fresh = x.status == HAL_OK && age >= 0.0 && age < 500.0;
             fresh_all &= fresh;
-            printf("  %-10s %12.3f %-6s %-8s age %7.1f ms\n", hal_modbus_signal_name(i),
-                   x.value / disp[i], unit[i], hal_status_name(x.status), age);
+            /* Why it is not ok: the fault published with it, or for a value that is only old
+             * (nothing published since), the last fault of its requests. */
+            if (!fresh && (x.status == HAL_OK || e == MBE_NONE)) {
+                e = atomic_load(&m.sig[i].st.last_err);
+                code = 0;
+            }
+            char why[64] = "";
+            if (e == MBE_EXCEPTION && code)
+                snprintf(why, sizeof why, " (exception %d %s)", code, mb_exception_name(code));
+            else if (e != MBE_NONE && !fresh)
+                snprintf(why, sizeof why, " (%s)", mb_err_name(e));
+            printf("  %-10s %12.3f %-6s %-8s%s age %7.1f ms\n", hal_modbus_signal_name(i),
+                   x.value / disp[i], unit[i], hal_status_name(x.status), why, age);
         }
         printf("\n");
         fflush(stdout); /* each round as it comes, into a pipe or a file too */
     }
     for (int k = 0; k < m.n_bus; k++) {
         struct mb_bus *b = &m.bus[k];
-        printf("bus %d (%s %s): reads %lu, ok %lu, timeouts %lu, exceptions %lu, crc %lu, io %lu, "
-               "bad values %lu, reconnects %lu\n",
-               k + 1, b->cfg.type == MB_TCP ? "tcp" : "rtu",
-               b->cfg.type == MB_TCP ? b->cfg.host : b->cfg.device, atomic_load(&b->st.reads),
-               atomic_load(&b->st.ok), atomic_load(&b->st.timeouts), atomic_load(&b->st.exceptions),
-               atomic_load(&b->st.crc_errors), atomic_load(&b->st.io_errors),
-               atomic_load(&b->st.bad_values), atomic_load(&b->st.reconnects));
+        char counts[1024];
+        mb_stats_format(&b->st, counts, sizeof counts);
+        printf("bus %d (%s %s): %s\n", k + 1, b->cfg.type == MB_TCP ? "tcp" : "rtu",
+               b->cfg.type == MB_TCP ? b->cfg.host : b->cfg.device, counts);
     }
     hal_modbus_stop(&m);
     return fresh_all ? 0 : 1;

@@ -135,7 +135,7 @@ static int mb_host_check(const char *v, char *err, size_t errlen)
 }
 
 /* One signal's rows. */
-#define MB_SIG(ch, i, addr, unit_s, help_s)                                                        \
+#define MB_SIG(ch, i, addr, unit_s, help_s, q, q_unit, min_d, max_d)                               \
     BOOL("modbus." ch ".enabled", mb.sig[i].enabled, 0, RESTART,                                   \
          "Modbus: read the " help_s " from a Modbus device"),                                      \
         ENUM_HOOK("modbus." ch ".device", mb.sig[i].device, MBD_GENERIC, mb_device_names, RESTART, \
@@ -188,7 +188,12 @@ static int mb_host_check(const char *v, char *err, size_t errlen)
         REAL("modbus." ch ".heartbeat_timeout", mb.sig[i].heartbeat_timeout_s, 1, 0.01, 60,        \
              Q_TIME, "s", RESTART, "Modbus: the heartbeat must change within this"),               \
         REAL("modbus." ch ".rate", mb.sig[i].rate_hz, 100, 0.1, 1000, Q_FREQ, "Hz", RESTART,       \
-             "Modbus: poll rate")
+             "Modbus: poll rate"),                                                                 \
+        REAL("modbus." ch ".min", mb.sig[i].min_si, min_d, -1e9, 1e9, q, q_unit, RESTART,          \
+             "Modbus: a value below this is implausible, a fault (out of range), not a reading; "  \
+             "set the device's measuring span"),                                                   \
+        REAL("modbus." ch ".max", mb.sig[i].max_si, max_d, -1e9, 1e9, q, q_unit, RESTART,          \
+             "Modbus: a value above this is implausible, a fault (out of range), not a reading")
 
 const char *scenario_name(int s)
 {
@@ -703,13 +708,16 @@ const struct param_def param_table[] = {
          "rig, active: valve flow limit"),
     REAL("heave.dt", heave.dt_s, 1e-4, 1e-6, 1e-2, Q_TIME, "s", RESTART, "rig: integration step"),
     /* --- the Modbus backend: one set of keys a signal --- */
-    MB_SIG("load_cell", MBS_LOAD_CELL, 7, "kgf", "load-cell tension"),
-    MB_SIG("pressure", MBS_PRESSURE, 2, "bar", "cylinder pressure"),
-    MB_SIG("position", MBS_POSITION, 20, "mm", "carriage position"),
-    MB_SIG("v_p", MBS_VP, 30, "m/min", "process speed"),
-    MB_SIG("v_e", MBS_VE, 32, "m/min", "exit speed"),
-    MB_SIG("v_p_ref", MBS_VP_REF, 34, "m/min", "process drive's speed reference"),
-    MB_SIG("v_e_ref", MBS_VE_REF, 36, "m/min", "exit drive's speed reference"),
+    MB_SIG("load_cell", MBS_LOAD_CELL, 7, "kgf", "load-cell tension", Q_FORCE, "lbf", -50000,
+           50000),
+    MB_SIG("pressure", MBS_PRESSURE, 2, "bar", "cylinder pressure", Q_PRESSURE, "psi", -100, 20000),
+    MB_SIG("position", MBS_POSITION, 20, "mm", "carriage position", Q_LENGTH, "in", -2000, 2000),
+    MB_SIG("v_p", MBS_VP, 30, "m/min", "process speed", Q_SPEED, "ft/min", -10000, 10000),
+    MB_SIG("v_e", MBS_VE, 32, "m/min", "exit speed", Q_SPEED, "ft/min", -10000, 10000),
+    MB_SIG("v_p_ref", MBS_VP_REF, 34, "m/min", "process drive's speed reference", Q_SPEED, "ft/min",
+           -10000, 10000),
+    MB_SIG("v_e_ref", MBS_VE_REF, 36, "m/min", "exit drive's speed reference", Q_SPEED, "ft/min",
+           -10000, 10000),
     /* --- simulated run --- */
     ENUM("sim.scenario", sim.scenario, SCN_ROLL_CHANGE, scenario_names, RESTART,
          "scenario: roll-change, hold, step (the --scenario option sets it too)"),
@@ -1813,6 +1821,16 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
             return -1;
         }
         s->unit_si = u;
+        if (s->enabled && !(s->min_si < s->max_si)) {
+            char kmin[64], kmax[64], vmin[64], vmax[64];
+            snprintf(kmin, sizeof kmin, "modbus.%s.min", hal_modbus_signal_name(i));
+            snprintf(kmax, sizeof kmax, "modbus.%s.max", hal_modbus_signal_name(i));
+            param_format(c, param_find(kmin), vmin, sizeof vmin);
+            param_format(c, param_find(kmax), vmax, sizeof vmax);
+            snprintf(err, errlen, "%s %s must be below %s %s (the plausible range)", kmin, vmin,
+                     kmax, vmax);
+            return -1;
+        }
         if (s->enabled) {
             struct regmap m;
             char msg[200];

@@ -1,10 +1,11 @@
 /* fuzz_modbus.c - Modbus register decoding against a register map, as the bus's I/O thread does
  * it after each poll. The input's first 36 bytes are the map (register type, data type, word
- * order, scale, offset, unit, status and heartbeat registers); a map regmap_check refuses is
+ * order, scale, offset, unit, status and heartbeat registers, a plausible range); a map
+ * regmap_check refuses is
  * never decoded (the config refuses it first) and the refusal has a message. Then records of
  * 10 bytes: the two value words, the status word, the heartbeat word, and the milliseconds since
- * the last poll. Invariants: a good reading is a finite number, a bad one is NaN, the counters
- * add up, and encoding a decoded value gives it back. */
+ * the last poll. Invariants: a good reading is a finite number within the plausible range, a bad
+ * one is NaN, the counters add up, and encoding a decoded value gives it back. */
 #include "fuzz.h"
 
 #include <float.h>
@@ -43,7 +44,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         .status_address = data[18] & 1 ? -1 : (int)get16(data + 19),
         .status_bad = get16(data + 21),
         .heartbeat_address = data[23] & 1 ? -1 : (int)get16(data + 24),
+        /* a range of any width at any scale, or (bit 1) bounds out of order */
+        .range = data[30] & 1,
     };
+    double step = ldexp(1.0, (int)(data[35] % 64) - 32);
+    m.min_si = (double)(int16_t)get16(data + 31) * step;
+    m.max_si = m.min_si + (double)get16(data + 33) * step * (data[30] & 2 ? -1.0 : 1.0);
     double hb_timeout_s = 0.01 + (double)get16(data + 26) * 1e-3;
     char err[200] = "";
     if (regmap_check(&m, err, sizeof err) != 0) {
@@ -61,8 +67,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         uint16_t w[2] = {get16(r), get16(r + 2)};
         now += (uint64_t)get16(r + 8) * 1000000ull;
         double v;
-        int st = mb_signal_decode(&s, w, get16(r + 4), get16(r + 6), now, &v);
+        int why;
+        int st = mb_signal_decode(&s, w, get16(r + 4), get16(r + 6), now, &v, &why);
         FUZZ_CHECK(st == HAL_OK || st == HAL_BAD || st == HAL_FAULT);
+        FUZZ_CHECK((st == HAL_OK) == (why == MBE_NONE));
+        if (m.range && isfinite(v))
+            FUZZ_CHECK(v >= m.min_si && v <= m.max_si);
         if (st == HAL_BAD) {
             FUZZ_CHECK(isnan(v));
             bad++;
@@ -71,8 +81,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         if (st == HAL_FAULT)
             hb_faults++;
-        FUZZ_CHECK(atomic_load(&s.st.bad_values) >= bad);
-        FUZZ_CHECK(atomic_load(&s.st.heartbeat_faults) == hb_faults);
+        FUZZ_CHECK(atomic_load(&s.st.err[MBE_NOT_A_NUMBER]) +
+                       atomic_load(&s.st.err[MBE_BAD_STATUS]) +
+                       atomic_load(&s.st.err[MBE_OUT_OF_RANGE]) >=
+                   bad);
+        FUZZ_CHECK(atomic_load(&s.st.err[MBE_HEARTBEAT]) == hb_faults);
         double want = (v / m.unit_si - m.offset) / m.scale; /* the raw number to send */
         if (st == HAL_OK && isfinite(want) && fabs(want) <= FLT_MAX) {
             /* what a device sends for this value decodes to it again (one count, for integers,

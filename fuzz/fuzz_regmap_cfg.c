@@ -3,7 +3,8 @@
  * address, data type, word order, scale, offset, unit, status and heartbeat registers, rate).
  * A refused value names itself and changes nothing. A configuration that config_finalize
  * accepts gives, for each enabled signal, a map that regmap_check and the bus accept, so a bad
- * map can never reach the I/O thread; its values decode to finite numbers or are marked bad. */
+ * map can never reach the I/O thread; its values decode to finite numbers within the signal's
+ * plausible range, or are marked bad. */
 #include "fuzz.h"
 
 #include <math.h>
@@ -62,8 +63,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(mb_bus_add(&b, &s, err, sizeof err) == 0);
         for (size_t k = 0; k < sizeof words / sizeof words[0]; k++) {
             double v;
-            int st = mb_signal_decode(&s, words[k], 0, (uint16_t)k, (uint64_t)k * 10000000u, &v);
+            int e;
+            int st =
+                mb_signal_decode(&s, words[k], 0, (uint16_t)k, (uint64_t)k * 10000000u, &v, &e);
             FUZZ_CHECK(st == HAL_BAD ? isnan(v) : isfinite(v));
+            FUZZ_CHECK((st == HAL_OK) == (e == MBE_NONE));
+            if (st == HAL_OK) /* a good value is a plausible one */
+                FUZZ_CHECK(v >= m.min_si && v <= m.max_si);
         }
     }
     return 0;

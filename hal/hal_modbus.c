@@ -75,6 +75,9 @@ void hal_modbus_regmap(const struct hal_modbus_signal_cfg *s, struct regmap *m)
     m->status_address = s->status_address;
     m->status_bad = (uint16_t)s->status_mask;
     m->heartbeat_address = s->heartbeat_address;
+    m->range = true;
+    m->min_si = s->min_si;
+    m->max_si = s->max_si;
 }
 
 static void bus_cfg(const struct hal_modbus_signal_cfg *s, struct mb_bus_cfg *b)

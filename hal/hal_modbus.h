@@ -50,6 +50,7 @@ struct hal_modbus_signal_cfg {
     int heartbeat_address;
     double heartbeat_timeout_s;
     double rate_hz;
+    double min_si, max_si; /* the plausible range of the value; outside it, a fault */
 };
 
 struct hal_modbus_cfg {

@@ -5,9 +5,12 @@
 #include <errno.h>
 #include <math.h>
 #include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/prctl.h>
+#include <sys/socket.h>
 #include <time.h>
 
 uint64_t mb_now_ns(void)
@@ -15,6 +18,74 @@ uint64_t mb_now_ns(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (uint64_t)ts.tv_sec * 1000000000ULL + (uint64_t)ts.tv_nsec;
+}
+
+static const char *const err_names[MBE_COUNT] = {
+    "none",       "timeout",      "exception",      "bad unit id",        "bad protocol id",
+    "bad length", "bad function", "bad byte count", "bad transaction id", "crc",
+    "io",         "not a number", "out of range",   "status bad",         "heartbeat stopped"};
+static const char *const counter_names[MBE_COUNT] = {
+    "none",       "timeouts",     "exceptions",     "bad unit id",        "bad protocol id",
+    "bad length", "bad function", "bad byte count", "bad transaction id", "crc",
+    "io",         "not a number", "out of range",   "status bad",         "heartbeat stopped"};
+
+const char *mb_err_name(int e)
+{
+    return e >= 0 && e < MBE_COUNT ? err_names[e] : "?";
+}
+
+const char *mb_err_counter_name(int e)
+{
+    return e >= 0 && e < MBE_COUNT ? counter_names[e] : "?";
+}
+
+const char *mb_exception_name(int code)
+{
+    static const char *const names[] = {"unknown",
+                                        "illegal function",
+                                        "illegal data address",
+                                        "illegal data value",
+                                        "slave or server failure",
+                                        "acknowledge",
+                                        "slave or server busy",
+                                        "negative acknowledge",
+                                        "memory parity",
+                                        "unknown",
+                                        "gateway path unavailable",
+                                        "gateway target failed to respond"};
+    return code > 0 && code < (int)(sizeof names / sizeof names[0]) ? names[code] : "unknown";
+}
+
+void mb_stats_format(const struct mb_stats *st, char *buf, size_t len)
+{
+    size_t n = 0;
+#define PUT(...)                                                                                   \
+    do {                                                                                           \
+        int k_ = snprintf(buf + n, n < len ? len - n : 0, __VA_ARGS__);                            \
+        n += k_ > 0 ? (size_t)k_ : 0;                                                              \
+    } while (0)
+    if (len)
+        buf[0] = '\0';
+    PUT("reads %lu, ok %lu", atomic_load(&st->reads), atomic_load(&st->ok));
+    for (int e = MBE_NONE + 1; e < MBE_COUNT; e++) {
+        PUT(", %s %lu", counter_names[e], atomic_load(&st->err[e]));
+        if (e != MBE_EXCEPTION || atomic_load(&st->err[e]) == 0)
+            continue;
+        const char *sep = " (";
+        for (int c = 1; c <= MB_EXC_CODES; c++) {
+            unsigned long k = atomic_load(&st->exception_code[c % MB_EXC_CODES]);
+            if (k == 0)
+                continue;
+            if (c < MB_EXC_CODES)
+                PUT("%s%d %s %lu", sep, c, mb_exception_name(c), k);
+            else
+                PUT("%sother codes %lu", sep, k);
+            sep = ", ";
+        }
+        PUT(")");
+    }
+    PUT(", reconnects %lu", atomic_load(&st->reconnects));
+#undef PUT
 }
 
 static void sleep_until(uint64_t t_ns)
@@ -69,7 +140,9 @@ int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, unsigned errlen
     return 0;
 }
 
-static void publish(struct mb_signal *s, double v, uint64_t t_ns, int status)
+/* The status word carries the enum mb_err and an exception's code above the hal_status, so
+ * that the reason travels with its sample through the one sequence lock. */
+static void publish(struct mb_signal *s, double v, uint64_t t_ns, int status, int err, int code)
 {
     uint64_t bits;
     memcpy(&bits, &v, sizeof bits);
@@ -78,11 +151,13 @@ static void publish(struct mb_signal *s, double v, uint64_t t_ns, int status)
     atomic_thread_fence(memory_order_release);
     atomic_store_explicit(&s->value_bits, bits, memory_order_relaxed);
     atomic_store_explicit(&s->t_ns, t_ns, memory_order_relaxed);
-    atomic_store_explicit(&s->status, (uint64_t)status, memory_order_relaxed);
+    atomic_store_explicit(&s->status,
+                          (uint64_t)status | (uint64_t)err << 8 | (uint64_t)(code & 0xff) << 16,
+                          memory_order_relaxed);
     atomic_store_explicit(&s->seq, q + 2, memory_order_release);
 }
 
-void mb_signal_read(const struct mb_signal *s, struct hal_sample *out)
+void mb_signal_read_err(const struct mb_signal *s, struct hal_sample *out, int *err, int *exc_code)
 {
     for (int tries = 0; tries < 64; tries++) {
         unsigned q1 = atomic_load_explicit(&s->seq, memory_order_acquire);
@@ -96,13 +171,23 @@ void mb_signal_read(const struct mb_signal *s, struct hal_sample *out)
             continue;
         memcpy(&out->value, &bits, sizeof out->value);
         out->t_ns = t;
-        out->status = (int)st;
+        out->status = (int)(st & 0xff);
+        *err = (int)(st >> 8 & 0xff);
+        *exc_code = (int)(st >> 16 & 0xff);
         return;
     }
     /* The writer held it through 64 tries (it never should): report no fresh data. */
     out->value = NAN;
     out->t_ns = 0;
     out->status = HAL_NO_DATA;
+    *err = MBE_NONE;
+    *exc_code = 0;
+}
+
+void mb_signal_read(const struct mb_signal *s, struct hal_sample *out)
+{
+    int err, code;
+    mb_signal_read_err(s, out, &err, &code);
 }
 
 static void tick_stat(atomic_ulong *c)
@@ -110,47 +195,39 @@ static void tick_stat(atomic_ulong *c)
     atomic_fetch_add_explicit(c, 1, memory_order_relaxed);
 }
 
-/* Classifies a failed request; true if the connection must be rebuilt. */
-static bool count_error(struct mb_bus *b, struct mb_signal *s, int e)
+/* Counts a fault of a request or of its value, on the signal and on its bus (b may be NULL). */
+static void count_err(struct mb_bus *b, struct mb_signal *s, int e)
 {
-    atomic_store_explicit(&b->st.last_errno, e, memory_order_relaxed);
-    atomic_store_explicit(&s->st.last_errno, e, memory_order_relaxed);
-    if (e == ETIMEDOUT) {
-        tick_stat(&s->st.timeouts);
-        tick_stat(&b->st.timeouts);
-        return false; /* a slave that does not answer keeps its connection */
+    tick_stat(&s->st.err[e]);
+    atomic_store_explicit(&s->st.last_err, e, memory_order_relaxed);
+    if (b) {
+        tick_stat(&b->st.err[e]);
+        atomic_store_explicit(&b->st.last_err, e, memory_order_relaxed);
     }
-    if (e == EMBBADCRC) {
-        tick_stat(&s->st.crc_errors);
-        tick_stat(&b->st.crc_errors);
-        return false;
-    }
-    if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 0x20) {
-        tick_stat(&s->st.exceptions);
-        tick_stat(&b->st.exceptions);
-        return false;
-    }
-    tick_stat(&s->st.io_errors);
-    tick_stat(&b->st.io_errors);
-    return true; /* a reset connection, a broken pipe, a bad frame */
 }
 
-int mb_signal_decode(struct mb_signal *s, const uint16_t *words, uint16_t status_reg,
-                     uint16_t heartbeat_reg, uint64_t now_ns, double *value)
+static int decode(struct mb_bus *b, struct mb_signal *s, const uint16_t *words, uint16_t status_reg,
+                  uint16_t heartbeat_reg, uint64_t now_ns, double *value, int *err)
 {
     double raw;
-    int status = HAL_OK;
+    int status = HAL_OK, e = MBE_NONE;
     *value = NAN;
-    if (regmap_decode_raw(&s->map, words, &raw) != 0 || (status_reg & s->map.status_bad)) {
-        status = HAL_BAD;
-        tick_stat(&s->st.bad_values);
+    if (regmap_decode_raw(&s->map, words, &raw) != 0) {
+        e = MBE_NOT_A_NUMBER;
+    } else if (status_reg & s->map.status_bad) {
+        e = MBE_BAD_STATUS;
     } else {
-        *value = regmap_to_si(&s->map, raw);
-        if (!isfinite(*value)) { /* a float too large for its scale */
-            *value = NAN;
-            status = HAL_BAD;
-            tick_stat(&s->st.bad_values);
-        }
+        double v = regmap_to_si(&s->map, raw);
+        if (!isfinite(v)) /* a float too large for its scale */
+            e = MBE_NOT_A_NUMBER;
+        else if (s->map.range && !(v >= s->map.min_si && v <= s->map.max_si))
+            e = MBE_OUT_OF_RANGE; /* 3e38 bar from a transmitter is no pressure */
+        else
+            *value = v;
+    }
+    if (e != MBE_NONE) {
+        status = HAL_BAD;
+        count_err(b, s, e);
     }
     if (s->map.heartbeat_address >= 0) {
         if (!s->hb_seen || heartbeat_reg != s->hb_last) {
@@ -159,57 +236,193 @@ int mb_signal_decode(struct mb_signal *s, const uint16_t *words, uint16_t status
             s->hb_seen = true;
         } else if ((double)(now_ns - s->hb_changed_ns) * 1e-9 > s->heartbeat_timeout_s) {
             status = HAL_FAULT; /* the device answers but its firmware has stopped */
-            tick_stat(&s->st.heartbeat_faults);
+            e = MBE_HEARTBEAT;
+            count_err(b, s, e);
         }
     }
+    if (err)
+        *err = e;
     return status;
 }
 
-static int read_regs(modbus_t *ctx, int kind, int addr, int n, uint16_t *dst)
+int mb_signal_decode(struct mb_signal *s, const uint16_t *words, uint16_t status_reg,
+                     uint16_t heartbeat_reg, uint64_t now_ns, double *value, int *err)
 {
-    return kind == REG_INPUT ? modbus_read_input_registers(ctx, addr, n, dst)
-                             : modbus_read_registers(ctx, addr, n, dst);
+    return decode(NULL, s, words, status_reg, heartbeat_reg, now_ns, value, err);
+}
+
+int mb_reply_check(const struct mb_read_req *q, const uint8_t *rsp, int len, uint16_t *words,
+                   int *exc_code)
+{
+    /* Where the PDU starts, and its length as received. */
+    int h = q->type == MB_TCP ? 7 : 1;
+    int pdu_len = q->type == MB_TCP ? len - 7 : len - 3; /* RTU: less the address and CRC */
+    if (pdu_len < 2) /* libmodbus returns at least the function and one byte */
+        return MBE_BAD_LENGTH;
+    if (q->type == MB_TCP) {
+        if ((rsp[0] << 8 | rsp[1]) != q->tid)
+            return MBE_BAD_TID;
+        if (rsp[2] != 0 || rsp[3] != 0)
+            return MBE_BAD_PROTOCOL;
+    }
+    if (rsp[h - 1] != q->unit)
+        return MBE_BAD_UNIT;
+    const uint8_t *pdu = rsp + h;
+    bool exception = pdu[0] == (q->function | 0x80);
+    if (!exception && pdu[0] != q->function)
+        return MBE_BAD_FUNCTION;
+    /* The MBAP length counts the unit id and the PDU. libmodbus frames a reply by its function
+     * code and byte count, never by this field, so a length that disagrees is seen here. */
+    if (q->type == MB_TCP && (rsp[4] << 8 | rsp[5]) != pdu_len + 1)
+        return MBE_BAD_LENGTH;
+    if (exception) {
+        *exc_code = pdu[1];
+        return MBE_EXCEPTION;
+    }
+    if (pdu[1] != 2 * q->count || pdu_len != 2 + 2 * q->count)
+        return MBE_BAD_BYTE_COUNT;
+    for (int i = 0; i < q->count; i++)
+        words[i] = (uint16_t)(pdu[2 + 2 * i] << 8 | pdu[3 + 2 * i]);
+    return MBE_NONE;
+}
+
+/* Late answers dropped at most in one request, and how far back their transaction ids may be. */
+#define MB_STALE_MAX 16
+
+/* One read of count registers at addr: the request, the reply, the reply's check. Returns
+ * MBE_NONE with the words, or the fault (*exc_code for an exception). libmodbus 3.1.6's own
+ * read functions take a reply from another unit id, a protocol id of 0x0100 and any MBAP length
+ * as good over TCP, and report a wrong function or byte count as EMBBADDATA, which reads as an
+ * exception; so the request goes out raw and the reply comes back raw, to be checked here. */
+static int read_regs(struct mb_bus *b, struct mb_signal *s, int addr, int n, uint16_t *dst,
+                     int *exc_code, bool *resync)
+{
+    modbus_t *ctx = b->ctx;
+    struct mb_read_req q = {.type = b->cfg.type,
+                            .unit = s->unit_id,
+                            .function = s->map.kind == REG_INPUT ? 4 : 3,
+                            .count = n};
+    if (b->flush) {
+        /* After a failed exchange, a late reply (or the rest of a bad frame) may be waiting:
+         * it must not be taken as the answer to this request. */
+        modbus_flush(ctx);
+        b->flush = false;
+    }
+    uint8_t pdu[6] = {(uint8_t)s->unit_id, (uint8_t)q.function, (uint8_t)(addr >> 8),
+                      (uint8_t)addr,       (uint8_t)(n >> 8),   (uint8_t)n};
+    if (b->cfg.type == MB_TCP) {
+        /* Sent here, not by modbus_send_raw_request: that always sends transaction id 0, and
+         * then a late reply to an earlier request would pass for this one's. */
+        q.tid = ++b->tid;
+        uint8_t adu[12] = {(uint8_t)(q.tid >> 8), (uint8_t)q.tid, 0, 0, 0, 6};
+        memcpy(adu + 6, pdu, sizeof pdu);
+        int fd = modbus_get_socket(ctx);
+        ssize_t w = fd >= 0 ? send(fd, adu, sizeof adu, MSG_NOSIGNAL) : -1;
+        if (w != (ssize_t)sizeof adu) {
+            if (w >= 0)
+                errno = EIO;
+            else if (fd < 0)
+                errno = ENOTCONN;
+            return MBE_IO;
+        }
+    } else if (modbus_send_raw_request(ctx, pdu, sizeof pdu) != (int)sizeof pdu + 2) {
+        return MBE_IO;
+    }
+    uint8_t rsp[MODBUS_TCP_MAX_ADU_LENGTH];
+    int len, e;
+    for (int stale = 0;; stale++) {
+        errno = 0;
+        len = modbus_receive_confirmation(ctx, rsp);
+        if (len < 0) {
+            if (errno == ETIMEDOUT)
+                e = MBE_TIMEOUT;
+            else if (errno == EMBBADCRC)
+                e = MBE_CRC;
+            else if (errno == EMBBADDATA) /* "too many data": a byte count past the frame */
+                e = MBE_BAD_BYTE_COUNT;
+            else
+                e = MBE_IO;
+        } else if (len == 0) {
+            e = MBE_BAD_UNIT; /* RTU: libmodbus drops a frame from another address this way */
+        } else {
+            e = mb_reply_check(&q, rsp, len, dst, exc_code);
+        }
+        /* A whole frame with the id of one of the last requests is a late answer to one that
+         * timed out: dropped (counted), and the wait for this request's answer goes on. Taken
+         * as a failure instead, every request after it would read its predecessor's answer. */
+        if (e == MBE_BAD_TID && stale < MB_STALE_MAX && rsp[2] == 0 && rsp[3] == 0 &&
+            (rsp[4] << 8 | rsp[5]) == len - 6 &&
+            (uint16_t)(q.tid - (rsp[0] << 8 | rsp[1])) <= MB_STALE_MAX) {
+            count_err(b, s, MBE_BAD_TID);
+            /* Acknowledged at once: a server with Nagle's algorithm on holds its next answer
+             * until the last is acknowledged, and a delayed ACK (40 ms on Linux) outlasts the
+             * response timeout, so each answer would come one request late for good. */
+            int one = 1;
+            setsockopt(modbus_get_socket(ctx), IPPROTO_TCP, TCP_QUICKACK, &one, sizeof one);
+            continue;
+        }
+        break;
+    }
+    /* A TCP stream whose framing is in doubt (an MBAP length that disagrees with the frame
+     * libmodbus read, or libmodbus stopped in the middle of a frame) cannot be resynchronised
+     * from inside: only a new connection starts at a frame boundary. */
+    if (b->cfg.type == MB_TCP &&
+        ((len >= 7 && (rsp[4] << 8 | rsp[5]) != len - 6) || (len < 0 && errno == EMBBADDATA)))
+        *resync = true;
+    if (e != MBE_NONE)
+        b->flush = true;
+    return e;
 }
 
 /* One poll of a signal; false if the request failed. The sample's time: the middle of the
  * exchange on the monotonic clock, or the caller's time in lock-step. */
 static bool poll_signal(struct mb_bus *b, struct mb_signal *s, uint64_t now)
 {
-    modbus_t *ctx = b->ctx;
-    modbus_set_slave(ctx, s->unit_id);
+    modbus_set_slave(b->ctx, s->unit_id);
     tick_stat(&s->st.reads);
     tick_stat(&b->st.reads);
     uint16_t w[2], stat = 0, hb = 0;
-    int n = regmap_words(&s->map);
+    int n = regmap_words(&s->map), exc = 0, e;
+    bool resync = false;
     uint64_t t0 = b->lockstep ? now : mb_now_ns();
-    if (read_regs(ctx, s->map.kind, s->map.address, n, w) != n)
-        goto fail;
-    if (s->map.status_address >= 0 &&
-        read_regs(ctx, s->map.kind, s->map.status_address, 1, &stat) != 1)
-        goto fail;
-    if (s->map.heartbeat_address >= 0 &&
-        read_regs(ctx, s->map.kind, s->map.heartbeat_address, 1, &hb) != 1)
+    e = read_regs(b, s, s->map.address, n, w, &exc, &resync);
+    if (e == MBE_NONE && s->map.status_address >= 0)
+        e = read_regs(b, s, s->map.status_address, 1, &stat, &exc, &resync);
+    if (e == MBE_NONE && s->map.heartbeat_address >= 0)
+        e = read_regs(b, s, s->map.heartbeat_address, 1, &hb, &exc, &resync);
+    if (e != MBE_NONE)
         goto fail;
     tick_stat(&s->st.ok);
     tick_stat(&b->st.ok);
     double v;
-    int status = mb_signal_decode(s, w, stat, hb, now, &v);
-    publish(s, v, b->lockstep ? now : t0 + (mb_now_ns() - t0) / 2, status);
+    int status = decode(b, s, w, stat, hb, now, &v, &e);
+    publish(s, v, b->lockstep ? now : t0 + (mb_now_ns() - t0) / 2, status, e, 0);
     return true;
-fail : {
-    int e = errno;
-    bool reconnect = count_error(b, s, e);
-    if (e > MODBUS_ENOBASE && e < MODBUS_ENOBASE + 0x20)
-        publish(s, NAN, t0, HAL_FAULT); /* the device said no: not stale, failed */
-    if (reconnect) {
+fail:
+    if (e == MBE_IO || e == MBE_TIMEOUT || e == MBE_CRC) {
+        atomic_store_explicit(&b->st.last_errno, errno, memory_order_relaxed);
+        atomic_store_explicit(&s->st.last_errno, errno, memory_order_relaxed);
+    }
+    count_err(b, s, e);
+    if (e == MBE_EXCEPTION) {
+        int c = exc > 0 && exc < MB_EXC_CODES ? exc : 0;
+        tick_stat(&s->st.exception_code[c]);
+        tick_stat(&b->st.exception_code[c]);
+    }
+    /* A reply that came but is not a good answer is published as a fault: the device said no,
+     * or something else answered in its place. No reply (a timeout, a CRC error, a late reply
+     * to an earlier request, a dropped link) publishes nothing: the value goes stale. */
+    if (e != MBE_TIMEOUT && e != MBE_CRC && e != MBE_BAD_TID && e != MBE_IO)
+        publish(s, NAN, t0, HAL_FAULT, e, e == MBE_EXCEPTION ? exc : 0);
+    if (e == MBE_IO || resync) {
         /* Back off before reconnecting: a device that accepts and then drops the connection
          * must not be answered with a storm of reconnects. */
-        modbus_close(ctx);
+        modbus_close(b->ctx);
         atomic_store(&b->connected, false);
+        b->flush = false;
         b->retry_ns = mb_now_ns() + (uint64_t)(b->cfg.reconnect_s * 1e9);
     }
     return false;
-}
 }
 
 /* A signal's next poll, 1/rate after the last on its grid; behind (late, or the schedule's

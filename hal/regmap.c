@@ -184,5 +184,12 @@ int regmap_check(const struct regmap *m, char *err, unsigned errlen)
                  m->status_address, m->heartbeat_address);
         return -1;
     }
+    if (m->range && !(isfinite(m->min_si) && isfinite(m->max_si) && m->min_si < m->max_si)) {
+        snprintf(err, errlen,
+                 "register map: plausible range %g .. %g (SI) must be finite, its minimum below "
+                 "its maximum",
+                 m->min_si, m->max_si);
+        return -1;
+    }
     return 0;
 }

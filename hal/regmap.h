@@ -30,6 +30,8 @@ struct regmap {
     int status_address;    /* -1: none; else a register read with the value */
     uint16_t status_bad;   /* bits of the status register that mark the value bad */
     int heartbeat_address; /* -1: none; a register that must keep changing */
+    bool range;            /* the value is plausible only within min_si .. max_si */
+    double min_si, max_si; /* with range: finite, min_si < max_si */
 };
 
 const char *regmap_dtype_name(int dtype);
@@ -49,8 +51,8 @@ double regmap_to_si(const struct regmap *m, double raw);
  * integer type's range are clamped. */
 void regmap_encode(const struct regmap *m, double si, uint16_t *words);
 
-/* Checks a map: address range, type, order, finite non-zero scale and unit. Returns 0, or -1
- * with a message. */
+/* Checks a map: address range, type, order, finite non-zero scale and unit, and a plausible
+ * range, if it has one, of finite bounds in order. Returns 0, or -1 with a message. */
 int regmap_check(const struct regmap *m, char *err, unsigned errlen);
 
 #endif

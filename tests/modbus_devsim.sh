@@ -18,11 +18,11 @@
 # build, quiet and with one core kept busy; 5 under TSan with one busy), leaving 17.
 # The reader's response timeout is 0.1 s and its reconnect wait 0.05 s (the defaults are 20 ms
 # and 1 s). With the defaults, on a machine busy with other work, the simulator's answer came
-# later than 20 ms now and then (3 runs in 30, each once); libmodbus takes the late answer for
-# the next request's (a wrong transaction id), the backend rebuilds the connection after its
-# reconnect wait, and 1 s without values made the reader's last round stale. With these, a
-# late answer costs at most about 0.25 s (the timeout, libmodbus's wait of one more before
-# its flush, the reconnect), inside the 500 ms that modbus-read calls fresh.
+# later than 20 ms now and then (3 runs in 30, each once): a timeout, and the late answer
+# arrives during the next request (it carries the earlier transaction id, and is dropped while
+# the backend waits on for its own). A response timeout of 0.1 s keeps a busy machine's late
+# answers inside the timeout, so the rounds stay within the 500 ms that modbus-read calls
+# fresh; the reconnect wait bounds a dropped connection's cost the same way.
 set -u
 accumctl=$1
 devsim=$2

@@ -158,9 +158,9 @@ static void test_tcp_values_and_faults(void **st)
 
     /* Silent: timeouts counted, no new value (it goes stale), and the loop's read stays
      * immediate while the I/O thread waits out its timeouts. */
-    unsigned long to0 = atomic_load(&bus.st.timeouts);
+    unsigned long to0 = atomic_load(&bus.st.err[MBE_TIMEOUT]);
     mb_slave_fault(&sl, MBF_SILENT, 0);
-    assert_int_equal(wait_count(&bus.st.timeouts, to0 + 3), 0);
+    assert_int_equal(wait_count(&bus.st.err[MBE_TIMEOUT], to0 + 3), 0);
     /* The bus is silent now: a read that waited on it would take a response timeout (20 ms),
      * 200 s for the 10,000. Their bound, 1 s, is a margin for a loaded machine: the worst of 10
      * runs each with two cores kept busy was 20 us (normal build), 14.8 ms (ASan, -O0) and
@@ -186,31 +186,31 @@ static void test_tcp_values_and_faults(void **st)
     assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
     /* An exception: published as a fault, counted, then recovered. */
-    unsigned long ex0 = atomic_load(&bus.st.exceptions);
+    unsigned long ex0 = atomic_load(&bus.st.err[MBE_EXCEPTION]);
     mb_slave_fault(&sl, MBF_EXCEPTION, 0);
     assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_FAULT), 0);
-    assert_true(atomic_load(&bus.st.exceptions) > ex0);
+    assert_true(atomic_load(&bus.st.err[MBE_EXCEPTION]) > ex0);
     mb_slave_fault(&sl, MBF_NONE, 0);
     assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
     /* Late answers (60 ms, past the 20 ms response timeout): timeouts, then fine again. */
-    to0 = atomic_load(&bus.st.timeouts);
+    to0 = atomic_load(&bus.st.err[MBE_TIMEOUT]);
     mb_slave_fault(&sl, MBF_LATE, 60);
-    assert_int_equal(wait_count(&bus.st.timeouts, to0), 0);
+    assert_int_equal(wait_count(&bus.st.err[MBE_TIMEOUT], to0), 0);
     mb_slave_fault(&sl, MBF_NONE, 0);
     assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
 
     /* The connection dropped: an I/O error, a reconnect, values again without a restart. */
-    unsigned long io0 = atomic_load(&bus.st.io_errors);
+    unsigned long io0 = atomic_load(&bus.st.err[MBE_IO]);
     mb_slave_fault(&sl, MBF_DROP, 0);
-    assert_int_equal(wait_count(&bus.st.io_errors, io0), 0);
+    assert_int_equal(wait_count(&bus.st.err[MBE_IO], io0), 0);
     mb_slave_fault(&sl, MBF_NONE, 0);
     assert_int_equal(wait_for(&sp, mb_now_ns(), HAL_OK), 0);
     printf("# last error: %s\n", modbus_strerror(atomic_load(&bus.st.last_errno)));
     printf("# reads %lu, ok %lu, timeouts %lu, exceptions %lu, io errors %lu, reconnects %lu\n",
-           atomic_load(&bus.st.reads), atomic_load(&bus.st.ok), atomic_load(&bus.st.timeouts),
-           atomic_load(&bus.st.exceptions), atomic_load(&bus.st.io_errors),
-           atomic_load(&bus.st.reconnects));
+           atomic_load(&bus.st.reads), atomic_load(&bus.st.ok),
+           atomic_load(&bus.st.err[MBE_TIMEOUT]), atomic_load(&bus.st.err[MBE_EXCEPTION]),
+           atomic_load(&bus.st.err[MBE_IO]), atomic_load(&bus.st.reconnects));
     mb_bus_stop(&bus);
     mb_slave_stop(&sl);
 }
@@ -340,19 +340,19 @@ static void test_rtu_over_socat(void **st)
     mb_signal_read(&s, &x);
     assert_true(fabs(x.value - 42.75) < 1e-6);
     /* A corrupt frame: counted as a CRC (or frame) error, then recovered. */
-    unsigned long e0 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
-                       atomic_load(&bus.st.timeouts);
+    unsigned long e0 = atomic_load(&bus.st.err[MBE_CRC]) + atomic_load(&bus.st.err[MBE_IO]) +
+                       atomic_load(&bus.st.err[MBE_TIMEOUT]);
     mb_slave_fault(&sl, MBF_BAD_CRC, 0);
     unsigned long e1 = e0;
     uint64_t end = mb_now_ns() + (uint64_t)WAIT_CAP_MS * 1000000ULL;
     while (e1 == e0 && mb_now_ns() < end) {
         sleep_ms(1);
-        e1 = atomic_load(&bus.st.crc_errors) + atomic_load(&bus.st.io_errors) +
-             atomic_load(&bus.st.timeouts);
+        e1 = atomic_load(&bus.st.err[MBE_CRC]) + atomic_load(&bus.st.err[MBE_IO]) +
+             atomic_load(&bus.st.err[MBE_TIMEOUT]);
     }
     printf("# RTU: corrupt replies gave %lu crc errors, %lu io errors, %lu timeouts\n",
-           atomic_load(&bus.st.crc_errors), atomic_load(&bus.st.io_errors),
-           atomic_load(&bus.st.timeouts));
+           atomic_load(&bus.st.err[MBE_CRC]), atomic_load(&bus.st.err[MBE_IO]),
+           atomic_load(&bus.st.err[MBE_TIMEOUT]));
     assert_true(e1 > e0);
     mb_slave_fault(&sl, MBF_NONE, 0);
     assert_int_equal(wait_for(&s, mb_now_ns(), HAL_OK), 0);

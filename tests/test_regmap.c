@@ -120,30 +120,30 @@ static void test_decode_signal(void **st)
     mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
     uint16_t big[2] = {0x7F7F, 0xFFFF}; /* 3.4e38 */
     double v;
-    assert_int_equal(mb_signal_decode(&s, big, 0, 0, 0, &v), HAL_BAD);
+    assert_int_equal(mb_signal_decode(&s, big, 0, 0, 0, &v, NULL), HAL_BAD);
     assert_true(isnan(v));
-    assert_int_equal(atomic_load(&s.st.bad_values), 1);
+    assert_int_equal(atomic_load(&s.st.err[MBE_NOT_A_NUMBER]), 1);
     uint16_t one[2] = {0x3F80, 0x0000}; /* 1.0 */
     m.scale = 1e9;
     mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
-    assert_int_equal(mb_signal_decode(&s, one, 0, 0, 0, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 0, 0, &v, NULL), HAL_OK);
     assert_true(v == 1e18);
     /* the status register's bad bits */
     m.status_address = 10;
     m.status_bad = 0x3;
     mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
-    assert_int_equal(mb_signal_decode(&s, one, 0x4, 0, 0, &v), HAL_OK);
-    assert_int_equal(mb_signal_decode(&s, one, 0x2, 0, 0, &v), HAL_BAD);
+    assert_int_equal(mb_signal_decode(&s, one, 0x4, 0, 0, &v, NULL), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0x2, 0, 0, &v, NULL), HAL_BAD);
     /* the heartbeat: changing is alive; the same value for more than 0.5 s is a fault */
     m.heartbeat_address = 11;
     mb_signal_init(&s, "test", &m, 1, 100.0, 0.5);
     uint64_t ms = 1000000;
-    assert_int_equal(mb_signal_decode(&s, one, 0, 7, 0, &v), HAL_OK);
-    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 100 * ms, &v), HAL_OK);
-    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 600 * ms, &v), HAL_OK);
-    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 601 * ms, &v), HAL_FAULT);
-    assert_int_equal(atomic_load(&s.st.heartbeat_faults), 1);
-    assert_int_equal(mb_signal_decode(&s, one, 0, 9, 700 * ms, &v), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 7, 0, &v, NULL), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 100 * ms, &v, NULL), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 600 * ms, &v, NULL), HAL_OK);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 8, 601 * ms, &v, NULL), HAL_FAULT);
+    assert_int_equal(atomic_load(&s.st.err[MBE_HEARTBEAT]), 1);
+    assert_int_equal(mb_signal_decode(&s, one, 0, 9, 700 * ms, &v, NULL), HAL_OK);
 }
 
 static void test_scale_offset_unit(void **st)
