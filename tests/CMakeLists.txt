@@ -27,7 +27,8 @@ accum_test(test_cia408)
 accum_test(test_can_budget)
 accum_test(test_cia404)
 accum_test(test_modbus)
-target_compile_definitions(test_modbus PRIVATE PYMODBUS_SLAVE="${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_slave.py")
+target_compile_definitions(test_modbus PRIVATE PYMODBUS_SLAVE="${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_slave.py"
+                           MB_HOSTILE="${CMAKE_CURRENT_SOURCE_DIR}/mb_hostile.py")
 accum_test(test_tune)
 accum_test(test_identify)
 set_tests_properties(test_identify PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
@@ -79,6 +80,12 @@ foreach(c IN ITEMS enum bool number clients idle map)
 endforeach()
 # accum_devsim's CAN sensor options: bad uses exit 2 naming the value and the rule.
 add_test(NAME devsim_can_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/devsim_can_args.sh $<TARGET_FILE:accum_devsim>)
+# Replies no device should send (another unit id, protocol id 0x0100, a wrong MBAP length,
+# transaction id, function code or byte count, an exception, 3e38 bar), from a hostile server:
+# modbus-read shows none of them as a good value and counts each under its own name.
+add_test(NAME test_modbus_hostile COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_hostile.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_CURRENT_SOURCE_DIR}/mb_hostile.py)
+set_tests_properties(test_modbus_hostile PROPERTIES TIMEOUT 120)
 add_test(NAME modbus_devsim COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/modbus_devsim.sh $<TARGET_FILE:accumctl> $<TARGET_FILE:accum_devsim>)
 
 # The closed loop over the real protocol stacks on the host, in lock-step: Modbus TCP on

@@ -8,7 +8,12 @@
  * judged after a fixed sleep. Two wall-clock margins remain, each with its measured worst case
  * where it is asserted: the loop's 10,000 reads while the slave is silent, and the lower bound
  * of the poll rate. The slaves listen on ports the kernel chooses (port 0), so runs beside
- * other suites on the same machine never share one. */
+ * other suites on the same machine never share one.
+ *
+ * Replies libmodbus would never build (another unit id, protocol id 0x0100, an MBAP length 50
+ * too long, another transaction id, the wrong function code or byte count, an exception, a
+ * float of 3e38 bar) come from tests/mb_hostile.py, raw bytes on a socket: each is refused,
+ * published as what it is and counted under its own name, never taken as the device's value. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -21,6 +26,7 @@
 #include <string.h>
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -29,8 +35,11 @@
 
 #include <modbus/modbus.h>
 
+#include "hal.h"
+#include "hal_modbus.h"
 #include "mb_slave.h"
 #include "modbus_bus.h"
+#include "params.h"
 
 #define WAIT_CAP_MS 30000
 
@@ -277,6 +286,230 @@ static void test_tcp_all_types_and_orders(void **st)
     mb_slave_stop(&sl);
 }
 
+/* The reply checks on their own, byte patterns worked out by hand: a read of 2 holding
+ * registers (FC 3) from unit 1, transaction 0x1234. */
+static void test_reply_check(void **st)
+{
+    (void)st;
+    struct mb_read_req q = {.type = MB_TCP, .tid = 0x1234, .unit = 1, .function = 3, .count = 2};
+    const uint8_t good[13] = {0x12, 0x34, 0, 0, 0, 7, 1, 3, 4, 0x42, 0x57, 0x1E, 0xB8};
+    uint8_t r[16];
+    uint16_t w[2];
+    int exc = 0;
+    assert_int_equal(mb_reply_check(&q, good, 13, w, &exc), MBE_NONE);
+    assert_int_equal(w[0], 0x4257);
+    assert_int_equal(w[1], 0x1EB8);
+    static const struct {
+        int at;
+        uint8_t byte;
+        int want;
+    } one[] = {
+        {1, 0x35, MBE_BAD_TID},      {2, 0x01, MBE_BAD_PROTOCOL}, /* 0x0100: libmodbus takes it */
+        {3, 0x01, MBE_BAD_PROTOCOL}, {5, 57, MBE_BAD_LENGTH},     /* the length 50 too long */
+        {5, 6, MBE_BAD_LENGTH},      {6, 2, MBE_BAD_UNIT},        /* a gateway's other device */
+        {6, 0, MBE_BAD_UNIT},        {7, 4, MBE_BAD_FUNCTION},    /* FC 4 for FC 3 */
+        {7, 0x84, MBE_BAD_FUNCTION}, {8, 2, MBE_BAD_BYTE_COUNT},
+    };
+    for (size_t i = 0; i < sizeof one / sizeof one[0]; i++) {
+        memcpy(r, good, sizeof good);
+        r[one[i].at] = one[i].byte;
+        int e = mb_reply_check(&q, r, 13, w, &exc);
+        if (e != one[i].want)
+            fail_msg("byte %d = 0x%02x: %s, want %s", one[i].at, one[i].byte, mb_err_name(e),
+                     mb_err_name(one[i].want));
+    }
+    /* A byte count of 6 with 6 data bytes, the MBAP length agreeing: not what was asked. */
+    const uint8_t longer[15] = {0x12, 0x34, 0, 0, 0, 9, 1, 3, 6, 0x42, 0x57, 0x1E, 0xB8, 0, 0};
+    assert_int_equal(mb_reply_check(&q, longer, 15, w, &exc), MBE_BAD_BYTE_COUNT);
+    /* An exception, its code kept; one for another function code is a bad function. */
+    const uint8_t ex[9] = {0x12, 0x34, 0, 0, 0, 3, 1, 0x83, 2};
+    assert_int_equal(mb_reply_check(&q, ex, 9, w, &exc), MBE_EXCEPTION);
+    assert_int_equal(exc, 2);
+    q.function = 4;
+    assert_int_equal(mb_reply_check(&q, ex, 9, w, &exc), MBE_BAD_FUNCTION);
+    /* RTU: the address, the PDU and the CRC (checked by libmodbus before this). */
+    struct mb_read_req qr = {.type = MB_RTU, .unit = 5, .function = 3, .count = 1};
+    const uint8_t rtu[7] = {5, 3, 2, 0x00, 0x2A, 0xAA, 0xBB};
+    assert_int_equal(mb_reply_check(&qr, rtu, 7, w, &exc), MBE_NONE);
+    assert_int_equal(w[0], 42);
+    memcpy(r, rtu, sizeof rtu);
+    r[0] = 6;
+    assert_int_equal(mb_reply_check(&qr, r, 7, w, &exc), MBE_BAD_UNIT);
+    r[0] = 5;
+    r[2] = 4;
+    assert_int_equal(mb_reply_check(&qr, r, 7, w, &exc), MBE_BAD_BYTE_COUNT);
+}
+
+/* tests/mb_hostile.py with one defect, on a port it names; its output is read until it does. */
+static pid_t hostile_start(const char *defect, int *port)
+{
+    int fd[2];
+    if (pipe(fd) != 0)
+        return -1;
+    pid_t pid = fork();
+    if (pid == 0) {
+        dup2(fd[1], 1);
+        close(fd[0]);
+        close(fd[1]);
+        /* bounded by itself too: 2000 requests or 20 s, if this process is killed first */
+        execl("/usr/bin/python3", "python3", MB_HOSTILE, defect, "--requests", "2000", "--seconds",
+              "20", (char *)NULL);
+        _exit(127);
+    }
+    close(fd[1]);
+    char line[64] = "";
+    size_t n = 0;
+    struct pollfd p = {.fd = fd[0], .events = POLLIN};
+    uint64_t end = mb_now_ns() + 10000000000ULL;
+    while (n < sizeof line - 1 && !memchr(line, '\n', n) && mb_now_ns() < end) {
+        if (poll(&p, 1, 100) <= 0)
+            continue;
+        ssize_t r = read(fd[0], line + n, sizeof line - 1 - n);
+        if (r <= 0)
+            break;
+        n += (size_t)r;
+        line[n] = '\0';
+    }
+    close(fd[0]);
+    if (sscanf(line, "port %d", port) != 1) {
+        kill(pid, SIGTERM);
+        waitpid(pid, NULL, 0);
+        return -1;
+    }
+    return pid;
+}
+
+/* Each defect against the backend's bus: refused, published as what it is (a fault, or for a
+ * reply to another transaction nothing, so the value goes stale), counted under its own name
+ * and under no other, and never a good value. The Keller map of a pressure in bar, with the
+ * default plausible range of the pressure (-100 .. 20000 psi). */
+static void test_hostile_replies(void **st)
+{
+    (void)st;
+    static const struct {
+        const char *defect;
+        int err;    /* enum mb_err counted */
+        int status; /* published */
+        int code;   /* exception code counted */
+    } cases[] = {
+        {"none", MBE_NONE, HAL_OK, 0},
+        {"unit", MBE_BAD_UNIT, HAL_FAULT, 0},
+        {"protocol", MBE_BAD_PROTOCOL, HAL_FAULT, 0},
+        {"length", MBE_BAD_LENGTH, HAL_FAULT, 0},
+        {"tid", MBE_BAD_TID, HAL_NO_DATA, 0},
+        {"function", MBE_BAD_FUNCTION, HAL_FAULT, 0},
+        {"bytecount", MBE_BAD_BYTE_COUNT, HAL_FAULT, 0},
+        {"exception:4", MBE_EXCEPTION, HAL_FAULT, 4},
+        {"exception:200", MBE_EXCEPTION, HAL_FAULT, 0},
+        {"float3e38", MBE_OUT_OF_RANGE, HAL_BAD, 0},
+    };
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        char err[256];
+        int port = 0;
+        pid_t pid = hostile_start(cases[c].defect, &port);
+        if (pid < 0)
+            fail_msg("%s: mb_hostile.py named no port", cases[c].defect);
+        static struct mb_bus bus;
+        struct mb_bus_cfg cfg = tcp_cfg(port);
+        cfg.response_timeout_s = 0.2; /* python answers slower than C */
+        mb_bus_init(&bus, &cfg);
+        static struct mb_signal s;
+        struct regmap m = map(2, DT_FLOAT32, ORD_ABCD, 1e5);
+        m.range = true;
+        m.min_si = -100 * 6894.757293168;
+        m.max_si = 20000 * 6894.757293168;
+        mb_signal_init(&s, "pressure", &m, 1, 200.0, 0.5);
+        assert_int_equal(mb_bus_add(&bus, &s, err, sizeof err), 0);
+        assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
+        /* Three of them counted, or for the healthy server three good replies. */
+        const atomic_ulong *mark = cases[c].err ? &bus.st.err[cases[c].err] : &bus.st.ok;
+        int waited = wait_count(mark, 2);
+        mb_bus_stop(&bus);
+        kill(pid, SIGTERM);
+        waitpid(pid, NULL, 0);
+        if (waited != 0)
+            fail_msg("%s: no %s counted", cases[c].defect,
+                     cases[c].err ? mb_err_counter_name(cases[c].err) : "good reply");
+        struct hal_sample x;
+        int e, code;
+        mb_signal_read_err(&s, &x, &e, &code);
+        char counts[1024];
+        mb_stats_format(&bus.st, counts, sizeof counts);
+        printf("# %-13s -> %s, %s: %s\n", cases[c].defect, hal_status_name(x.status),
+               mb_err_name(e), counts);
+        if (x.status != cases[c].status)
+            fail_msg("%s: published %s, want %s", cases[c].defect, hal_status_name(x.status),
+                     hal_status_name(cases[c].status));
+        if (cases[c].status == HAL_OK) {
+            assert_true(fabs(x.value - 53.78e5) < 1.0);
+        } else {
+            assert_true(isnan(x.value));
+            if (cases[c].status != HAL_NO_DATA)
+                assert_int_equal(e, cases[c].err);
+        }
+        /* Counted under its own name, and under no other. */
+        for (int k = MBE_NONE + 1; k < MBE_COUNT; k++) {
+            unsigned long n = atomic_load(&bus.st.err[k]);
+            if (k != cases[c].err && n != 0)
+                fail_msg("%s: also counted as %s (%lu)", cases[c].defect, mb_err_counter_name(k),
+                         n);
+        }
+        if (cases[c].err == MBE_EXCEPTION) {
+            assert_int_equal(code, cases[c].code ? cases[c].code : 200);
+            assert_true(atomic_load(&bus.st.exception_code[cases[c].code]) >= 3);
+        }
+        /* A reply that is not the device's never counts as a good one; a value out of its
+         * plausible range comes in a good reply, and is refused after. */
+        if (cases[c].err != MBE_NONE && cases[c].err != MBE_OUT_OF_RANGE)
+            assert_int_equal(atomic_load(&bus.st.ok), 0);
+    }
+}
+
+/* The plausible range of a signal, from its configuration: refused out of order, naming both
+ * keys; and in the map the backend decodes with, 3e38 bar out of it (counted as such), the
+ * bounds themselves in it. */
+static void test_plausible_range(void **st)
+{
+    (void)st;
+    static struct accum_config c;
+    char err[512] = "";
+    config_defaults(&c);
+    assert_int_equal(param_set_assignment(&c, "modbus.pressure.enabled=on", err, sizeof err), 0);
+    assert_int_equal(param_set_assignment(&c, "modbus.pressure.min=2000 psi", err, sizeof err), 0);
+    assert_int_equal(param_set_assignment(&c, "modbus.pressure.max=100 psi", err, sizeof err), 0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), -1);
+    printf("# %s\n", err);
+    assert_non_null(strstr(err, "modbus.pressure.min 2000 psi must be below modbus.pressure.max "
+                                "100 psi"));
+    config_defaults(&c);
+    assert_int_equal(param_set_assignment(&c, "modbus.pressure.enabled=on", err, sizeof err), 0);
+    assert_int_equal(param_set_assignment(&c, "modbus.pressure.device=keller-30x", err, sizeof err),
+                     0);
+    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    struct regmap m;
+    hal_modbus_regmap(&c.mb.sig[MBS_PRESSURE], &m);
+    assert_true(m.range);
+    static struct mb_signal s;
+    mb_signal_init(&s, "pressure", &m, 1, 100.0, 1.0);
+    uint16_t w[2];
+    double v;
+    int e;
+    const uint16_t big[2] = {0x7EE1, 0xBBF1}; /* 1.5e38 (bar), 2.2e39 psi */
+    assert_int_equal(mb_signal_decode(&s, big, 0, 0, 0, &v, &e), HAL_BAD);
+    assert_int_equal(e, MBE_OUT_OF_RANGE);
+    assert_true(isnan(v));
+    assert_int_equal(atomic_load(&s.st.err[MBE_OUT_OF_RANGE]), 1);
+    assert_int_equal(atomic_load(&s.st.err[MBE_NOT_A_NUMBER]), 0);
+    /* 20000 psi and -100 psi, as the device sends them in bar: in range. */
+    regmap_encode(&m, 20000 * 6894.757293168 * (1 - 1e-7), w);
+    assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
+    regmap_encode(&m, -100 * 6894.757293168 * (1 - 1e-7), w);
+    assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
+    regmap_encode(&m, 20001 * 6894.757293168, w);
+    assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_BAD);
+    assert_int_equal(e, MBE_OUT_OF_RANGE);
+}
+
 /* RTU over a pseudo-terminal pair that socat links. */
 static pid_t socat_pid;
 
@@ -339,21 +572,16 @@ static void test_rtu_over_socat(void **st)
     struct hal_sample x;
     mb_signal_read(&s, &x);
     assert_true(fabs(x.value - 42.75) < 1e-6);
-    /* A corrupt frame: counted as a CRC (or frame) error, then recovered. */
-    unsigned long e0 = atomic_load(&bus.st.err[MBE_CRC]) + atomic_load(&bus.st.err[MBE_IO]) +
-                       atomic_load(&bus.st.err[MBE_TIMEOUT]);
+    /* A corrupt frame: counted as a CRC error, under that name (the frame is whole: its byte
+     * count says 2 and 2 came), then recovered. */
+    unsigned long e0 = atomic_load(&bus.st.err[MBE_CRC]);
     mb_slave_fault(&sl, MBF_BAD_CRC, 0);
-    unsigned long e1 = e0;
-    uint64_t end = mb_now_ns() + (uint64_t)WAIT_CAP_MS * 1000000ULL;
-    while (e1 == e0 && mb_now_ns() < end) {
-        sleep_ms(1);
-        e1 = atomic_load(&bus.st.err[MBE_CRC]) + atomic_load(&bus.st.err[MBE_IO]) +
-             atomic_load(&bus.st.err[MBE_TIMEOUT]);
-    }
-    printf("# RTU: corrupt replies gave %lu crc errors, %lu io errors, %lu timeouts\n",
-           atomic_load(&bus.st.err[MBE_CRC]), atomic_load(&bus.st.err[MBE_IO]),
-           atomic_load(&bus.st.err[MBE_TIMEOUT]));
-    assert_true(e1 > e0);
+    int waited = wait_count(&bus.st.err[MBE_CRC], e0);
+    char counts[1024];
+    mb_stats_format(&bus.st, counts, sizeof counts);
+    printf("# RTU, corrupt replies: %s\n", counts);
+    assert_int_equal(waited, 0);
+    assert_int_equal(atomic_load(&bus.st.err[MBE_EXCEPTION]), 0);
     mb_slave_fault(&sl, MBF_NONE, 0);
     assert_int_equal(wait_for(&s, mb_now_ns(), HAL_OK), 0);
     mb_bus_stop(&bus);
@@ -418,6 +646,9 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tcp_values_and_faults),
         cmocka_unit_test(test_tcp_all_types_and_orders),
+        cmocka_unit_test(test_reply_check),
+        cmocka_unit_test(test_hostile_replies),
+        cmocka_unit_test(test_plausible_range),
         cmocka_unit_test(test_rtu_over_socat),
         cmocka_unit_test(test_against_pymodbus),
     };
