@@ -1,6 +1,7 @@
 /* identify.c - see identify.h. */
 #include "identify.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
@@ -52,12 +53,18 @@ static int find_col(char **names, int n, const char *want)
     return -2;
 }
 
-/* Splits a CSV line in place (no quoting: the logs are numbers and plain names). */
+#define MAX_COLS       64
+#define LINE_MAX_CHARS 4095 /* a line's characters, its newline not counted */
+
+/* Splits a CSV line in place (no quoting: the logs are numbers and plain names). Returns the
+ * number of fields, or -1 if there are more than max. */
 static int split(char *line, char **fields, int max)
 {
     int n = 0;
     char *s = line;
-    while (n < max) {
+    for (;;) {
+        if (n == max)
+            return -1;
         fields[n++] = s;
         char *c = strchr(s, ',');
         if (!c)
@@ -65,12 +72,257 @@ static int split(char *line, char **fields, int max)
         *c = '\0';
         s = c + 1;
     }
-    char *last = fields[n - 1];
-    last[strcspn(last, "\r\n")] = '\0';
     return n;
 }
 
-#define MAX_COLS 64
+/* One line of f into buf (cap bytes), its newline (and a CR before it) dropped. Returns 1 for a
+ * line, 0 at the end of the file, -1 for a line longer than LINE_MAX_CHARS, -2 for a NUL byte in
+ * it, -3 for a read error. The whole line is consumed whatever the result, so that a long line
+ * is never read as two: what fgets does with one. */
+static int read_line(FILE *f, char *buf, size_t cap, size_t *len)
+{
+    size_t n = 0;
+    int c, rc = 1;
+    bool any = false;
+    while ((c = getc(f)) != EOF && c != '\n') {
+        any = true;
+        if (c == '\0' && rc == 1)
+            rc = -2;
+        if (n < cap - 1)
+            buf[n++] = (char)c;
+        else if (rc == 1)
+            rc = -1;
+    }
+    if (c == EOF && ferror(f))
+        return -3;
+    if (c == EOF && !any)
+        return 0;
+    if (n > 0 && buf[n - 1] == '\r')
+        n--;
+    buf[n] = '\0';
+    *len = n;
+    return rc;
+}
+
+/* The columns' plausible ranges in SI, for log values that are numbers but no measurement of
+ * this machine: a cell of 1e300 psi once made the fit, and the file it wrote, -nan. */
+static const double col_min[6] = {-1e10,      -2000 * INCH, -1000 * INCH,
+                                  -100 * PSI, -50000 * LBF, -100 * PSI};
+static const double col_max[6] = {1e10,        2000 * INCH, 1000 * INCH,
+                                  20000 * PSI, 50000 * LBF, 20000 * PSI};
+
+/* A cell as a number: the whole of it (blanks around it aside), plain decimal, finite, within
+ * the column's plausible range. Returns 0, or -1 with the reason (after "NAME:LINE: ") in err. */
+static int parse_cell(const char *cell, int k, double scale, const char *unit, double *out,
+                      char *err, size_t errlen)
+{
+    const char *t = cell;
+    while (*t == ' ' || *t == '\t')
+        t++;
+    errno = 0;
+    char *end;
+    double v = strtod(t, &end);
+    const char *rest = end;
+    while (*rest == ' ' || *rest == '\t')
+        rest++;
+    if (end == t || *rest != '\0') {
+        snprintf(err, errlen, "'%s' is not a number", cell);
+        return -1;
+    }
+    /* strtod also takes hex ("0x30c" would be 780) and the words inf and nan. */
+    for (const char *c = t; c < end; c++) {
+        if (!(isdigit((unsigned char)*c) || *c == '.' || *c == '-' || *c == '+' || *c == 'e' ||
+              *c == 'E')) {
+            snprintf(err, errlen, "'%s' is not a decimal number", cell);
+            return -1;
+        }
+    }
+    if (errno == ERANGE || !isfinite(v)) {
+        snprintf(err, errlen, "'%s' is outside the range of a number", cell);
+        return -1;
+    }
+    double si = v * scale;
+    if (!(si >= col_min[k] && si <= col_max[k])) {
+        snprintf(err, errlen, "'%s' is outside the plausible %g .. %g %s", cell, col_min[k] / scale,
+                 col_max[k] / scale, unit);
+        return -1;
+    }
+    *out = si;
+    return 0;
+}
+
+int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols, struct id_log *log,
+                       char *err, size_t errlen)
+{
+    memset(log, 0, sizeof *log);
+    static const char *const what[6] = {"time",     "position", "velocity",
+                                        "pressure", "tension",  "p_ref"};
+    static const char *const unit_log[6] = {"s", "in", "in/s", "psi", "lbf", "psi"};
+    static const char *const unit_si[6] = {"s", "m", "m/s", "Pa", "N", "Pa"};
+    char *line = malloc(LINE_MAX_CHARS + 1);
+    char *header = malloc(LINE_MAX_CHARS + 1);
+    double *a[6] = {NULL};
+    int n = 0, lineno = 1, rc = -1, idx[6] = {-1, -1, -1, -1, -1, -1};
+    size_t len;
+    if (!line || !header) {
+        snprintf(err, errlen, "%s: out of memory", name);
+        goto done;
+    }
+    int r = read_line(f, header, LINE_MAX_CHARS + 1, &len);
+    if (r == 0) {
+        snprintf(err, errlen, "%s: empty file (expected a header row)", name);
+        goto done;
+    }
+    if (r == -3) { /* a directory, an I/O error: not an empty log */
+        snprintf(err, errlen, "%s: cannot read log: %s", name, strerror(errno ? errno : EIO));
+        goto done;
+    }
+    if (r == -1) {
+        snprintf(err, errlen, "%s:1: the header is longer than %d characters", name,
+                 LINE_MAX_CHARS);
+        goto done;
+    }
+    if (r == -2) {
+        snprintf(err, errlen, "%s:1: a NUL byte in the header", name);
+        goto done;
+    }
+    char *names[MAX_COLS];
+    int nc = split(header, names, MAX_COLS);
+    if (nc < 0) {
+        snprintf(err, errlen, "%s:1: more than %d columns in the header", name, MAX_COLS);
+        goto done;
+    }
+    const char *want[6] = {cols->time,     cols->position, cols->velocity,
+                           cols->pressure, cols->tension,  cols->p_ref};
+    for (int k = 0; k < 6; k++) {
+        idx[k] = find_col(names, nc, want[k]);
+        bool optional = k == 2 || k == 5;
+        if (idx[k] == -2 && !optional) {
+            snprintf(err, errlen, "%s: no %s column '%s' in the header", name, what[k], want[k]);
+            goto done;
+        }
+        if (idx[k] == -2)
+            idx[k] = -1;
+        /* A name given twice: which of the two is meant cannot be known. */
+        for (int j = idx[k] + 1; idx[k] >= 0 && j < nc; j++) {
+            if (strcmp(names[j], want[k]) == 0) {
+                snprintf(err, errlen,
+                         "%s:1: the %s column '%s' is in the header twice (columns "
+                         "%d and %d)",
+                         name, what[k], want[k], idx[k] + 1, j + 1);
+                goto done;
+            }
+        }
+    }
+    if (idx[1] < 0 && idx[2] < 0) {
+        snprintf(err, errlen, "%s: needs a position or a velocity column", name);
+        goto done;
+    }
+    double sc[6] = {1.0, INCH, INCH, PSI, LBF, PSI};
+    if (cols->si)
+        for (int k = 0; k < 6; k++)
+            sc[k] = 1.0;
+    const char *const *unit = cols->si ? unit_si : unit_log;
+    size_t cap = 4096;
+    for (int k = 0; k < 6; k++) {
+        a[k] = malloc(cap * sizeof(double));
+        if (!a[k]) {
+            snprintf(err, errlen, "%s: out of memory", name);
+            goto done;
+        }
+    }
+    for (;;) {
+        r = read_line(f, line, LINE_MAX_CHARS + 1, &len);
+        if (r == 0)
+            break;
+        lineno++;
+        if (r == -3) {
+            snprintf(err, errlen, "%s:%d: cannot read log: %s", name, lineno,
+                     strerror(errno ? errno : EIO));
+            goto done;
+        }
+        if (r == -1) {
+            snprintf(err, errlen, "%s:%d: the line is longer than %d characters", name, lineno,
+                     LINE_MAX_CHARS);
+            goto done;
+        }
+        if (r == -2) {
+            snprintf(err, errlen, "%s:%d: a NUL byte in the line", name, lineno);
+            goto done;
+        }
+        if (len == 0)
+            continue; /* a blank line (the file's last, often) */
+        char *fl[MAX_COLS];
+        int nf = split(line, fl, MAX_COLS);
+        if (nf != nc) {
+            /* A row cut short, or one with more fields than the header: its columns cannot be
+             * told apart with certainty. */
+            int k = 0;
+            while (k < 6 && !(nf >= 0 && idx[k] >= nf))
+                k++;
+            if (k < 6)
+                snprintf(err, errlen, "%s:%d: %d fields, the %s column is number %d", name, lineno,
+                         nf, what[k], idx[k] + 1);
+            else if (nf < 0)
+                snprintf(err, errlen, "%s:%d: more than %d fields, the header has %d", name, lineno,
+                         MAX_COLS, nc);
+            else
+                snprintf(err, errlen, "%s:%d: %d fields, the header has %d", name, lineno, nf, nc);
+            goto done;
+        }
+        if ((size_t)n == cap) {
+            cap *= 2;
+            for (int k = 0; k < 6; k++) {
+                double *g = realloc(a[k], cap * sizeof(double));
+                if (!g) {
+                    snprintf(err, errlen, "%s: out of memory at line %d", name, lineno);
+                    goto done;
+                }
+                a[k] = g;
+            }
+        }
+        for (int k = 0; k < 6; k++) {
+            if (idx[k] < 0) {
+                a[k][n] = 0.0;
+                continue;
+            }
+            char why[200];
+            if (parse_cell(fl[idx[k]], k, sc[k], unit[k], &a[k][n], why, sizeof why) != 0) {
+                snprintf(err, errlen, "%s:%d: %s column '%s' (number %d): %s", name, lineno,
+                         what[k], want[k], idx[k] + 1, why);
+                goto done;
+            }
+        }
+        if (n > 0 && !(a[0][n] > a[0][n - 1])) {
+            snprintf(err, errlen, "%s:%d: time %g does not increase", name, lineno, a[0][n]);
+            goto done;
+        }
+        n++;
+    }
+    if (n < 100) {
+        snprintf(err, errlen, "%s: %d rows; a log of motion needs more", name, n);
+        goto done;
+    }
+    rc = 0;
+done:
+    free(line);
+    free(header);
+    log->n = n;
+    log->t = a[0];
+    log->x = a[1];
+    log->p = a[3];
+    log->tn = a[4];
+    log->pref = a[5];
+    log->has_pref = rc == 0 && idx[5] >= 0;
+    log->has_v = rc == 0 && idx[2] >= 0;
+    if (log->has_v)
+        log->v = a[2];
+    else
+        free(a[2]);
+    if (rc != 0)
+        id_free(log);
+    return rc;
+}
 
 int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *log, char *err,
                 size_t errlen)
@@ -81,107 +333,9 @@ int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *
         snprintf(err, errlen, "%s: cannot open log: %s", path, strerror(errno));
         return -1;
     }
-    char line[4096];
     errno = 0;
-    if (!fgets(line, sizeof line, f)) {
-        if (ferror(f)) /* a directory, an I/O error: not an empty log */
-            snprintf(err, errlen, "%s: cannot read log: %s", path, strerror(errno ? errno : EIO));
-        else
-            snprintf(err, errlen, "%s: empty file (expected a header row)", path);
-        fclose(f);
-        return -1;
-    }
-    char *names[MAX_COLS];
-    int nc = split(line, names, MAX_COLS);
-    const char *want[6] = {cols->time,     cols->position, cols->velocity,
-                           cols->pressure, cols->tension,  cols->p_ref};
-    const char *what[6] = {"time", "position", "velocity", "pressure", "tension", "p_ref"};
-    int idx[6];
-    for (int k = 0; k < 6; k++) {
-        idx[k] = find_col(names, nc, want[k]);
-        bool optional = k == 2 || k == 5;
-        if (idx[k] == -2 && !optional) {
-            snprintf(err, errlen, "%s: no %s column '%s' in the header", path, what[k], want[k]);
-            fclose(f);
-            return -1;
-        }
-        if (idx[k] == -2)
-            idx[k] = -1;
-    }
-    if (idx[1] < 0 && idx[2] < 0) {
-        snprintf(err, errlen, "%s: needs a position or a velocity column", path);
-        fclose(f);
-        return -1;
-    }
-    double sc[6] = {1.0, INCH, INCH, PSI, LBF, PSI};
-    if (cols->si)
-        for (int k = 0; k < 6; k++)
-            sc[k] = 1.0;
-    size_t cap = 4096;
-    int n = 0;
-    double *a[6];
-    for (int k = 0; k < 6; k++)
-        a[k] = malloc(cap * sizeof(double));
-    int lineno = 1, rc = 0;
-    while (fgets(line, sizeof line, f)) {
-        lineno++;
-        char *fl[MAX_COLS];
-        int nf = split(line, fl, MAX_COLS);
-        if (nf == 1 && fl[0][0] == '\0')
-            continue;
-        if ((size_t)n == cap) {
-            cap *= 2;
-            for (int k = 0; k < 6; k++)
-                a[k] = realloc(a[k], cap * sizeof(double));
-        }
-        for (int k = 0; k < 6; k++) {
-            if (idx[k] < 0) {
-                a[k][n] = 0.0;
-                continue;
-            }
-            if (idx[k] >= nf) {
-                snprintf(err, errlen, "%s:%d: %d fields, the %s column is number %d", path, lineno,
-                         nf, what[k], idx[k] + 1);
-                rc = -1;
-                goto done;
-            }
-            char *end;
-            double v = strtod(fl[idx[k]], &end);
-            if (end == fl[idx[k]] || !isfinite(v)) {
-                snprintf(err, errlen, "%s:%d: %s '%s' is not a number", path, lineno, what[k],
-                         fl[idx[k]]);
-                rc = -1;
-                goto done;
-            }
-            a[k][n] = v * sc[k];
-        }
-        if (n > 0 && !(a[0][n] > a[0][n - 1])) {
-            snprintf(err, errlen, "%s:%d: time %g does not increase", path, lineno, a[0][n]);
-            rc = -1;
-            goto done;
-        }
-        n++;
-    }
-    if (n < 100) {
-        snprintf(err, errlen, "%s: %d rows; a log of motion needs more", path, n);
-        rc = -1;
-    }
-done:
+    int rc = id_load_csv_stream(f, path, cols, log, err, errlen);
     fclose(f);
-    log->n = n;
-    log->t = a[0];
-    log->x = a[1];
-    log->p = a[3];
-    log->tn = a[4];
-    log->pref = a[5];
-    log->has_pref = idx[5] >= 0;
-    log->has_v = idx[2] >= 0;
-    if (log->has_v)
-        log->v = a[2];
-    else
-        free(a[2]);
-    if (rc != 0)
-        id_free(log);
     return rc;
 }
 
@@ -253,7 +407,8 @@ static int fit_solve(const struct fit *f, double *a, double *b, double *se_a, do
     *b = (n * f->sxy - f->sx * f->sy) / den;
     *a = (f->sy - *b * f->sx) / n;
     double sse = f->syy - *a * f->sy - *b * f->sxy;
-    double s2 = sse > 0.0 ? sse / (n - 2.0) : 0.0;
+    /* A sum that overflowed leaves sse not finite: kept so, for the caller to see. */
+    double s2 = sse > 0.0 || !isfinite(sse) ? sse / (n - 2.0) : 0.0;
     *se_b = sqrt(s2 * n / den);
     *se_a = sqrt(s2 * f->sxx / den);
     return 0;
@@ -368,6 +523,28 @@ int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
         double var = ev[k]->n > 1 ? (ev[k]->sum2 - ev[k]->n * m * m) / (ev[k]->n - 1) : 0.0;
         d[k]->static_n = m;
         d[k]->static_se = ev[k]->n > 1 ? sqrt(fmax(var, 0.0) / ev[k]->n) : NAN;
+        if (ev[k]->n > 1 && !isfinite(var))
+            d[k]->static_se = var; /* fmax would hide a NaN */
+    }
+    /* Every figure printed and written must be a number: a fit that overflowed once printed
+     * and wrote "coulomb_up = -nan lbf". (static_se is NaN by design below two starts.) */
+    const char *name[2] = {"up", "down"};
+    for (int k = 0; k < 2; k++) {
+        const struct id_dir *q = d[k];
+        double v[6] = {q->coulomb_n,  q->coulomb_se, q->viscous_nspm,
+                       q->viscous_se, q->static_n,   q->events > 1 ? q->static_se : 0.0};
+        bool finite = isfinite(q->static_n / q->coulomb_n);
+        for (int i = 0; i < 6; i++)
+            finite = finite && isfinite(v[i]);
+        if (!finite) {
+            snprintf(err, errlen,
+                     "identify: the fit is not finite (%s: Coulomb %g +- %g lbf, viscous %g +- %g "
+                     "lbf*s/in, breakaway %g lbf): a value in the logs too large for the sums; "
+                     "nothing is written",
+                     name[k], q->coulomb_n / LBF, q->coulomb_se / LBF, q->viscous_nspm * INCH / LBF,
+                     q->viscous_se * INCH / LBF, q->static_n / LBF);
+            return -1;
+        }
     }
     return 0;
 }

@@ -37,10 +37,18 @@ struct id_log {
     bool has_v, has_pref;
 };
 
-/* Loads a CSV with a header row. Returns 0, or -1 with a message naming the file, the line and
- * the column. */
+/* Loads a CSV with a header row. Every cell of a wanted column must be a plain decimal number,
+ * whole, finite and within its column's plausible range (SI: time within +-1e10 s, position
+ * +-2000 in, velocity +-1000 in/s, pressure and p_ref -100 .. 20000 psi, tension +-50000 lbf);
+ * every row has the header's number of fields; a line is at most 4095 characters, NUL bytes
+ * refused; time increases; 100 rows at least. Returns 0, or -1 with a message naming the file,
+ * the line, the column and the value. */
 int id_load_csv(const char *path, const struct id_columns *cols, struct id_log *log, char *err,
                 size_t errlen);
+/* The same from an open stream (a file, or a buffer through fmemopen), name standing for the
+ * file in the messages. */
+int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols, struct id_log *log,
+                       char *err, size_t errlen);
 void id_free(struct id_log *log);
 
 struct id_dir {
@@ -55,7 +63,9 @@ struct id_result {
     struct id_dir up, down;
 };
 
-/* Fits the friction from the logs, using the geometry of cfg (N, M_c, A_cyl). */
+/* Fits the friction from the logs, using the geometry of cfg (N, M_c, A_cyl). Returns 0, or -1
+ * with a message: too little sliding, or a fit that is not finite (a log a cell of which
+ * overflows the sums), which is refused rather than printed or written. */
 int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
                 struct id_result *r, char *err, size_t errlen);
 

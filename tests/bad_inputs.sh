@@ -226,7 +226,8 @@ expect id_directory 2 "cfgdir.ini: cannot read log: Is a directory" -- identify 
 line=$(wc -l <cut.csv)
 expect id_truncated 2 "cut.csv:$((line + 1)): " "fields, the position column is number 18" -- \
     identify cut.csv
-head -c 400 /dev/urandom | tr -d '\n' >garbage.csv
+# (No NUL bytes: a NUL is refused as such, "a NUL byte in the header", before the columns.)
+head -c 400 /dev/urandom | tr -d '\n\000' >garbage.csv
 expect id_garbage 2 "garbage.csv: no time column 'time_s' in the header" -- identify garbage.csv
 printf 'time_s\n' >header_only.csv
 expect id_header_only 2 "header_only.csv: no position column 'x_meas_in' in the header" -- \
