@@ -32,6 +32,9 @@ target_compile_definitions(test_modbus PRIVATE PYMODBUS_SLAVE="${CMAKE_CURRENT_S
 accum_test(test_tune)
 accum_test(test_identify)
 set_tests_properties(test_identify PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+# identify on its own log with a bad cell or line planted: refused, exit 2, named; nothing written.
+add_test(NAME test_identify_csv COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/identify_csv.sh
+         $<TARGET_FILE:accumctl>)
 set_tests_properties(test_closed_loop PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # The control step and the loop must not allocate: every malloc-family call is counted.
