@@ -1,7 +1,7 @@
 # Fuzz harnesses, one per parser (see fuzz.h). With ACCUM_FUZZ (clang): libFuzzer targets
 # fuzz_<name>, run by fuzz/run.sh for a bounded time each. In every build: replay_<name>, the
 # same harness over the seed corpus and the kept reproducers, as the ctest test fuzz_<name>.
-set(ACCUM_FUZZERS ini param ctlsock can modbus regmap_cfg hmi)
+set(ACCUM_FUZZERS ini param ctlsock can modbus regmap_cfg hmi identify)
 foreach(f IN LISTS ACCUM_FUZZERS)
   if(ACCUM_FUZZ)
     add_executable(fuzz_${f} fuzz_${f}.c)

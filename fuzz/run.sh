@@ -11,7 +11,7 @@ build=$1
 secs=${2:-60}
 shift $(($# >= 2 ? 2 : $#))
 names=("$@")
-[ ${#names[@]} -eq 0 ] && names=(ini param ctlsock can modbus regmap_cfg hmi)
+[ ${#names[@]} -eq 0 ] && names=(ini param ctlsock can modbus regmap_cfg hmi identify)
 fails=0
 for n in "${names[@]}"; do
     bin=$build/fuzz/fuzz_$n
