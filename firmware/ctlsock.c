@@ -3,6 +3,7 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <grp.h>
 #include <poll.h>
 #include <stdarg.h>
@@ -10,6 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -31,6 +33,7 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
     cs->sup = sup;
     cs->events_path = events_path;
     cs->fd = -1;
+    cs->opt = "sock.path";
     atomic_init(&cs->pending, false);
     atomic_init(&cs->applied_tick, 0);
     atomic_init(&cs->stop, false);
@@ -457,15 +460,135 @@ static void *server(void *arg)
     return NULL;
 }
 
+int ctlsock_path_fits(const char *what, const char *path, char *err, size_t errlen)
+{
+    const size_t most = sizeof(((struct sockaddr_un *)0)->sun_path) - 1;
+    size_t n = strlen(path);
+    if (n == 0) {
+        snprintf(err, errlen, "%s: an empty path", what);
+        return -1;
+    }
+    if (n <= most)
+        return 0;
+    snprintf(err, errlen,
+             "%s %s: %zu characters, longer than the %zu a Unix socket's path can hold (choose "
+             "a shorter path)",
+             what, path, n, most);
+    return -1;
+}
+
+static const char *file_kind(mode_t m)
+{
+    return S_ISREG(m)    ? "a regular file"
+           : S_ISDIR(m)  ? "a directory"
+           : S_ISLNK(m)  ? "a symbolic link"
+           : S_ISFIFO(m) ? "a FIFO"
+           : S_ISCHR(m)  ? "a character device"
+           : S_ISBLK(m)  ? "a block device"
+                         : "not a socket";
+}
+
+/* An exclusive lock on the folder that path is in, so that two controllers starting at once
+ * cannot both find a stale socket there and the second remove the first's new one. -1 without
+ * it (a filesystem without flock, the folder unreadable or missing): then the checks alone
+ * guard the path, and bind says what is wrong with the folder. */
+static int lock_folder(const char *path)
+{
+    char d[sizeof(((struct sockaddr_un *)0)->sun_path)];
+    const char *slash = strrchr(path, '/');
+    if (!slash)
+        snprintf(d, sizeof d, ".");
+    else if (slash == path)
+        snprintf(d, sizeof d, "/");
+    else
+        snprintf(d, sizeof d, "%.*s", (int)(slash - path), path);
+    int fd = open(d, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0)
+        return -1;
+    /* Held for a bind and a listen; 5 s is a holder that is not another accumctl starting. */
+    for (int i = 0; i < 500; i++) {
+        if (flock(fd, LOCK_EX | LOCK_NB) == 0)
+            return fd;
+        if (errno != EWOULDBLOCK && errno != EINTR)
+            break;
+        sleep_ms(10);
+    }
+    close(fd);
+    return -1;
+}
+
+/* Makes path free for our socket: nothing there, or a socket nobody answers (removed). Anything
+ * else is refused and left as it is: a typo must not delete a file, and a second controller must
+ * not take the first's socket over. */
+static int claim_path(const char *what, const char *path, char *err, size_t errlen)
+{
+    struct stat st;
+    if (lstat(path, &st) != 0) {
+        if (errno == ENOENT)
+            return 0;
+        snprintf(err, errlen, "%s %s: %s", what, path, strerror(errno));
+        return -1;
+    }
+    if (!S_ISSOCK(st.st_mode)) {
+        snprintf(err, errlen,
+                 "%s %s: is %s, not a socket; refused, left as it is (remove it or choose "
+                 "another path)",
+                 what, path, file_kind(st.st_mode));
+        return -1;
+    }
+    struct sockaddr_un sa = {.sun_family = AF_UNIX};
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s %s: %s", what, path, strerror(errno));
+        return -1;
+    }
+    int rc;
+    do
+        rc = connect(fd, (struct sockaddr *)&sa, sizeof sa);
+    while (rc != 0 && errno == EINTR);
+    int e = errno;
+    close(fd);
+    /* A full backlog (EAGAIN) is a server too: a busy one. */
+    if (rc == 0 || e == EAGAIN) {
+        snprintf(err, errlen,
+                 "%s %s: another accumctl serves it (a server answers there); refused, left as "
+                 "it is",
+                 what, path);
+        return -1;
+    }
+    if (e != ECONNREFUSED) {
+        snprintf(err, errlen,
+                 "%s %s: a socket, and connecting to it to see whether a server answers failed: "
+                 "%s; refused, left as it is",
+                 what, path, strerror(e));
+        return -1;
+    }
+    if (unlink(path) != 0 && errno != ENOENT) {
+        snprintf(err, errlen,
+                 "%s %s: a stale socket (no server answers), which cannot be removed: %s", what,
+                 path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+/* Removes the socket at cs->path if it is still the one we bound. */
+static void unlink_own(struct ctlsock *cs)
+{
+    struct stat st;
+    if (lstat(cs->path, &st) == 0 && S_ISSOCK(st.st_mode) && st.st_dev == cs->sock_dev &&
+        st.st_ino == cs->sock_ino)
+        unlink(cs->path);
+}
+
 int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
 {
     const struct accum_config *cfg = cs->cfg;
+    const char *what = cs->opt ? cs->opt : "sock.path";
     struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    if (strlen(cfg->sock_path) >= sizeof sa.sun_path) {
-        snprintf(err, errlen, "sock.path %s: longer than %zu characters", cfg->sock_path,
-                 sizeof sa.sun_path - 1);
+    if (ctlsock_path_fits(what, cfg->sock_path, err, errlen) != 0)
         return -1;
-    }
     snprintf(sa.sun_path, sizeof sa.sun_path, "%s", cfg->sock_path);
     snprintf(cs->path, sizeof cs->path, "%s", cfg->sock_path);
     cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
@@ -473,9 +596,30 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
         snprintf(err, errlen, "command socket: %s", strerror(errno));
         return -1;
     }
-    unlink(sa.sun_path); /* a stale socket of an earlier run */
-    if (bind(cs->fd, (struct sockaddr *)&sa, sizeof sa) != 0 || listen(cs->fd, 4) != 0) {
-        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+    /* The check, the removal of a stale socket, the bind and the listen under the folder's
+     * lock: a socket bound but not yet listening would look stale to another controller. */
+    int lock = lock_folder(sa.sun_path);
+    bool bound = false;
+    if (claim_path(what, sa.sun_path, err, errlen) != 0) {
+        /* err says why */
+    } else if (bind(cs->fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
+        snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
+    } else {
+        bound = true;
+        struct stat st;
+        if (stat(sa.sun_path, &st) == 0) {
+            cs->sock_dev = st.st_dev;
+            cs->sock_ino = st.st_ino;
+        }
+        if (listen(cs->fd, 4) != 0) {
+            snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
+            unlink_own(cs);
+            bound = false;
+        }
+    }
+    if (lock >= 0)
+        close(lock); /* and with it the lock */
+    if (!bound) {
         close(cs->fd);
         cs->fd = -1;
         return -1;
@@ -500,7 +644,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
     }
     if (chmod(sa.sun_path, 0660) != 0 ||
         ((uid != (uid_t)-1 || gid != (gid_t)-1) && chown(sa.sun_path, uid, gid) != 0)) {
-        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+        snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
         goto fail;
     }
     int rc = pthread_create(&cs->thread, NULL, server, cs);
@@ -513,7 +657,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
 fail:
     close(cs->fd);
     cs->fd = -1;
-    unlink(sa.sun_path);
+    unlink_own(cs);
     return -1;
 }
 
@@ -527,7 +671,7 @@ void ctlsock_close(struct ctlsock *cs)
     if (cs->fd >= 0) {
         close(cs->fd);
         cs->fd = -1;
-        unlink(cs->path);
+        unlink_own(cs);
     }
     free(cs->cfg);
     cs->cfg = NULL;

@@ -13,11 +13,17 @@
  *   log [N]             the event log's last N lines (20)
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
- * never locks, waits or allocates for it. */
+ * never locks, waits or allocates for it.
+ *
+ * The socket's path is the server's only if nothing else is there: a file that is not a socket
+ * is refused, and so is a socket that a server answers; only a socket nobody answers (a run that
+ * ended without removing it) is removed for the new one. At the end the server removes its
+ * socket, and only its own (the same inode). */
 #ifndef CTLSOCK_H
 #define CTLSOCK_H
 
 #include <pthread.h>
+#include <sys/types.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 
@@ -59,8 +65,11 @@ struct ctlsock {
     struct accum_config *cfg; /* the server's copy */
     struct supervisor *sup;
     const char *events_path;
+    const char *opt; /* how the path was given, for the messages: "sock.path" (or "--socket") */
     char path[108];
     int fd;
+    dev_t sock_dev; /* the socket bound at path: removed at the end only if it is still there */
+    ino_t sock_ino;
     pthread_t thread;
     bool running;
     atomic_bool stop;
@@ -79,7 +88,12 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
                  const char *events_path, char *err, size_t errlen);
 const struct ctl_coef *ctlsock_coef(const struct ctlsock *cs);
 
-/* Binds the socket (cfg's sock.path, sock.owner, sock.group) and starts its thread. */
+/* 0 if path fits a Unix socket's address (sun_path, 107 characters), else -1 with err naming
+ * what (the option), the path, its length and the limit. */
+int ctlsock_path_fits(const char *what, const char *path, char *err, size_t errlen);
+
+/* Binds the socket (cfg's sock.path, sock.owner, sock.group) and starts its thread. Refuses a
+ * path that is not a socket, or a socket a server answers (see above). */
 int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen);
 void ctlsock_close(struct ctlsock *cs); /* stops the thread, removes the socket, frees */
 

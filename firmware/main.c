@@ -85,7 +85,9 @@ static void sim_usage(FILE *out)
                  "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
                  "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
                  "  --socket PATH      serve the command socket there (accumctl status, get,\n"
-                 "                     set, ack, mode, log --socket PATH), with --realtime\n"
+                 "                     set, ack, mode, log --socket PATH), with --realtime; a\n"
+                 "                     file there that is not a socket, or a socket another\n"
+                 "                     accumctl serves, is refused (exit 1)\n"
                  "  --hmi              with --socket: the HMI tags on Modbus TCP too (hmi.*)\n"
                  "  --bus tcp|rtu      the loop over the real protocol stacks, in lock-step: the\n"
                  "                     signals enabled on Modbus (modbus.<signal>.*) read by the\n"
@@ -295,6 +297,12 @@ static int cmd_sim(int argc, char **argv)
     rc = build_config(&c, &cfg);
     if (rc)
         return rc;
+    char err[512];
+    rc = sim_check_outputs(&cfg, &c.out, err, sizeof err);
+    if (rc) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return rc;
+    }
     /* The plot's paths go into a gnuplot script between single quotes. */
     const char *quoted = c.out.plot_path && strchr(c.out.plot_path, '\'') ? c.out.plot_path
                          : c.out.plot_path && c.out.csv_path && strchr(c.out.csv_path, '\'')
@@ -315,7 +323,6 @@ static int cmd_sim(int argc, char **argv)
     reload_cli = c;
     c.out.reload = reload_config;
     struct sim_summary sum;
-    char err[512];
     rc = sim_run(&cfg, &c.out, &sum, err, sizeof err);
     if (rc != 0) {
         fprintf(stderr, "accumctl: %s\n", err);

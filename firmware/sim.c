@@ -30,6 +30,21 @@ static void on_hup(int s)
     hup_flag = 1;
 }
 
+int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
+                      size_t errlen)
+{
+    if (!o->socket_path)
+        return 0;
+    if (ctlsock_path_fits("--socket", o->socket_path, err, errlen) != 0)
+        return 2;
+    if (cfg->sim.scenario == SCN_STEP) {
+        snprintf(err, errlen,
+                 "--socket: not with the step scenario (it steps the set-point itself)");
+        return 2;
+    }
+    return 0;
+}
+
 struct sim_ctx {
     struct ctlsock *cs; /* the command socket, or NULL */
     const struct runner *r;
@@ -271,6 +286,16 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
         }
 }
 
+/* Stops the HMI and the command socket (its file removed), if the run has them. */
+static void close_socket(struct sim_ctx *x, struct hmi *hm)
+{
+    if (!x->cs)
+        return;
+    hmi_stop(hm);
+    ctlsock_close(x->cs);
+    x->cs = NULL;
+}
+
 static void teardown(struct hal_sim *hs, struct busrig *rig)
 {
     if (rig)
@@ -306,6 +331,9 @@ static int sim_can_sensors(const struct accum_config *cfg, const struct sim_outp
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen)
 {
+    int bad = sim_check_outputs(cfg, o, err, errlen);
+    if (bad)
+        return bad;
     struct profile pr;
     if (build_profile(cfg, &pr, err, errlen) != 0)
         return 2;
@@ -360,6 +388,37 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
 
     struct sim_ctx x;
     ctx_init(&x, cfg, o, &pr, hs, rig);
+    static struct supervisor sup;
+    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
+
+    /* The command socket before any output is opened: a socket refused (its path another
+     * file, or another controller's) must not cost the CSV, the event log or the JSON of the
+     * run that is there. */
+    static struct ctlsock cs;
+    static struct hmi hm;
+    if (o->socket_path) {
+        int rc_sock = 0;
+        if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
+            rc_sock = 1;
+        } else {
+            cs.opt = "--socket";
+            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
+            if (ctlsock_listen(&cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_sock = 1;
+            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_sock = 1;
+            }
+        }
+        if (rc_sock) {
+            teardown(hs, rig);
+            return rc_sock;
+        }
+        x.cs = &cs;
+        cs.reload = o->reload;
+        signal(SIGHUP, on_hup);
+    }
 
     const char *csv_path = o->csv_path;
     char tmp_csv[4096];
@@ -371,6 +430,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         x.csv = fopen(csv_path, "w");
         if (!x.csv) {
             snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
+            close_socket(&x, &hm);
             teardown(hs, rig);
             return 1;
         }
@@ -383,16 +443,14 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
-    int rc_early = 0;
     static struct inj inj;
     inj_bind(&inj, &h, cfg->sim.fault, cfg->sim.fault_at_s,
              cfg->sim.fault_at_s + cfg->sim.fault_for_s);
-    static struct supervisor sup;
-    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
     struct eventlog ev = {.fd = -1};
     if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
         if (x.csv)
             fclose(x.csv);
+        close_socket(&x, &hm);
         teardown(hs, rig);
         return 1;
     }
@@ -402,40 +460,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
     r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
-    static struct ctlsock cs;
-    static struct hmi hm;
-    if (o->socket_path) {
-        if (cfg->sim.scenario == SCN_STEP) {
-            snprintf(err, errlen,
-                     "--socket: not with the step scenario (it steps the set-point "
-                     "itself)");
-            rc_early = 2;
-        } else if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
-            rc_early = 1;
-        } else {
-            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
-            if (ctlsock_listen(&cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
-                rc_early = 1;
-            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
-                rc_early = 1;
-            } else {
-                r.coef = ctlsock_coef(&cs);
-                x.cs = &cs;
-                x.r = &r;
-                cs.reload = o->reload;
-                signal(SIGHUP, on_hup);
-            }
-        }
-        if (rc_early) {
-            if (ev.fd >= 0)
-                eventlog_close(&ev, "accumctl sim: the command socket failed");
-            if (x.csv)
-                fclose(x.csv);
-            teardown(hs, rig);
-            return rc_early;
-        }
+    if (x.cs) {
+        r.coef = ctlsock_coef(&cs);
+        x.r = &r;
     }
 
     struct timespec w0, w1;
@@ -490,10 +517,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
     }
-    if (x.cs) {
-        hmi_stop(&hm);
-        ctlsock_close(&cs);
-    }
+    close_socket(&x, &hm);
     if (stop_why) {
         if (x.csv)
             fclose(x.csv);

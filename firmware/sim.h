@@ -58,6 +58,12 @@ struct sim_summary {
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen);
 
+/* The usage checks of the outputs, before anything is made: a socket path longer than a
+ * socket's address holds, --socket with the step scenario. 0, or 2 with the message in err.
+ * sim_run makes them too. */
+int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
+                      size_t errlen);
+
 void sim_summary_print(const struct sim_summary *s, FILE *out);
 int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err, size_t errlen);
 
