@@ -33,6 +33,12 @@ static void on_hup(int s)
 int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
                       size_t errlen)
 {
+    if (o->hmi && !o->socket_path) {
+        snprintf(err, errlen,
+                 "--hmi needs --socket PATH: the HMI's tags are the command socket's status, "
+                 "and their writes go through its command handler");
+        return 2;
+    }
     if (!o->socket_path)
         return 0;
     if (ctlsock_path_fits("--socket", o->socket_path, err, errlen) != 0)

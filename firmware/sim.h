@@ -58,9 +58,9 @@ struct sim_summary {
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen);
 
-/* The usage checks of the outputs, before anything is made: a socket path longer than a
- * socket's address holds, --socket with the step scenario. 0, or 2 with the message in err.
- * sim_run makes them too. */
+/* The usage checks of the outputs, before anything is made: --hmi without --socket, a socket
+ * path longer than a socket's address holds, --socket with the step scenario. 0, or 2 with the
+ * message in err. sim_run makes them too. */
 int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
                       size_t errlen);
 

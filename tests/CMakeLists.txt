@@ -57,7 +57,7 @@ add_test(NAME bench_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench_args.sh
          $<TARGET_FILE:bench_roll_change> ${CMAKE_BINARY_DIR}/bench_args)
 add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/ctlsock)
 # The command socket's path: a file that is not a socket, another controller's socket, a path
-# too long for a socket's address are refused and left as they are.
+# too long for a socket's address are refused and left as they are; --hmi needs --socket.
 add_test(NAME refuse_socket COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_socket.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/refuse_socket)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)

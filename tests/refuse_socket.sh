@@ -4,7 +4,7 @@
 # socket that another controller serves is refused, and that controller keeps its socket and
 # answers on; a path longer than a socket's address holds (107 characters) is refused before
 # anything is done, and the file at its first 107 characters is left alone; a stale socket
-# (nobody answers it) is still taken.
+# (nobody answers it) is still taken. And --hmi without --socket is refused.
 #
 # Timing: a server is ready when it answers "state RUN" (no fixed wait), capped at CAP_S, which
 # only a hung controller reaches; every accumctl call runs under `timeout` as a cap for a hang.
@@ -111,6 +111,10 @@ expect sock_path_too_long 2 "146 characters, longer than the 107 a Unix socket's
 kept sock_path_too_long_cut_kept "$cut"
 [ ! -e "$long" ] && ok || bad "sock_path_too_long: something was made at the long path"
 [ "$d" != "$w" ] && rm -rf "$d"
+
+## --hmi without --socket
+expect sim_hmi_without_socket 2 "--hmi needs --socket PATH" -- \
+    sim --scenario hold --set sim.hold_time=1 --quiet --hmi
 
 echo "refuse_socket: $pass passed, $fails failed"
 [ $fails -eq 0 ]
