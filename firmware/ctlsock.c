@@ -1,4 +1,5 @@
 /* ctlsock.c - see ctlsock.h. */
+#define _GNU_SOURCE /* accept4 */
 #include "ctlsock.h"
 
 #include <ctype.h>
@@ -343,58 +344,6 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
     }
 }
 
-static void serve(struct ctlsock *cs, int c)
-{
-    char line[512];
-    size_t n = 0;
-    struct pollfd p = {c, POLLIN, 0};
-    /* One second for the whole line, not per read: a client trickling a byte at a time must not
-     * hold the server (and the other operators, and SIGHUP's reload) for minutes. */
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    while (n < sizeof line - 1) {
-        clock_gettime(CLOCK_MONOTONIC, &t1);
-        long left_ms =
-            1000 - (long)((t1.tv_sec - t0.tv_sec) * 1000 + (t1.tv_nsec - t0.tv_nsec) / 1000000);
-        if (left_ms <= 0 || poll(&p, 1, (int)left_ms) <= 0)
-            break;
-        ssize_t r = read(c, line + n, sizeof line - 1 - n);
-        if (r <= 0)
-            break;
-        n += (size_t)r;
-        if (memchr(line, '\n', n))
-            break;
-    }
-    line[n] = '\0';
-    char *nl = memchr(line, '\n', n);
-    static char reply[16384];
-    /* Only a whole line is a command: a line cut by its length, by a client that stopped
-     * writing (1 s) or hung up mid-line could be a different one ("set pid.kp 0.00" of
-     * "set pid.kp 0.003"). */
-    if (nl && memchr(line, '\0', (size_t)(nl - line))) {
-        /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
-        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
-    } else if (nl) {
-        *nl = '\0';
-        ctlsock_command(cs, line, reply, sizeof reply);
-    } else if (n == sizeof line - 1) {
-        snprintf(reply, sizeof reply, "error: command longer than %zu characters\n",
-                 sizeof line - 2);
-    } else if (n > 0) {
-        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
-    } else {
-        snprintf(reply, sizeof reply, "error: empty command\n");
-    }
-    size_t len = strlen(reply), off = 0;
-    while (off < len) {
-        /* not write(): a client gone before its answer would raise SIGPIPE in the controller */
-        ssize_t w = send(c, reply + off, len - off, MSG_NOSIGNAL);
-        if (w <= 0)
-            break;
-        off += (size_t)w;
-    }
-}
-
 void ctlsock_request_reload(struct ctlsock *cs)
 {
     atomic_store(&cs->reload_req, true);
@@ -438,9 +387,126 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
     return n;
 }
 
+static uint64_t mono_ns(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (uint64_t)t.tv_sec * 1000000000ULL + (uint64_t)t.tv_nsec;
+}
+
+/* One connection the server is reading: its line so far, and when it connected. */
+struct ctl_client {
+    int fd; /* -1 once answered */
+    size_t n;
+    uint64_t t0_ns;
+    char line[CTLSOCK_LINE_MAX + 2]; /* the line, its newline and a NUL */
+};
+
+/* Reads what the client has sent, without waiting. True once its answer is due: its line is
+ * whole, too long for the buffer, or it hung up (or its socket failed). */
+static bool client_read(struct ctl_client *c)
+{
+    for (;;) {
+        size_t room = sizeof c->line - 1 - c->n;
+        ssize_t r = recv(c->fd, c->line + c->n, room, MSG_DONTWAIT);
+        if (r > 0) {
+            c->n += (size_t)r;
+            if (memchr(c->line + c->n - (size_t)r, '\n', (size_t)r) || c->n == sizeof c->line - 1)
+                return true;
+            continue;
+        }
+        if (r == 0)
+            return true;
+        if (errno == EINTR)
+            continue;
+        return errno != EAGAIN && errno != EWOULDBLOCK;
+    }
+}
+
+/* Answers the client and closes its connection: the command's reply if its line is whole,
+ * else why not; or, given one, the reply why (it is dropped). */
+static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *why)
+{
+    static char reply[16384]; /* the server thread's alone */
+    char *line = c->line;
+    size_t n = c->n;
+    line[n] = '\0';
+    char *nl = memchr(line, '\n', n);
+    /* Only a whole line is a command: a line cut by its length, by a client that stopped
+     * writing (CTLSOCK_LINE_S) or hung up mid-line could be a different one ("set pid.kp 0.00"
+     * of "set pid.kp 0.003"). */
+    if (why) {
+        snprintf(reply, sizeof reply, "%s", why);
+    } else if (nl && memchr(line, '\0', (size_t)(nl - line))) {
+        /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
+        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
+    } else if (nl) {
+        *nl = '\0';
+        ctlsock_command(cs, line, reply, sizeof reply);
+    } else if (n == sizeof c->line - 1) {
+        snprintf(reply, sizeof reply, "error: command longer than %d characters\n",
+                 CTLSOCK_LINE_MAX);
+    } else if (n > 0) {
+        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
+    } else {
+        snprintf(reply, sizeof reply, "error: empty command\n");
+    }
+    size_t len = strlen(reply), off = 0;
+    while (off < len) {
+        /* MSG_NOSIGNAL: a client gone before its answer would raise SIGPIPE in the controller.
+         * MSG_DONTWAIT: a client that does not read must not hold the server; the reply (16 KiB
+         * at most) fits the socket's buffer, so only such a client loses any of it. */
+        ssize_t w = send(c->fd, reply + off, len - off, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            break;
+        off += (size_t)w;
+    }
+    close(c->fd);
+    c->fd = -1;
+    c->n = 0;
+}
+
+/* Drops the answered clients (fd -1) from the table, keeping the others in their order. */
+static void compact(struct ctlsock *cs)
+{
+    int k = 0;
+    for (int i = 0; i < cs->n_clients; i++)
+        if (cs->clients[i].fd >= 0)
+            cs->clients[k++] = cs->clients[i];
+    cs->n_clients = k;
+}
+
+/* Takes the connections waiting (at most a table's worth a round, so the clients in the table
+ * are read in between), each at the end of the table: it is in the order of connection. A full
+ * table drops its first, the client that has waited longest: a real client sends its line as it
+ * connects, so that one is the likeliest to be one that never will. */
+static void accept_clients(struct ctlsock *cs, uint64_t now)
+{
+    for (int k = 0; k < CTLSOCK_MAX_CLIENTS; k++) {
+        int fd = accept4(cs->fd, NULL, NULL, SOCK_NONBLOCK | SOCK_CLOEXEC);
+        if (fd < 0)
+            return;
+        if (cs->n_clients == CTLSOCK_MAX_CLIENTS) {
+            char why[160];
+            snprintf(why, sizeof why,
+                     "error: too many clients: %d waiting at once, the most; this one, the "
+                     "longest waiting without a whole line, is dropped\n",
+                     CTLSOCK_MAX_CLIENTS);
+            client_answer(cs, &cs->clients[0], why);
+            compact(cs);
+        }
+        cs->clients[cs->n_clients++] = (struct ctl_client){.fd = fd, .n = 0, .t0_ns = now};
+    }
+}
+
 static void *server(void *arg)
 {
     struct ctlsock *cs = arg;
+    struct ctl_client *cl = cs->clients;
+    struct pollfd p[1 + CTLSOCK_MAX_CLIENTS];
+    const uint64_t line_ns = (uint64_t)CTLSOCK_LINE_S * 1000000000ULL;
     while (!atomic_load(&cs->stop)) {
         if (atomic_exchange(&cs->reload_req, false)) {
             static char report[8192];
@@ -448,15 +514,36 @@ static void *server(void *arg)
             fputs(report, stdout);
             fflush(stdout);
         }
-        struct pollfd p = {cs->fd, POLLIN, 0};
-        if (poll(&p, 1, 100) <= 0)
+        /* Every client and the listening socket at once; woken by the first client's time
+         * running out, and at least every 100 ms for the stop and a reload. */
+        uint64_t now = mono_ns();
+        int n = cs->n_clients, wait_ms = 100;
+        p[0] = (struct pollfd){cs->fd, POLLIN, 0};
+        for (int i = 0; i < n; i++) {
+            p[1 + i] = (struct pollfd){cl[i].fd, POLLIN, 0};
+            uint64_t end = cl[i].t0_ns + line_ns;
+            int left_ms = end > now ? (int)((end - now) / 1000000ULL) + 1 : 0;
+            if (left_ms < wait_ms)
+                wait_ms = left_ms;
+        }
+        if (poll(p, (nfds_t)(1 + n), wait_ms) < 0) {
+            if (errno != EINTR)
+                sleep_ms(10); /* not a spin, whatever went wrong */
             continue;
-        int c = accept(cs->fd, NULL, NULL);
-        if (c < 0)
-            continue;
-        serve(cs, c);
-        close(c);
+        }
+        /* In the order of connection: a client is answered no later than one after it. */
+        now = mono_ns();
+        for (int i = 0; i < n; i++) {
+            if ((p[1 + i].revents && client_read(&cl[i])) || now - cl[i].t0_ns >= line_ns)
+                client_answer(cs, &cl[i], NULL);
+        }
+        compact(cs);
+        if (p[0].revents & POLLIN)
+            accept_clients(cs, now);
     }
+    for (int i = 0; i < cs->n_clients; i++)
+        client_answer(cs, &cl[i], "error: the controller is stopping\n");
+    cs->n_clients = 0;
     return NULL;
 }
 
@@ -591,7 +678,13 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
         return -1;
     snprintf(sa.sun_path, sizeof sa.sun_path, "%s", cfg->sock_path);
     snprintf(cs->path, sizeof cs->path, "%s", cfg->sock_path);
-    cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    cs->clients = malloc(CTLSOCK_MAX_CLIENTS * sizeof *cs->clients);
+    if (!cs->clients) {
+        snprintf(err, errlen, "command socket: out of memory");
+        return -1;
+    }
+    cs->n_clients = 0;
+    cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
     if (cs->fd < 0) {
         snprintf(err, errlen, "command socket: %s", strerror(errno));
         return -1;
@@ -611,7 +704,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
             cs->sock_dev = st.st_dev;
             cs->sock_ino = st.st_ino;
         }
-        if (listen(cs->fd, 4) != 0) {
+        if (listen(cs->fd, CTLSOCK_MAX_CLIENTS) != 0) {
             snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
             unlink_own(cs);
             bound = false;
@@ -673,6 +766,8 @@ void ctlsock_close(struct ctlsock *cs)
         cs->fd = -1;
         unlink_own(cs);
     }
+    free(cs->clients);
+    cs->clients = NULL;
     free(cs->cfg);
     cs->cfg = NULL;
 }

@@ -15,6 +15,11 @@
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
  * never locks, waits or allocates for it.
  *
+ * The server waits on every connected client at once (poll): each has CTLSOCK_LINE_S from its
+ * connection for its whole line, and a client that says nothing delays no other. At most
+ * CTLSOCK_MAX_CLIENTS wait at a time; one more drops the one that has waited longest, with an
+ * error line, so a crowd of silent connections cannot lock an operator out.
+ *
  * The socket's path is the server's only if nothing else is there: a file that is not a socket
  * is refused, and so is a socket that a server answers; only a socket nobody answers (a run that
  * ended without removing it) is removed for the new one. At the end the server removes its
@@ -30,6 +35,10 @@
 #include "params.h"
 #include "runner.h"
 #include "supervisor.h"
+
+#define CTLSOCK_MAX_CLIENTS 64  /* clients waiting on the server at once */
+#define CTLSOCK_LINE_S      1   /* a client's time for its whole line, from its connection */
+#define CTLSOCK_LINE_MAX    510 /* a command line's characters, without its newline */
 
 /* What the loop publishes each tick for `status`. */
 struct ctl_status {
@@ -48,6 +57,8 @@ struct ctl_status_pub {
     atomic_uint seq;
     _Atomic uint64_t w[CTL_STATUS_WORDS];
 };
+
+struct ctl_client; /* one connection the server is reading (ctlsock.c) */
 
 struct ctlsock {
     /* loop side */
@@ -70,6 +81,8 @@ struct ctlsock {
     int fd;
     dev_t sock_dev; /* the socket bound at path: removed at the end only if it is still there */
     ino_t sock_ino;
+    struct ctl_client *clients; /* room for CTLSOCK_MAX_CLIENTS, in the order they connected */
+    int n_clients;              /* the server thread's, both */
     pthread_t thread;
     bool running;
     atomic_bool stop;

@@ -330,7 +330,8 @@ s.connect(sys.argv[1])
 s.sendall(sys.argv[2].encode())
 s.close()' "$sock" "$text"
 done
-# The server takes one client at a time: once it answers the next, it has served those two.
+# The server reads those two, connected first, no later than the next client: once it answers
+# that one, it has answered them.
 alive sock_hangup_before_answer_next
 if kill -0 $sim 2>/dev/null; then ok; else
     wait $sim
