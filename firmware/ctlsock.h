@@ -39,6 +39,9 @@
 #define CTLSOCK_MAX_CLIENTS 64  /* clients waiting on the server at once */
 #define CTLSOCK_LINE_S      1   /* a client's time for its whole line, from its connection */
 #define CTLSOCK_LINE_MAX    510 /* a command line's characters, without its newline */
+/* The client's wait for the answer, unless told otherwise (accumctl status --timeout S): a set
+ * waits up to 3 s for the loop to take it, a reload holds the server for its sets. */
+#define CTLSOCK_CLIENT_TIMEOUT_S 10.0
 
 /* What the loop publishes each tick for `status`. */
 struct ctl_status {
@@ -127,8 +130,9 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 /* The latest status the loop published (any thread). */
 void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
 
-/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error, 2 no
+/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error (an error
+ * reply, or no whole answer within timeout_s: the message names the socket and the time), 2 no
  * server. */
-int ctlsock_client(const char *path, const char *line);
+int ctlsock_client(const char *path, const char *line, double timeout_s);
 
 #endif

@@ -48,8 +48,9 @@ static void usage(FILE *out)
             "  run      the controller on real devices: Modbus sensors, the valve on SocketCAN,\n"
             "           the wall clock (--can IFNAME; see accumctl run --help)\n"
             "  status | get NAME | set NAME VALUE | ack | mode run|standby | log [N]\n"
-            "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
-            "           its command socket (default: sock.path, accumctl.sock)\n"
+            "           [--socket PATH] [--timeout S]: operate a running accumctl run (or sim\n"
+            "           --socket) over its command socket (default: sock.path, accumctl.sock);\n"
+            "           no whole answer within S seconds (10) is an error, exit 1\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -618,6 +619,7 @@ static int cmd_socket(int argc, char **argv)
     static struct accum_config d;
     config_defaults(&d);
     const char *path = d.sock_path;
+    double timeout_s = CTLSOCK_CLIENT_TIMEOUT_S;
     char line[512];
     snprintf(line, sizeof line, "%s", argv[1]);
     int words = 0;
@@ -626,6 +628,17 @@ static int cmd_socket(int argc, char **argv)
             if (!need_arg(argc, argv, i))
                 return 2;
             path = argv[++i];
+            continue;
+        }
+        if (!strcmp(argv[i], "--timeout")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            if (parse_seconds(argv[++i], 3600.0, &timeout_s) != 0) {
+                fprintf(stderr,
+                        "accumctl: --timeout %s: must be a number of seconds in 0 .. 3600\n",
+                        argv[i]);
+                return 2;
+            }
             continue;
         }
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
@@ -662,7 +675,7 @@ static int cmd_socket(int argc, char **argv)
                     most, most == 1 ? "" : "s", words);
         return 2;
     }
-    return ctlsock_client(path, line);
+    return ctlsock_client(path, line, timeout_s);
 }
 
 static int cmd_run(int argc, char **argv)

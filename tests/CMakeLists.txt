@@ -60,7 +60,7 @@ add_test(NAME ctlsock COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock.sh $<TARGET_FI
 # too long for a socket's address are refused and left as they are; --hmi needs --socket.
 add_test(NAME refuse_socket COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_socket.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/refuse_socket)
-# Silent clients do not delay an operator's status.
+# Silent clients do not delay an operator's status; the client's timeout against a mute server.
 add_test(NAME sock_clients COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sock_clients.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/sock_clients)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)

@@ -1,14 +1,20 @@
 #!/usr/bin/env bash
-# The command socket among many clients: 200 connections that send nothing must not delay an
-# operator's `status`. The server gives each client CTLSOCK_LINE_S (1 s) from its connection for
-# its whole line, so the check is an order, not a duration: `status`, sent after the silent
-# clients connected, is answered while silent clients that connected before it are still
-# waiting for their answer (a server that takes one client at a time answers every one of them
-# first, 1 s each). If the answer itself took longer than the silent clients' second (a machine
-# so loaded that they ran out meanwhile), the order proves nothing, and it is tried again (at
-# most 3 times). Past 64 waiting at once, the one that has waited longest is dropped with an
-# error line naming the limit. Then `accumctl status` (the CLI) among 200 silent clients
-# answers. Each call runs under `timeout 60`, a cap for a hang.
+# The command socket among many clients, and the client against a server that does not answer.
+#
+# Silent clients: 200 connections that send nothing must not delay an operator's `status`. The
+# server gives each client CTLSOCK_LINE_S (1 s) from its connection for its whole line, so the
+# check is an order, not a duration: `status`, sent after the silent clients connected, is
+# answered while silent clients that connected before it are still waiting for their answer
+# (a server that takes one client at a time answers every one of them first, 1 s each). If the
+# answer itself took longer than the silent clients' second (a machine so loaded that they ran
+# out meanwhile), the order proves nothing, and it is tried again (at most 3 times). Past 64
+# waiting at once, the one that has waited longest is dropped with an error line naming the
+# limit. Then `accumctl status` (the CLI) among 200 silent clients answers, within its own 10 s.
+#
+# The client: against a server that accepts and never answers, and one whose backlog is full
+# (it never accepts), `accumctl status` ends with exit 1 and a message naming the socket and the
+# time waited: --timeout 1, and the default 10 s. Each call runs under `timeout 60`, a cap for a
+# hang, which is the defect.
 # usage: sock_clients.sh ACCUMCTL WORK_DIR
 set -u
 a=$1
@@ -156,6 +162,50 @@ wait $crowd 2>/dev/null
 expect sock_silent_clients_after 0 "state RUN" -- status --socket "$sock"
 kill $sim
 wait $sim 2>/dev/null
+
+## a server that accepts and never answers; one that never accepts
+rm -f mute.sock full.sock
+python3 - "$w/mute.sock" "$w/full.sock" >fake.out 2>&1 <<'EOF' &
+import socket, sys, time
+mute = socket.socket(socket.AF_UNIX)
+mute.bind(sys.argv[1])
+mute.listen(8)
+full = socket.socket(socket.AF_UNIX)
+full.bind(sys.argv[2])
+full.listen(0)
+keep = []
+# fill full's backlog: connections it never accepts
+for _ in range(4):
+    c = socket.socket(socket.AF_UNIX)
+    c.setblocking(False)
+    try:
+        c.connect(sys.argv[2])
+        keep.append(c)
+    except BlockingIOError:
+        c.close()
+print("ready", flush=True)
+mute.settimeout(1.0)
+end = time.monotonic() + 200
+while time.monotonic() < end:
+    try:
+        c, _ = mute.accept()
+        keep.append(c)  # accepted, never answered
+    except socket.timeout:
+        pass
+EOF
+fake=$!
+end=$((SECONDS + CAP_S))
+until grep -q ready fake.out || [ $SECONDS -ge $end ]; do sleep 0.05; done
+expect client_timeout 1 "accumctl: --socket $w/mute.sock: no answer within 1 s" -- \
+    status --socket "$w/mute.sock" --timeout 1
+expect client_timeout_default 1 "accumctl: --socket $w/mute.sock: no answer within 10 s" -- \
+    get pid.kp --socket "$w/mute.sock"
+expect client_timeout_no_accept 1 "accumctl: --socket $w/full.sock: the server took no connection within 1 s" \
+    -- status --socket "$w/full.sock" --timeout 1
+expect client_timeout_bad 2 "--timeout 0: must be a number of seconds in 0 .. 3600" -- \
+    status --socket "$w/mute.sock" --timeout 0
+kill $fake 2>/dev/null
+wait $fake 2>/dev/null
 
 echo "sock_clients: $pass passed, $fails failed"
 [ $fails -eq 0 ]
