@@ -130,6 +130,14 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 /* The latest status the loop published (any thread). */
 void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
 
+/* The operator's signals, caught from the start of a run, before anything they could cut short:
+ * SIGTERM and SIGINT call on_stop, SIGHUP on_hup (the run stops, or reloads, at its next tick
+ * boundary; one that comes before the run is ready waits for it). SA_RESTART, so a read or a
+ * write in progress is not failed by them. A SIGINT ignored on entry stays ignored (a
+ * background job's). The three are unblocked, so that a mask inherited from the parent cannot
+ * leave them pending. */
+void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int));
+
 /* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error (an error
  * reply, or no whole answer within timeout_s: the message names the socket and the time), 2 no
  * server. */

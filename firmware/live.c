@@ -36,6 +36,11 @@ static void on_hup(int s)
     hup_flag = 1;
 }
 
+void live_catch_signals(void)
+{
+    ctlsock_catch_signals(on_signal, on_hup);
+}
+
 /* What the summary needs, gathered by the runner's hook: plain arithmetic, no I/O. */
 struct live_stats {
     double t_ref_n;
@@ -277,6 +282,9 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     static struct hal_can can;
     struct hal h;
 
+    /* Again, for a caller that has not (a stop or a reload asked for during the start-up is
+     * taken once the loop runs). */
+    live_catch_signals();
     if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
         return 1;
     struct c408_master_cfg cc = config_can_master(cfg);
@@ -361,15 +369,12 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     st.cs = &cs;
     st.r = &r;
     cs.reload = o->reload;
-    signal(SIGHUP, on_hup);
     atomic_init(&st.alive, 0);
     static struct notifier nt;
     nt.st = &st;
     nt.cs = &cs;
     atomic_init(&nt.stop, false);
     nt.running = pthread_create(&nt.th, NULL, notify_thread, &nt) == 0;
-    signal(SIGINT, on_signal);
-    signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then

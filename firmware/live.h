@@ -19,6 +19,10 @@ struct live_opts {
     int (*reload)(struct accum_config *out); /* SIGHUP: the configuration again */
 };
 
+/* SIGTERM and SIGINT ramp to the safe pressure and stop, SIGHUP reloads: see
+ * ctlsock_catch_signals. The program calls it first thing; live_run calls it too. */
+void live_catch_signals(void);
+
 /* Runs and prints the summary. 0, or 1 with err naming what failed (the interface, the bus). */
 int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen);
 

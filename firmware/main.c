@@ -69,7 +69,9 @@ static void sim_usage(FILE *out)
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
             "writes the CSV log, the JSON summary and the PNG plot asked for, each into its\n"
-            "folder, made with its parents if missing.\n"
+            "folder, made with its parents if missing. SIGINT (Ctrl-C) or SIGTERM ends the run\n"
+            "at the next tick with all of them written for the part it ran (\"stopped by\"),\n"
+            "exit 130 or 143.\n"
             "\n"
             "  --scenario S       roll-change (default): the rewind roll change of Fig. 2;\n"
             "                     hold: constant line speed; step: tension set-point step\n"
@@ -88,7 +90,7 @@ static void sim_usage(FILE *out)
                  "  --socket PATH      serve the command socket there (accumctl status, get,\n"
                  "                     set, ack, mode, log --socket PATH), with --realtime; a\n"
                  "                     file there that is not a socket, or a socket another\n"
-                 "                     accumctl serves, is refused (exit 1)\n"
+                 "                     accumctl serves, is refused (exit 1); SIGHUP reloads\n"
                  "  --hmi              with --socket (refused without it, exit 2): the HMI tags\n"
                  "                     on Modbus TCP too (hmi.*)\n"
                  "  --bus tcp|rtu      the loop over the real protocol stacks, in lock-step: the\n"
@@ -290,6 +292,9 @@ static int reload_config(struct accum_config *out)
 
 static int cmd_sim(int argc, char **argv)
 {
+    /* First: a signal from here on ends (or reloads) the run at a tick boundary, not halfway
+     * through setting it up. */
+    sim_catch_signals();
     struct cli c;
     memset(&c, 0, sizeof c);
     int rc = parse_common(argc, argv, &c, 1);
@@ -338,7 +343,8 @@ static int cmd_sim(int argc, char **argv)
         printf("  json summary: %s\n", c.out.json_path);
     if (!c.quiet && c.out.plot_path)
         printf("  plot:         %s\n", c.out.plot_path);
-    return 0;
+    /* Cut short by a signal: everything written, and the shell's status for that signal. */
+    return sum.stop_signal ? 128 + sum.stop_signal : 0;
 }
 
 static int cmd_params(int argc, char **argv)
@@ -680,6 +686,7 @@ static int cmd_socket(int argc, char **argv)
 
 static int cmd_run(int argc, char **argv)
 {
+    live_catch_signals(); /* before anything a signal could cut short */
     char *rest[2 + 2 * MAX_SETS + 8];
     int n = 0;
     struct live_opts o = {.seconds = 60.0};

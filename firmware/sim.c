@@ -23,11 +23,29 @@
 #define INCH  0.0254
 #define FTMIN (0.3048 / 60.0)
 
-static volatile sig_atomic_t hup_flag;
+static volatile sig_atomic_t hup_flag, stop_signal;
 static void on_hup(int s)
 {
     (void)s;
     hup_flag = 1;
+}
+static void on_stop(int s)
+{
+    if (!stop_signal)
+        stop_signal = s;
+}
+
+void sim_catch_signals(void)
+{
+    ctlsock_catch_signals(on_stop, on_hup);
+}
+
+const char *sim_signal_name(int sig)
+{
+    return sig == SIGINT    ? "SIGINT"
+           : sig == SIGTERM ? "SIGTERM"
+           : sig == SIGHUP  ? "SIGHUP"
+                            : "a signal";
 }
 
 int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
@@ -423,7 +441,6 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         }
         x.cs = &cs;
         cs.reload = o->reload;
-        signal(SIGHUP, on_hup);
     }
 
     const char *csv_path = o->csv_path;
@@ -480,10 +497,17 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->hal.tick_s);
     bool stepped = false;
     const char *stop_why = NULL; /* the run stopped short: the event log's last line */
+    int stopped = 0;             /* SIGINT or SIGTERM: the run ends at this tick boundary */
+    double t_stop = 0.0;         /* the plant's time then */
     for (uint64_t k = 0;; k++) {
         double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
         if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
             break;
+        if (stop_signal) {
+            stopped = stop_signal;
+            t_stop = t_plant;
+            break;
+        }
         if (rig && !rig->running && k > bringup_ticks) {
             snprintf(err, errlen,
                      "--bus %s: the valve did not come up over the socketpair in %.0f s (master "
@@ -532,7 +556,12 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         teardown(hs, rig);
         return 1;
     }
-    if (ev.fd >= 0) {
+    if (ev.fd >= 0 && stopped) {
+        char note[128];
+        snprintf(note, sizeof note, "accumctl sim: stopped by %s at loop time %.3f s",
+                 sim_signal_name(stopped), t_stop);
+        eventlog_close(&ev, note);
+    } else if (ev.fd >= 0) {
         eventlog_close(&ev, "accumctl sim: end");
     }
     clock_gettime(CLOCK_MONOTONIC, &w1);
@@ -544,7 +573,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
 
     fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
     snprintf(sum->can, sizeof sum->can, "%s", on_can);
-    sum->sim_seconds = (double)n_ticks * cfg->hal.tick_s;
+    sum->scenario_seconds = (double)n_ticks * cfg->hal.tick_s;
+    sum->sim_seconds = stopped ? t_stop : sum->scenario_seconds;
+    sum->stop_signal = stopped;
     sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
     sum->ticks = (unsigned long)r.ticks;
     if (rig)
@@ -569,6 +600,9 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
     fprintf(out, "%s, strategy %s: %.1f s simulated in %.2f s wall (%.0fx real time)\n",
             s->scenario, s->strategy, s->sim_seconds, s->wall_seconds,
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
+    if (s->stop_signal)
+        fprintf(out, "  stopped by %-13s at %.3f s of the scenario's %.1f s\n",
+                sim_signal_name(s->stop_signal), s->sim_seconds, s->scenario_seconds);
     if (s->bus[0])
         fprintf(out, "  over the buses           %s\n", s->bus);
     else if (s->polled[0])
@@ -629,6 +663,11 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             "  \"fc_up_est_lbf\": %.1f,\n  \"fc_down_est_lbf\": %.1f,\n  \"load_est_lbf\": %.1f,\n",
             s->steady_rms_lbf, s->sticks_in_motion, s->fc_up_est_lbf, s->fc_down_est_lbf,
             s->load_est_lbf);
+    /* A run cut short by SIGINT or SIGTERM says so: its figures are of the part it ran. */
+    if (s->stop_signal)
+        fprintf(f, "  \"stopped_by\": \"%s\",\n", sim_signal_name(s->stop_signal));
+    else
+        fprintf(f, "  \"stopped_by\": null,\n");
     fprintf(f, "  \"roll_change_peak_lbf\": [");
     for (int k = 0; k < s->n_rc; k++)
         fprintf(f, "%s%.3f", k ? ", " : "", s->rc_peak_lbf[k]);

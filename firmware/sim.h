@@ -39,8 +39,10 @@ struct sim_summary {
     double valve_saturated_s;
     double carriage_return_error_in;
     double carriage_max_rise_in;
-    double window_start_s; /* metrics from here (point A) to the end */
-    double sim_seconds, wall_seconds;
+    double window_start_s;            /* metrics from here (point A) to the end */
+    double sim_seconds, wall_seconds; /* the plant's time run, and the wall clock's */
+    double scenario_seconds;          /* the scenario's length */
+    int stop_signal;                  /* SIGINT or SIGTERM if one cut the run short, else 0 */
     unsigned long ticks, plant_events, plant_substeps;
     double steady_rms_lbf;          /* RMS deviation while the carriage moves steadily (BC, EF) */
     unsigned long sticks_in_motion; /* the carriage sticking while the line asks it to move */
@@ -54,7 +56,9 @@ struct sim_summary {
 };
 
 /* Runs the configured scenario. cfg must be finalized. Returns 0, 1 on a runtime failure
- * (message in err), 2 on a bad configuration. */
+ * (message in err), 2 on a bad configuration. A SIGINT or SIGTERM (once sim_catch_signals is
+ * in) ends the run at the next tick boundary, with everything written as at its end: the
+ * return is 0 and sum->stop_signal names it. */
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen);
 
@@ -63,6 +67,11 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
  * message in err. sim_run makes them too. */
 int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
                       size_t errlen);
+
+/* SIGINT and SIGTERM stop the run, SIGHUP reloads (with socket_path; ignored without it): see
+ * ctlsock_catch_signals. Called first thing by the program. */
+void sim_catch_signals(void);
+const char *sim_signal_name(int sig);
 
 void sim_summary_print(const struct sim_summary *s, FILE *out);
 int sim_summary_write_json(const struct sim_summary *s, const char *path, char *err, size_t errlen);

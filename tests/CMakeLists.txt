@@ -63,6 +63,9 @@ add_test(NAME refuse_socket COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_socket.sh
 # Silent clients do not delay an operator's status; the client's timeout against a mute server.
 add_test(NAME sock_clients COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sock_clients.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/sock_clients)
+# SIGINT, SIGTERM and SIGHUP at any moment of a sim: a consistent end, everything written.
+add_test(NAME sim_signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_signals.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/sim_signals)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # accum_devsim's CAN sensor options: bad uses exit 2 naming the value and the rule.

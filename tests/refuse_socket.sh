@@ -85,6 +85,7 @@ expect sock_path_served 1 "--socket $sock: another accumctl serves it (a server 
 expect sock_path_served_first_answers 0 "state RUN" -- status --socket "$sock"
 kill $first
 wait $first 2>/dev/null
+[ ! -e "$sock" ] && ok || bad "sock_path_served_end: the first controller left its socket"
 rm -f "$sock"
 
 ## a stale socket (a run that ended without removing it): nobody answers, so it is taken
