@@ -24,16 +24,19 @@
 #include "runner.h"
 #include "supervisor.h"
 
-static volatile sig_atomic_t stop_flag, hup_flag;
+/* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
+ * handler may run in another thread (Modbus, the event logger, the command socket). */
+_Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
+static atomic_int stop_flag, hup_flag;
 static void on_signal(int s)
 {
     (void)s;
-    stop_flag = 1;
+    atomic_store(&stop_flag, 1);
 }
 static void on_hup(int s)
 {
     (void)s;
-    hup_flag = 1;
+    atomic_store(&hup_flag, 1);
 }
 
 void live_catch_signals(void)
@@ -213,7 +216,8 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
     long ticks = (long)(seconds / cfg->hal.tick_s), warm = (long)(1.0 / cfg->hal.tick_s);
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     signal(SIGINT, on_signal);
-    for (long k = 0; k < ticks + warm && !stop_flag; k++) {
+    for (long k = 0; k < ticks + warm && !atomic_load_explicit(&stop_flag, memory_order_relaxed);
+         k++) {
         if (k == warm) {
             rt_page_faults(&mn0, &mj0);
             runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL); /* the figures from here */
@@ -383,7 +387,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     long k_stop = -1;
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
-        if (stop_flag && k_stop < 0) {
+        if (k_stop < 0 && atomic_load_explicit(&stop_flag, memory_order_relaxed)) {
             sup_shutdown(&sup);
             k_stop = k;
         }
@@ -391,8 +395,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             break;
         if (k == (long)(1.0 / cfg->hal.tick_s))
             rt_page_faults(&mn0, &mj0);
-        if (hup_flag) {
-            hup_flag = 0;
+        if (atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
+            atomic_exchange(&hup_flag, 0)) {
             ctlsock_request_reload(&cs); /* the server thread does it */
         }
         ctlsock_tick(&cs, &r, &sup);

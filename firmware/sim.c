@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <math.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
@@ -23,16 +24,19 @@
 #define INCH  0.0254
 #define FTMIN (0.3048 / 60.0)
 
-static volatile sig_atomic_t hup_flag, stop_signal;
+/* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
+ * handler may run in another thread (the command socket's, the HMI's). */
+_Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
+static atomic_int hup_flag, stop_signal;
 static void on_hup(int s)
 {
     (void)s;
-    hup_flag = 1;
+    atomic_store(&hup_flag, 1);
 }
 static void on_stop(int s)
 {
-    if (!stop_signal)
-        stop_signal = s;
+    int none = 0;
+    atomic_compare_exchange_strong(&stop_signal, &none, s); /* the first one names the stop */
 }
 
 void sim_catch_signals(void)
@@ -503,8 +507,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
         if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
             break;
-        if (stop_signal) {
-            stopped = stop_signal;
+        if (atomic_load_explicit(&stop_signal, memory_order_relaxed)) {
+            stopped = atomic_load(&stop_signal);
             t_stop = t_plant;
             break;
         }
@@ -523,8 +527,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             x.t_ref_n = coef.t_ref_n;
             stepped = true;
         }
-        if (x.cs && hup_flag) {
-            hup_flag = 0;
+        if (x.cs && atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
+            atomic_exchange(&hup_flag, 0)) {
             ctlsock_request_reload(&cs);
         }
         if (x.cs)

@@ -67,10 +67,12 @@ until_grep() {
     until grep -qE -- "$2" "$1" 2>/dev/null || [ $SECONDS -ge $end ]; do sleep 0.05; done
     grep -qE -- "$2" "$1" 2>/dev/null
 }
-# whole_csv NAME FILE: every row has the header's fields and ends in a newline.
+# whole_csv NAME FILE ROWS: the header and at least ROWS rows, each with the header's fields
+# and ending in a newline.
 whole_csv() {
     if [ -s "$2" ] && [ "$(tail -c 1 "$2" | od -An -c | tr -d ' ')" = '\n' ] &&
-        awk -F, 'NR == 1 { n = NF } NF != n { bad = 1 } END { exit bad || NR < 2 }' "$2"; then
+        awk -F, -v rows="$3" 'NR == 1 { n = NF } NF != n { bad = 1 }
+            END { exit bad || NR < 1 + rows }' "$2"; then
         ok
     else
         bad "$1: $2 is not whole rows: $(tail -c 120 "$2" 2>/dev/null | tr '\n' '|')"
@@ -130,7 +132,7 @@ ended sim_signals_at_start $sim 143
 last=$(tail -n 1 b-ev.log 2>/dev/null)
 grep -q "accumctl sim: stopped by SIGTERM at loop time" <<<"$last" && ok ||
     bad "sim_signals_at_start_event_log: its last line is '$last'"
-whole_csv sim_signals_at_start_csv b.csv
+whole_csv sim_signals_at_start_csv b.csv 0 # it may stop before its first tick
 
 ## SIGINT (Ctrl-C) and SIGTERM on sim --realtime: the summary, the JSON, whole rows, the log
 ## (and a SIGHUP before the SIGINT, ignored without a socket)
@@ -158,7 +160,7 @@ sys.exit(d.get("stopped_by") != sys.argv[2] or not d["sim_seconds"] > 0)' "$sig.
         2>/dev/null; then ok; else
         bad "${name}_json: $sig.json: $(head -c 200 "$sig.json" 2>&1)"
     fi
-    whole_csv "${name}_csv" "$sig.csv"
+    whole_csv "${name}_csv" "$sig.csv" 1
     last=$(tail -n 1 "$sig-ev.log" 2>/dev/null)
     grep -q "accumctl sim: stopped by SIG$sig at loop time" <<<"$last" && ok ||
         bad "${name}_event_log: its last line is '$last'"
