@@ -37,9 +37,10 @@ PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-seri
            rt-tests)
 
 # The tests whose threads meet the loop's: the Modbus I/O threads (test_modbus, modbus_devsim),
-# the command socket's server (test_live, ctlsock, fuzz_ctlsock), the HMI server (hmi), the
-# event logger (test_supervisor), the simulated Modbus device's thread (bus_lockstep).
-TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|test_supervisor|bus_lockstep)$'
+# the command socket's server (test_live, ctlsock, sock_clients, fuzz_ctlsock), the signal
+# handlers, run in any thread (sim_signals), the HMI server (hmi), the event logger
+# (test_supervisor), the simulated Modbus device's thread (bus_lockstep).
+TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|sock_clients|sim_signals|fuzz_ctlsock|hmi|test_supervisor|bus_lockstep)$'
 
 install_missing() {
     local missing=()
