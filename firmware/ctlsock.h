@@ -18,7 +18,8 @@
  * The server waits on every connected client at once (poll): each has CTLSOCK_LINE_S from its
  * connection for its whole line, and a client that says nothing delays no other. At most
  * CTLSOCK_MAX_CLIENTS wait at a time; one more drops the one that has waited longest, with an
- * error line, so a crowd of silent connections cannot lock an operator out.
+ * error line, so a crowd of silent connections cannot lock an operator out. Commands run one
+ * at a time, each to its end (a set waits for the loop to take it: a tick).
  *
  * The socket's path is the server's only if nothing else is there: a file that is not a socket
  * is refused, and so is a socket that a server answers; only a socket nobody answers (a run that
@@ -135,7 +136,8 @@ void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
  * boundary; one that comes before the run is ready waits for it). SA_RESTART, so a read or a
  * write in progress is not failed by them. A SIGINT ignored on entry stays ignored (a
  * background job's). The three are unblocked, so that a mask inherited from the parent cannot
- * leave them pending. */
+ * leave them pending. The handlers run in whichever thread the kernel picks: they may touch
+ * lock-free atomics only. */
 void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int));
 
 /* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error (an error
