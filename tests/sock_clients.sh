@@ -155,7 +155,7 @@ time.sleep(30)
 EOF
 crowd=$!
 end=$((SECONDS + CAP_S))
-until grep -q connected crowd.out || [ $SECONDS -ge $end ]; do sleep 0.05; done
+until grep -q connected crowd.out 2>/dev/null || [ $SECONDS -ge $end ]; do sleep 0.05; done
 expect sock_silent_clients_cli 0 "state RUN" -- status --socket "$sock"
 kill $crowd 2>/dev/null
 wait $crowd 2>/dev/null
@@ -195,7 +195,7 @@ while time.monotonic() < end:
 EOF
 fake=$!
 end=$((SECONDS + CAP_S))
-until grep -q ready fake.out || [ $SECONDS -ge $end ]; do sleep 0.05; done
+until grep -q ready fake.out 2>/dev/null || [ $SECONDS -ge $end ]; do sleep 0.05; done
 expect client_timeout 1 "accumctl: --socket $w/mute.sock: no answer within 1 s" -- \
     status --socket "$w/mute.sock" --timeout 1
 expect client_timeout_default 1 "accumctl: --socket $w/mute.sock: no answer within 10 s" -- \
