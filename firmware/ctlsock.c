@@ -1,15 +1,19 @@
 /* ctlsock.c - see ctlsock.h. */
+#define _GNU_SOURCE /* accept4 */
 #include "ctlsock.h"
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <grp.h>
 #include <poll.h>
 #include <stdarg.h>
 #include <pwd.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -31,6 +35,7 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
     cs->sup = sup;
     cs->events_path = events_path;
     cs->fd = -1;
+    cs->opt = "sock.path";
     atomic_init(&cs->pending, false);
     atomic_init(&cs->applied_tick, 0);
     atomic_init(&cs->stop, false);
@@ -358,58 +363,6 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
     }
 }
 
-static void serve(struct ctlsock *cs, int c)
-{
-    char line[512];
-    size_t n = 0;
-    struct pollfd p = {c, POLLIN, 0};
-    /* One second for the whole line, not per read: a client trickling a byte at a time must not
-     * hold the server (and the other operators, and SIGHUP's reload) for minutes. */
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    while (n < sizeof line - 1) {
-        clock_gettime(CLOCK_MONOTONIC, &t1);
-        long left_ms =
-            1000 - (long)((t1.tv_sec - t0.tv_sec) * 1000 + (t1.tv_nsec - t0.tv_nsec) / 1000000);
-        if (left_ms <= 0 || poll(&p, 1, (int)left_ms) <= 0)
-            break;
-        ssize_t r = read(c, line + n, sizeof line - 1 - n);
-        if (r <= 0)
-            break;
-        n += (size_t)r;
-        if (memchr(line, '\n', n))
-            break;
-    }
-    line[n] = '\0';
-    char *nl = memchr(line, '\n', n);
-    static char reply[16384];
-    /* Only a whole line is a command: a line cut by its length, by a client that stopped
-     * writing (1 s) or hung up mid-line could be a different one ("set pid.kp 0.00" of
-     * "set pid.kp 0.003"). */
-    if (nl && memchr(line, '\0', (size_t)(nl - line))) {
-        /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
-        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
-    } else if (nl) {
-        *nl = '\0';
-        ctlsock_command(cs, line, reply, sizeof reply);
-    } else if (n == sizeof line - 1) {
-        snprintf(reply, sizeof reply, "error: command longer than %zu characters\n",
-                 sizeof line - 2);
-    } else if (n > 0) {
-        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
-    } else {
-        snprintf(reply, sizeof reply, "error: empty command\n");
-    }
-    size_t len = strlen(reply), off = 0;
-    while (off < len) {
-        /* not write(): a client gone before its answer would raise SIGPIPE in the controller */
-        ssize_t w = send(c, reply + off, len - off, MSG_NOSIGNAL);
-        if (w <= 0)
-            break;
-        off += (size_t)w;
-    }
-}
-
 void ctlsock_request_reload(struct ctlsock *cs)
 {
     atomic_store(&cs->reload_req, true);
@@ -481,9 +434,126 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
     return n;
 }
 
+static uint64_t mono_ns(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (uint64_t)t.tv_sec * 1000000000ULL + (uint64_t)t.tv_nsec;
+}
+
+/* One connection the server is reading: its line so far, and when it connected. */
+struct ctl_client {
+    int fd; /* -1 once answered */
+    size_t n;
+    uint64_t t0_ns;
+    char line[CTLSOCK_LINE_MAX + 2]; /* the line, its newline and a NUL */
+};
+
+/* Reads what the client has sent, without waiting. True once its answer is due: its line is
+ * whole, too long for the buffer, or it hung up (or its socket failed). */
+static bool client_read(struct ctl_client *c)
+{
+    for (;;) {
+        size_t room = sizeof c->line - 1 - c->n;
+        ssize_t r = recv(c->fd, c->line + c->n, room, MSG_DONTWAIT);
+        if (r > 0) {
+            c->n += (size_t)r;
+            if (memchr(c->line + c->n - (size_t)r, '\n', (size_t)r) || c->n == sizeof c->line - 1)
+                return true;
+            continue;
+        }
+        if (r == 0)
+            return true;
+        if (errno == EINTR)
+            continue;
+        return errno != EAGAIN && errno != EWOULDBLOCK;
+    }
+}
+
+/* Answers the client and closes its connection: the command's reply if its line is whole,
+ * else why not; or, given one, the reply why (it is dropped). */
+static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *why)
+{
+    static char reply[16384]; /* the server thread's alone */
+    char *line = c->line;
+    size_t n = c->n;
+    line[n] = '\0';
+    char *nl = memchr(line, '\n', n);
+    /* Only a whole line is a command: a line cut by its length, by a client that stopped
+     * writing (CTLSOCK_LINE_S) or hung up mid-line could be a different one ("set pid.kp 0.00"
+     * of "set pid.kp 0.003"). */
+    if (why) {
+        snprintf(reply, sizeof reply, "%s", why);
+    } else if (nl && memchr(line, '\0', (size_t)(nl - line))) {
+        /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
+        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
+    } else if (nl) {
+        *nl = '\0';
+        ctlsock_command(cs, line, reply, sizeof reply);
+    } else if (n == sizeof c->line - 1) {
+        snprintf(reply, sizeof reply, "error: command longer than %d characters\n",
+                 CTLSOCK_LINE_MAX);
+    } else if (n > 0) {
+        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
+    } else {
+        snprintf(reply, sizeof reply, "error: empty command\n");
+    }
+    size_t len = strlen(reply), off = 0;
+    while (off < len) {
+        /* MSG_NOSIGNAL: a client gone before its answer would raise SIGPIPE in the controller.
+         * MSG_DONTWAIT: a client that does not read must not hold the server; the reply (16 KiB
+         * at most) fits the socket's buffer, so only such a client loses any of it. */
+        ssize_t w = send(c->fd, reply + off, len - off, MSG_NOSIGNAL | MSG_DONTWAIT);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            break;
+        off += (size_t)w;
+    }
+    close(c->fd);
+    c->fd = -1;
+    c->n = 0;
+}
+
+/* Drops the answered clients (fd -1) from the table, keeping the others in their order. */
+static void compact(struct ctlsock *cs)
+{
+    int k = 0;
+    for (int i = 0; i < cs->n_clients; i++)
+        if (cs->clients[i].fd >= 0)
+            cs->clients[k++] = cs->clients[i];
+    cs->n_clients = k;
+}
+
+/* Takes the connections waiting (at most a table's worth a round, so the clients in the table
+ * are read in between), each at the end of the table: it is in the order of connection. A full
+ * table drops its first, the client that has waited longest: a real client sends its line as it
+ * connects, so that one is the likeliest to be one that never will. */
+static void accept_clients(struct ctlsock *cs, uint64_t now)
+{
+    for (int k = 0; k < CTLSOCK_MAX_CLIENTS; k++) {
+        int fd = accept4(cs->fd, NULL, NULL, SOCK_NONBLOCK | SOCK_CLOEXEC);
+        if (fd < 0)
+            return;
+        if (cs->n_clients == CTLSOCK_MAX_CLIENTS) {
+            char why[160];
+            snprintf(why, sizeof why,
+                     "error: too many clients: %d waiting at once, the most; this one, the "
+                     "longest waiting without a whole line, is dropped\n",
+                     CTLSOCK_MAX_CLIENTS);
+            client_answer(cs, &cs->clients[0], why);
+            compact(cs);
+        }
+        cs->clients[cs->n_clients++] = (struct ctl_client){.fd = fd, .n = 0, .t0_ns = now};
+    }
+}
+
 static void *server(void *arg)
 {
     struct ctlsock *cs = arg;
+    struct ctl_client *cl = cs->clients;
+    struct pollfd p[1 + CTLSOCK_MAX_CLIENTS];
+    const uint64_t line_ns = (uint64_t)CTLSOCK_LINE_S * 1000000000ULL;
     while (!atomic_load(&cs->stop)) {
         if (atomic_exchange(&cs->reload_req, false)) {
             static char report[8192];
@@ -491,37 +561,205 @@ static void *server(void *arg)
             fputs(report, stdout);
             fflush(stdout);
         }
-        struct pollfd p = {cs->fd, POLLIN, 0};
-        if (poll(&p, 1, 100) <= 0)
+        /* Every client and the listening socket at once; woken by the first client's time
+         * running out, and at least every 100 ms for the stop and a reload. */
+        uint64_t now = mono_ns();
+        int n = cs->n_clients, wait_ms = 100;
+        p[0] = (struct pollfd){cs->fd, POLLIN, 0};
+        for (int i = 0; i < n; i++) {
+            p[1 + i] = (struct pollfd){cl[i].fd, POLLIN, 0};
+            uint64_t end = cl[i].t0_ns + line_ns;
+            int left_ms = end > now ? (int)((end - now) / 1000000ULL) + 1 : 0;
+            if (left_ms < wait_ms)
+                wait_ms = left_ms;
+        }
+        if (poll(p, (nfds_t)(1 + n), wait_ms) < 0) {
+            if (errno != EINTR)
+                sleep_ms(10); /* not a spin, whatever went wrong */
             continue;
-        int c = accept(cs->fd, NULL, NULL);
-        if (c < 0)
-            continue;
-        serve(cs, c);
-        close(c);
+        }
+        /* In the order of connection: a client is answered no later than one after it. */
+        now = mono_ns();
+        for (int i = 0; i < n; i++) {
+            if ((p[1 + i].revents && client_read(&cl[i])) || now - cl[i].t0_ns >= line_ns)
+                client_answer(cs, &cl[i], NULL);
+        }
+        compact(cs);
+        if (p[0].revents & POLLIN)
+            accept_clients(cs, now);
     }
+    for (int i = 0; i < cs->n_clients; i++)
+        client_answer(cs, &cl[i], "error: the controller is stopping\n");
+    cs->n_clients = 0;
     return NULL;
+}
+
+int ctlsock_path_fits(const char *what, const char *path, char *err, size_t errlen)
+{
+    const size_t most = sizeof(((struct sockaddr_un *)0)->sun_path) - 1;
+    size_t n = strlen(path);
+    if (n == 0) {
+        snprintf(err, errlen, "%s: an empty path", what);
+        return -1;
+    }
+    if (n <= most)
+        return 0;
+    snprintf(err, errlen,
+             "%s %s: %zu characters, longer than the %zu a Unix socket's path can hold (choose "
+             "a shorter path)",
+             what, path, n, most);
+    return -1;
+}
+
+static const char *file_kind(mode_t m)
+{
+    return S_ISREG(m)    ? "a regular file"
+           : S_ISDIR(m)  ? "a directory"
+           : S_ISLNK(m)  ? "a symbolic link"
+           : S_ISFIFO(m) ? "a FIFO"
+           : S_ISCHR(m)  ? "a character device"
+           : S_ISBLK(m)  ? "a block device"
+                         : "not a socket";
+}
+
+/* An exclusive lock on the folder that path is in, so that two controllers starting at once
+ * cannot both find a stale socket there and the second remove the first's new one. -1 without
+ * it (a filesystem without flock, the folder unreadable or missing): then the checks alone
+ * guard the path, and bind says what is wrong with the folder. */
+static int lock_folder(const char *path)
+{
+    char d[sizeof(((struct sockaddr_un *)0)->sun_path)];
+    const char *slash = strrchr(path, '/');
+    if (!slash)
+        snprintf(d, sizeof d, ".");
+    else if (slash == path)
+        snprintf(d, sizeof d, "/");
+    else
+        snprintf(d, sizeof d, "%.*s", (int)(slash - path), path);
+    int fd = open(d, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0)
+        return -1;
+    /* Held for a bind and a listen; 5 s is a holder that is not another accumctl starting. */
+    for (int i = 0; i < 500; i++) {
+        if (flock(fd, LOCK_EX | LOCK_NB) == 0)
+            return fd;
+        if (errno != EWOULDBLOCK && errno != EINTR)
+            break;
+        sleep_ms(10);
+    }
+    close(fd);
+    return -1;
+}
+
+/* Makes path free for our socket: nothing there, or a socket nobody answers (removed). Anything
+ * else is refused and left as it is: a typo must not delete a file, and a second controller must
+ * not take the first's socket over. */
+static int claim_path(const char *what, const char *path, char *err, size_t errlen)
+{
+    struct stat st;
+    if (lstat(path, &st) != 0) {
+        if (errno == ENOENT)
+            return 0;
+        snprintf(err, errlen, "%s %s: %s", what, path, strerror(errno));
+        return -1;
+    }
+    if (!S_ISSOCK(st.st_mode)) {
+        snprintf(err, errlen,
+                 "%s %s: is %s, not a socket; refused, left as it is (remove it or choose "
+                 "another path)",
+                 what, path, file_kind(st.st_mode));
+        return -1;
+    }
+    struct sockaddr_un sa = {.sun_family = AF_UNIX};
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    if (fd < 0) {
+        snprintf(err, errlen, "%s %s: %s", what, path, strerror(errno));
+        return -1;
+    }
+    int rc;
+    do
+        rc = connect(fd, (struct sockaddr *)&sa, sizeof sa);
+    while (rc != 0 && errno == EINTR);
+    int e = errno;
+    close(fd);
+    /* A full backlog (EAGAIN) is a server too: a busy one. */
+    if (rc == 0 || e == EAGAIN) {
+        snprintf(err, errlen,
+                 "%s %s: another accumctl serves it (a server answers there); refused, left as "
+                 "it is",
+                 what, path);
+        return -1;
+    }
+    if (e != ECONNREFUSED) {
+        snprintf(err, errlen,
+                 "%s %s: a socket, and connecting to it to see whether a server answers failed: "
+                 "%s; refused, left as it is",
+                 what, path, strerror(e));
+        return -1;
+    }
+    if (unlink(path) != 0 && errno != ENOENT) {
+        snprintf(err, errlen,
+                 "%s %s: a stale socket (no server answers), which cannot be removed: %s", what,
+                 path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+/* Removes the socket at cs->path if it is still the one we bound. */
+static void unlink_own(struct ctlsock *cs)
+{
+    struct stat st;
+    if (lstat(cs->path, &st) == 0 && S_ISSOCK(st.st_mode) && st.st_dev == cs->sock_dev &&
+        st.st_ino == cs->sock_ino)
+        unlink(cs->path);
 }
 
 int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
 {
     const struct accum_config *cfg = cs->cfg;
+    const char *what = cs->opt ? cs->opt : "sock.path";
     struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    if (strlen(cfg->sock_path) >= sizeof sa.sun_path) {
-        snprintf(err, errlen, "sock.path %s: longer than %zu characters", cfg->sock_path,
-                 sizeof sa.sun_path - 1);
+    if (ctlsock_path_fits(what, cfg->sock_path, err, errlen) != 0)
         return -1;
-    }
     snprintf(sa.sun_path, sizeof sa.sun_path, "%s", cfg->sock_path);
     snprintf(cs->path, sizeof cs->path, "%s", cfg->sock_path);
-    cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    cs->clients = malloc(CTLSOCK_MAX_CLIENTS * sizeof *cs->clients);
+    if (!cs->clients) {
+        snprintf(err, errlen, "command socket: out of memory");
+        return -1;
+    }
+    cs->n_clients = 0;
+    cs->fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
     if (cs->fd < 0) {
         snprintf(err, errlen, "command socket: %s", strerror(errno));
         return -1;
     }
-    unlink(sa.sun_path); /* a stale socket of an earlier run */
-    if (bind(cs->fd, (struct sockaddr *)&sa, sizeof sa) != 0 || listen(cs->fd, 4) != 0) {
-        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+    /* The check, the removal of a stale socket, the bind and the listen under the folder's
+     * lock: a socket bound but not yet listening would look stale to another controller. */
+    int lock = lock_folder(sa.sun_path);
+    bool bound = false;
+    if (claim_path(what, sa.sun_path, err, errlen) != 0) {
+        /* err says why */
+    } else if (bind(cs->fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
+        snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
+    } else {
+        bound = true;
+        struct stat st;
+        if (stat(sa.sun_path, &st) == 0) {
+            cs->sock_dev = st.st_dev;
+            cs->sock_ino = st.st_ino;
+        }
+        if (listen(cs->fd, CTLSOCK_MAX_CLIENTS) != 0) {
+            snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
+            unlink_own(cs);
+            bound = false;
+        }
+    }
+    if (lock >= 0)
+        close(lock); /* and with it the lock */
+    if (!bound) {
         close(cs->fd);
         cs->fd = -1;
         return -1;
@@ -546,7 +784,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
     }
     if (chmod(sa.sun_path, 0660) != 0 ||
         ((uid != (uid_t)-1 || gid != (gid_t)-1) && chown(sa.sun_path, uid, gid) != 0)) {
-        snprintf(err, errlen, "sock.path %s: %s", sa.sun_path, strerror(errno));
+        snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
         goto fail;
     }
     int rc = pthread_create(&cs->thread, NULL, server, cs);
@@ -559,7 +797,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
 fail:
     close(cs->fd);
     cs->fd = -1;
-    unlink(sa.sun_path);
+    unlink_own(cs);
     return -1;
 }
 
@@ -573,52 +811,125 @@ void ctlsock_close(struct ctlsock *cs)
     if (cs->fd >= 0) {
         close(cs->fd);
         cs->fd = -1;
-        unlink(cs->path);
+        unlink_own(cs);
     }
+    free(cs->clients);
+    cs->clients = NULL;
     free(cs->cfg);
     cs->cfg = NULL;
 }
 
-int ctlsock_client(const char *path, const char *line)
+int ctlsock_client(const char *path, const char *line, double timeout_s)
 {
+    char err[512];
+    if (ctlsock_path_fits("--socket", path, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 2;
+    }
     struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    if (strlen(path) >= sizeof sa.sun_path) {
-        fprintf(stderr, "accumctl: --socket %s: longer than %zu characters\n", path,
-                sizeof sa.sun_path - 1);
-        return 2;
-    }
     snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
-    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
-        fprintf(stderr, "accumctl: --socket %s: %s (is accumctl run going?)\n", path,
-                strerror(errno));
-        if (fd >= 0)
-            close(fd);
-        return 2;
-    }
-    size_t len = strlen(line);
-    if (write(fd, line, len) != (ssize_t)len || write(fd, "\n", 1) != 1) {
+    /* One deadline for the connection, the line and the whole answer: a server that accepts
+     * and never answers, or never accepts (its backlog full), or answers a byte a minute, must
+     * not hang the operator's shell. */
+    const uint64_t end = mono_ns() + (uint64_t)(timeout_s * 1e9);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+    if (fd < 0) {
         fprintf(stderr, "accumctl: --socket %s: %s\n", path, strerror(errno));
-        close(fd);
         return 2;
     }
+    /* A Unix socket's connect does not wait when non-blocking: EAGAIN while the server's
+     * backlog is full, asked again until the deadline. */
+    while (connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
+        int e = errno;
+        if (e == EINTR)
+            continue;
+        if (e == EAGAIN && mono_ns() < end) {
+            sleep_ms(10);
+            continue;
+        }
+        if (e == EAGAIN)
+            fprintf(stderr,
+                    "accumctl: --socket %s: the server took no connection within %g s (busy or "
+                    "hung; --timeout S waits longer)\n",
+                    path, timeout_s);
+        else
+            fprintf(stderr, "accumctl: --socket %s: %s (is accumctl run going?)\n", path,
+                    strerror(e));
+        close(fd);
+        return e == EAGAIN ? 1 : 2;
+    }
+    char msg[CTLSOCK_LINE_MAX + 2];
+    int len = snprintf(msg, sizeof msg, "%s\n", line);
+    size_t off = 0;
     static char buf[16384];
     size_t n = 0;
+    bool eof = false;
     for (;;) {
-        ssize_t r = read(fd, buf + n, sizeof buf - 1 - n);
+        bool sending = off < (size_t)len;
+        uint64_t now = mono_ns();
+        if (now >= end)
+            break;
+        int left_ms = (int)((end - now) / 1000000ULL) + 1;
+        struct pollfd p = {fd, sending ? POLLOUT : POLLIN, 0};
+        int r = poll(&p, 1, left_ms);
+        if (r < 0 && errno == EINTR)
+            continue;
         if (r <= 0)
+            continue; /* the deadline, checked above */
+        if (sending) {
+            ssize_t w = send(fd, msg + off, (size_t)len - off, MSG_NOSIGNAL);
+            if (w < 0 && (errno == EINTR || errno == EAGAIN))
+                continue;
+            if (w < 0) {
+                fprintf(stderr, "accumctl: --socket %s: %s\n", path, strerror(errno));
+                close(fd);
+                return 2;
+            }
+            off += (size_t)w;
+            continue;
+        }
+        ssize_t got = recv(fd, buf + n, sizeof buf - 1 - n, 0);
+        if (got < 0 && (errno == EINTR || errno == EAGAIN))
+            continue;
+        if (got <= 0 || (n += (size_t)got) == sizeof buf - 1) {
+            eof = true;
             break;
-        n += (size_t)r;
-        if (n == sizeof buf - 1)
-            break;
+        }
     }
     close(fd);
     buf[n] = '\0';
     fputs(buf, stdout);
+    if (!eof) {
+        if (n > 0 && buf[n - 1] != '\n')
+            putchar('\n');
+        fprintf(stderr, "accumctl: --socket %s: %s within %g s (--timeout S waits longer)\n", path,
+                n ? "the answer did not end" : "no answer", timeout_s);
+        return 1;
+    }
     /* The last line says. */
     char *last = buf;
     for (char *p = buf; *p; p++)
         if (*p == '\n' && p[1])
             last = p + 1;
     return strncmp(last, "ok", 2) == 0 ? 0 : 1;
+}
+
+void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int))
+{
+    struct sigaction sa, old;
+    memset(&sa, 0, sizeof sa);
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = SA_RESTART;
+    sa.sa_handler = on_hup;
+    sigaction(SIGHUP, &sa, NULL);
+    sa.sa_handler = on_stop;
+    sigaction(SIGTERM, &sa, NULL);
+    if (sigaction(SIGINT, NULL, &old) != 0 || old.sa_handler != SIG_IGN)
+        sigaction(SIGINT, &sa, NULL);
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGHUP);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    pthread_sigmask(SIG_UNBLOCK, &set, NULL);
 }

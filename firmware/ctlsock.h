@@ -13,17 +13,36 @@
  *   log [N]             the event log's last N lines (20)
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
- * never locks, waits or allocates for it. */
+ * never locks, waits or allocates for it.
+ *
+ * The server waits on every connected client at once (poll): each has CTLSOCK_LINE_S from its
+ * connection for its whole line, and a client that says nothing delays no other. At most
+ * CTLSOCK_MAX_CLIENTS wait at a time; one more drops the one that has waited longest, with an
+ * error line, so a crowd of silent connections cannot lock an operator out. Commands run one
+ * at a time, each to its end (a set waits for the loop to take it: a tick).
+ *
+ * The socket's path is the server's only if nothing else is there: a file that is not a socket
+ * is refused, and so is a socket that a server answers; only a socket nobody answers (a run that
+ * ended without removing it) is removed for the new one. At the end the server removes its
+ * socket, and only its own (the same inode). */
 #ifndef CTLSOCK_H
 #define CTLSOCK_H
 
 #include <pthread.h>
+#include <sys/types.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 
 #include "params.h"
 #include "runner.h"
 #include "supervisor.h"
+
+#define CTLSOCK_MAX_CLIENTS 64  /* clients waiting on the server at once */
+#define CTLSOCK_LINE_S      1   /* a client's time for its whole line, from its connection */
+#define CTLSOCK_LINE_MAX    510 /* a command line's characters, without its newline */
+/* The client's wait for the answer, unless told otherwise (accumctl status --timeout S): a set
+ * waits up to 3 s for the loop to take it, a reload holds the server for its sets. */
+#define CTLSOCK_CLIENT_TIMEOUT_S 10.0
 
 /* What the loop publishes each tick for `status`. */
 struct ctl_status {
@@ -46,6 +65,7 @@ struct ctl_status_pub {
 /* The most parameters one change names in the event log (a reload's; the live parameters are
  * fewer). */
 #define CTLSOCK_STAGED_MAX 128
+struct ctl_client; /* one connection the server is reading (ctlsock.c) */
 
 struct ctlsock {
     /* loop side */
@@ -64,8 +84,13 @@ struct ctlsock {
     struct accum_config *cfg; /* the server's copy */
     struct supervisor *sup;
     const char *events_path;
+    const char *opt; /* how the path was given, for the messages: "sock.path" (or "--socket") */
     char path[108];
     int fd;
+    dev_t sock_dev; /* the socket bound at path: removed at the end only if it is still there */
+    ino_t sock_ino;
+    struct ctl_client *clients; /* room for CTLSOCK_MAX_CLIENTS, in the order they connected */
+    int n_clients;              /* the server thread's, both */
     pthread_t thread;
     bool running;
     atomic_bool stop;
@@ -85,7 +110,12 @@ int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supe
                  const char *events_path, char *err, size_t errlen);
 const struct ctl_coef *ctlsock_coef(const struct ctlsock *cs);
 
-/* Binds the socket (cfg's sock.path, sock.owner, sock.group) and starts its thread. */
+/* 0 if path fits a Unix socket's address (sun_path, 107 characters), else -1 with err naming
+ * what (the option), the path, its length and the limit. */
+int ctlsock_path_fits(const char *what, const char *path, char *err, size_t errlen);
+
+/* Binds the socket (cfg's sock.path, sock.owner, sock.group) and starts its thread. Refuses a
+ * path that is not a socket, or a socket a server answers (see above). */
 int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen);
 void ctlsock_close(struct ctlsock *cs); /* stops the thread, removes the socket, frees */
 
@@ -106,8 +136,18 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 /* The latest status the loop published (any thread). */
 void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
 
-/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error, 2 no
+/* The operator's signals, caught from the start of a run, before anything they could cut short:
+ * SIGTERM and SIGINT call on_stop, SIGHUP on_hup (the run stops, or reloads, at its next tick
+ * boundary; one that comes before the run is ready waits for it). SA_RESTART, so a read or a
+ * write in progress is not failed by them. A SIGINT ignored on entry stays ignored (a
+ * background job's). The three are unblocked, so that a mask inherited from the parent cannot
+ * leave them pending. The handlers run in whichever thread the kernel picks: they may touch
+ * lock-free atomics only. */
+void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int));
+
+/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error (an error
+ * reply, or no whole answer within timeout_s: the message names the socket and the time), 2 no
  * server. */
-int ctlsock_client(const char *path, const char *line);
+int ctlsock_client(const char *path, const char *line, double timeout_s);
 
 #endif

@@ -25,16 +25,24 @@
 #include "runner.h"
 #include "supervisor.h"
 
-static volatile sig_atomic_t stop_flag, hup_flag;
+/* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
+ * handler may run in another thread (Modbus, the event logger, the command socket). */
+_Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
+static atomic_int stop_flag, hup_flag;
 static void on_signal(int s)
 {
     (void)s;
-    stop_flag = 1;
+    atomic_store(&stop_flag, 1);
 }
 static void on_hup(int s)
 {
     (void)s;
-    hup_flag = 1;
+    atomic_store(&hup_flag, 1);
+}
+
+void live_catch_signals(void)
+{
+    ctlsock_catch_signals(on_signal, on_hup);
 }
 
 /* What the summary needs, gathered by the runner's hook: plain arithmetic, no I/O. */
@@ -211,7 +219,8 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
     long ticks = (long)(seconds / cfg->hal.tick_s), warm = (long)(1.0 / cfg->hal.tick_s);
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     signal(SIGINT, on_signal);
-    for (long k = 0; k < ticks + warm && !stop_flag; k++) {
+    for (long k = 0; k < ticks + warm && !atomic_load_explicit(&stop_flag, memory_order_relaxed);
+         k++) {
         if (k == warm) {
             rt_page_faults(&mn0, &mj0);
             runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL); /* the figures from here */
@@ -280,6 +289,9 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     static struct hal_can can;
     struct hal h;
 
+    /* Again, for a caller that has not (a stop or a reload asked for during the start-up is
+     * taken once the loop runs). */
+    live_catch_signals();
     if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
         return 1;
     struct c408_master_cfg cc = config_can_master(cfg);
@@ -365,15 +377,12 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     st.cs = &cs;
     st.r = &r;
     cs.reload = o->reload;
-    signal(SIGHUP, on_hup);
     atomic_init(&st.alive, 0);
     static struct notifier nt;
     nt.st = &st;
     nt.cs = &cs;
     atomic_init(&nt.stop, false);
     nt.running = pthread_create(&nt.th, NULL, notify_thread, &nt) == 0;
-    signal(SIGINT, on_signal);
-    signal(SIGTERM, on_signal);
     st.t0_ns = hal_mono_ns();
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then
@@ -382,7 +391,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     long k_stop = -1;
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
-        if (stop_flag && k_stop < 0) {
+        if (k_stop < 0 && atomic_load_explicit(&stop_flag, memory_order_relaxed)) {
             sup_shutdown(&sup);
             k_stop = k;
         }
@@ -390,8 +399,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             break;
         if (k == (long)(1.0 / cfg->hal.tick_s))
             rt_page_faults(&mn0, &mj0);
-        if (hup_flag) {
-            hup_flag = 0;
+        if (atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
+            atomic_exchange(&hup_flag, 0)) {
             ctlsock_request_reload(&cs); /* the server thread does it */
         }
         ctlsock_tick(&cs, &r, &sup);

@@ -48,8 +48,9 @@ static void usage(FILE *out)
             "  run      the controller on real devices: Modbus sensors, the valve on SocketCAN,\n"
             "           the wall clock (--can IFNAME; see accumctl run --help)\n"
             "  status | get NAME | set NAME VALUE | ack | mode run|standby | log [N]\n"
-            "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
-            "           its command socket (default: sock.path, accumctl.sock)\n"
+            "           [--socket PATH] [--timeout S]: operate a running accumctl run (or sim\n"
+            "           --socket) over its command socket (default: sock.path, accumctl.sock);\n"
+            "           no whole answer within S seconds (10) is an error, exit 1\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -68,7 +69,9 @@ static void sim_usage(FILE *out)
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
             "writes the CSV log, the JSON summary and the PNG plot asked for, each into its\n"
-            "folder, made with its parents if missing.\n"
+            "folder, made with its parents if missing. SIGINT (Ctrl-C) or SIGTERM ends the run\n"
+            "at the next tick with all of them written for the part it ran (\"stopped by\"),\n"
+            "exit 130 or 143.\n"
             "\n"
             "  --scenario S       roll-change (default): the rewind roll change of Fig. 2;\n"
             "                     hold: constant line speed; step: tension set-point step\n"
@@ -85,8 +88,11 @@ static void sim_usage(FILE *out)
                  "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
                  "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
                  "  --socket PATH      serve the command socket there (accumctl status, get,\n"
-                 "                     set, ack, mode, log --socket PATH), with --realtime\n"
-                 "  --hmi              with --socket: the HMI tags on Modbus TCP too (hmi.*)\n"
+                 "                     set, ack, mode, log --socket PATH), with --realtime; a\n"
+                 "                     file there that is not a socket, or a socket another\n"
+                 "                     accumctl serves, is refused (exit 1); SIGHUP reloads\n"
+                 "  --hmi              with --socket (refused without it, exit 2): the HMI tags\n"
+                 "                     on Modbus TCP too (hmi.*)\n"
                  "  --bus tcp|rtu      the loop over the real protocol stacks, in lock-step: the\n"
                  "                     signals enabled on Modbus (modbus.<signal>.*) read by the\n"
                  "                     controller's Modbus client from a simulated device over\n"
@@ -311,6 +317,9 @@ static int reload_config(struct accum_config *out)
 
 static int cmd_sim(int argc, char **argv)
 {
+    /* First: a signal from here on ends (or reloads) the run at a tick boundary, not halfway
+     * through setting it up. */
+    sim_catch_signals();
     struct cli c;
     memset(&c, 0, sizeof c);
     int rc = parse_common(argc, argv, &c, 1);
@@ -320,6 +329,12 @@ static int cmd_sim(int argc, char **argv)
     rc = build_config(&c, &cfg);
     if (rc)
         return rc;
+    char err[512];
+    rc = sim_check_outputs(&cfg, &c.out, err, sizeof err);
+    if (rc) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return rc;
+    }
     /* The plot's paths go into a gnuplot script between single quotes. */
     const char *quoted = c.out.plot_path && strchr(c.out.plot_path, '\'') ? c.out.plot_path
                          : c.out.plot_path && c.out.csv_path && strchr(c.out.csv_path, '\'')
@@ -360,7 +375,6 @@ static int cmd_sim(int argc, char **argv)
     reload_cli = c;
     c.out.reload = reload_config;
     struct sim_summary sum;
-    char err[512];
     rc = sim_run(&cfg, &c.out, &sum, err, sizeof err);
     if (rc != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
@@ -374,7 +388,8 @@ static int cmd_sim(int argc, char **argv)
         printf("  json summary: %s\n", c.out.json_path);
     if (!c.quiet && c.out.plot_path)
         printf("  plot:         %s\n", c.out.plot_path);
-    return 0;
+    /* Cut short by a signal: everything written, and the shell's status for that signal. */
+    return sum.stop_signal ? 128 + sum.stop_signal : 0;
 }
 
 static int cmd_params(int argc, char **argv)
@@ -674,6 +689,7 @@ static int cmd_socket(int argc, char **argv)
     static struct accum_config d;
     config_defaults(&d);
     const char *path = d.sock_path;
+    double timeout_s = CTLSOCK_CLIENT_TIMEOUT_S;
     char line[512];
     snprintf(line, sizeof line, "%s", argv[1]);
     int words = 0;
@@ -682,6 +698,17 @@ static int cmd_socket(int argc, char **argv)
             if (!need_arg(argc, argv, i))
                 return 2;
             path = argv[++i];
+            continue;
+        }
+        if (!strcmp(argv[i], "--timeout")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            if (parse_seconds(argv[++i], 3600.0, &timeout_s) != 0) {
+                fprintf(stderr,
+                        "accumctl: --timeout %s: must be a number of seconds in 0 .. 3600\n",
+                        argv[i]);
+                return 2;
+            }
             continue;
         }
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
@@ -718,11 +745,12 @@ static int cmd_socket(int argc, char **argv)
                     most, most == 1 ? "" : "s", words);
         return 2;
     }
-    return ctlsock_client(path, line);
+    return ctlsock_client(path, line, timeout_s);
 }
 
 static int cmd_run(int argc, char **argv)
 {
+    live_catch_signals(); /* before anything a signal could cut short */
     char *rest[2 + 2 * MAX_SETS + 8];
     int n = 0;
     struct live_opts o = {.seconds = 60.0};

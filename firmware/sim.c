@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <math.h>
 #include <signal.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
@@ -24,11 +25,53 @@
 #define INCH  0.0254
 #define FTMIN (0.3048 / 60.0)
 
-static volatile sig_atomic_t hup_flag;
+/* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
+ * handler may run in another thread (the command socket's, the HMI's). */
+_Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
+static atomic_int hup_flag, stop_signal;
 static void on_hup(int s)
 {
     (void)s;
-    hup_flag = 1;
+    atomic_store(&hup_flag, 1);
+}
+static void on_stop(int s)
+{
+    int none = 0;
+    atomic_compare_exchange_strong(&stop_signal, &none, s); /* the first one names the stop */
+}
+
+void sim_catch_signals(void)
+{
+    ctlsock_catch_signals(on_stop, on_hup);
+}
+
+const char *sim_signal_name(int sig)
+{
+    return sig == SIGINT    ? "SIGINT"
+           : sig == SIGTERM ? "SIGTERM"
+           : sig == SIGHUP  ? "SIGHUP"
+                            : "a signal";
+}
+
+int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
+                      size_t errlen)
+{
+    if (o->hmi && !o->socket_path) {
+        snprintf(err, errlen,
+                 "--hmi needs --socket PATH: the HMI's tags are the command socket's status, "
+                 "and their writes go through its command handler");
+        return 2;
+    }
+    if (!o->socket_path)
+        return 0;
+    if (ctlsock_path_fits("--socket", o->socket_path, err, errlen) != 0)
+        return 2;
+    if (cfg->sim.scenario == SCN_STEP) {
+        snprintf(err, errlen,
+                 "--socket: not with the step scenario (it steps the set-point itself)");
+        return 2;
+    }
+    return 0;
 }
 
 struct sim_ctx {
@@ -272,6 +315,16 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
         }
 }
 
+/* Stops the HMI and the command socket (its file removed), if the run has them. */
+static void close_socket(struct sim_ctx *x, struct hmi *hm)
+{
+    if (!x->cs)
+        return;
+    hmi_stop(hm);
+    ctlsock_close(x->cs);
+    x->cs = NULL;
+}
+
 static void teardown(struct hal_sim *hs, struct busrig *rig)
 {
     if (rig)
@@ -307,6 +360,9 @@ static int sim_can_sensors(const struct accum_config *cfg, const struct sim_outp
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen)
 {
+    int bad = sim_check_outputs(cfg, o, err, errlen);
+    if (bad)
+        return bad;
     struct profile pr;
     if (build_profile(cfg, &pr, err, errlen) != 0)
         return 2;
@@ -361,6 +417,36 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
 
     struct sim_ctx x;
     ctx_init(&x, cfg, o, &pr, hs, rig);
+    static struct supervisor sup;
+    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
+
+    /* The command socket before any output is opened: a socket refused (its path another
+     * file, or another controller's) must not cost the CSV, the event log or the JSON of the
+     * run that is there. */
+    static struct ctlsock cs;
+    static struct hmi hm;
+    if (o->socket_path) {
+        int rc_sock = 0;
+        if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
+            rc_sock = 1;
+        } else {
+            cs.opt = "--socket";
+            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
+            if (ctlsock_listen(&cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_sock = 1;
+            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
+                ctlsock_close(&cs);
+                rc_sock = 1;
+            }
+        }
+        if (rc_sock) {
+            teardown(hs, rig);
+            return rc_sock;
+        }
+        x.cs = &cs;
+        cs.reload = o->reload;
+    }
 
     const char *csv_path = o->csv_path;
     char tmp_csv[4096];
@@ -373,6 +459,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         x.csv = outfile_open(&csv_out, csv_path, OUT_STREAM, err, errlen);
         if (!x.csv) {
             snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
+            close_socket(&x, &hm);
             teardown(hs, rig);
             return 1;
         }
@@ -385,16 +472,14 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
-    int rc_early = 0;
     static struct inj inj;
     inj_bind(&inj, &h, cfg->sim.fault, cfg->sim.fault_at_s,
              cfg->sim.fault_at_s + cfg->sim.fault_for_s);
-    static struct supervisor sup;
-    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
     struct eventlog ev = {.fd = -1};
     if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
         if (x.csv)
             outfile_abort(&csv_out);
+        close_socket(&x, &hm);
         teardown(hs, rig);
         return 1;
     }
@@ -413,40 +498,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     runner_init(&r, &h, &coef, &lim, hook, &x);
     runner_set_supervisor(&r, &sup);
     r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
-    static struct ctlsock cs;
-    static struct hmi hm;
-    if (o->socket_path) {
-        if (cfg->sim.scenario == SCN_STEP) {
-            snprintf(err, errlen,
-                     "--socket: not with the step scenario (it steps the set-point "
-                     "itself)");
-            rc_early = 2;
-        } else if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
-            rc_early = 1;
-        } else {
-            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
-            if (ctlsock_listen(&cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
-                rc_early = 1;
-            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
-                rc_early = 1;
-            } else {
-                r.coef = ctlsock_coef(&cs);
-                x.cs = &cs;
-                x.r = &r;
-                cs.reload = o->reload;
-                signal(SIGHUP, on_hup);
-            }
-        }
-        if (rc_early) {
-            if (ev.fd >= 0)
-                eventlog_close(&ev, "accumctl sim: the command socket failed");
-            if (x.csv)
-                outfile_abort(&csv_out);
-            teardown(hs, rig);
-            return rc_early;
-        }
+    if (x.cs) {
+        r.coef = ctlsock_coef(&cs);
+        x.r = &r;
     }
 
     struct timespec w0, w1;
@@ -458,10 +512,17 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->hal.tick_s);
     bool stepped = false;
     const char *stop_why = NULL; /* the run stopped short: the event log's last line */
+    int stopped = 0;             /* SIGINT or SIGTERM: the run ends at this tick boundary */
+    double t_stop = 0.0;         /* the plant's time then */
     for (uint64_t k = 0;; k++) {
         double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
         if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
             break;
+        if (atomic_load_explicit(&stop_signal, memory_order_relaxed)) {
+            stopped = atomic_load(&stop_signal);
+            t_stop = t_plant;
+            break;
+        }
         if (rig && !rig->running && k > bringup_ticks) {
             snprintf(err, errlen,
                      "--bus %s: the valve did not come up over the socketpair in %.0f s (master "
@@ -477,8 +538,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             x.t_ref_n = coef.t_ref_n;
             stepped = true;
         }
-        if (x.cs && hup_flag) {
-            hup_flag = 0;
+        if (x.cs && atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
+            atomic_exchange(&hup_flag, 0)) {
             ctlsock_request_reload(&cs);
         }
         if (x.cs)
@@ -501,10 +562,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
     }
-    if (x.cs) {
-        hmi_stop(&hm);
-        ctlsock_close(&cs);
-    }
+    close_socket(&x, &hm);
     if (stop_why) {
         if (x.csv)
             outfile_abort(&csv_out);
@@ -516,7 +574,13 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     /* The run's other outputs are still written when the event log failed; its error is the
      * one returned, at the end. */
     char ev_err[4400] = "";
-    if (ev.fd >= 0) {
+    if (ev.fd >= 0 && stopped) {
+        char note[128];
+        snprintf(note, sizeof note, "accumctl sim: stopped by %s at loop time %.3f s",
+                 sim_signal_name(stopped), t_stop);
+        eventlog_close(&ev, note);
+        eventlog_error(&ev, ev_err, sizeof ev_err);
+    } else if (ev.fd >= 0) {
         eventlog_close(&ev, "accumctl sim: end");
         eventlog_error(&ev, ev_err, sizeof ev_err);
     }
@@ -527,7 +591,9 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
 
     fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
     snprintf(sum->can, sizeof sum->can, "%s", on_can);
-    sum->sim_seconds = (double)n_ticks * cfg->hal.tick_s;
+    sum->scenario_seconds = (double)n_ticks * cfg->hal.tick_s;
+    sum->sim_seconds = stopped ? t_stop : sum->scenario_seconds;
+    sum->stop_signal = stopped;
     sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
     sum->ticks = (unsigned long)r.ticks;
     if (rig)
@@ -556,6 +622,9 @@ void sim_summary_print(const struct sim_summary *s, FILE *out)
     fprintf(out, "%s, strategy %s: %.1f s simulated in %.2f s wall (%.0fx real time)\n",
             s->scenario, s->strategy, s->sim_seconds, s->wall_seconds,
             s->wall_seconds > 0 ? s->sim_seconds / s->wall_seconds : 0.0);
+    if (s->stop_signal)
+        fprintf(out, "  stopped by %-13s at %.3f s of the scenario's %.1f s\n",
+                sim_signal_name(s->stop_signal), s->sim_seconds, s->scenario_seconds);
     if (s->bus[0])
         fprintf(out, "  over the buses           %s\n", s->bus);
     else if (s->polled[0])
@@ -617,6 +686,11 @@ int sim_summary_write_json(const struct sim_summary *s, const char *path, char *
             "  \"fc_up_est_lbf\": %.1f,\n  \"fc_down_est_lbf\": %.1f,\n  \"load_est_lbf\": %.1f,\n",
             s->steady_rms_lbf, s->sticks_in_motion, s->fc_up_est_lbf, s->fc_down_est_lbf,
             s->load_est_lbf);
+    /* A run cut short by SIGINT or SIGTERM says so: its figures are of the part it ran. */
+    if (s->stop_signal)
+        fprintf(f, "  \"stopped_by\": \"%s\",\n", sim_signal_name(s->stop_signal));
+    else
+        fprintf(f, "  \"stopped_by\": null,\n");
     fprintf(f, "  \"roll_change_peak_lbf\": [");
     for (int k = 0; k < s->n_rc; k++)
         fprintf(f, "%s%.3f", k ? ", " : "", s->rc_peak_lbf[k]);

@@ -72,6 +72,16 @@ add_test(NAME ctlsock_reload COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ctlsock_reload.
 # choices, booleans), rows of the bad-input table in docs/hardening.md.
 add_test(NAME bad_inputs_refuse_config COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_config.sh
          $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/refuse_config)
+# The command socket's path: a file that is not a socket, another controller's socket, a path
+# too long for a socket's address are refused and left as they are; --hmi needs --socket.
+add_test(NAME refuse_socket COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/refuse_socket.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/refuse_socket)
+# Silent clients do not delay an operator's status; the client's timeout against a mute server.
+add_test(NAME sock_clients COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sock_clients.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/sock_clients)
+# SIGINT, SIGTERM and SIGHUP at any moment of a sim: a consistent end, everything written.
+add_test(NAME sim_signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_signals.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/sim_signals)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean
