@@ -146,9 +146,12 @@ static void check_reply(const uint8_t *q, size_t qn, const uint8_t *r, size_t rn
     float f;
     memcpy(&f, &u, sizeof f);
     double now = tag_value(cs.cfg, p);
-    if (p->type == PT_REAL) /* through a decimal and the unit and back: a float's rounding */
-        FUZZ_CHECK(fabs(now - (double)f) <= fabs((double)f) * 0x1p-22 + 1e-30);
-    else
+    if (p->type == PT_REAL) {
+        /* Through a decimal and the unit and back: a float's rounding. A value past a limit by
+         * no more than the unit's rounding is taken as the limit. */
+        double want = (double)f < p->min ? p->min : ((double)f > p->max ? p->max : (double)f);
+        FUZZ_CHECK(fabs(now - want) <= fabs((double)f) * 0x1p-22 + 1e-30);
+    } else
         FUZZ_CHECK(now == (double)f);
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *o = &param_table[i];
