@@ -1,6 +1,7 @@
 /* ctlsock.c - see ctlsock.h. */
 #define _GNU_SOURCE /* accept4 */
 #include "ctlsock.h"
+#include "rt.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -787,7 +788,7 @@ int ctlsock_listen(struct ctlsock *cs, char *err, size_t errlen)
         snprintf(err, errlen, "%s %s: %s", what, sa.sun_path, strerror(errno));
         goto fail;
     }
-    int rc = pthread_create(&cs->thread, NULL, server, cs);
+    int rc = rt_thread_create(&cs->thread, "accum-sock", server, cs);
     if (rc != 0) {
         snprintf(err, errlen, "command socket thread: %s", strerror(rc));
         goto fail;

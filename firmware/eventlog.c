@@ -2,6 +2,7 @@
 #include "eventlog.h"
 
 #include "params.h"
+#include "rt.h"
 #include "units.h"
 
 #include <errno.h>
@@ -129,7 +130,7 @@ static void *logger(void *arg)
 
 int eventlog_start_thread(struct eventlog *l, char *err, size_t errlen)
 {
-    int rc = pthread_create(&l->thread, NULL, logger, l);
+    int rc = rt_thread_create(&l->thread, "accum-log", logger, l);
     if (rc != 0) {
         snprintf(err, errlen, "event log thread: %s", strerror(rc));
         return -1;

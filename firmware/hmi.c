@@ -1,6 +1,7 @@
 /* hmi.c - see hmi.h. */
 #define _GNU_SOURCE
 #include "hmi.h"
+#include "rt.h"
 
 #include <errno.h>
 #include <math.h>
@@ -588,7 +589,7 @@ int hmi_start(struct hmi *h, const struct accum_config *cfg, struct ctlsock *cs,
     h->listen_fd = listen_on(cfg, err, errlen);
     if (h->listen_fd < 0)
         return -1;
-    if (pthread_create(&h->th, NULL, server, h) != 0) {
+    if (rt_thread_create(&h->th, "accum-hmi", server, h) != 0) {
         close(h->listen_fd);
         h->listen_fd = -1;
         snprintf(err, errlen, "hmi: cannot start its thread");

@@ -382,7 +382,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     nt.st = &st;
     nt.cs = &cs;
     atomic_init(&nt.stop, false);
-    nt.running = pthread_create(&nt.th, NULL, notify_thread, &nt) == 0;
+    nt.running = rt_thread_create(&nt.th, "accum-notify", notify_thread, &nt) == 0;
     st.t0_ns = hal_mono_ns();
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then

@@ -1,6 +1,7 @@
 /* mb_slave.c - see mb_slave.h. */
 #define _GNU_SOURCE
 #include "mb_slave.h"
+#include "rt.h"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -191,7 +192,7 @@ int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen)
         }
     }
     s->ctx = ctx;
-    if (pthread_create(&s->thread, NULL, s->tcp ? tcp_thread : rtu_thread, s) != 0) {
+    if (rt_thread_create(&s->thread, "accum-mbslave", s->tcp ? tcp_thread : rtu_thread, s) != 0) {
         snprintf(err, errlen, "slave: cannot start its thread");
         return -1;
     }

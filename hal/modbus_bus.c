@@ -1,6 +1,7 @@
 /* modbus_bus.c - see modbus_bus.h. */
 #define _GNU_SOURCE
 #include "modbus_bus.h"
+#include "rt.h"
 
 #include <errno.h>
 #include <math.h>
@@ -524,7 +525,7 @@ int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
         }
     }
     atomic_store(&b->stop, false);
-    if (pthread_create(&b->thread, NULL, bus_thread, b) != 0) {
+    if (rt_thread_create(&b->thread, "accum-modbus", bus_thread, b) != 0) {
         snprintf(err, errlen, "modbus: cannot start the I/O thread");
         modbus_free(ctx);
         b->ctx = NULL;
