@@ -64,7 +64,7 @@ static void sim_usage(FILE *out)
             "usage: accumctl sim [--scenario roll-change|hold|step] [--preset NAME]\n"
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
-            "                    [--events FILE] [--socket PATH [--hmi]] [--bus tcp|rtu]\n"
+            "                    [--events FILE] [--socket PATH [--hmi]] [--bus tcp|rtu] [--rt]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
@@ -84,6 +84,9 @@ static void sim_usage(FILE *out)
                  "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
                  "  --summary-json F   summary as JSON\n"
                  "  --realtime         pace the simulation to the wall clock\n"
+                 "  --rt               with --realtime: accumctl run's real-time set-up (rt.*):\n"
+                 "                     the loop SCHED_FIFO on rt.cpu, memory locked, the other\n"
+                 "                     threads ordinary, off the loop's CPU\n"
                  "  --quiet            no printed summary\n"
                  "  --events FILE      append the supervisor's events (faults, states) to FILE\n"
                  "                     (sim.fault, sim.fault_at, sim.fault_for inject a fault)\n"
@@ -277,6 +280,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
             c->out.hmi = true;
         } else if (sim_opts && !strcmp(a, "--realtime")) {
             c->out.realtime = true;
+        } else if (sim_opts && !strcmp(a, "--rt")) {
+            c->out.rt = true;
         } else if (sim_opts && !strcmp(a, "--quiet")) {
             c->quiet = 1;
         } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
@@ -325,6 +330,11 @@ static int cmd_sim(int argc, char **argv)
     int rc = parse_common(argc, argv, &c, 1);
     if (rc)
         return rc;
+    if (c.out.rt && !c.out.realtime) {
+        fprintf(stderr, "accumctl: --rt needs --realtime (a real-time loop on the synthetic "
+                        "clock would hold a CPU for the whole run)\n");
+        return 2;
+    }
     static struct accum_config cfg;
     rc = build_config(&c, &cfg);
     if (rc)

@@ -18,6 +18,7 @@
 #include "hmi.h"
 #include "hal_sim.h"
 #include "inject.h"
+#include "rt.h"
 #include "runner.h"
 
 #define PSI   6894.757293168
@@ -493,6 +494,21 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             teardown(hs, rig);
             return 1;
         }
+    }
+    /* --rt: accumctl run's set-up, at the same point: after the I/O threads the loop reads
+     * (the buses'), before the command socket's and the HMI's. */
+    if (o->rt) {
+        char rtmsg[512];
+        if (rt_setup(&cfg->rt, rtmsg, sizeof rtmsg) != 0) {
+            snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", rtmsg);
+            if (ev.fd >= 0)
+                eventlog_close(&ev, "accumctl sim: the real-time set-up failed");
+            if (x.csv)
+                outfile_abort(&csv_out);
+            teardown(hs, rig);
+            return 1;
+        }
+        fprintf(stderr, "sim: real-time: %s\n", rtmsg);
     }
     struct runner r;
     runner_init(&r, &h, &coef, &lim, hook, &x);

@@ -13,6 +13,7 @@ struct sim_outputs {
     const char *json_path;
     const char *plot_path;
     bool realtime;
+    bool rt; /* with realtime: accumctl run's real-time set-up (rt.*) before the loop */
     const char *events_path;                 /* the supervisor's event log, or NULL */
     const char *socket_path;                 /* the command socket (live tuning), or NULL */
     bool hmi;                                /* with socket_path: the HMI tags too (hmi.*) */

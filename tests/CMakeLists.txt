@@ -43,6 +43,10 @@ accum_test(test_alloc)
 # The loop's overrun policy on an injected clock.
 accum_test(test_runner)
 
+# Only the loop is real-time: after rt_setup every other thread, started before or after it, is
+# SCHED_OTHER priority 0 off the loop's CPU, read back per thread id.
+accum_test(test_rt_threads)
+
 # The supervisor: faults injected on the sim backends, their detection, reactions and log.
 accum_test(test_supervisor)
 
@@ -83,6 +87,11 @@ add_test(NAME sock_clients COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sock_clients.sh $
 add_test(NAME sim_signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_signals.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/sim_signals)
 add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
+# The same in a running controller: every thread of accumctl sim --realtime --rt read back from
+# /proc (accumctl run needs CAN: qemu_can checks it there). Skips (77) without SCHED_FIFO.
+add_test(NAME rt_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rt_threads.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/rt_threads)
+set_tests_properties(rt_threads PROPERTIES SKIP_RETURN_CODE 77)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean
 # and numeric tags take only exact values; 8 panels at once, none holding another, at most
