@@ -48,6 +48,7 @@ add_subdirectory(control)
 add_subdirectory(hal)
 add_subdirectory(firmware)
 add_subdirectory(tools)
+add_subdirectory(deploy)
 
 if(ACCUM_TESTS)
   pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)

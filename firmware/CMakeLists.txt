@@ -19,12 +19,4 @@ add_executable(accumctl main.c)
 target_link_libraries(accumctl PRIVATE accumfw)
 include(GNUInstallDirs)
 install(TARGETS accumctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-# The example configuration and the systemd unit (deploy/).
-install(FILES ${PROJECT_SOURCE_DIR}/deploy/accumctl.ini
-        DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/accumctl)
-configure_file(${PROJECT_SOURCE_DIR}/deploy/accumctl.service
-               ${CMAKE_CURRENT_BINARY_DIR}/accumctl.service @ONLY)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/accumctl.service DESTINATION lib/systemd/system)
-install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
-# The pages the README points to, beside it as in the source tree.
-install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The configuration, the systemd unit and the docs: deploy/CMakeLists.txt.

@@ -86,7 +86,13 @@ add_test(NAME sock_clients COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sock_clients.sh $
 # SIGINT, SIGTERM and SIGHUP at any moment of a sim: a consistent end, everything written.
 add_test(NAME sim_signals COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sim_signals.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/sim_signals)
-add_test(NAME install_layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout)
+# cmake --install --prefix /usr and --prefix /usr/local into a DESTDIR: GNUInstallDirs' layout
+# for each, the unit's paths following the prefix given at install time.
+foreach(p IN ITEMS usr usr/local)
+  string(REPLACE "/" "_" n ${p})
+  add_test(NAME install_layout_${n} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_layout.sh
+           ${CMAKE_BINARY_DIR} ${CMAKE_BINARY_DIR}/install_layout_${n} /${p})
+endforeach()
 # The same in a running controller: every thread of accumctl sim --realtime --rt read back from
 # /proc (accumctl run needs CAN: qemu_can checks it there). Skips (77) without SCHED_FIFO.
 add_test(NAME rt_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rt_threads.sh $<TARGET_FILE:accumctl>
