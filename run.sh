@@ -29,7 +29,10 @@ set -euo pipefail
 # the folder it writes into (out/, out/paper/, out/bench/).
 cd "$(dirname "$0")"
 
-PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox)
+# systemd: its pkg-config file names the unit and sysusers.d directories the install uses, and
+# systemd-analyze checks the installed unit (unit_hardening).
+PKGS_BUILD=(gcc libc6-dev make cmake pkg-config libinih-dev libmodbus-dev libsystemd-dev gnuplot-nox
+            systemd)
 # python3-pymodbus's server imports serial and serial_asyncio, which it only recommends;
 # rt-tests is bench-rt's, which the fresh_clone test runs.
 PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-serial

@@ -98,6 +98,16 @@ endforeach()
 add_test(NAME rt_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rt_threads.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/rt_threads)
 set_tests_properties(rt_threads PROPERTIES SKIP_RETURN_CODE 77)
+# The installed accumctl@.service under systemd-analyze: verify clean, security exposure <= 3.0.
+# Skips (77) without systemd-analyze.
+add_test(NAME unit_hardening COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_hardening.sh ${CMAKE_BINARY_DIR}
+         ${CMAKE_BINARY_DIR}/unit_hardening)
+set_tests_properties(unit_hardening PROPERTIES SKIP_RETURN_CODE 77)
+# The command socket as the unit sets it up: RuntimeDirectoryMode=0755, the socket 0660 and
+# sock.group's; a member connects, anyone else and the old 0750 directory are refused. Root.
+add_test(NAME unit_socket_group COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_socket_group.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/unit_socket_group)
+set_tests_properties(unit_socket_group PROPERTIES SKIP_RETURN_CODE 77)
 add_test(NAME hmi COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hmi.sh $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi)
 # The HMI's refusals over raw Modbus TCP (Debian's python3, stdlib only): enumeration, boolean
 # and numeric tags take only exact values; 8 panels at once, none holding another, at most
