@@ -53,3 +53,31 @@ install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR
 # The pages the README points to, beside it as in the source tree.
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
+# A Debian package: `cpack -G DEB` in the build directory (accumctl_VERSION_ARCH.deb), the
+# prefix /usr, the files where `cmake --install --prefix /usr` puts them (DESTDIR, so the unit's
+# paths are /usr's), the libraries' packages from dpkg-shlibdeps (dpkg-dev; else a fixed list), the maintainer scripts in
+# debian/ (the user from sysusers.d; the example configuration a conffile).
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME accumctl)
+set(CPACK_PACKAGE_VENDOR "accumctl")
+set(CPACK_PACKAGE_CONTACT "accumctl maintainers <maintainers@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "tension and pressure controller for a hydraulic strip accumulator")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_INSTALL_PREFIX /usr)
+set(CPACK_SET_DESTDIR ON)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+find_program(ACCUM_DPKG_SHLIBDEPS dpkg-shlibdeps)
+if(ACCUM_DPKG_SHLIBDEPS)
+  set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+else()
+  # Without dpkg-dev: Debian 12's packages of the libraries accumctl links.
+  set(CPACK_DEBIAN_PACKAGE_DEPENDS "libc6 (>= 2.34), libinih1, libmodbus5 (>= 3.1.6), libsystemd0")
+endif()
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS systemd)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
+    ${CMAKE_CURRENT_SOURCE_DIR}/debian/postinst ${CMAKE_CURRENT_SOURCE_DIR}/debian/prerm
+    ${CMAKE_CURRENT_SOURCE_DIR}/debian/postrm ${CMAKE_CURRENT_SOURCE_DIR}/debian/conffiles)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)

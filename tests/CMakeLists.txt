@@ -98,6 +98,10 @@ endforeach()
 add_test(NAME rt_threads COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rt_threads.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/rt_threads)
 set_tests_properties(rt_threads PROPERTIES SKIP_RETURN_CODE 77)
+# The Debian package (cpack -G DEB) installed into an empty root with dpkg --root and purged.
+add_test(NAME install_deb_package COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/deb_package.sh ${CMAKE_BINARY_DIR}
+         ${CMAKE_BINARY_DIR}/deb_package)
+set_tests_properties(install_deb_package PROPERTIES SKIP_RETURN_CODE 77)
 # The installed accumctl@.service under systemd-analyze: verify clean, security exposure <= 3.0.
 # Skips (77) without systemd-analyze.
 add_test(NAME unit_hardening COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/unit_hardening.sh ${CMAKE_BINARY_DIR}
