@@ -12,7 +12,8 @@
 # the valve in p/Q and the load cell and the transmitter as CiA 404 sensors on vcan, captured
 # and checked frame by frame (the p/Q bring-up with its PDO remapping, the sensors' bring-up,
 # TPDOs and heartbeats); and a load cell's lost heartbeat, its fault and the supervisor's
-# disable seen in the event log and on the wire.
+# disable seen in the event log and on the wire; and accumctl run's threads with rt.policy fifo
+# and rt.cpu 1: only the loop SCHED_FIFO, on CPU 1, the other threads SCHED_OTHER on CPU 0.
 # What is asserted is what only a kernel shows, as outcomes: the frames, the faults, the valve
 # up through the closed loop and the run finished, the fail-safe. The closed loop's tension
 # figure is printed, not asserted: on an emulated CPU the loop's timing is the emulator's, and
@@ -407,12 +408,50 @@ awk -v ev="$ev" '
         exit !ok
     }' /tmp/hb.log || r9=1
 echo "HBDUMP $(wc -l </tmp/hb.log) frames captured"
+# Only the loop is real-time in accumctl run itself (CAN is here, the host has none): with
+# rt.policy fifo and rt.cpu 1 (the VM has 2 CPUs), every thread of the running daemon read from
+# /proc/PID/task/*: the loop (the main thread) SCHED_FIFO 80 on CPU 1 alone; the Modbus I/O
+# threads, the event logger, the command socket, the HMI and sd_notify's SCHED_OTHER 0 on CPU 0.
+# The device simulator as in the kill test; the run is ended once read.
+r10=0
+accum_devsim --config /cl.ini --can vcan0 --node 5 --port 1502 --seconds 300 >/tmp/th_ds.log 2>&1 &
+vs=$!
+wait_for /tmp/th_ds.log "signals on" 60
+accumctl run --config /cl.ini --set log.events=/tmp/th_ev.log --set rt.policy=fifo --set rt.cpu=1 \
+    --can vcan0 --node 5 --seconds 300 >/tmp/th_run.log 2>&1 &
+tr=$!
+wait_for /tmp/th_ev.log "STATE RUN" 120 || { echo "TH FAIL: accumctl run never reached RUN"; r10=1; }
+n=0
+while [ $n -lt 100 ] && ! grep -qx accum-notify /proc/$tr/task/*/comm 2>/dev/null; do sleep 0.1; n=$((n + 1)); done
+for t in /proc/$tr/task/*; do
+    tid=${t##*/}
+    st=$(cat $t/stat 2>/dev/null) || continue
+    rest=${st##*) }
+    pol=$(echo "$rest" | awk '{ print $39 }')
+    prio=$(echo "$rest" | awk '{ print $38 }')
+    cpus=$(awk '/^Cpus_allowed_list:/ { print $2 }' $t/status)
+    name=$(cat $t/comm)
+    echo "TH thread $name: policy $pol priority $prio CPUs $cpus"
+    if [ "$tid" = "$tr" ]; then
+        [ "$pol" = 1 ] && [ "$prio" = 80 ] && [ "$cpus" = 1 ] || { echo "TH FAIL: the loop is not SCHED_FIFO 80 on CPU 1"; r10=1; }
+    else
+        [ "$pol" = 0 ] && [ "$prio" = 0 ] && [ "$cpus" = 0 ] || { echo "TH FAIL: $name is not SCHED_OTHER 0 on CPU 0"; r10=1; }
+    fi
+done
+for need in accum-modbus accum-log accum-sock accum-notify; do
+    grep -qx $need /proc/$tr/task/*/comm || { echo "TH FAIL: no thread $need"; r10=1; }
+done
+kill $tr
+wait $tr
+endsim
+grep "^run: real-time:" /tmp/th_run.log | sed 's/^/TH /'
+[ $r10 -eq 0 ] && echo "TH ok: accumctl run: only the loop SCHED_FIFO, on CPU 1; the others ordinary on CPU 0"
 if [ $r1 -eq 0 ] && [ $r2 -eq 0 ] && [ $r3 -eq 0 ] && [ $r7 -eq 0 ] && [ $r4 -eq 0 ] && [ $r5 -eq 0 ] &&
-    [ $d -eq 0 ] && [ $r6 -eq 0 ] && [ $r8 -eq 0 ] && [ $dq -eq 0 ] && [ $r9 -eq 0 ]; then
+    [ $d -eq 0 ] && [ $r6 -eq 0 ] && [ $r8 -eq 0 ] && [ $dq -eq 0 ] && [ $r9 -eq 0 ] && [ $r10 -eq 0 ]; then
     echo "CANVM RESULT PASS"; qemu_exit 0
 else
     echo "CANVM RESULT FAIL run=$r1 heartbeat=$r2 emcy=$r3 busoff=$r7 devsim=$r4 closed-loop=$r5 dump=$d kill=$r6" \
-        "pq=$r8 pq-dump=$dq sensor-heartbeat=$r9"
+        "pq=$r8 pq-dump=$dq sensor-heartbeat=$r9 threads=$r10"
     qemu_exit 1
 fi
 INIT
@@ -421,7 +460,7 @@ chmod +x root/init
 timeout 900 qemu-system-x86_64 -smp 2 -nographic -no-reboot -m 512 -nic none -kernel "$kern" -initrd initrd.gz \
     -append "console=ttyS0 quiet panic=-1" -device isa-debug-exit,iobase=0xf4,iosize=0x04 >console.log 2>&1
 rc=$?
-grep -E "CANTEST|DUMP|CANVM|WAIT|insmod|no vcan|^PS|^VS|^CD|^DS|^CL|^KILL|^PQ|^HB" console.log
+grep -E "CANTEST|DUMP|CANVM|WAIT|insmod|no vcan|^PS|^VS|^CD|^DS|^CL|^KILL|^PQ|^HB|^TH" console.log
 [ $rc -eq 124 ] && fail "qemu did not finish within 900 s"
 [ $rc -eq 0 ] && fail "the guest powered off or panicked without reporting (console in $work/console.log)"
 grep -q "CANVM RESULT PASS" console.log || fail "the guest reported a failure (exit $rc)"
