@@ -495,8 +495,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             return 1;
         }
     }
-    /* --rt: accumctl run's set-up, at the same point: after the I/O threads the loop reads
-     * (the buses'), before the command socket's and the HMI's. */
+    /* --rt: accumctl run's set-up, after every I/O thread has started (the buses', the
+     * command socket's, the HMI's): it moves them off the loop's CPU and out of its policy. */
     if (o->rt) {
         char rtmsg[512];
         if (rt_setup(&cfg->rt, rtmsg, sizeof rtmsg) != 0) {

@@ -35,10 +35,12 @@ port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0));
 "$a" sim --realtime --rt --scenario hold --set sim.hold_time=3600 --socket "$w/s.sock" --hmi \
     --set hmi.port="$port" --events "$w/ev.log" --set rt.cpu="$loop_cpu" >sim.out 2>sim.err &
 pid=$!
-# Up: the command socket answers and the HMI's thread is there (the last one started).
+# Up: the command socket answers, the HMI's thread is there, and the real-time set-up, which
+# comes after both, has said what it did.
 up=0
 for _ in $(seq 200); do
-    if "$a" status --socket "$w/s.sock" >/dev/null 2>&1 && grep -qx accum-hmi /proc/$pid/task/*/comm 2>/dev/null; then
+    if "$a" status --socket "$w/s.sock" >/dev/null 2>&1 && grep -qx accum-hmi /proc/$pid/task/*/comm 2>/dev/null &&
+        grep -q '^sim: real-time:' sim.err; then
         up=1
         break
     fi
