@@ -17,23 +17,30 @@
 
 #include "units.h"
 
-/* The input registers (FC 4), float32 unless said, high word first. */
+/* The input registers (FC 4), float32 unless said, high word first. The layout is fixed: a
+ * new tag goes at the end (hmi_map_tag names and describes each). */
 enum {
-    IR_STATE = 0,     /* uint16: 0 INIT, 1 STANDBY, 2 RUN, 3 FAULT */
-    IR_MODE = 1,      /* uint16: ctl mode */
-    IR_FAULTS = 2,    /* uint32: bit f = fault f latched (sup_fault_name) */
-    IR_TENSION = 4,   /* lbf */
-    IR_PRESSURE = 6,  /* psi */
-    IR_P_REF = 8,     /* psi */
-    IR_SPOOL = 10,    /* fraction of stroke */
-    IR_T_REF = 12,    /* lbf, the set-point */
-    IR_TICKS = 14,    /* uint32 */
-    IR_OVERRUNS = 16, /* uint32 */
-    IR_LAT_MAX = 18,  /* us */
-    IR_VALID = 20,    /* uint16: bit 0 tension valid, bit 1 pressure valid */
-    IR_COUNT = 21
+    IR_STATE = 0,        /* uint16: the supervisor's state (sup_state_name) */
+    IR_MODE = 1,         /* uint16: the control mode (ctl_mode_name) */
+    IR_FAULTS = 2,       /* uint32: bit f = fault f latched (sup_fault_name) */
+    IR_TENSION = 4,      /* lbf */
+    IR_PRESSURE = 6,     /* psi */
+    IR_P_REF = 8,        /* psi */
+    IR_SPOOL = 10,       /* fraction of stroke */
+    IR_T_REF = 12,       /* lbf, the set-point */
+    IR_TICKS = 14,       /* uint32 */
+    IR_OVERRUNS = 16,    /* uint32 */
+    IR_LAT_MAX = 18,     /* us */
+    IR_VALID = 20,       /* uint16: bit 0 tension valid, bit 1 pressure valid */
+    IR_MAP_VERSION = 21, /* uint16: hmi_map_version */
+    IR_COUNT = 22
 };
 _Static_assert(IR_COUNT == HMI_IR_COUNT, "hmi.h's HMI_IR_COUNT is the input map's size");
+_Static_assert(IR_MAP_VERSION == HMI_IR_MAP_VERSION, "hmi.h names the version's register");
+_Static_assert(HMI_HR_MAX <= HMI_CMD_BASE, "the command tags are past the parameters' room");
+
+/* The mode request's values are the states asked for, as IR_STATE shows them. */
+enum { MODE_NONE = 0, MODE_STANDBY = SUP_STANDBY, MODE_RUN = SUP_RUN };
 
 enum {
     EX_FUNCTION = MODBUS_EXCEPTION_ILLEGAL_FUNCTION,
@@ -118,6 +125,7 @@ void hmi_refresh(struct hmi *h)
     put_u32(&ir[IR_OVERRUNS], s.overruns);
     put_f32(&ir[IR_LAT_MAX], s.lat_max_ns * 1e-3);
     ir[IR_VALID] = (uint16_t)((s.t_ok ? 1 : 0) | (s.p_ok ? 2 : 0));
+    ir[IR_MAP_VERSION] = h->map_version;
     /* Holding: the live parameters, as the server's configuration has them. */
     int n = 0;
     pthread_mutex_lock(&h->cs->cmd_lock);
@@ -149,6 +157,7 @@ int hmi_init(struct hmi *h, const struct accum_config *cfg, struct ctlsock *cs, 
     for (size_t i = 0; i < param_count; i++)
         if (tag_param(&param_table[i]))
             h->hr_count += 2;
+    h->map_version = hmi_map_version();
     if (h->hr_count > HMI_HR_MAX) {
         snprintf(err, errlen, "hmi: %d holding registers, more than the %d it has room for",
                  h->hr_count, HMI_HR_MAX);
@@ -261,14 +270,58 @@ static int write_tag(struct hmi *h, const struct param_def *p, float f, char *wh
     return 0;
 }
 
-static void outside(char *why, size_t whylen, const char *bank, unsigned a, unsigned count,
-                    unsigned size)
+static void outside(struct hmi *h, char *why, size_t whylen, bool holding, unsigned a,
+                    unsigned count)
 {
-    if (count == 1)
-        snprintf(why, whylen, "%s register %u: outside the map (0 .. %u)", bank, a, size - 1);
+    char map[64];
+    if (holding)
+        snprintf(map, sizeof map, "0 .. %d, %d .. %d", h->hr_count - 1, HMI_CMD_BASE,
+                 HMI_CMD_BASE + HMI_CMD_COUNT - 1);
     else
-        snprintf(why, whylen, "%s registers %u .. %u: outside the map (0 .. %u)", bank, a,
-                 a + count - 1, size - 1);
+        snprintf(map, sizeof map, "0 .. %d", HMI_IR_COUNT - 1);
+    const char *bank = holding ? "holding" : "input";
+    if (count == 1)
+        snprintf(why, whylen, "%s register %u: outside the map (%s)", bank, a, map);
+    else
+        snprintf(why, whylen, "%s registers %u .. %u: outside the map (%s)", bank, a, a + count - 1,
+                 map);
+}
+
+/* A command tag's write: the same command as the socket's (the supervisor takes it at the next
+ * tick boundary, and logs it). Returns 0 or the Modbus exception. */
+static int write_cmd(struct hmi *h, unsigned a, unsigned v, char *why, size_t whylen)
+{
+    const char *line;
+    if (a == HMI_CMD_ACK) {
+        if (v != 1) {
+            snprintf(why, whylen, "cmd.ack: %u is not 1 (acknowledge), the only value it takes", v);
+            return EX_VALUE;
+        }
+        line = "ack";
+    } else {
+        if (v != MODE_STANDBY && v != MODE_RUN) {
+            snprintf(why, whylen, "cmd.mode: %u is not one of its choices (%d standby, %d run)", v,
+                     MODE_STANDBY, MODE_RUN);
+            return EX_VALUE;
+        }
+        line = v == MODE_RUN ? "mode run" : "mode standby";
+    }
+    char reply[256];
+    ctlsock_command(h->cs, line, reply, sizeof reply);
+    if (strncmp(reply, "ok", 2) != 0) {
+        const char *r = strncmp(reply, "error: ", 7) ? reply : reply + 7;
+        snprintf(why, whylen, "%.*s", (int)strcspn(r, "\n"), r);
+        return EX_VALUE;
+    }
+    /* An acknowledgement is an event, not a state: it reads 0 again (the faults show in
+     * IR_FAULTS); the mode request reads what was asked for last. */
+    h->cmd[a - HMI_CMD_BASE] = (uint16_t)(a == HMI_CMD_ACK ? 0 : v);
+    return 0;
+}
+
+static bool in_cmds(unsigned a)
+{
+    return a >= HMI_CMD_BASE && a < HMI_CMD_BASE + HMI_CMD_COUNT;
 }
 
 /* The PDU's answer into r (its length to *rn), or the exception to refuse it with. */
@@ -296,17 +349,24 @@ static int serve_pdu(struct hmi *h, const uint8_t *q, size_t n, uint8_t *r, size
                      fc == 1 ? "coils" : "discrete inputs");
             return EX_ADDRESS;
         }
+        /* The holding bank is two blocks, the parameters' and the commands': a read is within
+         * one of them. */
         const uint16_t *bank = fc == 3 ? h->hr : h->ir;
-        unsigned size = fc == 3 ? (unsigned)h->hr_count : HMI_IR_COUNT;
-        if (a + count > size) {
-            outside(why, whylen, fc == 3 ? "holding" : "input", a, count, size);
+        unsigned base = 0, size = fc == 3 ? (unsigned)h->hr_count : HMI_IR_COUNT;
+        if (fc == 3 && in_cmds(a)) {
+            bank = h->cmd;
+            base = HMI_CMD_BASE;
+            size = HMI_CMD_COUNT;
+        }
+        if (a + count > base + size) {
+            outside(h, why, whylen, fc == 3, a, count);
             return EX_ADDRESS;
         }
         r[0] = (uint8_t)fc;
         r[1] = (uint8_t)(2 * count);
         for (unsigned i = 0; i < count; i++) {
-            r[2 + 2 * i] = (uint8_t)(bank[a + i] >> 8);
-            r[3 + 2 * i] = (uint8_t)bank[a + i];
+            r[2 + 2 * i] = (uint8_t)(bank[a - base + i] >> 8);
+            r[3 + 2 * i] = (uint8_t)bank[a - base + i];
         }
         *rn = 2 + 2 * count;
         return 0;
@@ -332,15 +392,30 @@ static int serve_pdu(struct hmi *h, const uint8_t *q, size_t n, uint8_t *r, size
                 return EX_VALUE;
             }
         }
+        if (in_cmds(a)) {
+            if (count != 1) {
+                snprintf(why, whylen,
+                         "FC 16 of %u registers at %u: a command's write is its one register",
+                         count, a);
+                return EX_ADDRESS;
+            }
+            int ex = write_cmd(h, a, get_u16(q + (fc == 6 ? 3 : 6)), why, whylen);
+            if (ex)
+                return ex;
+            atomic_fetch_add(&h->writes, 1);
+            memcpy(r, q, 5);
+            *rn = 5;
+            return 0;
+        }
         if (a + count > (unsigned)h->hr_count) {
-            outside(why, whylen, "holding", a, count, (unsigned)h->hr_count);
+            outside(h, why, whylen, true, a, count);
             return EX_ADDRESS;
         }
         const struct param_def *p = tag_at((int)a);
         if (!p || count != 2) {
             snprintf(why, whylen,
-                     "FC %d of %u register%s at %u: a write is one tag's two registers at its "
-                     "address",
+                     "FC %d of %u register%s at %u: a parameter's write is its tag's two "
+                     "registers at its address",
                      fc, count, count == 1 ? "" : "s", a);
             return EX_ADDRESS;
         }
@@ -357,7 +432,8 @@ static int serve_pdu(struct hmi *h, const uint8_t *q, size_t n, uint8_t *r, size
         return 0;
     }
     default:
-        snprintf(why, whylen, "FC %d: not served (FC 3 and 4 read, FC 16 writes)", fc);
+        snprintf(why, whylen, "FC %d: not served (FC 3 and 4 read, FC 16 writes, FC 6 a command)",
+                 fc);
         return EX_FUNCTION;
     }
 }
@@ -609,60 +685,304 @@ void hmi_stop(struct hmi *h)
     h->running = false;
 }
 
-void hmi_print_map(const struct accum_config *cfg, FILE *out)
+/* --- the map ------------------------------------------------------------------------------- */
+
+static void legend_add(char *buf, size_t len, int value, const char *name)
+{
+    size_t n = strlen(buf);
+    snprintf(buf + n, len - n, "%s%d %s", n ? ", " : "", value, name);
+}
+
+static const struct {
+    int a;
+    const char *name, *type, *unit, *desc;
+} ir_tags[] = {
+    {IR_STATE, "state", "uint16", "", "supervisor state"},
+    {IR_MODE, "mode", "uint16", "", "control mode"},
+    {IR_FAULTS, "faults", "uint32", "", "latched faults (bit n set: fault n latched)"},
+    {IR_TENSION, "tension", "float32", "lbf", "tension, measured"},
+    {IR_PRESSURE, "pressure", "float32", "psi", "cylinder pressure, measured"},
+    {IR_P_REF, "pressure_ref", "float32", "psi", "pressure reference"},
+    {IR_SPOOL, "spool", "float32", "", "spool command, fraction of stroke"},
+    {IR_T_REF, "tension_setpoint", "float32", "lbf", "tension set-point"},
+    {IR_TICKS, "ticks", "uint32", "", "loop cycles"},
+    {IR_OVERRUNS, "overruns", "uint32", "", "loop overruns"},
+    {IR_LAT_MAX, "latency_max", "float32", "us", "wake-up latency, max"},
+    {IR_VALID, "valid", "uint16", "", "measurements valid (bit n set: measurement n valid)"},
+    {IR_MAP_VERSION, "map_version", "uint16", "",
+     "the map's version, from its layout (a different number: a different map)"},
+};
+enum { IR_TAGS = sizeof ir_tags / sizeof ir_tags[0] };
+
+static const struct {
+    int a;
+    const char *name, *desc;
+} cmd_tags[] = {
+    {HMI_CMD_ACK, "cmd.ack",
+     "acknowledge the latched faults, as accumctl ack does (a fault whose cause is gone clears "
+     "at the next tick): write 1, no other value; reads 0"},
+    {HMI_CMD_MODE, "cmd.mode",
+     "ask for RUN or STANDBY, as accumctl mode does: write the state asked for, as the state "
+     "tag shows it (1 or 2, no other value); reads the last one asked for here, 0 before one"},
+};
+_Static_assert(sizeof cmd_tags / sizeof cmd_tags[0] == HMI_CMD_COUNT, "every command has a tag");
+
+/* desc: the description too (the version's hash leaves it out). */
+static bool map_tag(size_t k, struct hmi_tag *t, bool desc)
+{
+    memset(t, 0, sizeof *t);
+    t->unit = "";
+    if (k < IR_TAGS) {
+        t->bank = "input";
+        t->address = ir_tags[k].a;
+        t->name = ir_tags[k].name;
+        t->type = ir_tags[k].type;
+        t->unit = ir_tags[k].unit;
+        t->access = "r";
+        if (desc && t->address == IR_MAP_VERSION)
+            snprintf(t->desc, sizeof t->desc, "%s: %u for this map", ir_tags[k].desc,
+                     hmi_map_version());
+        else if (desc)
+            snprintf(t->desc, sizeof t->desc, "%s", ir_tags[k].desc);
+        char *l = t->legend;
+        size_t ll = sizeof t->legend;
+        switch (t->address) {
+        case IR_STATE:
+            for (int v = 0; strcmp(sup_state_name(v), "?") != 0; v++)
+                legend_add(l, ll, v, sup_state_name(v));
+            break;
+        case IR_MODE:
+            /* every mode the control law has a name for (the enumeration ends unmarked) */
+            for (int v = 0; v < 64; v++)
+                if (strcmp(ctl_mode_name(v), "?") != 0)
+                    legend_add(l, ll, v, ctl_mode_name(v));
+            break;
+        case IR_FAULTS:
+            for (int f = 0; f < SUPF_COUNT; f++)
+                legend_add(l, ll, f, sup_fault_name(f));
+            break;
+        case IR_VALID:
+            legend_add(l, ll, 0, "tension");
+            legend_add(l, ll, 1, "pressure");
+            break;
+        }
+        return true;
+    }
+    k -= IR_TAGS;
+    for (size_t i = 0; i < param_count; i++) {
+        const struct param_def *p = &param_table[i];
+        if (!tag_param(p) || k-- != 0)
+            continue;
+        t->bank = "holding";
+        t->address = tag_address(p);
+        t->name = p->name;
+        t->type = "float32";
+        t->unit = p->type == PT_REAL || p->type == PT_INT ? p->unit : "";
+        t->access = "rw";
+        if (desc)
+            snprintf(t->desc, sizeof t->desc, "%s", p->help);
+        if (p->type == PT_ENUM)
+            for (int v = 0; p->enum_names[v]; v++)
+                legend_add(t->legend, sizeof t->legend, v, p->enum_names[v]);
+        else if (p->type == PT_BOOL)
+            snprintf(t->legend, sizeof t->legend, "0 off, 1 on");
+        return true;
+    }
+    if (k >= HMI_CMD_COUNT)
+        return false;
+    t->bank = "holding";
+    t->address = cmd_tags[k].a;
+    t->name = cmd_tags[k].name;
+    t->type = "uint16";
+    t->access = "rw";
+    if (desc)
+        snprintf(t->desc, sizeof t->desc, "%s", cmd_tags[k].desc);
+    if (t->address == HMI_CMD_ACK)
+        snprintf(t->legend, sizeof t->legend, "0 none, 1 acknowledge");
+    else
+        snprintf(t->legend, sizeof t->legend, "%d none, %d standby, %d run", MODE_NONE,
+                 MODE_STANDBY, MODE_RUN);
+    return true;
+}
+
+bool hmi_map_tag(size_t k, struct hmi_tag *t)
+{
+    return map_tag(k, t, true);
+}
+
+static const char *const scale = "1"; /* every tag carries its value in its unit */
+
+static uint32_t fnv1a(uint32_t h, const char *s)
+{
+    for (; *s; s++) {
+        h ^= (uint8_t)*s;
+        h *= 16777619u;
+    }
+    return h;
+}
+
+uint16_t hmi_map_version(void)
+{
+    uint32_t h = 2166136261u;
+    struct hmi_tag t;
+    for (size_t k = 0; map_tag(k, &t, false); k++) {
+        char address[16];
+        snprintf(address, sizeof address, "%d", t.address);
+        const char *field[] = {t.bank, address, t.name, t.type, t.unit, scale, t.access, t.legend};
+        for (size_t f = 0; f < sizeof field / sizeof field[0]; f++) {
+            h = fnv1a(h, field[f]);
+            h = fnv1a(h, f + 1 < sizeof field / sizeof field[0] ? "\t" : "\n");
+        }
+    }
+    return (uint16_t)((h >> 16) ^ (h & 0xFFFFu));
+}
+
+int hmi_map_format(const char *name)
+{
+    static const char *const names[] = {
+        [HMI_MAP_TEXT] = "text", [HMI_MAP_CSV] = "csv", [HMI_MAP_JSON] = "json"};
+    for (int i = 0; i < (int)(sizeof names / sizeof names[0]); i++)
+        if (!strcmp(name, names[i]))
+            return i;
+    return -1;
+}
+
+/* RFC 4180: a field with a comma, a quote or a line break is quoted, its quotes doubled. */
+static void csv_field(FILE *out, const char *s, bool last)
+{
+    if (strpbrk(s, ",\"\r\n")) {
+        fputc('"', out);
+        for (; *s; s++) {
+            if (*s == '"')
+                fputc('"', out);
+            fputc(*s, out);
+        }
+        fputc('"', out);
+    } else {
+        fputs(s, out);
+    }
+    fputs(last ? "\r\n" : ",", out);
+}
+
+static void json_str(FILE *out, const char *s)
+{
+    fputc('"', out);
+    for (; *s; s++) {
+        unsigned char c = (unsigned char)*s;
+        if (c == '"' || c == '\\')
+            fprintf(out, "\\%c", c);
+        else if (c < 0x20)
+            fprintf(out, "\\u%04x", c);
+        else
+            fputc(c, out);
+    }
+    fputc('"', out);
+}
+
+static void print_csv(FILE *out)
+{
+    fputs("address,register_type,name,data_type,unit,scale,access,description,legend\r\n", out);
+    struct hmi_tag t;
+    for (size_t k = 0; hmi_map_tag(k, &t); k++) {
+        char address[16];
+        snprintf(address, sizeof address, "%d", t.address);
+        csv_field(out, address, false);
+        csv_field(out, t.bank, false);
+        csv_field(out, t.name, false);
+        csv_field(out, t.type, false);
+        csv_field(out, t.unit, false);
+        csv_field(out, scale, false);
+        csv_field(out, t.access, false);
+        csv_field(out, t.desc, false);
+        csv_field(out, t.legend, true);
+    }
+}
+
+static void print_json(const struct accum_config *cfg, FILE *out)
+{
+    fprintf(out, "{\n  \"map_version\": %u,\n  \"word_order\": \"high word first\",\n",
+            hmi_map_version());
+    fprintf(out, "  \"writes\": %s,\n  \"tags\": [\n", cfg->hmi_write ? "true" : "false");
+    struct hmi_tag t;
+    for (size_t k = 0; hmi_map_tag(k, &t); k++) {
+        fprintf(out, "%s    {\"address\": %d, \"register_type\": ", k ? ",\n" : "", t.address);
+        json_str(out, t.bank);
+        fputs(", \"name\": ", out);
+        json_str(out, t.name);
+        fputs(", \"data_type\": ", out);
+        json_str(out, t.type);
+        fputs(", \"unit\": ", out);
+        json_str(out, t.unit);
+        fprintf(out, ", \"scale\": %s, \"access\": ", scale);
+        json_str(out, t.access);
+        fputs(", \"description\": ", out);
+        json_str(out, t.desc);
+        fputs(", \"legend\": ", out);
+        json_str(out, t.legend);
+        fputs("}", out);
+    }
+    fputs("\n  ]\n}\n", out);
+}
+
+static void print_text(const struct accum_config *cfg, FILE *out)
 {
     fprintf(out, "HMI tags on Modbus TCP %s:%d (hmi.host, hmi.port), unit id any; writes %s\n",
             cfg->hmi_host, cfg->hmi_port,
-            cfg->hmi_write ? "on (hmi.write)" : "refused (hmi.write off)");
+            cfg->hmi_write ? "on (hmi.write)"
+                           : "refused, exception 1 (ILLEGAL FUNCTION): hmi.write off");
     fprintf(out,
             "up to %d connections at once (hmi.max_clients); one idle %g s is closed "
             "(hmi.idle_timeout)\n",
             cfg->hmi_max_clients, cfg->hmi_idle_s);
     fprintf(out, "outside the map: exception 2 (ILLEGAL DATA ADDRESS); a value the tag does not "
                  "take: exception 3 (ILLEGAL DATA VALUE)\n");
-    fprintf(out, "float32 and uint32 are two registers, high word first (mbpoll -B)\n\n");
-    fprintf(out, "input registers (FC 4)\n  %-7s %-7s %-8s %s\n", "address", "3xxxx", "type",
-            "tag");
-    static const struct {
-        int a;
-        const char *type, *what;
-    } ir[] = {
-        {IR_STATE, "uint16", "supervisor state: 0 INIT, 1 STANDBY, 2 RUN, 3 FAULT"},
-        {IR_MODE, "uint16", "control mode (0 off, 3 cascade, 4 pressure-only, ...)"},
-        {IR_FAULTS, "uint32", "latched faults, bit n: see below"},
-        {IR_TENSION, "float32", "tension, measured, lbf"},
-        {IR_PRESSURE, "float32", "cylinder pressure, measured, psi"},
-        {IR_P_REF, "float32", "pressure reference, psi"},
-        {IR_SPOOL, "float32", "spool command, fraction of stroke"},
-        {IR_T_REF, "float32", "tension set-point, lbf"},
-        {IR_TICKS, "uint32", "loop cycles"},
-        {IR_OVERRUNS, "uint32", "loop overruns"},
-        {IR_LAT_MAX, "float32", "wake-up latency, max, us"},
-        {IR_VALID, "uint16", "bit 0 tension valid, bit 1 pressure valid"},
-    };
-    for (size_t i = 0; i < sizeof ir / sizeof ir[0]; i++)
-        fprintf(out, "  %-7d %-7d %-8s %s\n", ir[i].a, 30001 + ir[i].a, ir[i].type, ir[i].what);
-    fprintf(out, "  fault bits:");
-    for (int f = 0; f < SUPF_COUNT; f++)
-        fprintf(out, " %d %s%s", f, sup_fault_name(f), f + 1 < SUPF_COUNT ? "," : "\n");
-    fprintf(out, "\nholding registers (FC 3; FC 16 writes two at a tag's address)\n");
-    fprintf(out, "  %-7s %-7s %-8s %-32s %s\n", "address", "4xxxx", "type", "parameter", "unit");
-    for (size_t i = 0; i < param_count; i++) {
-        const struct param_def *p = &param_table[i];
-        if (!tag_param(p))
-            continue;
-        int a = tag_address(p);
-        char unit[64];
-        if (p->type == PT_REAL)
-            snprintf(unit, sizeof unit, "%s", p->unit[0] ? p->unit : "(none)");
-        else if (p->type == PT_ENUM) {
-            unit[0] = '\0';
-            for (int k = 0; p->enum_names[k]; k++) {
-                size_t n = strlen(unit);
-                snprintf(unit + n, sizeof unit - n, "%s%d %s", k ? ", " : "", k, p->enum_names[k]);
-            }
+    fprintf(out, "float32 and uint32 are two registers, high word first (mbpoll -B)\n");
+    fprintf(out, "map version %u (input register %d)\n", hmi_map_version(), IR_MAP_VERSION);
+    struct hmi_tag t;
+    const char *section = "";
+    for (size_t k = 0; hmi_map_tag(k, &t); k++) {
+        const char *now = t.bank[0] == 'i'             ? "input"
+                          : !strcmp(t.type, "float32") ? "holding"
+                                                       : "command";
+        if (strcmp(now, section) != 0) {
+            section = now;
+            if (now[0] == 'i')
+                fprintf(out, "\ninput registers (FC 4)\n  %-7s %-7s %-8s %-18s %s\n", "address",
+                        "3xxxx", "type", "name", "tag");
+            else if (now[0] == 'h')
+                fprintf(out,
+                        "\nholding registers (FC 3; FC 16 writes two at a tag's address)\n"
+                        "  %-7s %-7s %-8s %-32s %s\n",
+                        "address", "4xxxx", "type", "parameter", "unit");
+            else
+                fprintf(out,
+                        "\ncommand tags (holding registers, FC 3; FC 6, or FC 16 of one "
+                        "register, writes one)\n  %-7s %-7s %-8s %-32s %s\n",
+                        "address", "4xxxx", "type", "command", "what (values)");
+        }
+        int ref = (now[0] == 'i' ? 30001 : 40001) + t.address;
+        if (now[0] == 'i')
+            fprintf(out, "  %-7d %-7d %-8s %-18s %s%s%s%s%s\n", t.address, ref, t.type, t.name,
+                    t.desc, t.unit[0] ? ", " : "", t.unit, t.legend[0] ? ": " : "", t.legend);
+        else if (now[0] == 'h') {
+            const struct param_def *p = param_find(t.name);
+            fprintf(out, "  %-7d %-7d %-8s %-32s %s\n", t.address, ref, t.type, t.name,
+                    t.legend[0]              ? t.legend
+                    : t.unit[0]              ? t.unit
+                    : p && p->type == PT_INT ? "integer"
+                                             : "(none)");
         } else
-            snprintf(unit, sizeof unit, "%s", p->type == PT_BOOL ? "0 off, 1 on" : "integer");
-        fprintf(out, "  %-7d %-7d %-8s %-32s %s\n", a, 40001 + a, "float32", p->name, unit);
+            fprintf(out, "  %-7d %-7d %-8s %-32s %s (%s)\n", t.address, ref, t.type, t.name, t.desc,
+                    t.legend);
     }
+}
+
+void hmi_print_map(const struct accum_config *cfg, int format, FILE *out)
+{
+    if (format == HMI_MAP_CSV)
+        print_csv(out);
+    else if (format == HMI_MAP_JSON)
+        print_json(cfg, out);
+    else
+        print_text(cfg, out);
 }

@@ -36,7 +36,8 @@ static void usage(FILE *out)
             "commands:\n"
             "  sim      run a scenario closed loop against the simulated plant\n"
             "  params   print every parameter: value, range, live/restart, help;\n"
-            "           --modbus-map: the HMI tags; --can-budget: the CAN bus load\n"
+            "           --modbus-map [--format text|csv|json]: the HMI tags; --can-budget:\n"
+            "           the CAN bus load\n"
             "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
             "           own; Table I by simulation; plots into --out DIR (default out/paper,\n"
             "           made with its parents if missing)\n"
@@ -382,9 +383,16 @@ static int cmd_params(int argc, char **argv)
     char *rest[MAX_SETS * 2 + 4];
     int n = 0;
     bool map = false, budget = false;
+    const char *format = NULL;
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
         if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
             map = true;
+            continue;
+        }
+        if (i >= 2 && !strcmp(argv[i], "--format")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            format = argv[++i];
             continue;
         }
         if (i >= 2 && !strcmp(argv[i], "--can-budget")) {
@@ -401,6 +409,15 @@ static int cmd_params(int argc, char **argv)
         fprintf(stderr, "accumctl: params takes one of --modbus-map and --can-budget\n");
         return 2;
     }
+    int fmt = format ? hmi_map_format(format) : HMI_MAP_TEXT;
+    if (format && (fmt < 0 || !map)) {
+        if (fmt < 0)
+            fprintf(stderr, "accumctl: params --format %s: not one of " HMI_MAP_FORMATS "\n",
+                    format);
+        else
+            fprintf(stderr, "accumctl: params --format %s: only with --modbus-map\n", format);
+        return 2;
+    }
     if (budget) {
         char err[512];
         if (config_print_can_budget(&cfg, stdout, err, sizeof err) != 0) {
@@ -408,7 +425,7 @@ static int cmd_params(int argc, char **argv)
             return 2;
         }
     } else if (map)
-        hmi_print_map(&cfg, stdout);
+        hmi_print_map(&cfg, fmt, stdout);
     else
         params_print(&cfg, stdout);
     return 0;

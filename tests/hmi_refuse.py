@@ -15,7 +15,8 @@ test sees exactly which exception comes back). One case per run:
            hmi.max_clients the next connection is closed at once and a free slot is used again
   idle     a connection that sends nothing for hmi.idle_timeout is closed; one that polls is not
   map      a read or write touching an address outside the map answers exception 2 (input
-           registers 0 .. 20, holding 0 .. 2 x live parameters - 1); the whole map reads
+           registers 0 .. 21, holding 0 .. 2 x live parameters - 1 and the command tags
+           1000 .. 1001); the whole map reads
 
 Timing: the controller is ready when its command socket answers "state RUN"; a wait for the
 loop (a set taken, a connection closed) is asked again until it shows, capped at CAP_S, which
@@ -168,7 +169,7 @@ def tag_address(name):
 def holding_count():
     out = subprocess.run([accumctl, "params", "--modbus-map"], capture_output=True,
                          text=True).stdout
-    hold = out[out.index("holding registers"):]
+    hold = out[out.index("holding registers"):out.index("command tags")]
     addrs = [int(l.split()[0]) for l in hold.splitlines() if l.split() and l.split()[0].isdigit()]
     return max(addrs) + 2
 
@@ -382,27 +383,32 @@ def case_map():
     c = Client(port)
     n_hr = holding_count()
     # The whole map reads.
-    r = c.read(4, 0, 21)
-    check(r[0] == 4 and r[1][0] == 42, "input registers 0 .. 20: %s" % describe(r))
+    r = c.read(4, 0, 22)
+    check(r[0] == 4 and r[1][0] == 44, "input registers 0 .. 21: %s" % describe(r))
+    r = c.read(3, 1000, 2)
+    check(r[0] == 3 and r[1][0] == 4, "holding registers 1000 .. 1001: %s" % describe(r))
     r = c.read(3, 0, 100)
     check(r[0] == 3 and r[1][0] == 200, "holding registers 0 .. 99: %s" % describe(r))
     r = c.read(3, 100, n_hr - 100)
     check(r[0] == 3 and r[1][0] == 2 * (n_hr - 100),
           "holding registers 100 .. %d: %s" % (n_hr - 1, describe(r)))
     # Outside it: exception 2.
-    for fc, addr, count, what in [(4, 21, 1, "input register 21"),
-                                  (4, 20, 2, "input registers 20 .. 21"),
+    for fc, addr, count, what in [(4, 22, 1, "input register 22"),
+                                  (4, 21, 2, "input registers 21 .. 22"),
                                   (4, 200, 10, "input registers 200 .. 209"),
                                   (4, 65535, 1, "input register 65535"),
                                   (3, n_hr, 2, "holding registers %d .. %d" % (n_hr, n_hr + 1)),
                                   (3, n_hr - 2, 4, "holding registers %d .. %d" % (n_hr - 2,
                                                                                    n_hr + 1)),
                                   (3, 255, 1, "holding register 255"),
+                                  (3, 999, 2, "holding registers 999 .. 1000"),
+                                  (3, 1001, 2, "holding registers 1001 .. 1002"),
+                                  (3, 1002, 1, "holding register 1002"),
                                   (3, 65530, 6, "holding registers 65530 .. 65535")]:
         r = c.read(fc, addr, count)
         check(is_exception(r, 2), "FC %d of %s: %s, not exception 2 (illegal data address)" %
               (fc, what, describe(r)))
-    for addr in (n_hr, n_hr + 2, 300):
+    for addr in (n_hr, n_hr + 2, 300, 999, 1000, 1001):  # 1000, 1001: one register each
         r = c.write_f32(addr, 1.0)
         check(is_exception(r, 2), "a write at holding register %d: %s, not exception 2" %
               (addr, describe(r)))
