@@ -48,6 +48,9 @@ accum_test(test_supervisor)
 
 # Live tuning: bumpless sets during a run, refusals, the command handler.
 accum_test(test_live)
+
+# The HMI's map (legends, addresses, the version register) and its command tags, without sockets.
+accum_test(test_hmi)
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
