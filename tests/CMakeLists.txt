@@ -84,6 +84,14 @@ foreach(c IN ITEMS enum bool number clients idle map)
   add_test(NAME hmi_${c} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/hmi_refuse.py
            $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi_refuse ${c})
 endforeach()
+# The HMI as a panel builder uses it, through pymodbus's client (a Modbus client the project
+# does not otherwise use): the CSV and JSON exports against the text map and the version
+# register; the command tags acknowledge a latched fault and ask for STANDBY and RUN, and are
+# refused with hmi.write off.
+foreach(c IN ITEMS export ack mode off)
+  add_test(NAME hmi_panel_${c} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/hmi_panel.py
+           $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/hmi_panel ${c})
+endforeach()
 # accum_devsim's CAN sensor options: bad uses exit 2 naming the value and the rule.
 add_test(NAME devsim_can_args COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/devsim_can_args.sh $<TARGET_FILE:accum_devsim>)
 # Replies no device should send (another unit id, protocol id 0x0100, a wrong MBAP length,
