@@ -52,6 +52,11 @@ expect 2 "can.sync_period 2 ms with can.load_cell.node 10" "can.sync_period = 0"
     --can-budget --set can.sync_period=2ms --set can.load_cell.node=10
 expect 2 "CAN bus load 99.0 %" -- params --can-budget --set can.interface=can0 --set can.bitrate=250000
 expect 2 "one of --modbus-map and --can-budget" -- params --can-budget --modbus-map
+expect 2 "params --format xml: not one of text, csv, json" -- params --modbus-map --format xml
+expect 2 "params --format csv: only with --modbus-map" -- params --format csv
+expect 2 "--format needs a value" -- params --modbus-map --format
+expect 0 "address,register_type,name,data_type,unit,scale,access,description,legend" -- params \
+    --modbus-map --format csv
 expect 2 "pid.kp" "out of range" ">= 0" -- sim --set pid.kp=-1
 expect 2 "sup.load_cell.min 5000 lbf must be below sup.load_cell.max 4000 lbf" -- sim --set sup.load_cell.min=5000lbf
 expect 2 "sim.fault: 'explode' is not one of" "load_cell_nan" -- sim --set sim.fault=explode
