@@ -2,12 +2,17 @@
  * TCP connection, framed as the server frames it (hmi_adu_length; a header it cannot frame
  * ends the stream, as the server closes the connection then) and each whole ADU answered by
  * hmi_request, at most 32 per input, against the command handler of a running configuration
- * with hmi.write on. Invariants:
+ * with hmi.write on, each one first with hmi.write off. Invariants:
  *   - every reply is a Modbus TCP ADU that echoes the transaction and unit ids, its length
  *     field right; an exception is 1, 2 or 3 with its reason, a normal reply has none;
  *   - a read answers the registers asked for, all inside the map, as the bank holds them;
- *   - an exception leaves the configuration as it was;
- *   - an accepted write changes its own parameter and no other, to the value written;
+ *   - with hmi.write off, every write (FC 6, FC 16) is exception 1;
+ *   - an exception leaves the configuration, the supervisor's requests and what the command
+ *     tags read as they were;
+ *   - an accepted write changes its own parameter and no other, to the value written; a
+ *     command tag's is one register, cmd.ack's 1 (an acknowledgement requested, the tag
+ *     reading 0) or cmd.mode's 1 or 2 (standby or run requested, the tag reading it), and
+ *     changes no parameter;
  *   - whatever the input, every tag's parameter stays one it takes: an enumeration one of its
  *     choices, a boolean 0 or 1, a number finite and in its range.
  * Each input starts from the same configuration and supervisor. */
@@ -107,8 +112,35 @@ static void check_all_valid(const struct accum_config *c)
     }
 }
 
+/* What a request may change besides the configuration. */
+struct side {
+    bool ack;
+    int mode;
+    uint16_t cmd[HMI_CMD_COUNT];
+};
+
+static void side_now(struct side *s)
+{
+    s->ack = atomic_load(&sup.req_ack);
+    s->mode = atomic_load(&sup.req_mode);
+    memcpy(s->cmd, h.cmd, sizeof s->cmd);
+}
+
+static void check_side_same(const struct side *before)
+{
+    struct side now;
+    side_now(&now);
+    FUZZ_CHECK(now.ack == before->ack && now.mode == before->mode);
+    FUZZ_CHECK(!memcmp(now.cmd, before->cmd, sizeof now.cmd));
+}
+
+static bool in_cmds(unsigned a)
+{
+    return a >= HMI_CMD_BASE && a < HMI_CMD_BASE + HMI_CMD_COUNT;
+}
+
 static void check_reply(const uint8_t *q, size_t qn, const uint8_t *r, size_t rn, const char *why,
-                        const struct accum_config *before)
+                        const struct accum_config *before, const struct side *side)
 {
     FUZZ_CHECK(rn >= 9 && rn <= HMI_ADU_MAX);
     FUZZ_CHECK(r[0] == q[0] && r[1] == q[1]); /* the transaction id */
@@ -121,19 +153,56 @@ static void check_reply(const uint8_t *q, size_t qn, const uint8_t *r, size_t rn
         FUZZ_CHECK(r[8] >= 1 && r[8] <= 3);
         FUZZ_CHECK(why[0] != '\0');
         FUZZ_CHECK(!memcmp(cs.cfg, before, sizeof *before));
+        check_side_same(side);
+        if (!h.writable && (fc == 6 || fc == 16))
+            FUZZ_CHECK(r[8] == 1);
         return;
     }
+    FUZZ_CHECK(h.writable || (fc != 6 && fc != 16));
     FUZZ_CHECK(r[7] == fc && why[0] == '\0');
     if (fc == 3 || fc == 4) {
         FUZZ_CHECK(qn == 12);
         unsigned a = u16(q + 8), count = u16(q + 10);
-        unsigned size = fc == 3 ? (unsigned)h.hr_count : HMI_IR_COUNT;
-        FUZZ_CHECK(count >= 1 && count <= 125 && a + count <= size);
-        FUZZ_CHECK(rn == 9 + 2 * count && r[8] == 2 * count);
+        /* the holding bank: the parameters' block, or the commands' */
         const uint16_t *bank = fc == 3 ? h.hr : h.ir;
+        unsigned from = 0, size = fc == 3 ? (unsigned)h.hr_count : HMI_IR_COUNT;
+        if (fc == 3 && in_cmds(a)) {
+            bank = h.cmd;
+            from = HMI_CMD_BASE;
+            size = HMI_CMD_COUNT;
+        }
+        FUZZ_CHECK(count >= 1 && count <= 125 && a >= from && a + count <= from + size);
+        FUZZ_CHECK(rn == 9 + 2 * count && r[8] == 2 * count);
         for (unsigned i = 0; i < count; i++)
-            FUZZ_CHECK(u16(r + 9 + 2 * i) == bank[a + i]);
+            FUZZ_CHECK(u16(r + 9 + 2 * i) == bank[a - from + i]);
+        if (fc == 4 && a <= HMI_IR_MAP_VERSION && a + count > HMI_IR_MAP_VERSION)
+            FUZZ_CHECK(u16(r + 9 + 2 * (HMI_IR_MAP_VERSION - a)) == hmi_map_version());
         FUZZ_CHECK(!memcmp(cs.cfg, before, sizeof *before));
+        check_side_same(side);
+        return;
+    }
+    if (in_cmds(u16(q + 8))) {
+        /* An accepted command: FC 6, or FC 16 of one register. */
+        unsigned a = u16(q + 8), v;
+        if (fc == 6) {
+            FUZZ_CHECK(qn == 12 && rn == 12);
+            v = u16(q + 10);
+        } else {
+            FUZZ_CHECK(fc == 16 && qn == 15 && rn == 12 && u16(q + 10) == 1);
+            v = u16(q + 13);
+        }
+        FUZZ_CHECK(!memcmp(r + 7, q + 7, 5)); /* the echo */
+        FUZZ_CHECK(!memcmp(cs.cfg, before, sizeof *before));
+        struct side now;
+        side_now(&now);
+        if (a == HMI_CMD_ACK) {
+            FUZZ_CHECK(v == 1 && now.ack && now.mode == side->mode);
+            FUZZ_CHECK(now.cmd[0] == 0 && now.cmd[1] == side->cmd[1]);
+        } else {
+            FUZZ_CHECK((v == SUP_STANDBY || v == SUP_RUN) && now.ack == side->ack);
+            FUZZ_CHECK(now.mode == (v == SUP_RUN) && now.cmd[1] == v);
+            FUZZ_CHECK(now.cmd[0] == side->cmd[0]);
+        }
         return;
     }
     /* An accepted write: FC 16 of one tag's two registers. */
@@ -172,19 +241,25 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         setup();
     *cs.cfg = base;
     sup_init(&sup, &base.sup, &base.ctl.model);
+    memset(h.cmd, 0, sizeof h.cmd);
     hmi_refresh(&h);
     static struct accum_config before;
+    struct side side;
     size_t pos = 0;
     for (int k = 0; k < 32 && pos < size; k++) {
         int n = hmi_adu_length(data + pos, size - pos);
         if (n < 0 || n == 0 || (size_t)n > size - pos)
             break; /* closed, or the rest of the stream is a request not yet whole */
         FUZZ_CHECK(n >= 8 && n <= HMI_ADU_MAX);
-        before = *cs.cfg;
         uint8_t out[HMI_ADU_MAX];
         char why[320];
-        size_t rn = hmi_request(&h, data + pos, (size_t)n, out, why, sizeof why);
-        check_reply(data + pos, (size_t)n, out, rn, why, &before);
+        for (int writable = 0; writable <= 1; writable++) {
+            h.writable = writable;
+            before = *cs.cfg;
+            side_now(&side);
+            size_t rn = hmi_request(&h, data + pos, (size_t)n, out, why, sizeof why);
+            check_reply(data + pos, (size_t)n, out, rn, why, &before, &side);
+        }
         pos += (size_t)n;
     }
     check_all_valid(cs.cfg);
