@@ -215,9 +215,15 @@ static void check_reply(const uint8_t *q, size_t qn, const uint8_t *r, size_t rn
     float f;
     memcpy(&f, &u, sizeof f);
     double now = tag_value(cs.cfg, p);
-    if (p->type == PT_REAL) /* through a decimal and the unit and back: a float's rounding */
-        FUZZ_CHECK(fabs(now - (double)f) <= fabs((double)f) * 0x1p-22 + 1e-30);
-    else
+    if (p->type == PT_REAL) {
+        /* Through a decimal and the unit and back: a float's rounding. The setter allows for
+         * the unit's rounding at a range's end too, and takes a value within 1e-9 of the
+         * range's size past it as the end itself (-1e-20 for a minimum of 0 is 0). */
+        double tol = 1e-9 * (fabs(p->min) > fabs(p->max) ? fabs(p->min) : fabs(p->max));
+        double want = f < p->min ? p->min : f > p->max ? p->max : (double)f;
+        FUZZ_CHECK(fabs(want - (double)f) <= tol + fabs((double)f) * 0x1p-22);
+        FUZZ_CHECK(fabs(now - want) <= fabs(want) * 0x1p-22 + 1e-30);
+    } else
         FUZZ_CHECK(now == (double)f);
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *o = &param_table[i];
