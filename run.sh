@@ -40,7 +40,7 @@ PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-seri
 # the command socket's server (test_live, ctlsock, fuzz_ctlsock), the HMI server (hmi, its
 # refusals hmi_*, fuzz_hmi), the event logger (test_supervisor), the simulated Modbus device's
 # thread (bus_lockstep).
-TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|fuzz_hmi|test_supervisor|bus_lockstep)$'
+TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|hmi_panel_(export|ack|mode|off)|test_hmi|fuzz_hmi|test_supervisor|bus_lockstep)$'
 
 install_missing() {
     local missing=()
