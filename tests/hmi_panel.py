@@ -54,6 +54,7 @@ accumctl, work, case = sys.argv[1], sys.argv[2], sys.argv[3]
 os.makedirs(work, exist_ok=True)
 sock_path = os.path.join(work, case + ".sock")
 err_path = os.path.join(work, case + "-sim.err")
+events_path = os.path.join(work, case + "-events.log")
 passed = 0
 failed = 0
 
@@ -104,11 +105,13 @@ def start(*sets, want="state RUN"):
     and a connected client."""
     for _ in range(5):
         port = free_port()
-        if os.path.exists(sock_path):
-            os.unlink(sock_path)
+        # The event log is appended to: one left by an earlier run would show its ACK here.
+        for path in (sock_path, events_path):
+            if os.path.exists(path):
+                os.unlink(path)
         cmd = [accumctl, "sim", "--realtime", "--scenario", "hold", "--set",
-               "sim.hold_time=3600", "--socket", sock_path, "--hmi", "--events",
-               os.path.join(work, case + "-events.log"), "--set", "hmi.port=%d" % port]
+               "sim.hold_time=3600", "--socket", sock_path, "--hmi", "--events", events_path,
+               "--set", "hmi.port=%d" % port]
         for s in sets:
             cmd += ["--set", s]
         cmd.append("--quiet")
@@ -392,10 +395,12 @@ def case_export():
     rr = c.read_input_registers(21, count=1, **UNIT)
     check(not rr.isError() and rr.registers[0] == v,
           "input register 21: %s, the JSON's map_version %d" % (describe(rr), v))
+    # (the tags are refreshed at 10 Hz: RUN shows there a moment after the socket says it)
+    until(c, "RUN in input register 0", lambda st, f: st == RUN)
     rr = c.read_input_registers(0, count=2, **UNIT)
     modes = dict(legend_values(by["mode"]["legend"]))
-    check(not rr.isError() and rr.registers[0] == RUN and rr.registers[1] in modes,
-          "state and mode: %s" % describe(rr))
+    check(not rr.isError() and rr.registers[1] in modes,
+          "mode %s is not in its legend %s" % (rr.registers if not rr.isError() else rr, modes))
     c.close()
     proc.terminate()
     proc.wait()
