@@ -391,6 +391,8 @@ static void serve(struct ctlsock *cs, int c)
         snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
     } else if (nl) {
         *nl = '\0';
+        if (cs->stream && cs->stream(cs->stream_user, line, c))
+            return;
         ctlsock_command(cs, line, reply, sizeof reply);
     } else if (n == sizeof line - 1) {
         snprintf(reply, sizeof reply, "error: command longer than %zu characters\n",

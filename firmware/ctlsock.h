@@ -78,6 +78,11 @@ struct ctlsock {
     int (*reload)(struct accum_config *out);
     atomic_bool reload_req;
     unsigned long reloads;
+    /* A command another module answers itself, straight on the connection (the recorder's
+     * record: more rows than the reply buffer holds). NULL, or called with each whole command
+     * line first; returns 1 if it answered it. */
+    int (*stream)(void *user, const char *line, int fd);
+    void *stream_user;
 };
 
 /* Takes the configuration the loop starts with; the loop's coefficients are ctlsock_coef(). */
