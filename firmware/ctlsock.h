@@ -11,6 +11,7 @@
  *   ack                 acknowledge the latched faults
  *   mode run|standby
  *   log [N]             the event log's last N lines (20)
+ *   record [S]          the flight recorder's last S seconds as CSV (recorder.h)
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
  * never locks, waits or allocates for it. */

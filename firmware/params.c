@@ -794,6 +794,14 @@ const struct param_def param_table[] = {
         "the command socket's owner (a user name; empty: the daemon's)"),
     STR("sock.group", sock_group, "", RESTART,
         "the command socket's group (a group name; empty: the daemon's); mode 0660"),
+    /* --- the flight recorder (recorder.h) --- */
+    REAL("recorder.seconds", rec.seconds_s, 60, 0, 3600, Q_TIME, "s", RESTART,
+         "the flight recorder keeps this long of every signal at the loop's rate, written on "
+         "each fault and by accumctl record (0 = off; 80 bytes a tick)"),
+    REAL("recorder.after", rec.after_s, 2, 0, 60, Q_TIME, "s", RESTART,
+         "a fault's recorder file goes on this long after the fault"),
+    STR("recorder.dir", rec.dir, "", RESTART,
+        "the folder of the fault files fault-<UTC time>-<fault>.csv (empty: the event log's)"),
     BOOL("hmi.enabled", hmi_enabled, 1, RESTART,
          "accumctl run: serve the HMI tags over Modbus TCP (accumctl params --modbus-map)"),
     STR("hmi.host", hmi_host, "127.0.0.1", RESTART,
@@ -1736,6 +1744,8 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen, "p_ref_min: must be below p_ref_max");
         return -1;
     }
+    if (recorder_check(&c->rec, c->hal.tick_s, err, errlen) != 0)
+        return -1;
     if (c->sim.x_start_m > p->travel_m) {
         snprintf(err, errlen,
                  "sim.x_start: %.6g in is out of range: must be <= plant.travel = "

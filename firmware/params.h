@@ -21,6 +21,7 @@
 #include "heave.h"
 #include "plant.h"
 #include "profile.h"
+#include "recorder.h"
 #include "units.h"
 
 enum scenario { SCN_ROLL_CHANGE, SCN_HOLD, SCN_STEP, SCN_COUNT };
@@ -134,6 +135,7 @@ struct accum_config {
     struct sim_settings sim;
     struct heave_params heave; /* seed 001's rig */
     struct hal_modbus_cfg mb;  /* the Modbus backend's signals */
+    struct recorder_cfg rec;   /* the flight recorder (recorder.*) */
 };
 
 enum valve_mode { VALVE_SPOOL, VALVE_PQ };

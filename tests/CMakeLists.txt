@@ -48,6 +48,8 @@ accum_test(test_supervisor)
 
 # Live tuning: bumpless sets during a run, refusals, the command handler.
 accum_test(test_live)
+# The flight recorder's ring against a writer thread, its fault files and its record command.
+accum_test(test_recorder)
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
