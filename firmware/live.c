@@ -21,6 +21,7 @@
 #include "hal_cansensor.h"
 #include "hal_clock.h"
 #include "hal_modbus.h"
+#include "recorder.h"
 #include "rt.h"
 #include "runner.h"
 #include "supervisor.h"
@@ -49,6 +50,7 @@ struct live_stats {
     struct live_row *rows; /* the --csv log, allocated before the loop */
     unsigned long n_rows, max_rows, decimation;
     struct ctlsock *cs; /* the command socket's status */
+    struct recorder *recd;
     atomic_ulong alive; /* ticks, for the watchdog thread */
     const struct runner *r;
 };
@@ -92,6 +94,11 @@ static void hook(void *user, const struct runner_record *rec)
     atomic_store_explicit(&s->alive, s->ticks, memory_order_relaxed);
     if (s->cs)
         ctlsock_publish(s->cs, rec, s->r);
+    if (s->recd) {
+        struct rec_row row;
+        rec_row_loop(&row, rec, (double)(rec->t_ns - s->t0_ns) * 1e-9);
+        recorder_push(s->recd, &row, rec->t_ns);
+    }
     if (!rec->in.t_ok)
         s->t_stale++;
     if (!rec->in.p_ok)
@@ -340,9 +347,23 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     /* The faults' log that cannot be written is found before the loop starts. */
     if (eventlog_error(&ev, err, errlen) != 0 || eventlog_start_thread(&ev, err, errlen) != 0)
         goto fail_log;
+    /* Its ring touched and its writer started before the real-time set-up locks the memory
+     * and makes the threads started after it SCHED_FIFO. */
+    static struct recorder recd;
+    if (recorder_init(&recd, &cfg->rec, cfg->hal.tick_s, &sup, cfg->events_path, err, errlen) !=
+            0 ||
+        recorder_start_thread(&recd, err, errlen) != 0) {
+        why = "accumctl run: the flight recorder failed";
+        goto fail_rec;
+    }
     static struct ctlsock cs;
-    if (ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen) != 0 ||
-        ctlsock_listen(&cs, err, errlen) != 0) {
+    int sock_rc = ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen);
+    if (sock_rc == 0) {
+        cs.stream = recorder_serve; /* record: the flight recorder's rows */
+        cs.stream_user = &recd;
+        sock_rc = ctlsock_listen(&cs, err, errlen);
+    }
+    if (sock_rc != 0) {
         why = "accumctl run: the command socket failed";
         goto fail_sock;
     }
@@ -363,6 +384,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
     runner_set_supervisor(&r, &sup);
     st.cs = &cs;
+    st.recd = &recd;
     st.r = &r;
     cs.reload = o->reload;
     signal(SIGHUP, on_hup);
@@ -460,11 +482,18 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
 #endif
     hmi_stop(&hm);
     ctlsock_close(&cs);
+    recorder_close(&recd); /* after the socket's server, which reads the ring */
     hal_can_close(&can);
     hal_modbus_stop(&mb);
     snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(sup.state));
     eventlog_close(&ev, note); /* stops the thread, drains, notes */
     printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, ev.lines, ev.faults);
+    if (recd.files)
+        printf("  flight recorder: %lu fault file%s, the last %s\n", recd.files,
+               recd.files == 1 ? "" : "s", recd.last_file);
+    if (recd.write_errors)
+        printf("  flight recorder: %lu fault file%s not written: %s\n", recd.write_errors,
+               recd.write_errors == 1 ? "" : "s", recd.last_err);
     if (o->csv && write_csv(o->csv, &st, err, errlen) != 0)
         rc = 1;
     else if (rc == 0 && eventlog_error(&ev, err, errlen) != 0)
@@ -474,6 +503,8 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
 
 fail_sock:
     ctlsock_close(&cs);
+fail_rec:
+    recorder_close(&recd);
 fail_log:
     eventlog_close(&ev, why);
 fail_can:

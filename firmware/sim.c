@@ -17,6 +17,7 @@
 #include "hmi.h"
 #include "hal_sim.h"
 #include "inject.h"
+#include "recorder.h"
 #include "runner.h"
 
 #define PSI   6894.757293168
@@ -36,6 +37,7 @@ struct sim_ctx {
     const struct runner *r;
     struct hal_sim *hs;
     const struct busrig *rig; /* over the buses, or NULL */
+    struct recorder *recd;    /* the flight recorder, or NULL */
     FILE *csv;
     int decimation;
     double t_ref_n;
@@ -77,6 +79,11 @@ static void hook(void *user, const struct runner_record *rec)
         return;
     struct hal_sim_truth tr;
     hal_sim_truth(x->hs, &tr);
+    if (x->recd) {
+        struct rec_row row;
+        rec_row_sim(&row, rec, &tr);
+        recorder_push(x->recd, &row, rec->t_ns);
+    }
     double t = tr.time_s;
     uint64_t plant_tick = (uint64_t)llround(t / x->dt);
     if (tr.p_c_pa > x->p_max)
@@ -415,6 +422,22 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
     r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
     static struct ctlsock cs;
     static struct hmi hm;
+    /* The flight recorder, where its files have somewhere to go or `record` someone to ask. */
+    static struct recorder recd;
+    if (o->events_path || o->socket_path || cfg->rec.dir[0]) {
+        if (recorder_init(&recd, &cfg->rec, cfg->hal.tick_s, &sup, o->events_path, err, errlen) !=
+                0 ||
+            (cfg->hal.realtime && recorder_start_thread(&recd, err, errlen) != 0)) {
+            recorder_close(&recd);
+            if (ev.fd >= 0)
+                eventlog_close(&ev, "accumctl sim: the flight recorder failed");
+            if (x.csv)
+                outfile_abort(&csv_out);
+            teardown(hs, rig);
+            return 1;
+        }
+        x.recd = &recd;
+    }
     if (o->socket_path) {
         if (cfg->sim.scenario == SCN_STEP) {
             snprintf(err, errlen,
@@ -425,6 +448,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             rc_early = 1;
         } else {
             snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
+            cs.stream = recorder_serve;
+            cs.stream_user = &recd;
             if (ctlsock_listen(&cs, err, errlen) != 0) {
                 ctlsock_close(&cs);
                 rc_early = 1;
@@ -440,6 +465,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
         if (rc_early) {
+            recorder_close(&recd);
             if (ev.fd >= 0)
                 eventlog_close(&ev, "accumctl sim: the command socket failed");
             if (x.csv)
@@ -493,6 +519,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         }
         /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
          * to the summary. */
+        if (x.recd && !recd.threaded)
+            recorder_poll(&recd, false);
         if (ev.fd >= 0) {
             eventlog_drain(&ev);
         } else {
@@ -505,6 +533,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         hmi_stop(&hm);
         ctlsock_close(&cs);
     }
+    if (x.recd)
+        recorder_close(&recd); /* after the socket's server, which reads the ring */
     if (stop_why) {
         if (x.csv)
             outfile_abort(&csv_out);

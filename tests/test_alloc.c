@@ -1,6 +1,7 @@
-/* The control step and the whole loop tick allocate nothing: malloc, calloc, realloc and free
- * are wrapped at link time and counted. After the real-time set-up (memory locked, stack and
- * heap prefaulted) the loop takes no page fault either. */
+/* The control step and the whole loop tick, the flight recorder's row copy with it, allocate
+ * nothing: malloc, calloc, realloc and free are wrapped at link time and counted. After the
+ * real-time set-up (memory locked, stack and heap prefaulted) the loop takes no page fault
+ * either. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -13,6 +14,7 @@
 #include "ctl.h"
 #include "hal_sim.h"
 #include "params.h"
+#include "recorder.h"
 #include "rt.h"
 #include "runner.h"
 
@@ -100,10 +102,24 @@ static void test_ctl_step_allocates_nothing(void **st)
     }
 }
 
+/* The loop's hook with the flight recorder in it (user: the recorder, or NULL): its row copied
+ * in every tick is part of the loop that must not allocate or fault. */
 static void hook(void *user, const struct runner_record *rec)
 {
-    (void)user;
-    (void)rec;
+    if (user) {
+        struct rec_row row;
+        rec_row_loop(&row, rec, (double)rec->t_ns * 1e-9);
+        recorder_push(user, &row, rec->t_ns);
+    }
+}
+
+static struct recorder recd;
+
+static void recorder_start(void)
+{
+    char err[256];
+    struct recorder_cfg rc = {.seconds_s = 60, .after_s = 2, .dir = ""};
+    assert_int_equal(recorder_init(&recd, &rc, cfg.hal.tick_s, NULL, NULL, err, sizeof err), 0);
 }
 
 static void test_loop_tick_allocates_nothing(void **st)
@@ -122,13 +138,16 @@ static void test_loop_tick_allocates_nothing(void **st)
     struct runner r;
     struct runner_limits lim = {
         .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};
-    runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
+    recorder_start();
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &recd);
     n_alloc = 0;
     counting = 1;
     for (int i = 0; i < 10000; i++) /* through the start of the roll change */
         assert_int_equal(runner_tick(&r), 0);
     counting = 0;
     assert_true(n_alloc == 0);
+    assert_true(recorder_head(&recd) == 10000);
+    recorder_close(&recd);
     hal_sim_destroy(hs);
 }
 
@@ -145,6 +164,7 @@ static void test_no_page_faults_after_start(void **st)
 #if defined(__SANITIZE_ADDRESS__)
     rc.lock_memory = false;
 #endif
+    recorder_start(); /* before the set-up, as accumctl run starts it */
     assert_int_equal(rt_setup(&rc, msg, sizeof msg), 0);
     print_message("rt_setup: %s\n", msg);
     struct profile pr;
@@ -157,7 +177,7 @@ static void test_no_page_faults_after_start(void **st)
     static struct runner r;
     struct runner_limits lim = {
         .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};
-    runner_init(&r, &h, &cfg.ctl, &lim, hook, NULL);
+    runner_init(&r, &h, &cfg.ctl, &lim, hook, &recd);
     for (int i = 0; i < 1000; i++) /* the first second */
         assert_int_equal(runner_tick(&r), 0);
     unsigned long mn0, mj0, mn1, mj1;
@@ -173,6 +193,7 @@ static void test_no_page_faults_after_start(void **st)
     assert_true(n_alloc == 0);
     assert_true(mn1 - mn0 == 0);
     assert_true(mj1 - mj0 == 0);
+    recorder_close(&recd);
     hal_sim_destroy(hs);
 }
 
