@@ -23,6 +23,7 @@
 #include "tune.h"
 #include "sim.h"
 #include "busrig.h"
+#include "watch.h"
 
 #define MAX_SETS 256
 
@@ -50,6 +51,11 @@ static void usage(FILE *out)
             "  status | get NAME | set NAME VALUE | ack | mode run|standby | log [N]\n"
             "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
             "           its command socket (default: sock.path, accumctl.sock)\n"
+            "  record [--seconds S] FILE   the flight recorder's last S seconds (recorder.*)\n"
+            "           to FILE, as sim --csv writes, every tick   [--socket PATH]\n"
+            "  watch [--interval S]   the live values, refreshed in the terminal   [--socket]\n"
+            "  trend [--seconds S] [--png FILE]   tension and pressure of the last S seconds\n"
+            "           plotted by gnuplot, in the terminal or to FILE   [--socket PATH]\n"
             "  help     this text; 'accumctl sim --help' for the sim options\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
@@ -1005,6 +1011,12 @@ static int run_command(int argc, char **argv)
         return cmd_socket(argc, argv);
     if (!strcmp(cmd, "run"))
         return cmd_run(argc, argv);
+    if (!strcmp(cmd, "record"))
+        return watch_cmd_record(argc, argv);
+    if (!strcmp(cmd, "watch"))
+        return watch_cmd_watch(argc, argv);
+    if (!strcmp(cmd, "trend"))
+        return watch_cmd_trend(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -1,0 +1,630 @@
+/* watch.c - see watch.h. */
+#include "watch.h"
+
+#include <errno.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <sys/un.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "fsutil.h"
+#include "params.h"
+
+/* ---- the socket ---- */
+
+/* Connected to the command socket at path, with a 5 s limit on each read and write (a hung
+ * controller is a lost one); -1 with err. */
+static int sock_open(const char *path, char *err, size_t errlen)
+{
+    struct sockaddr_un sa = {.sun_family = AF_UNIX};
+    if (strlen(path) >= sizeof sa.sun_path) {
+        snprintf(err, errlen, "--socket %s: longer than %zu characters", path,
+                 sizeof sa.sun_path - 1);
+        return -1;
+    }
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
+        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
+        if (fd >= 0)
+            close(fd);
+        return -1;
+    }
+    struct timeval tv = {5, 0};
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+    return fd;
+}
+
+/* The reply's lines, one at a time. */
+struct lines {
+    int fd;
+    char buf[65536];
+    size_t n, off;
+    bool eof;
+};
+
+/* The next line (its newline dropped) in *out: 1; 0 at the end; -1 on a read error or a line
+ * longer than the buffer (errno set). */
+static int next_line(struct lines *l, char **out)
+{
+    for (;;) {
+        char *s = l->buf + l->off;
+        char *nl = memchr(s, '\n', l->n - l->off);
+        if (nl) {
+            *nl = '\0';
+            *out = s;
+            l->off = (size_t)(nl - l->buf) + 1;
+            return 1;
+        }
+        if (l->eof)
+            return 0;
+        memmove(l->buf, s, l->n - l->off);
+        l->n -= l->off;
+        l->off = 0;
+        if (l->n == sizeof l->buf) {
+            errno = EMSGSIZE;
+            return -1;
+        }
+        ssize_t r = read(l->fd, l->buf + l->n, sizeof l->buf - l->n);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r < 0)
+            return -1;
+        if (r == 0)
+            l->eof = true;
+        l->n += (size_t)r;
+    }
+}
+
+/* One command; each line of the reply but the last to sink (if not NULL), the last, "ok ..."
+ * or "error: ...", into last. Returns 0 for ok, 1 for the server's error (in err), 2 when the
+ * socket is not there or was lost (err says why). */
+static int request(const char *path, const char *cmd, int (*sink)(void *, const char *), void *user,
+                   char *last, size_t lastlen, char *err, size_t errlen)
+{
+    int fd = sock_open(path, err, errlen);
+    if (fd < 0)
+        return 2;
+    size_t len = strlen(cmd);
+    char line[600];
+    snprintf(line, sizeof line, "%s\n", cmd);
+    if (send(fd, line, len + 1, MSG_NOSIGNAL) != (ssize_t)(len + 1)) {
+        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
+        close(fd);
+        return 2;
+    }
+    static struct lines l;
+    l.fd = fd;
+    l.n = l.off = 0;
+    l.eof = false;
+    char *s;
+    int rc, got;
+    for (;;) {
+        got = next_line(&l, &s);
+        if (got <= 0) {
+            snprintf(err, errlen, "--socket %s: the reply ended before its last line%s%s", path,
+                     got < 0 ? ": " : "", got < 0 ? strerror(errno) : "");
+            rc = 2;
+            break;
+        }
+        if (!strncmp(s, "ok", 2) && (s[2] == '\0' || s[2] == ' ')) {
+            snprintf(last, lastlen, "%s", s);
+            rc = 0;
+            break;
+        }
+        if (!strncmp(s, "error:", 6)) {
+            snprintf(last, lastlen, "%s", s);
+            snprintf(err, errlen, "%s", s + (s[6] == ' ' ? 7 : 6));
+            rc = 1;
+            break;
+        }
+        if (sink && sink(user, s) != 0) {
+            snprintf(err, errlen, "%s", "the output failed");
+            rc = 1;
+            break;
+        }
+    }
+    close(fd);
+    return rc;
+}
+
+/* What an "ok ..." line says after its ok. */
+static const char *ok_text(const char *last)
+{
+    return strlen(last) > 3 ? last + 3 : "";
+}
+
+static const char *default_socket(void)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    return d.sock_path;
+}
+
+/* A number of seconds in plain decimal, finite, in (lo, hi] (lo itself when lo_ok). */
+static int parse_secs(const char *v, double lo, bool lo_ok, double hi, double *out)
+{
+    char *end;
+    errno = 0;
+    double x = strtod(v, &end);
+    if (end == v || *end || errno || strspn(v, "0123456789.eE+-") != strlen(v))
+        return -1;
+    if (!(x > lo || (lo_ok && x == lo)) || !(x <= hi))
+        return -1;
+    *out = x;
+    return 0;
+}
+
+static int need(int argc, char **argv, int i)
+{
+    if (i + 1 >= argc) {
+        fprintf(stderr, "accumctl: %s needs a value\n", argv[i]);
+        return 0;
+    }
+    return 1;
+}
+
+/* ---- record ---- */
+
+static int sink_file(void *user, const char *line)
+{
+    FILE *f = user;
+    return fputs(line, f) < 0 || fputc('\n', f) == EOF ? -1 : 0;
+}
+
+int watch_cmd_record(int argc, char **argv)
+{
+    const char *path = default_socket(), *file = NULL;
+    double seconds = -1.0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            printf("usage: accumctl record [--seconds S] [--socket PATH] FILE\n\n"
+                   "Writes the flight recorder's last S seconds (all it keeps,\n"
+                   "recorder.seconds + recorder.after, without --seconds) of a running accumctl\n"
+                   "run or sim --socket to FILE, in the format of accumctl sim --csv, every\n"
+                   "tick. The controller streams the rows; this command writes FILE (whole, or\n"
+                   "not at all: a failure leaves it as it was).\n");
+            return 0;
+        }
+        if (!strcmp(a, "--socket") || !strcmp(a, "--seconds")) {
+            if (!need(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--socket"))
+                path = v;
+            else if (parse_secs(v, 0.0, false, 3660.0, &seconds) != 0) {
+                fprintf(stderr, "accumctl: --seconds %s: must be a number above 0, at most 3660\n",
+                        v);
+                return 2;
+            }
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl record --help)\n", a);
+            return 2;
+        } else if (file) {
+            fprintf(stderr, "accumctl: record takes one FILE, got '%s' and '%s'\n", file, a);
+            return 2;
+        } else {
+            file = a;
+        }
+    }
+    if (!file) {
+        fprintf(stderr, "accumctl: record needs a FILE (see accumctl record --help)\n");
+        return 2;
+    }
+    char err[8400];
+    const struct named_path paths[] = {{"--socket", path, false}, {"FILE", file, true}};
+    if (paths_distinct(paths, 2, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 2;
+    }
+    if (mkdir_parent(file, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: record %s\n", err);
+        return 1;
+    }
+    struct outfile out;
+    FILE *f = outfile_open(&out, file, OUT_REPLACE, err, sizeof err);
+    if (!f) {
+        fprintf(stderr, "accumctl: record %s\n", err);
+        return 1;
+    }
+    char cmd[64] = "record", last[512];
+    if (seconds >= 0.0)
+        snprintf(cmd, sizeof cmd, "record %.6g", seconds);
+    int rc = request(path, cmd, sink_file, f, last, sizeof last, err, sizeof err);
+    if (rc != 0) {
+        outfile_abort(&out);
+        fprintf(stderr, "accumctl: record: %s%s\n", err,
+                rc == 2 ? " (is accumctl run going?)" : "");
+        return rc;
+    }
+    if (outfile_close(&out, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: record %s\n", err);
+        return 1;
+    }
+    printf("record: %s -> %s\n", ok_text(last), file);
+    return 0;
+}
+
+/* ---- watch ---- */
+
+static volatile sig_atomic_t quit_sig;
+static void on_quit(int s)
+{
+    quit_sig = s;
+}
+
+/* What watch shows, from status and the recorder's newest row. */
+struct view {
+    char state[64], mode[64], faults[256], tension[64], pressure[64], p_ref[64], spool[64],
+        ticks[64], overruns[64], loop_time[64], carriage[96];
+};
+
+static void take(char *dst, size_t len, const char *line, const char *key)
+{
+    size_t k = strlen(key);
+    if (!strncmp(line, key, k) && line[k] == ' ')
+        snprintf(dst, len, "%s", line + k + 1);
+}
+
+static int sink_status(void *user, const char *line)
+{
+    struct view *v = user;
+    if (!strncmp(line, "pressure reference ", 19)) {
+        take(v->p_ref, sizeof v->p_ref, line, "pressure reference");
+        return 0;
+    }
+    take(v->state, sizeof v->state, line, "state");
+    take(v->mode, sizeof v->mode, line, "mode");
+    take(v->faults, sizeof v->faults, line, "faults");
+    take(v->tension, sizeof v->tension, line, "tension");
+    take(v->pressure, sizeof v->pressure, line, "pressure");
+    take(v->spool, sizeof v->spool, line, "spool");
+    take(v->ticks, sizeof v->ticks, line, "ticks");
+    take(v->overruns, sizeof v->overruns, line, "overruns");
+    take(v->loop_time, sizeof v->loop_time, line, "loop time");
+    return 0;
+}
+
+/* The CSV's header, then its newest row: the carriage's columns by name. */
+struct row_pick {
+    int x_col, v_col, n;
+    double x, v;
+};
+
+static int sink_row(void *user, const char *line)
+{
+    struct row_pick *p = user;
+    int col = 0;
+    for (const char *s = line; s; col++) {
+        const char *comma = strchr(s, ',');
+        size_t k = comma ? (size_t)(comma - s) : strlen(s);
+        if (p->n == 0) {
+            if (k == strlen("x_meas_in") && !strncmp(s, "x_meas_in", k))
+                p->x_col = col;
+            if (k == strlen("v_c_ins") && !strncmp(s, "v_c_ins", k))
+                p->v_col = col;
+        } else if (col == p->x_col) {
+            p->x = strtod(s, NULL);
+        } else if (col == p->v_col) {
+            p->v = strtod(s, NULL);
+        }
+        s = comma ? comma + 1 : NULL;
+    }
+    p->n++;
+    return 0;
+}
+
+/* One look at the controller: 0, or request's 1 / 2 for status. */
+static int look(const char *path, struct view *v, char *err, size_t errlen)
+{
+    memset(v, 0, sizeof *v);
+    char last[512];
+    int rc = request(path, "status", sink_status, v, last, sizeof last, err, errlen);
+    if (rc != 0)
+        return rc;
+    struct row_pick p = {.x_col = 17, .v_col = 5};
+    char e2[512];
+    if (request(path, "record 0", sink_row, &p, last, sizeof last, e2, sizeof e2) == 0 && p.n >= 2)
+        snprintf(v->carriage, sizeof v->carriage, "%.2f in  %+.2f in/s", p.x, p.v);
+    else
+        snprintf(v->carriage, sizeof v->carriage, "- (no recorder)");
+    return 0;
+}
+
+static struct termios saved_tio;
+static bool tio_saved, screen_on;
+
+static void terminal_restore(void)
+{
+    if (screen_on) {
+        fputs("\033[?25h\n", stdout);
+        fflush(stdout);
+        screen_on = false;
+    }
+    if (tio_saved) {
+        tcsetattr(STDIN_FILENO, TCSANOW, &saved_tio);
+        tio_saved = false;
+    }
+}
+
+static void draw(const char *path, double interval, const struct view *v, bool tty)
+{
+    char clock[16];
+    time_t now = time(NULL);
+    struct tm tm;
+    localtime_r(&now, &tm);
+    strftime(clock, sizeof clock, "%H:%M:%S", &tm);
+    if (!tty) {
+        printf("%s state %s mode %s faults %s tension %s pressure %s reference %s carriage %s "
+               "loop time %s\n",
+               clock, v->state, v->mode, v->faults, v->tension, v->pressure, v->p_ref, v->carriage,
+               v->loop_time);
+        fflush(stdout);
+        return;
+    }
+    /* home, clear: the whole view drawn again in place */
+    printf("\033[H\033[2J");
+    printf("accumctl watch  %s  every %g s  %s   (q or Ctrl-C quits)\n\n", path, interval, clock);
+    printf("  state      %-16s mode      %s\n", v->state, v->mode);
+    printf("  faults     %s\n", v->faults);
+    printf("  tension    %s\n", v->tension);
+    printf("  pressure   %-16s reference %s\n", v->pressure, v->p_ref);
+    printf("  carriage   %s\n", v->carriage);
+    printf("  spool      %s\n", v->spool);
+    printf("  loop time  %-16s ticks     %s   overruns %s\n", v->loop_time, v->ticks, v->overruns);
+    fflush(stdout);
+}
+
+int watch_cmd_watch(int argc, char **argv)
+{
+    const char *path = default_socket();
+    double interval = 1.0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            printf("usage: accumctl watch [--socket PATH] [--interval S]\n\n"
+                   "The live values of a running accumctl run or sim --socket (state, mode,\n"
+                   "faults, tension, pressure and its reference, the carriage's position and\n"
+                   "speed, the spool, the loop's time), refreshed in place every S seconds (1);\n"
+                   "q or Ctrl-C quits. With stdout not a terminal: one line per refresh. Exits 1\n"
+                   "with a message when the socket is lost.\n");
+            return 0;
+        }
+        if (!strcmp(a, "--socket") || !strcmp(a, "--interval")) {
+            if (!need(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--socket"))
+                path = v;
+            else if (parse_secs(v, 0.0, false, 3600.0, &interval) != 0 || interval < 0.01) {
+                fprintf(stderr, "accumctl: --interval %s: must be a number in 0.01 .. 3600\n", v);
+                return 2;
+            }
+        } else {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl watch --help)\n", a);
+            return 2;
+        }
+    }
+    struct view v;
+    char err[600];
+    int rc = look(path, &v, err, sizeof err);
+    if (rc != 0) {
+        fprintf(stderr, "accumctl: watch: %s%s\n", err, rc == 2 ? " (is accumctl run going?)" : "");
+        return rc;
+    }
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_quit; /* no SA_RESTART: the wait ends at once */
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGHUP, &sa, NULL);
+    bool tty = isatty(STDOUT_FILENO);
+    bool keys = true; /* stdin still open: a q there quits */
+    if (isatty(STDIN_FILENO) && tcgetattr(STDIN_FILENO, &saved_tio) == 0) {
+        /* One key at a time, not echoed; Ctrl-C still a signal. */
+        struct termios raw = saved_tio;
+        raw.c_lflag &= ~(tcflag_t)(ICANON | ECHO);
+        raw.c_cc[VMIN] = 1;
+        raw.c_cc[VTIME] = 0;
+        tio_saved = tcsetattr(STDIN_FILENO, TCSANOW, &raw) == 0;
+    }
+    if (tty) {
+        fputs("\033[?25l", stdout); /* the cursor hidden while the view is drawn */
+        screen_on = true;
+    }
+    rc = 0;
+    for (;;) {
+        draw(path, interval, &v, tty);
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        bool quit = false;
+        for (;;) {
+            clock_gettime(CLOCK_MONOTONIC, &t1);
+            double left = interval - ((double)(t1.tv_sec - t0.tv_sec) +
+                                      1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
+            if (quit_sig || left <= 0)
+                break;
+            struct pollfd p = {keys ? STDIN_FILENO : -1, POLLIN, 0};
+            if (poll(&p, 1, (int)(left * 1000.0) + 1) > 0 && (p.revents & (POLLIN | POLLHUP))) {
+                char c;
+                ssize_t n = read(STDIN_FILENO, &c, 1);
+                if (n <= 0)
+                    keys = false; /* its end: only the signals quit now */
+                else if (c == 'q' || c == 'Q')
+                    quit = true;
+            }
+            if (quit)
+                break;
+        }
+        if (quit || quit_sig)
+            break;
+        rc = look(path, &v, err, sizeof err);
+        if (quit_sig)
+            break;
+        if (rc != 0) {
+            terminal_restore();
+            fprintf(stderr, "accumctl: watch: the controller's socket is lost: %s\n", err);
+            return 1;
+        }
+    }
+    terminal_restore();
+    return 0;
+}
+
+/* ---- trend ---- */
+
+struct csv_sink {
+    FILE *f;
+    unsigned long rows;
+};
+
+static int sink_csv(void *user, const char *line)
+{
+    struct csv_sink *c = user;
+    c->rows++;
+    return fputs(line, c->f) < 0 || fputc('\n', c->f) == EOF ? -1 : 0;
+}
+
+int watch_cmd_trend(int argc, char **argv)
+{
+    const char *path = default_socket(), *png = NULL;
+    double seconds = 10.0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            printf("usage: accumctl trend [--socket PATH] [--seconds S] [--png FILE]\n\n"
+                   "Plots the tension and the pressure (with its reference) of the last S\n"
+                   "seconds (10) from the flight recorder of a running accumctl run or sim\n"
+                   "--socket, with gnuplot: in the terminal (its dumb terminal, the terminal's\n"
+                   "size), or as a PNG to FILE.\n");
+            return 0;
+        }
+        if (!strcmp(a, "--socket") || !strcmp(a, "--seconds") || !strcmp(a, "--png")) {
+            if (!need(argc, argv, i))
+                return 2;
+            const char *v = argv[++i];
+            if (!strcmp(a, "--socket"))
+                path = v;
+            else if (!strcmp(a, "--png"))
+                png = v;
+            else if (parse_secs(v, 0.0, false, 3660.0, &seconds) != 0) {
+                fprintf(stderr, "accumctl: --seconds %s: must be a number above 0, at most 3660\n",
+                        v);
+                return 2;
+            }
+        } else {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl trend --help)\n", a);
+            return 2;
+        }
+    }
+    char err[8400];
+    if (png) {
+        if (strchr(png, '\'')) {
+            fprintf(stderr, "accumctl: %s: a path with a ' cannot be plotted (gnuplot quotes it)\n",
+                    png);
+            return 2;
+        }
+        const struct named_path paths[] = {{"--socket", path, false}, {"--png", png, true}};
+        if (paths_distinct(paths, 2, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            return 2;
+        }
+        if (mkdir_parent(png, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: --png %s\n", err);
+            return 1;
+        }
+    }
+    /* The rows and the script in a folder of their own, removed at the end. */
+    const char *tmpdir = getenv("TMPDIR");
+    char dir[4096], csv[4200], gp[4200];
+    snprintf(dir, sizeof dir, "%s/accumctl-trend-XXXXXX", tmpdir && tmpdir[0] ? tmpdir : "/tmp");
+    if (!mkdtemp(dir)) {
+        fprintf(stderr, "accumctl: trend: %s: %s\n", dir, strerror(errno));
+        return 1;
+    }
+    snprintf(csv, sizeof csv, "%s/rows.csv", dir);
+    snprintf(gp, sizeof gp, "%s/trend.gp", dir);
+    int rc = 1;
+    struct outfile out;
+    struct csv_sink cs = {NULL, 0};
+    char cmd[64], last[512];
+    snprintf(cmd, sizeof cmd, "record %.6g", seconds);
+    cs.f = outfile_open(&out, csv, OUT_REPLACE, err, sizeof err);
+    if (!cs.f) {
+        fprintf(stderr, "accumctl: trend: %s\n", err);
+        goto done;
+    }
+    int q = request(path, cmd, sink_csv, &cs, last, sizeof last, err, sizeof err);
+    if (q != 0) {
+        outfile_abort(&out);
+        fprintf(stderr, "accumctl: trend: %s%s\n", err, q == 2 ? " (is accumctl run going?)" : "");
+        rc = q;
+        goto done;
+    }
+    if (outfile_close(&out, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: trend: %s\n", err);
+        goto done;
+    }
+    if (cs.rows < 3) {
+        fprintf(stderr, "accumctl: trend: %lu rows: nothing to plot yet\n",
+                cs.rows ? cs.rows - 1 : 0);
+        goto done;
+    }
+    int cols = 100, lines = 40;
+    struct winsize ws;
+    if (!png && isatty(STDOUT_FILENO) && ioctl(STDOUT_FILENO, TIOCGWINSZ, &ws) == 0 &&
+        ws.ws_col >= 40 && ws.ws_row >= 16) {
+        cols = ws.ws_col;
+        lines = ws.ws_row - 1;
+    }
+    FILE *g = outfile_open(&out, gp, OUT_REPLACE, err, sizeof err);
+    if (!g) {
+        fprintf(stderr, "accumctl: trend: %s\n", err);
+        goto done;
+    }
+    if (png)
+        fprintf(g, "set terminal pngcairo size 1000,800 font 'Sans,10'\nset output '%s'\n", png);
+    else
+        fprintf(g, "set terminal dumb size %d,%d\n", cols, lines);
+    fprintf(g,
+            "set datafile separator ','\n"
+            "set grid\nset autoscale xfix\n"
+            "set multiplot layout 2,1 title 'accumctl trend: %s'\n"
+            "set ylabel 'tension (lbf)'\n"
+            "plot '%s' using 1:10 with lines lw 2 title 'tension, measured'\n"
+            "set ylabel 'pressure (psi)'\nset xlabel 'time (s)'\n"
+            "plot '%s' using 1:17 with lines lw 2 title 'pressure, measured', "
+            "'' using 1:8 with lines title 'reference'\n"
+            "unset multiplot\n",
+            ok_text(last), csv, csv);
+    if (outfile_close(&out, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: trend: %s\n", err);
+        goto done;
+    }
+    fflush(stdout); /* gnuplot's dumb plot comes after what is printed here */
+    const char *pngs[] = {png};
+    if (gnuplot_run(gp, pngs, png ? 1 : 0, false, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: trend: %s\n", err);
+        goto done;
+    }
+    if (png)
+        printf("trend: %s -> %s\n", ok_text(last), png);
+    rc = 0;
+done:
+    unlink(csv);
+    unlink(gp);
+    rmdir(dir);
+    return rc;
+}
