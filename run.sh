@@ -39,8 +39,8 @@ PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-seri
 # The tests whose threads meet the loop's: the Modbus I/O threads (test_modbus, modbus_devsim),
 # the command socket's server (test_live, ctlsock, fuzz_ctlsock), the HMI server (hmi, its
 # refusals hmi_*, fuzz_hmi), the event logger (test_supervisor), the simulated Modbus device's
-# thread (bus_lockstep).
-TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|fuzz_hmi|test_supervisor|bus_lockstep)$'
+# thread (bus_lockstep), the flight recorder's readers (test_recorder, recorder_record).
+TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|fuzz_hmi|test_supervisor|bus_lockstep|test_recorder|recorder_record)$'
 
 install_missing() {
     local missing=()

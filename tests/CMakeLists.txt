@@ -50,6 +50,14 @@ accum_test(test_supervisor)
 accum_test(test_live)
 # The flight recorder's ring against a writer thread, its fault files and its record command.
 accum_test(test_recorder)
+# The flight recorder in the program: a fault's file in a lock-step run; record on a running sim
+# (and a fault's file from the recorder's thread); watch under a pseudo-terminal (script); trend
+# to a PNG and to the terminal.
+foreach(m IN ITEMS fault record watch trend)
+  add_test(NAME recorder_${m} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/recorder.sh $<TARGET_FILE:accumctl>
+           ${CMAKE_BINARY_DIR}/recorder ${m})
+  set_tests_properties(recorder_${m} PROPERTIES TIMEOUT 300)
+endforeach()
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
