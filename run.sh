@@ -43,8 +43,9 @@ PKGS_TEST=(libcmocka-dev clang-format socat mbpoll python3-pymodbus python3-seri
 # the command socket's server (test_live, ctlsock, sock_clients, fuzz_ctlsock), the signal
 # handlers, run in any thread (sim_signals), the HMI server (hmi, its refusals hmi_*, its panel
 # tests hmi_panel_*, test_hmi, fuzz_hmi), the event logger (test_supervisor), the simulated
-# Modbus device's thread (bus_lockstep).
-TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|sock_clients|sim_signals|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|hmi_panel_(export|ack|mode|off)|test_hmi|fuzz_hmi|test_supervisor|bus_lockstep)$'
+# Modbus device's thread (bus_lockstep), the flight recorder's readers (test_recorder,
+# recorder_record).
+TSAN_TESTS='^(test_modbus|modbus_devsim|test_live|ctlsock|sock_clients|sim_signals|fuzz_ctlsock|hmi|hmi_(enum|bool|number|clients|idle|map)|hmi_panel_(export|ack|mode|off)|test_hmi|fuzz_hmi|test_supervisor|bus_lockstep|test_recorder|recorder_record)$'
 
 install_missing() {
     local missing=()

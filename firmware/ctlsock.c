@@ -471,6 +471,27 @@ static bool client_read(struct ctl_client *c)
     }
 }
 
+/* A command another module answers on the connection itself (the flight recorder's `record`,
+ * megabytes long): on a blocking socket with a send deadline, so that a client that stops
+ * reading costs the server at most that long. Returns 1, the connection closed, if the module
+ * took the line. */
+static int stream_line(struct ctlsock *cs, struct ctl_client *c, const char *line)
+{
+    int fl = fcntl(c->fd, F_GETFL);
+    struct timeval tv = {.tv_sec = 2};
+    if (fl < 0 || fcntl(c->fd, F_SETFL, fl & ~O_NONBLOCK) != 0 ||
+        setsockopt(c->fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv) != 0)
+        return 0;
+    if (!cs->stream(cs->stream_user, line, c->fd)) {
+        fcntl(c->fd, F_SETFL, fl);
+        return 0;
+    }
+    close(c->fd);
+    c->fd = -1;
+    c->n = 0;
+    return 1;
+}
+
 /* Answers the client and closes its connection: the command's reply if its line is whole,
  * else why not; or, given one, the reply why (it is dropped). */
 static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *why)
@@ -490,6 +511,8 @@ static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *
         snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
     } else if (nl) {
         *nl = '\0';
+        if (cs->stream && stream_line(cs, c, line))
+            return;
         ctlsock_command(cs, line, reply, sizeof reply);
     } else if (n == sizeof c->line - 1) {
         snprintf(reply, sizeof reply, "error: command longer than %d characters\n",

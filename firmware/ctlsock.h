@@ -11,6 +11,7 @@
  *   ack                 acknowledge the latched faults
  *   mode run|standby
  *   log [N]             the event log's last N lines (20)
+ *   record [S]          the flight recorder's last S seconds as CSV (recorder.h)
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
  * never locks, waits or allocates for it.
@@ -103,6 +104,11 @@ struct ctlsock {
     int (*reload)(struct accum_config *out);
     atomic_bool reload_req;
     unsigned long reloads;
+    /* A command another module answers itself, straight on the connection (the recorder's
+     * record: more rows than the reply buffer holds). NULL, or called with each whole command
+     * line first; returns 1 if it answered it. */
+    int (*stream)(void *user, const char *line, int fd);
+    void *stream_user;
 };
 
 /* Takes the configuration the loop starts with; the loop's coefficients are ctlsock_coef(). */

@@ -19,6 +19,7 @@
 #include "hal_sim.h"
 #include "inject.h"
 #include "rt.h"
+#include "recorder.h"
 #include "runner.h"
 
 #define PSI   6894.757293168
@@ -80,6 +81,7 @@ struct sim_ctx {
     const struct runner *r;
     struct hal_sim *hs;
     const struct busrig *rig; /* over the buses, or NULL */
+    struct recorder *recd;    /* the flight recorder, or NULL */
     FILE *csv;
     int decimation;
     double t_ref_n;
@@ -121,6 +123,11 @@ static void hook(void *user, const struct runner_record *rec)
         return;
     struct hal_sim_truth tr;
     hal_sim_truth(x->hs, &tr);
+    if (x->recd) {
+        struct rec_row row;
+        rec_row_sim(&row, rec, &tr);
+        recorder_push(x->recd, &row, rec->t_ns);
+    }
     double t = tr.time_s;
     uint64_t plant_tick = (uint64_t)llround(t / x->dt);
     if (tr.p_c_pa > x->p_max)
@@ -317,13 +324,19 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
 }
 
 /* Stops the HMI and the command socket (its file removed), if the run has them. */
+/* The command socket and the HMI, then the flight recorder, whose ring the socket's server
+ * reads. */
 static void close_socket(struct sim_ctx *x, struct hmi *hm)
 {
-    if (!x->cs)
-        return;
-    hmi_stop(hm);
-    ctlsock_close(x->cs);
-    x->cs = NULL;
+    if (x->cs) {
+        hmi_stop(hm);
+        ctlsock_close(x->cs);
+        x->cs = NULL;
+    }
+    if (x->recd) {
+        recorder_close(x->recd);
+        x->recd = NULL;
+    }
 }
 
 static void teardown(struct hal_sim *hs, struct busrig *rig)
@@ -426,6 +439,19 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
      * run that is there. */
     static struct ctlsock cs;
     static struct hmi hm;
+    /* The flight recorder, where its files have somewhere to go or `record` someone to ask;
+     * before the socket, whose `record` streams from it. */
+    static struct recorder recd;
+    if (o->events_path || o->socket_path || cfg->rec.dir[0]) {
+        if (recorder_init(&recd, &cfg->rec, cfg->hal.tick_s, &sup, o->events_path, err, errlen) !=
+                0 ||
+            (cfg->hal.realtime && recorder_start_thread(&recd, err, errlen) != 0)) {
+            recorder_close(&recd);
+            teardown(hs, rig);
+            return 1;
+        }
+        x.recd = &recd;
+    }
     if (o->socket_path) {
         int rc_sock = 0;
         if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
@@ -433,6 +459,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         } else {
             cs.opt = "--socket";
             snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
+            cs.stream = recorder_serve;
+            cs.stream_user = &recd;
             if (ctlsock_listen(&cs, err, errlen) != 0) {
                 ctlsock_close(&cs);
                 rc_sock = 1;
@@ -442,6 +470,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             }
         }
         if (rc_sock) {
+            close_socket(&x, &hm);
             teardown(hs, rig);
             return rc_sock;
         }
@@ -491,6 +520,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             eventlog_close(&ev, NULL);
             if (x.csv)
                 outfile_abort(&csv_out);
+            close_socket(&x, &hm);
             teardown(hs, rig);
             return 1;
         }
@@ -505,6 +535,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
                 eventlog_close(&ev, "accumctl sim: the real-time set-up failed");
             if (x.csv)
                 outfile_abort(&csv_out);
+            close_socket(&x, &hm);
             teardown(hs, rig);
             return 1;
         }
@@ -570,6 +601,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         }
         /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
          * to the summary. */
+        if (x.recd && !recd.threaded)
+            recorder_poll(&recd, false);
         if (ev.fd >= 0) {
             eventlog_drain(&ev);
         } else {
