@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "params.h"
+#include "paramio.h"
 #include "fsutil.h"
 #include "identify.h"
 #include "ctlsock.h"
@@ -377,11 +378,32 @@ static int cmd_sim(int argc, char **argv)
     return 0;
 }
 
+static void params_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl params [--ini | --modbus-map | --can-budget] [--preset NAME]\n"
+            "                       [--config FILE] [--set name=value]...\n"
+            "\n"
+            "Prints every parameter of the configuration (the defaults, then --preset, then\n"
+            "--config, then each --set): name, value in its display unit, range, live or\n"
+            "restart, what it sets (line, model, sim) and its help.\n"
+            "\n"
+            "  --ini           the configuration as an INI file instead: every parameter, each\n"
+            "                  value with the digits it takes to read back exactly, so that\n"
+            "                  --config of it gives the same configuration, bit for bit\n"
+            "  --modbus-map    the HMI's Modbus TCP tags (hmi.*) instead\n"
+            "  --can-budget    the CAN bus's worst-case load, frame by frame, against\n"
+            "                  can.max_load instead\n"
+            "  --preset NAME   start from a preset (see accumctl sim --help)\n"
+            "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
+            "  --set name=value  override one parameter (repeatable)\n");
+}
+
 static int cmd_params(int argc, char **argv)
 {
     char *rest[MAX_SETS * 2 + 4];
     int n = 0;
-    bool map = false, budget = false;
+    bool map = false, budget = false, ini = false;
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
         if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
             map = true;
@@ -391,17 +413,31 @@ static int cmd_params(int argc, char **argv)
             budget = true;
             continue;
         }
+        if (i >= 2 && !strcmp(argv[i], "--ini")) {
+            ini = true;
+            continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            params_usage(stdout);
+            return 0;
+        }
         rest[n++] = argv[i];
     }
     static struct accum_config cfg;
     int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
-    if (map && budget) {
-        fprintf(stderr, "accumctl: params takes one of --modbus-map and --can-budget\n");
+    if (map + budget + ini > 1) {
+        fprintf(stderr, "accumctl: params takes one of --ini, --modbus-map and --can-budget\n");
         return 2;
     }
-    if (budget) {
+    if (ini) {
+        char err[512];
+        if (params_write_ini(&cfg, stdout, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: params --ini: %s\n", err);
+            return 2;
+        }
+    } else if (budget) {
         char err[512];
         if (config_print_can_budget(&cfg, stdout, err, sizeof err) != 0) {
             fprintf(stderr, "accumctl: %s\n", err);

@@ -10,6 +10,9 @@ accum_test(test_pid)
 accum_test(test_plant)
 accum_test(test_ctl)
 accum_test(test_params)
+# The configuration as INI (params --ini, dump) read back bit for bit: every parameter, every
+# value kind, every unit; the dump's chunks; accumctl diff's differences.
+accum_test(test_params_ini)
 accum_test(test_friction)
 accum_test(test_spans)
 accum_test(test_hydraulics)
