@@ -1000,6 +1000,101 @@ static int cmd_modbus_read(int argc, char **argv)
     return fresh_all ? 0 : 1;
 }
 
+static void diff_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl diff [--preset NAME] A.ini B.ini\n"
+            "\n"
+            "Reads each file as --config reads it, over the defaults (or --preset NAME), and\n"
+            "prints each parameter the two set differently, in the table's order:\n"
+            "  name: A's value -> B's value\n"
+            "with the values in their display units, exactly (a difference in the last digit\n"
+            "shows). '-' for one of them reads standard input (accumctl dump | accumctl diff -\n"
+            "line.ini). Exit status: 0 the same, 1 different, 2 a file that does not load or\n"
+            "whose configuration is refused (the message names the file, line and limit).\n"
+            "\n"
+            "  --preset NAME   the base both files are read over\n");
+}
+
+/* A FIFO is read to its end by diff, which waits for nothing else (diff <(...) <(...)); a
+ * daemon's configuration is refused as one (config_is_file). */
+static bool is_fifo(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISFIFO(st.st_mode);
+}
+
+/* One side of a diff: the defaults or the preset, the file over them, finalized. Returns 0, or
+ * 2 after printing the error. */
+static int diff_load(const char *preset, const char *path, struct accum_config *cfg)
+{
+    char err[512];
+    config_defaults(cfg);
+    if (preset && config_apply_preset(cfg, preset, err, sizeof err) != 0)
+        goto bad;
+    if (!strcmp(path, "-")) {
+        if (config_load_ini_stream(cfg, stdin, "(standard input)", err, sizeof err) != 0)
+            goto bad;
+    } else if ((!is_fifo(path) && config_is_file(path, err, sizeof err) != 0) ||
+               config_load_ini(cfg, path, err, sizeof err) != 0) {
+        goto bad;
+    }
+    if (config_finalize(cfg, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: diff: %s: %s\n", path, err);
+        return 2;
+    }
+    return 0;
+bad:
+    fprintf(stderr, "accumctl: diff: %s\n", err);
+    return 2;
+}
+
+static int cmd_diff(int argc, char **argv)
+{
+    const char *preset = NULL, *files[2];
+    int nf = 0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            diff_usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--preset")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            preset = argv[++i];
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl diff --help)\n", a);
+            return 2;
+        } else if (nf < 2) {
+            files[nf++] = a;
+        } else {
+            fprintf(stderr, "accumctl: diff takes two files, got a third: '%s'\n", a);
+            return 2;
+        }
+    }
+    if (nf < 2) {
+        fprintf(stderr, "accumctl: diff takes two files, A.ini B.ini (see accumctl diff --help)\n");
+        return 2;
+    }
+    if (!strcmp(files[0], "-") && !strcmp(files[1], "-")) {
+        fprintf(stderr, "accumctl: diff: '-' (standard input) for one file only\n");
+        return 2;
+    }
+    static struct accum_config a, b;
+    int rc = diff_load(preset, files[0], &a);
+    if (rc == 0)
+        rc = diff_load(preset, files[1], &b);
+    if (rc)
+        return rc;
+    char err[512];
+    int n = params_print_diff(&a, &b, stdout, err, sizeof err);
+    if (n < 0) {
+        fprintf(stderr, "accumctl: diff: %s\n", err);
+        return 2;
+    }
+    return n > 0;
+}
+
 /* The status main returns, for check_stdout. */
 static int exit_status;
 
@@ -1041,6 +1136,8 @@ static int run_command(int argc, char **argv)
         return cmd_socket(argc, argv);
     if (!strcmp(cmd, "run"))
         return cmd_run(argc, argv);
+    if (!strcmp(cmd, "diff"))
+        return cmd_diff(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;
