@@ -1,5 +1,6 @@
 /* ctlsock.c - see ctlsock.h. */
 #include "ctlsock.h"
+#include "paramio.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -284,15 +285,17 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
     cs->commands++;
     int n = split_command(line, cmd, sizeof cmd, a, sizeof a, b, sizeof b, out, len);
     /* the most parts each command takes */
-    int most = !strcmp(cmd, "set")                                                  ? 3
-               : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") ? 2
-                                                                                    : 1;
+    int most =
+        !strcmp(cmd, "set") ? 3
+        : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") || !strcmp(cmd, "dump")
+            ? 2
+            : 1;
     if (n < 0) {
         return;
     } else if (n < 1) {
         add(out, len, "error: empty command\n");
     } else if (n > most && (!strcmp(cmd, "status") || !strcmp(cmd, "ack") || !strcmp(cmd, "get") ||
-                            !strcmp(cmd, "mode") || !strcmp(cmd, "log"))) {
+                            !strcmp(cmd, "mode") || !strcmp(cmd, "log") || !strcmp(cmd, "dump"))) {
         add(out, len, "error: %s: unexpected '%s' (%s takes %d argument%s)\n", cmd,
             most == 1 ? a : b, cmd, most - 1, most == 2 ? "" : "s");
     } else if (!strcmp(cmd, "status")) {
@@ -353,8 +356,12 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
             add(out, len, "error: log %s: N must be a whole number 1 .. 64\n", a);
         else
             cmd_log(cs, (int)k, out, len);
+    } else if (!strcmp(cmd, "dump")) {
+        /* the generation: each set and reload changes the configuration */
+        params_dump_reply(cs->cfg, cs->sets, n >= 2 ? a : "", out, len);
     } else {
-        add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log)\n", cmd);
+        add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log, dump)\n",
+            cmd);
     }
 }
 

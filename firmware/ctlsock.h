@@ -11,6 +11,8 @@
  *   ack                 acknowledge the latched faults
  *   mode run|standby
  *   log [N]             the event log's last N lines (20)
+ *   dump [FROM]         the configuration as INI text (params_ini_chunk) from position FROM
+ *                       (0), as much as one reply holds, then "ok dump NEXT COUNT GEN"
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
  * never locks, waits or allocates for it. */

@@ -704,6 +704,43 @@ static int cmd_tune(int argc, char **argv)
     return rc;
 }
 
+/* The usage of an operator's command (status, get, set, ack, mode, log, dump). */
+static void socket_usage(const char *cmd, FILE *out)
+{
+    static const struct {
+        const char *cmd, *args, *text;
+    } u[] = {
+        {"status", "",
+         "Prints the running controller's state, mode, latched faults, tension, pressure and\n"
+         "its reference, spool, ticks, overruns and the loop's timing.\n"},
+        {"get", " NAME", "Prints parameter NAME's running value in its display unit.\n"},
+        {"set", " NAME VALUE",
+         "Sets live parameter NAME to VALUE (a unit may follow: set p_ref 5.4 MPa), checked\n"
+         "against its range and the cross-parameter limits and applied at a tick boundary,\n"
+         "bumplessly; a restart-only parameter is refused ('accumctl params' says which).\n"},
+        {"ack", "", "Acknowledges the latched faults; those whose cause is gone clear.\n"},
+        {"mode", " run|standby", "Asks the supervisor for mode run or standby.\n"},
+        {"log", " [N]", "Prints the event log's last N lines (20; 1 .. 64).\n"},
+        {"dump", "",
+         "Prints the running controller's parameters as an INI file, as accumctl params --ini\n"
+         "prints a configuration: every value read back exactly by --config. The values are\n"
+         "the configuration the controller runs, with each set and reload since its start.\n"},
+    };
+    for (size_t i = 0; i < sizeof u / sizeof u[0]; i++) {
+        if (strcmp(u[i].cmd, cmd) != 0)
+            continue;
+        fprintf(out,
+                "usage: accumctl %s%s [--socket PATH]\n\n%s\n"
+                "  --socket PATH   the running controller's command socket (accumctl run's\n"
+                "                  sock.path, sim --socket's PATH; default accumctl.sock)\n\n"
+                "Exit status: 0 ok, 1 the controller refused (its error printed), 2 bad usage or\n"
+                "no controller at PATH.\n",
+                u[i].cmd, u[i].args, u[i].text);
+        return;
+    }
+    usage(out);
+}
+
 /* The operator's commands, over the command socket of a running controller. */
 static int cmd_socket(int argc, char **argv)
 {
@@ -721,7 +758,7 @@ static int cmd_socket(int argc, char **argv)
             continue;
         }
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
+            socket_usage(argv[1], stdout);
             return 0;
         }
         size_t n = strlen(line);
@@ -1095,6 +1132,32 @@ static int cmd_diff(int argc, char **argv)
     return n > 0;
 }
 
+static int cmd_dump(int argc, char **argv)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    const char *path = d.sock_path;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--socket")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            path = argv[++i];
+        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            socket_usage("dump", stdout);
+            return 0;
+        } else {
+            fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n",
+                    argv[i]);
+            return 2;
+        }
+    }
+    char err[512];
+    int rc = params_dump_client(path, stdout, err, sizeof err);
+    if (rc)
+        fprintf(stderr, "accumctl: %s\n", err);
+    return rc;
+}
+
 /* The status main returns, for check_stdout. */
 static int exit_status;
 
@@ -1138,6 +1201,8 @@ static int run_command(int argc, char **argv)
         return cmd_run(argc, argv);
     if (!strcmp(cmd, "diff"))
         return cmd_diff(argc, argv);
+    if (!strcmp(cmd, "dump"))
+        return cmd_dump(argc, argv);
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -56,6 +56,10 @@ target_link_options(test_alloc PRIVATE
 
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
+# params --ini read back by --config gives the same file; accumctl diff (0 same, 1 different, 2 a
+# file refused); accumctl dump of a running sim --socket equals params --ini of its sources.
+add_test(NAME params_ini COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_ini.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/params_ini)
 # Bad inputs (config files, CLI values, output files, logs, socket commands), the table in docs/hardening.md.
 add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/bad_inputs)
