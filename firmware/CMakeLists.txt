@@ -9,7 +9,19 @@ if(SYSTEMD_FOUND)
   target_compile_definitions(accumfw PRIVATE ACCUM_HAVE_SYSTEMD=1)
 endif()
 
-add_executable(accumctl main.c)
+# accumctl --version: the project's version and the git revision of the source, found at each
+# build (version.cmake), not only when cmake last ran.
+find_package(Git QUIET)
+set(ACCUM_VERSION_C ${CMAKE_CURRENT_BINARY_DIR}/accum_version.c)
+add_custom_target(accum_version
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${ACCUM_VERSION_C}
+          -DVERSION=${PROJECT_VERSION} -DGIT=${GIT_EXECUTABLE}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/version.cmake
+  BYPRODUCTS ${ACCUM_VERSION_C}
+  COMMENT "accumctl version and git revision"
+  VERBATIM)
+add_executable(accumctl main.c ${ACCUM_VERSION_C})
+add_dependencies(accumctl accum_version)
 target_link_libraries(accumctl PRIVATE accumfw)
 include(GNUInstallDirs)
 install(TARGETS accumctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -12,6 +12,7 @@
 
 #include "params.h"
 #include "paramio.h"
+#include "version.h"
 #include "fsutil.h"
 #include "identify.h"
 #include "ctlsock.h"
@@ -37,7 +38,9 @@ static void usage(FILE *out)
             "commands:\n"
             "  sim      run a scenario closed loop against the simulated plant\n"
             "  params   print every parameter: value, range, live/restart, help;\n"
+            "           --ini: as an INI file that --config reads back exactly;\n"
             "           --modbus-map: the HMI tags; --can-budget: the CAN bus load\n"
+            "  diff A.ini B.ini  the parameters two configurations set differently\n"
             "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
             "           own; Table I by simulation; plots into --out DIR (default out/paper,\n"
             "           made with its parents if missing)\n"
@@ -51,7 +54,9 @@ static void usage(FILE *out)
             "  status | get NAME | set NAME VALUE | ack | mode run|standby | log [N]\n"
             "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
             "           its command socket (default: sock.path, accumctl.sock)\n"
-            "  help     this text; 'accumctl sim --help' for the sim options\n"
+            "  dump [--socket PATH]  the running controller's parameters, as params --ini\n"
+            "  help [COMMAND]  this text, or COMMAND's own (as accumctl COMMAND --help)\n"
+            "  --version, -V   the version and the git revision it was built from\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
             "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
@@ -450,6 +455,22 @@ static int cmd_params(int argc, char **argv)
     return 0;
 }
 
+static void paper_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl paper [--out DIR] [--preset NAME] [--config FILE]\n"
+            "                      [--set name=value]...\n"
+            "\n"
+            "Recomputes the papers' figures from the configuration (seed 000's ALCOA line, seed\n"
+            "001's heave rig), prints them beside the papers' own, runs Table I by simulation\n"
+            "and draws the plots, each with its gnuplot script and data beside it.\n"
+            "\n"
+            "  --out DIR       where the plots go (default out/paper, made with its parents)\n"
+            "  --preset NAME   start from a preset (see accumctl sim --help)\n"
+            "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
+            "  --set name=value  override one parameter (repeatable)\n");
+}
+
 static int cmd_paper(int argc, char **argv)
 {
     const char *dir = "out/paper";
@@ -462,6 +483,10 @@ static int cmd_paper(int argc, char **argv)
                 return 2;
             dir = argv[++i];
             continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            paper_usage(stdout);
+            return 0;
         }
         rest[n++] = argv[i];
     }
@@ -1203,6 +1228,16 @@ static int run_command(int argc, char **argv)
         return cmd_diff(argc, argv);
     if (!strcmp(cmd, "dump"))
         return cmd_dump(argc, argv);
+    if (!strcmp(cmd, "--version") || !strcmp(cmd, "-V")) {
+        printf("accumctl %s (git %s)\n", accum_version, accum_revision);
+        return 0;
+    }
+    if (!strcmp(cmd, "help") && argc >= 3 && strcmp(argv[2], "help") != 0) {
+        /* help COMMAND is COMMAND --help */
+        static char help_opt[] = "--help";
+        char *av[] = {argv[0], argv[2], help_opt, NULL};
+        return run_command(3, av);
+    }
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -60,6 +60,11 @@ add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TAR
 # file refused); accumctl dump of a running sim --socket equals params --ini of its sources.
 add_test(NAME params_ini COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_ini.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/params_ini)
+# Every subcommand's --help is its own (the commands read from main.c); --version and -V, the
+# revision "unknown" outside a git checkout.
+add_test(NAME cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help.sh $<TARGET_FILE:accumctl>
+         ${PROJECT_SOURCE_DIR}/firmware/main.c ${PROJECT_VERSION} ${PROJECT_SOURCE_DIR}
+         ${CMAKE_COMMAND} ${CMAKE_BINARY_DIR}/cli_help)
 # Bad inputs (config files, CLI values, output files, logs, socket commands), the table in docs/hardening.md.
 add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/bad_inputs)
