@@ -417,6 +417,30 @@ static int name_to_be(const char *path, char *out, size_t n)
     return 0;
 }
 
+int gp_path(const char *path, char *out, size_t len, char *err, size_t errlen)
+{
+    char abs[4096];
+    if (name_to_be(path, abs, sizeof abs) != 0) {
+        snprintf(err, errlen, "%s: cannot resolve for the plot's script: %s", path,
+                 strerror(errno ? errno : ENAMETOOLONG));
+        return -1;
+    }
+    if (!abs[0])
+        snprintf(abs, sizeof abs, "/");
+    size_t k = 0;
+    for (const char *c = abs; *c; c++) {
+        if (k + 3 > len) {
+            snprintf(err, errlen, "%s: too long for the plot's script", path);
+            return -1;
+        }
+        if (*c == '\'')
+            out[k++] = '\''; /* gnuplot's single-quoted string: '' is one ' */
+        out[k++] = *c;
+    }
+    out[k] = '\0';
+    return 0;
+}
+
 int same_file(const char *a, const char *b)
 {
     if (!strcmp(a, b))

@@ -54,6 +54,12 @@ void outfile_abort(struct outfile *o);
 int gnuplot_run(const char *script, const char *const *png, int n_png, bool quiet, char *err,
                 size_t errlen);
 
+/* PATH for a gnuplot script, between single quotes: absolute (the longest part of it that is
+ * there resolved by realpath, the rest appended), so that the script kept beside its plot draws
+ * it again from any directory; each ' doubled, as gnuplot's single-quoted strings take it.
+ * Returns 0, or -1 with ERR naming PATH. */
+int gp_path(const char *path, char *out, size_t len, char *err, size_t errlen);
+
 /* 1 when A and B name one file: the same name; for files that are there, the same device and
  * inode (a hard link, a symbolic link, ./x and x); for files not there yet, the same name once
  * the folder is resolved (realpath of the longest part that is there). Else 0. */

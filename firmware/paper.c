@@ -181,6 +181,11 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
         return 1;
     snprintf(gp, sizeof gp, "%s/table1.gp", dir);
     snprintf(png, sizeof png, "%s/table1.png", dir);
+    /* The script is kept beside the plot to be run again, from wherever: its paths absolute. */
+    static char gdir[8400], gpath[8400];
+    if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
+        gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
+        return 1;
     f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
     if (!f)
         return 1;
@@ -191,7 +196,7 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             "set grid\nset key top left\n"
             "plot '%s' using 1:2 with linespoints pt 7 ps 1.5 lw 2 title 'paper (ALCOA line)', "
             "'' using 1:3 with linespoints pt 5 ps 1.2 lw 2 title 'simulated (preset)'\n",
-            dir, path);
+            gdir, gpath);
     const char *pngs[] = {png};
     if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
         return 1;
@@ -274,6 +279,11 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
         return 1;
     snprintf(gp, sizeof gp, "%s/spans.gp", dir);
     snprintf(png, sizeof png, "%s/spans.png", dir);
+    static char gdir[8400], gprof[8400], gpath[8400];
+    if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
+        gp_path(prof, gprof, sizeof gprof, err, errlen) != 0 ||
+        gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
+        return 1;
     f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
     if (!f)
         return 1;
@@ -291,7 +301,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
             "'span 17', '' using 1:4 with lines lw 2 title 'span 34', '' using 1:5 with lines "
             "dt 2 title 'average'\n"
             "unset multiplot\n",
-            dir, p.roll_inertia_kgm2, p.bearing_nms, prof, path);
+            gdir, p.roll_inertia_kgm2, p.bearing_nms, gprof, gpath);
     const char *pngs[] = {png};
     if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
         return 1;

@@ -204,6 +204,10 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
         fprintf(f, "%.4f %.5f\n", lam[i], amp[i]);
     if (outfile_close(&of, err, errlen) != 0)
         return 1;
+    /* The script is kept beside the plots to be run again, from wherever: its paths absolute. */
+    static char gdir[8400];
+    if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0)
+        return 1;
     f = open_in(&of, dir, "heave.gp", gp, sizeof gp, err, errlen);
     if (!f)
         return 1;
@@ -239,7 +243,7 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
             "b(x) = sqrt((1 + (2*%g*x)**2)/((1 - x**2)**2 + (2*%g*x)**2))\n"
             "plot [0.2:3.2] b(x) with lines lw 2 title 'eq. (2)', '%s/heave_amp.dat' using 1:2 "
             "with points pt 7 ps 1.5 title 'simulated rig', 1 with lines dt 3 notitle\n",
-            dir, dir, dir, dir, dir, dir, zeta, zeta, zeta, dir);
+            gdir, gdir, gdir, gdir, gdir, gdir, zeta, zeta, zeta, gdir);
     if (outfile_close(&of, err, errlen) != 0)
         return 1;
     char png[3][4200];

@@ -632,6 +632,11 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
 {
     char gp[4096];
     snprintf(gp, sizeof gp, "%s.gp", png_path);
+    /* The script is kept beside the image to be run again, from wherever: its paths absolute. */
+    static char png_abs[8400], csv_abs[8400];
+    if (gp_path(png_path, png_abs, sizeof png_abs, err, errlen) != 0 ||
+        gp_path(csv_path, csv_abs, sizeof csv_abs, err, errlen) != 0)
+        return -1;
     struct outfile out;
     FILE *f = outfile_open(&out, gp, OUT_REPLACE, err, errlen);
     if (!f) {
@@ -662,7 +667,7 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
             "'' using 1:3 with lines lw 2 lc rgb '#8c564b' title 'v_e', "
             "'' using 1:4 with lines dt 2 lc rgb '#e377c2' title 'v_e reference'\n"
             "unset multiplot\n",
-            png_path, title, csv_path, csv_path, csv_path, csv_path);
+            png_abs, title, csv_abs, csv_abs, csv_abs, csv_abs);
     if (outfile_close(&out, err, errlen) != 0)
         return -1;
     const char *png[] = {png_path};

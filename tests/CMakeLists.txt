@@ -65,6 +65,9 @@ add_test(NAME params_ini COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_ini.sh $<TAR
 add_test(NAME cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help.sh $<TARGET_FILE:accumctl>
          ${PROJECT_SOURCE_DIR}/firmware/main.c ${PROJECT_VERSION} ${PROJECT_SOURCE_DIR}
          ${CMAKE_COMMAND} ${CMAKE_BINARY_DIR}/cli_help)
+# The gnuplot scripts beside sim's and paper's plots redraw them when run from /.
+add_test(NAME plot_anywhere COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_anywhere.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/plot_anywhere)
 # Bad inputs (config files, CLI values, output files, logs, socket commands), the table in docs/hardening.md.
 add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/bad_inputs)

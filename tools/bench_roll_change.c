@@ -106,6 +106,12 @@ static void plot(const char *dir, const char *name, const char *what)
     char gp[4096], png[4200], err[8400];
     snprintf(gp, sizeof gp, "%s/%s.gp", dir, name);
     snprintf(png, sizeof png, "%s/%s.png", dir, name);
+    /* The script is kept beside the plot to be run again, from wherever: its paths absolute. */
+    static char gdir[8400];
+    if (gp_path(dir, gdir, sizeof gdir, err, sizeof err) != 0) {
+        fprintf(stderr, "bench_roll_change: %s\n", err);
+        return;
+    }
     struct outfile of;
     FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
     if (!f) {
@@ -120,7 +126,7 @@ static void plot(const char *dir, const char *name, const char *what)
             "plot '%s/%s-paper.csv' using 1:11 every 5 with lines lc rgb '#d62728' title "
             "'paper (780 psi + boost)', '%s/%s-full.csv' using 1:11 every 5 with lines lw 2 lc "
             "rgb '#1f77b4' title 'full'\n",
-            dir, name, name, what, dir, name, dir, name);
+            gdir, name, name, what, gdir, name, gdir, name);
     /* A plot that fails is said, and the suite's figures stand: the plots are its extras. */
     const char *pngs[] = {png};
     if (outfile_close(&of, err, sizeof err) != 0 ||
@@ -459,6 +465,11 @@ static void plot_robust(const char *dir, const struct condition *c)
     char gp[4096], png[4200], err[8400];
     snprintf(gp, sizeof gp, "%s/%s.gp", dir, c->name);
     snprintf(png, sizeof png, "%s/%s.png", dir, c->name);
+    static char gdir[8400];
+    if (gp_path(dir, gdir, sizeof gdir, err, sizeof err) != 0) {
+        fprintf(stderr, "bench_roll_change: %s\n", err);
+        return;
+    }
     struct outfile of;
     FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
     if (!f) {
@@ -474,7 +485,8 @@ static void plot_robust(const char *dir, const struct condition *c)
             "'paper', '%s/%s-pid.csv' using 1:11 every 5 with lines lc rgb "
             "'#2ca02c' title 'pid', '%s/%s-full.csv' using 1:11 every 5 with lines lw 2 lc rgb "
             "'#1f77b4' title 'full'\n",
-            dir, c->name, c->name, c->what, ROBUST_RC, dir, c->name, dir, c->name, dir, c->name);
+            gdir, c->name, c->name, c->what, ROBUST_RC, gdir, c->name, gdir, c->name, gdir,
+            c->name);
     const char *pngs[] = {png};
     if (outfile_close(&of, err, sizeof err) != 0 ||
         gnuplot_run(gp, pngs, 1, true, err, sizeof err) != 0)
