@@ -51,7 +51,7 @@ expect 0 "load cell node 10 TPDO1" "SYNC every 1 ms" "CAN in use on can0" -- par
 expect 2 "can.sync_period 2 ms with can.load_cell.node 10" "can.sync_period = 0" -- params \
     --can-budget --set can.sync_period=2ms --set can.load_cell.node=10
 expect 2 "CAN bus load 99.0 %" -- params --can-budget --set can.interface=can0 --set can.bitrate=250000
-expect 2 "one of --modbus-map and --can-budget" -- params --can-budget --modbus-map
+expect 2 "one of --ini, --modbus-map and --can-budget" -- params --can-budget --modbus-map
 expect 2 "pid.kp" "out of range" ">= 0" -- sim --set pid.kp=-1
 expect 2 "sup.load_cell.min 5000 lbf must be below sup.load_cell.max 4000 lbf" -- sim --set sup.load_cell.min=5000lbf
 expect 2 "sim.fault: 'explode' is not one of" "load_cell_nan" -- sim --set sim.fault=explode
