@@ -422,24 +422,20 @@ void ctlsock_request_reload(struct ctlsock *cs)
     atomic_store(&cs->reload_req, true);
 }
 
-int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
+/* A new configuration `fresh` (its sources read, not yet checked) applied as a reload applies
+ * it, all or nothing: checked whole, then every live parameter that differs from the running
+ * one staged together at one tick boundary; the restart-only ones that differ reported. The
+ * report's lines begin with `what` ("reload", "recipe NAME"); a restart-only change is
+ * followed by `restart_note`. The caller holds cmd_lock.
+ * Returns the number of live parameters set, or -1 if refused (nothing changed). */
+static int apply_fresh(struct ctlsock *cs, struct accum_config *fresh, const char *what,
+                       const char *restart_note, char *out, size_t len)
 {
-    out[0] = '\0';
-    if (!cs->reload) {
-        add(out, len, "reload: no configuration source\n");
-        return -1;
-    }
-    static struct accum_config fresh, next; /* the server thread's alone */
-    if (cs->reload(&fresh) != 0) {
-        add(out, len, "reload: the configuration did not load; nothing changed\n");
-        return -1;
-    }
-    pthread_mutex_lock(&cs->cmd_lock);
-    cs->reloads++;
+    static struct accum_config next; /* the server thread's alone */
     /* All or nothing: the new configuration checked whole, then its live changes together. */
     char err[512];
-    int n = config_finalize(&fresh, err, sizeof err) == 0
-                ? config_reload_merge(cs->cfg, &fresh, &next, err, sizeof err)
+    int n = config_finalize(fresh, err, sizeof err) == 0
+                ? config_reload_merge(cs->cfg, fresh, &next, err, sizeof err)
                 : -1;
     static int changed[CTLSOCK_STAGED_MAX];
     static char lines[8192]; /* each live change, reported once it is applied */
@@ -448,17 +444,17 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
     lines[0] = '\0';
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *p = &param_table[i];
-        if (!param_differs(cs->cfg, &fresh, p))
+        if (!param_differs(cs->cfg, fresh, p))
             continue;
         char was[160], now[160];
         param_format(cs->cfg, p, was, sizeof was);
-        param_format(&fresh, p, now, sizeof now);
+        param_format(fresh, p, now, sizeof now);
         if (!param_live(p)) {
-            add(out, len, "reload: %s changed (%s -> %s): restart-only, at the next start\n",
-                p->name, was, now);
+            add(out, len, "%s: %s changed (%s -> %s): restart-only, %s\n", what, p->name, was, now,
+                restart_note);
             continue;
         }
-        add(lines, sizeof lines, "reload: %s %s -> %s\n", p->name, was, now);
+        add(lines, sizeof lines, "%s: %s %s -> %s\n", what, p->name, was, now);
         add(names, sizeof names, "%s%s", n_live ? ", " : " (", p->name);
         if (n_live < CTLSOCK_STAGED_MAX)
             changed[n_live++] = (int)i;
@@ -470,20 +466,37 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
         n = -1;
     }
     if (n < 0) {
-        add(out, len, "reload: refused, nothing changed%s%s: %s\n", names, names[0] ? ")" : "",
+        add(out, len, "%s: refused, nothing changed%s%s: %s\n", what, names, names[0] ? ")" : "",
             err);
     } else if (n == 0) {
-        add(out, len, "reload: 0 live parameters set\n");
+        add(out, len, "%s: 0 live parameters set\n", what);
     } else {
         add(out, len, "%s", lines);
         if (rc == 0)
-            add(out, len,
-                "reload: %d live parameter%s set (staged; the loop has not taken them yet)\n", n,
-                n == 1 ? "" : "s");
+            add(out, len, "%s: %d live parameter%s set (staged; the loop has not taken them yet)\n",
+                what, n, n == 1 ? "" : "s");
         else
-            add(out, len, "reload: %d live parameter%s set (applied at tick %lu)\n", n,
+            add(out, len, "%s: %d live parameter%s set (applied at tick %lu)\n", what, n,
                 n == 1 ? "" : "s", tick);
     }
+    return n;
+}
+
+int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
+{
+    out[0] = '\0';
+    if (!cs->reload) {
+        add(out, len, "reload: no configuration source\n");
+        return -1;
+    }
+    static struct accum_config fresh; /* the server thread's alone */
+    if (cs->reload(&fresh) != 0) {
+        add(out, len, "reload: the configuration did not load; nothing changed\n");
+        return -1;
+    }
+    pthread_mutex_lock(&cs->cmd_lock);
+    cs->reloads++;
+    int n = apply_fresh(cs, &fresh, "reload", "at the next start", out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
     return n;
 }
