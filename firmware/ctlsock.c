@@ -3,6 +3,7 @@
 #include "paramio.h"
 
 #include <ctype.h>
+#include <dirent.h>
 #include <errno.h>
 #include <grp.h>
 #include <poll.h>
@@ -227,6 +228,8 @@ static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
 }
 
 static void command(struct ctlsock *cs, const char *line, char *out, size_t len);
+static void cmd_recipe(struct ctlsock *cs, const char *verb, const char *name, char *out,
+                       size_t len);
 
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
 {
@@ -286,7 +289,7 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
     int n = split_command(line, cmd, sizeof cmd, a, sizeof a, b, sizeof b, out, len);
     /* the most parts each command takes */
     int most =
-        !strcmp(cmd, "set") ? 3
+        !strcmp(cmd, "set") || !strcmp(cmd, "recipe") ? 3
         : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") || !strcmp(cmd, "dump")
             ? 2
             : 1;
@@ -356,12 +359,14 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
             add(out, len, "error: log %s: N must be a whole number 1 .. 64\n", a);
         else
             cmd_log(cs, (int)k, out, len);
+    } else if (!strcmp(cmd, "recipe")) {
+        cmd_recipe(cs, n >= 2 ? a : "", n >= 3 ? b : "", out, len);
     } else if (!strcmp(cmd, "dump")) {
         /* the generation: each set and reload changes the configuration */
         params_dump_reply(cs->cfg, cs->sets, n >= 2 ? a : "", out, len);
     } else {
-        add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log, dump)\n",
-            cmd);
+        add(out, len,
+            "error: unknown command '%s' (status, get, set, ack, mode, log, dump, recipe)\n", cmd);
     }
 }
 
@@ -499,6 +504,119 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
     int n = apply_fresh(cs, &fresh, "reload", "at the next start", out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
     return n;
+}
+
+/* A recipe's name: letters, digits, '_', '-' and '.' (not first), at most 64: a file of
+ * recipe.dir and nothing outside it. Returns NULL, or why not. */
+static const char *recipe_name_fault(const char *name)
+{
+    size_t n = strlen(name);
+    if (n == 0)
+        return "no name";
+    if (n > 64)
+        return "longer than 64 characters";
+    if (name[0] == '.')
+        return "it begins with '.'";
+    for (size_t i = 0; i < n; i++)
+        if (!isalnum((unsigned char)name[i]) && !strchr("_-.", name[i]))
+            return "only letters, digits, '_', '-' and '.' are allowed";
+    return NULL;
+}
+
+static int name_cmp(const void *a, const void *b)
+{
+    return strcmp((const char *)a, (const char *)b);
+}
+
+/* recipe list: the names in recipe.dir, sorted. */
+static void recipe_list(struct ctlsock *cs, char *out, size_t len)
+{
+    const char *dir = cs->cfg->recipe_dir;
+    DIR *d = opendir(dir);
+    if (!d) {
+        add(out, len, "error: recipe list: recipe.dir %s: %s\n", dir, strerror(errno));
+        return;
+    }
+    static char names[256][72];
+    int n = 0, more = 0;
+    for (struct dirent *e; (e = readdir(d));) {
+        size_t k = strlen(e->d_name);
+        if (k <= 4 || strcmp(e->d_name + k - 4, ".ini") != 0)
+            continue;
+        char name[72];
+        snprintf(name, sizeof name, "%.*s", (int)(k - 4 < 71 ? k - 4 : 71), e->d_name);
+        if (k - 4 > 64 || recipe_name_fault(name))
+            continue; /* not one recipe load could name */
+        char path[400];
+        struct stat st;
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        if (stat(path, &st) != 0 || !S_ISREG(st.st_mode))
+            continue; /* nor one it would read */
+        if (n < 256)
+            snprintf(names[n++], sizeof names[0], "%s", name);
+        else
+            more++;
+    }
+    closedir(d);
+    qsort(names, (size_t)n, sizeof names[0], name_cmp);
+    for (int i = 0; i < n; i++)
+        add(out, len, "%s\n", names[i]);
+    add(out, len, "ok %d recipe%s in %s%s\n", n, n == 1 ? "" : "s", dir,
+        more ? " (and more not listed)" : "");
+}
+
+/* recipe load NAME: recipe.dir/NAME.ini read over the running configuration and applied as a
+ * reload applies its sources: every live parameter it changes, all together or none. The
+ * caller holds cmd_lock. */
+static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t len)
+{
+    const char *why = recipe_name_fault(name);
+    if (why) {
+        add(out, len, "error: recipe load '%s': not a recipe name: %s\n", name, why);
+        return;
+    }
+    char path[400], err[512];
+    snprintf(path, sizeof path, "%s/%s.ini", cs->cfg->recipe_dir, name);
+    struct stat st;
+    if (stat(path, &st) != 0) {
+        add(out, len, "error: recipe %s: %s: %s ('recipe list' names them)\n", name, path,
+            strerror(errno));
+        return;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        /* a FIFO would hold the server until something writes to it */
+        add(out, len, "error: recipe %s: %s: not a regular file\n", name, path);
+        return;
+    }
+    static struct accum_config fresh; /* the server thread's alone */
+    fresh = *cs->cfg;
+    if (config_load_ini(&fresh, path, err, sizeof err) != 0) {
+        add(out, len, "error: recipe %s: refused, nothing changed: %s\n", name, err);
+        return;
+    }
+    char what[80];
+    snprintf(what, sizeof what, "recipe %s", name);
+    static char report[8192];
+    report[0] = '\0';
+    /* a recipe is no source of the configuration: a restart does not read it */
+    int n = apply_fresh(cs, &fresh, what, "not set (a recipe sets live parameters only)", report,
+                        sizeof report);
+    add(out, len, "%s", report);
+    if (n < 0)
+        add(out, len, "error: recipe %s: refused\n", name);
+    else
+        add(out, len, "ok recipe %s loaded\n", name);
+}
+
+static void cmd_recipe(struct ctlsock *cs, const char *verb, const char *name, char *out,
+                       size_t len)
+{
+    if (!strcmp(verb, "list") && !name[0])
+        recipe_list(cs, out, len);
+    else if (!strcmp(verb, "load") && name[0])
+        recipe_load(cs, name, out, len);
+    else
+        add(out, len, "error: usage: recipe list | recipe load NAME\n");
 }
 
 static void *server(void *arg)

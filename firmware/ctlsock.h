@@ -13,6 +13,9 @@
  *   log [N]             the event log's last N lines (20)
  *   dump [FROM]         the configuration as INI text (params_ini_chunk) from position FROM
  *                       (0), as much as one reply holds, then "ok dump NEXT COUNT GEN"
+ *   recipe list         the recipes: recipe.dir's NAME.ini files
+ *   recipe load NAME    recipe.dir/NAME.ini read over the running configuration, its live
+ *                       parameters set as a reload sets them, all or nothing
  * The server thread owns its own copy of the configuration; the loop sees a change only
  * through ctlsock_tick(), which takes the staged coefficients with one atomic flag: the loop
  * never locks, waits or allocates for it. */

@@ -55,6 +55,9 @@ static void usage(FILE *out)
             "           [--socket PATH]: operate a running accumctl run (or sim --socket) over\n"
             "           its command socket (default: sock.path, accumctl.sock)\n"
             "  dump [--socket PATH]  the running controller's parameters, as params --ini\n"
+            "  recipe list | load NAME [--socket PATH]\n"
+            "           the named recipes (recipe.dir); load sets one's live parameters,\n"
+            "           all or nothing, as SIGHUP's reload does\n"
             "  help [COMMAND]  this text, or COMMAND's own (as accumctl COMMAND --help)\n"
             "  --version, -V   the version and the git revision it was built from\n"
             "\n"
@@ -746,6 +749,13 @@ static void socket_usage(const char *cmd, FILE *out)
         {"ack", "", "Acknowledges the latched faults; those whose cause is gone clear.\n"},
         {"mode", " run|standby", "Asks the supervisor for mode run or standby.\n"},
         {"log", " [N]", "Prints the event log's last N lines (20; 1 .. 64).\n"},
+        {"recipe", " list | load NAME",
+         "list: the recipes, the NAME.ini files in the controller's recipe.dir.\n"
+         "load NAME: reads recipe.dir/NAME.ini over the running configuration and sets every\n"
+         "live parameter it changes, as a SIGHUP reload does: checked together against the\n"
+         "cross-parameter limits and applied at one tick boundary, or refused whole with\n"
+         "nothing changed. A restart-only parameter the recipe changes is reported, not\n"
+         "set. A later reload (SIGHUP) reads the configuration's own sources again.\n"},
         {"dump", "",
          "Prints the running controller's parameters as an INI file, as accumctl params --ini\n"
          "prints a configuration: every value read back exactly by --config. The values are\n"
@@ -1157,6 +1167,46 @@ static int cmd_diff(int argc, char **argv)
     return n > 0;
 }
 
+/* recipe list | recipe load NAME, over the command socket. */
+static int cmd_recipe(int argc, char **argv)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    const char *path = d.sock_path, *words[3];
+    int nw = 0;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--socket")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            path = argv[++i];
+        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            socket_usage("recipe", stdout);
+            return 0;
+        } else if (nw < 3) {
+            words[nw++] = argv[i];
+        } else {
+            nw++;
+        }
+    }
+    bool list = nw == 1 && !strcmp(words[0], "list");
+    bool load = nw == 2 && !strcmp(words[0], "load");
+    if (!list && !load) {
+        fprintf(stderr, "accumctl: recipe takes 'list' or 'load NAME' (see accumctl recipe "
+                        "--help)\n");
+        return 2;
+    }
+    char line[160];
+    if (load && (strlen(words[1]) > 64 || strpbrk(words[1], " \t\r\n"))) {
+        fprintf(stderr,
+                "accumctl: recipe load '%.64s': a name is one word of at most 64 "
+                "characters\n",
+                words[1]);
+        return 2;
+    }
+    snprintf(line, sizeof line, "recipe %s%s%s", words[0], load ? " " : "", load ? words[1] : "");
+    return ctlsock_client(path, line);
+}
+
 static int cmd_dump(int argc, char **argv)
 {
     static struct accum_config d;
@@ -1228,6 +1278,8 @@ static int run_command(int argc, char **argv)
         return cmd_diff(argc, argv);
     if (!strcmp(cmd, "dump"))
         return cmd_dump(argc, argv);
+    if (!strcmp(cmd, "recipe"))
+        return cmd_recipe(argc, argv);
     if (!strcmp(cmd, "--version") || !strcmp(cmd, "-V")) {
         printf("accumctl %s (git %s)\n", accum_version, accum_revision);
         return 0;

@@ -794,6 +794,9 @@ const struct param_def param_table[] = {
         "the command socket's owner (a user name; empty: the daemon's)"),
     STR("sock.group", sock_group, "", RESTART,
         "the command socket's group (a group name; empty: the daemon's); mode 0660"),
+    STR("recipe.dir", recipe_dir, "recipes", RESTART,
+        "the folder of the named recipes, NAME.ini each: accumctl recipe load NAME sets the live "
+        "parameters the file gives, all or nothing, as a reload does"),
     BOOL("hmi.enabled", hmi_enabled, 1, RESTART,
          "accumctl run: serve the HMI tags over Modbus TCP (accumctl params --modbus-map)"),
     STR("hmi.host", hmi_host, "127.0.0.1", RESTART,

@@ -100,6 +100,7 @@ struct accum_config {
     char events_path[256]; /* the event log of accumctl run */
     char sock_path[108];   /* the command socket */
     char sock_owner[64], sock_group[64];
+    char recipe_dir[256];          /* the named recipes' folder (accumctl recipe) */
     struct rt_cfg rt;              /* accumctl run's real-time set-up */
     struct can_timing {            /* accumctl run's CAN bus and CiA 408 master */
         double heartbeat_s;        /* our heartbeat period */

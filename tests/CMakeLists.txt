@@ -60,6 +60,9 @@ add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TAR
 # file refused); accumctl dump of a running sim --socket equals params --ini of its sources.
 add_test(NAME params_ini COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_ini.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/params_ini)
+# Named recipes (recipe.dir) loaded into a running sim over its socket, all or nothing as a reload.
+add_test(NAME ctlsock_recipe COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/recipe.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/ctlsock_recipe)
 # Every subcommand's --help is its own (the commands read from main.c); --version and -V, the
 # revision "unknown" outside a git checkout.
 add_test(NAME cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help.sh $<TARGET_FILE:accumctl>

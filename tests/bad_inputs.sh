@@ -270,7 +270,7 @@ out=$(printf 'set pid.kp 0.00\0003\n' | timeout 60 socat -t 30 - "UNIX-CONNECT:$
 grep -qF "error: a NUL byte in the command" <<<"$out" && ok ||
     { bad "sock_nul_byte: answer:"; echo "$out" | sed 's/^/    /'; }
 raw sock_blank_line "error: empty command" $'   \t \n'
-raw sock_unknown "error: unknown command 'frobnicate' (status, get, set, ack, mode, log, dump)" \
+raw sock_unknown "error: unknown command 'frobnicate' (status, get, set, ack, mode, log, dump, recipe)" \
     $'frobnicate\n'
 raw sock_long_command "error: command 'xxxx" "$(printf 'x%.0s' $(seq 40))"$'\n'
 raw sock_long_name "is longer than 127 characters" "get $(printf 'x%.0s' $(seq 300))"$'\n'

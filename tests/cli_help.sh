@@ -29,7 +29,7 @@ declare -A opts=(
     [modbus-read]="--seconds --config --set"
     [run]="--can --node --seconds --config --set --csv --forever --check-rt"
     [status]="--socket" [get]="--socket" [set]="--socket" [ack]="--socket" [mode]="--socket"
-    [log]="--socket" [dump]="--socket"
+    [log]="--socket" [dump]="--socket" [recipe]="--socket list load"
     [diff]="--preset"
 )
 # The commands run_command dispatches, as main.c names them.
