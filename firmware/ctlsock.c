@@ -2,8 +2,10 @@
 #define _GNU_SOURCE /* accept4 */
 #include "ctlsock.h"
 #include "rt.h"
+#include "paramio.h"
 
 #include <ctype.h>
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <grp.h>
@@ -232,6 +234,8 @@ static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
 }
 
 static void command(struct ctlsock *cs, const char *line, char *out, size_t len);
+static void cmd_recipe(struct ctlsock *cs, const char *verb, const char *name, char *out,
+                       size_t len);
 
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
 {
@@ -290,15 +294,17 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
     cs->commands++;
     int n = split_command(line, cmd, sizeof cmd, a, sizeof a, b, sizeof b, out, len);
     /* the most parts each command takes */
-    int most = !strcmp(cmd, "set")                                                  ? 3
-               : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") ? 2
-                                                                                    : 1;
+    int most =
+        !strcmp(cmd, "set") || !strcmp(cmd, "recipe") ? 3
+        : !strcmp(cmd, "get") || !strcmp(cmd, "mode") || !strcmp(cmd, "log") || !strcmp(cmd, "dump")
+            ? 2
+            : 1;
     if (n < 0) {
         return;
     } else if (n < 1) {
         add(out, len, "error: empty command\n");
     } else if (n > most && (!strcmp(cmd, "status") || !strcmp(cmd, "ack") || !strcmp(cmd, "get") ||
-                            !strcmp(cmd, "mode") || !strcmp(cmd, "log"))) {
+                            !strcmp(cmd, "mode") || !strcmp(cmd, "log") || !strcmp(cmd, "dump"))) {
         add(out, len, "error: %s: unexpected '%s' (%s takes %d argument%s)\n", cmd,
             most == 1 ? a : b, cmd, most - 1, most == 2 ? "" : "s");
     } else if (!strcmp(cmd, "status")) {
@@ -359,8 +365,14 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
             add(out, len, "error: log %s: N must be a whole number 1 .. 64\n", a);
         else
             cmd_log(cs, (int)k, out, len);
+    } else if (!strcmp(cmd, "recipe")) {
+        cmd_recipe(cs, n >= 2 ? a : "", n >= 3 ? b : "", out, len);
+    } else if (!strcmp(cmd, "dump")) {
+        /* the generation: each set and reload changes the configuration */
+        params_dump_reply(cs->cfg, cs->sets, n >= 2 ? a : "", out, len);
     } else {
-        add(out, len, "error: unknown command '%s' (status, get, set, ack, mode, log)\n", cmd);
+        add(out, len,
+            "error: unknown command '%s' (status, get, set, ack, mode, log, dump, recipe)\n", cmd);
     }
 }
 
@@ -369,24 +381,20 @@ void ctlsock_request_reload(struct ctlsock *cs)
     atomic_store(&cs->reload_req, true);
 }
 
-int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
+/* A new configuration `fresh` (its sources read, not yet checked) applied as a reload applies
+ * it, all or nothing: checked whole, then every live parameter that differs from the running
+ * one staged together at one tick boundary; the restart-only ones that differ reported. The
+ * report's lines begin with `what` ("reload", "recipe NAME"); a restart-only change is
+ * followed by `restart_note`. The caller holds cmd_lock.
+ * Returns the number of live parameters set, or -1 if refused (nothing changed). */
+static int apply_fresh(struct ctlsock *cs, struct accum_config *fresh, const char *what,
+                       const char *restart_note, char *out, size_t len)
 {
-    out[0] = '\0';
-    if (!cs->reload) {
-        add(out, len, "reload: no configuration source\n");
-        return -1;
-    }
-    static struct accum_config fresh, next; /* the server thread's alone */
-    if (cs->reload(&fresh) != 0) {
-        add(out, len, "reload: the configuration did not load; nothing changed\n");
-        return -1;
-    }
-    pthread_mutex_lock(&cs->cmd_lock);
-    cs->reloads++;
+    static struct accum_config next; /* the server thread's alone */
     /* All or nothing: the new configuration checked whole, then its live changes together. */
     char err[512];
-    int n = config_finalize(&fresh, err, sizeof err) == 0
-                ? config_reload_merge(cs->cfg, &fresh, &next, err, sizeof err)
+    int n = config_finalize(fresh, err, sizeof err) == 0
+                ? config_reload_merge(cs->cfg, fresh, &next, err, sizeof err)
                 : -1;
     static int changed[CTLSOCK_STAGED_MAX];
     static char lines[8192]; /* each live change, reported once it is applied */
@@ -395,17 +403,17 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
     lines[0] = '\0';
     for (size_t i = 0; i < param_count; i++) {
         const struct param_def *p = &param_table[i];
-        if (!param_differs(cs->cfg, &fresh, p))
+        if (!param_differs(cs->cfg, fresh, p))
             continue;
         char was[160], now[160];
         param_format(cs->cfg, p, was, sizeof was);
-        param_format(&fresh, p, now, sizeof now);
+        param_format(fresh, p, now, sizeof now);
         if (!param_live(p)) {
-            add(out, len, "reload: %s changed (%s -> %s): restart-only, at the next start\n",
-                p->name, was, now);
+            add(out, len, "%s: %s changed (%s -> %s): restart-only, %s\n", what, p->name, was, now,
+                restart_note);
             continue;
         }
-        add(lines, sizeof lines, "reload: %s %s -> %s\n", p->name, was, now);
+        add(lines, sizeof lines, "%s: %s %s -> %s\n", what, p->name, was, now);
         add(names, sizeof names, "%s%s", n_live ? ", " : " (", p->name);
         if (n_live < CTLSOCK_STAGED_MAX)
             changed[n_live++] = (int)i;
@@ -417,20 +425,37 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
         n = -1;
     }
     if (n < 0) {
-        add(out, len, "reload: refused, nothing changed%s%s: %s\n", names, names[0] ? ")" : "",
+        add(out, len, "%s: refused, nothing changed%s%s: %s\n", what, names, names[0] ? ")" : "",
             err);
     } else if (n == 0) {
-        add(out, len, "reload: 0 live parameters set\n");
+        add(out, len, "%s: 0 live parameters set\n", what);
     } else {
         add(out, len, "%s", lines);
         if (rc == 0)
-            add(out, len,
-                "reload: %d live parameter%s set (staged; the loop has not taken them yet)\n", n,
-                n == 1 ? "" : "s");
+            add(out, len, "%s: %d live parameter%s set (staged; the loop has not taken them yet)\n",
+                what, n, n == 1 ? "" : "s");
         else
-            add(out, len, "reload: %d live parameter%s set (applied at tick %lu)\n", n,
+            add(out, len, "%s: %d live parameter%s set (applied at tick %lu)\n", what, n,
                 n == 1 ? "" : "s", tick);
     }
+    return n;
+}
+
+int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
+{
+    out[0] = '\0';
+    if (!cs->reload) {
+        add(out, len, "reload: no configuration source\n");
+        return -1;
+    }
+    static struct accum_config fresh; /* the server thread's alone */
+    if (cs->reload(&fresh) != 0) {
+        add(out, len, "reload: the configuration did not load; nothing changed\n");
+        return -1;
+    }
+    pthread_mutex_lock(&cs->cmd_lock);
+    cs->reloads++;
+    int n = apply_fresh(cs, &fresh, "reload", "at the next start", out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
     return n;
 }
@@ -572,6 +597,119 @@ static void accept_clients(struct ctlsock *cs, uint64_t now)
     }
 }
 
+/* A recipe's name: letters, digits, '_', '-' and '.' (not first), at most 64: a file of
+ * recipe.dir and nothing outside it. Returns NULL, or why not. */
+static const char *recipe_name_fault(const char *name)
+{
+    size_t n = strlen(name);
+    if (n == 0)
+        return "no name";
+    if (n > 64)
+        return "longer than 64 characters";
+    if (name[0] == '.')
+        return "it begins with '.'";
+    for (size_t i = 0; i < n; i++)
+        if (!isalnum((unsigned char)name[i]) && !strchr("_-.", name[i]))
+            return "only letters, digits, '_', '-' and '.' are allowed";
+    return NULL;
+}
+
+static int name_cmp(const void *a, const void *b)
+{
+    return strcmp((const char *)a, (const char *)b);
+}
+
+/* recipe list: the names in recipe.dir, sorted. */
+static void recipe_list(struct ctlsock *cs, char *out, size_t len)
+{
+    const char *dir = cs->cfg->recipe_dir;
+    DIR *d = opendir(dir);
+    if (!d) {
+        add(out, len, "error: recipe list: recipe.dir %s: %s\n", dir, strerror(errno));
+        return;
+    }
+    static char names[256][72];
+    int n = 0, more = 0;
+    for (struct dirent *e; (e = readdir(d));) {
+        size_t k = strlen(e->d_name);
+        if (k <= 4 || strcmp(e->d_name + k - 4, ".ini") != 0)
+            continue;
+        char name[72];
+        snprintf(name, sizeof name, "%.*s", (int)(k - 4 < 71 ? k - 4 : 71), e->d_name);
+        if (k - 4 > 64 || recipe_name_fault(name))
+            continue; /* not one recipe load could name */
+        char path[400];
+        struct stat st;
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        if (stat(path, &st) != 0 || !S_ISREG(st.st_mode))
+            continue; /* nor one it would read */
+        if (n < 256)
+            snprintf(names[n++], sizeof names[0], "%s", name);
+        else
+            more++;
+    }
+    closedir(d);
+    qsort(names, (size_t)n, sizeof names[0], name_cmp);
+    for (int i = 0; i < n; i++)
+        add(out, len, "%s\n", names[i]);
+    add(out, len, "ok %d recipe%s in %s%s\n", n, n == 1 ? "" : "s", dir,
+        more ? " (and more not listed)" : "");
+}
+
+/* recipe load NAME: recipe.dir/NAME.ini read over the running configuration and applied as a
+ * reload applies its sources: every live parameter it changes, all together or none. The
+ * caller holds cmd_lock. */
+static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t len)
+{
+    const char *why = recipe_name_fault(name);
+    if (why) {
+        add(out, len, "error: recipe load '%s': not a recipe name: %s\n", name, why);
+        return;
+    }
+    char path[400], err[512];
+    snprintf(path, sizeof path, "%s/%s.ini", cs->cfg->recipe_dir, name);
+    struct stat st;
+    if (stat(path, &st) != 0) {
+        add(out, len, "error: recipe %s: %s: %s ('recipe list' names them)\n", name, path,
+            strerror(errno));
+        return;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        /* a FIFO would hold the server until something writes to it */
+        add(out, len, "error: recipe %s: %s: not a regular file\n", name, path);
+        return;
+    }
+    static struct accum_config fresh; /* the server thread's alone */
+    fresh = *cs->cfg;
+    if (config_load_ini(&fresh, path, err, sizeof err) != 0) {
+        add(out, len, "error: recipe %s: refused, nothing changed: %s\n", name, err);
+        return;
+    }
+    char what[80];
+    snprintf(what, sizeof what, "recipe %s", name);
+    static char report[8192];
+    report[0] = '\0';
+    /* a recipe is no source of the configuration: a restart does not read it */
+    int n = apply_fresh(cs, &fresh, what, "not set (a recipe sets live parameters only)", report,
+                        sizeof report);
+    add(out, len, "%s", report);
+    if (n < 0)
+        add(out, len, "error: recipe %s: refused\n", name);
+    else
+        add(out, len, "ok recipe %s loaded\n", name);
+}
+
+static void cmd_recipe(struct ctlsock *cs, const char *verb, const char *name, char *out,
+                       size_t len)
+{
+    if (!strcmp(verb, "list") && !name[0])
+        recipe_list(cs, out, len);
+    else if (!strcmp(verb, "load") && name[0])
+        recipe_load(cs, name, out, len);
+    else
+        add(out, len, "error: usage: recipe list | recipe load NAME\n");
+}
+
 static void *server(void *arg)
 {
     struct ctlsock *cs = arg;
@@ -676,8 +814,8 @@ static int lock_folder(const char *path)
 }
 
 /* Makes path free for our socket: nothing there, or a socket nobody answers (removed). Anything
- * else is refused and left as it is: a typo must not delete a file, and a second controller must
- * not take the first's socket over. */
+ * else is refused and left as it is: a typo must not delete a file, and a second controller
+ * must not take the first's socket over. */
 static int claim_path(const char *what, const char *path, char *err, size_t errlen)
 {
     struct stat st;

@@ -11,6 +11,8 @@
 #include <unistd.h>
 
 #include "params.h"
+#include "paramio.h"
+#include "version.h"
 #include "fsutil.h"
 #include "identify.h"
 #include "ctlsock.h"
@@ -37,8 +39,10 @@ static void usage(FILE *out)
             "commands:\n"
             "  sim      run a scenario closed loop against the simulated plant\n"
             "  params   print every parameter: value, range, live/restart, help;\n"
+            "           --ini: as an INI file that --config reads back exactly;\n"
             "           --modbus-map [--format text|csv|json]: the HMI tags; --can-budget:\n"
             "           the CAN bus load\n"
+            "  diff A.ini B.ini  the parameters two configurations set differently\n"
             "  paper    the papers' figures recomputed from the presets, beside the papers'\n"
             "           own; Table I by simulation; plots into --out DIR (default out/paper,\n"
             "           made with its parents if missing)\n"
@@ -58,7 +62,12 @@ static void usage(FILE *out)
             "  watch [--interval S]   the live values, refreshed in the terminal   [--socket]\n"
             "  trend [--seconds S] [--png FILE]   tension and pressure of the last S seconds\n"
             "           plotted by gnuplot, in the terminal or to FILE   [--socket PATH]\n"
-            "  help     this text; 'accumctl sim --help' for the sim options\n"
+            "  dump [--socket PATH]  the running controller's parameters, as params --ini\n"
+            "  recipe list | load NAME [--socket PATH]\n"
+            "           the named recipes (recipe.dir); load sets one's live parameters,\n"
+            "           all or nothing, as SIGHUP's reload does\n"
+            "  help [COMMAND]  this text, or COMMAND's own (as accumctl COMMAND --help)\n"
+            "  --version, -V   the version and the git revision it was built from\n"
             "\n"
             "Parameters come from the preset, then --config FILE, then each --set name=value\n"
             "in order. Values take units: 780psi, 5.4MPa, 561ft/min, 16134lbf; a bare number\n"
@@ -409,11 +418,34 @@ static int cmd_sim(int argc, char **argv)
     return sum.stop_signal ? 128 + sum.stop_signal : 0;
 }
 
+static void params_usage(FILE *out)
+{
+    fprintf(
+        out,
+        "usage: accumctl params [--ini | --modbus-map [--format text|csv|json] | --can-budget]\n"
+        "                       [--preset NAME] [--config FILE] [--set name=value]...\n"
+        "\n"
+        "Prints every parameter of the configuration (the defaults, then --preset, then\n"
+        "--config, then each --set): name, value in its display unit, range, live or\n"
+        "restart, what it sets (line, model, sim) and its help.\n"
+        "\n"
+        "  --ini           the configuration as an INI file instead: every parameter, each\n"
+        "                  value with the digits it takes to read back exactly, so that\n"
+        "                  --config of it gives the same configuration, bit for bit\n"
+        "  --modbus-map    the HMI's Modbus TCP tags (hmi.*) instead; --format csv or json\n"
+        "                  for a panel builder's tools (text, the default, to read)\n"
+        "  --can-budget    the CAN bus's worst-case load, frame by frame, against\n"
+        "                  can.max_load instead\n"
+        "  --preset NAME   start from a preset (see accumctl sim --help)\n"
+        "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
+        "  --set name=value  override one parameter (repeatable)\n");
+}
+
 static int cmd_params(int argc, char **argv)
 {
     char *rest[MAX_SETS * 2 + 4];
     int n = 0;
-    bool map = false, budget = false;
+    bool map = false, budget = false, ini = false;
     const char *format = NULL;
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
         if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
@@ -430,14 +462,22 @@ static int cmd_params(int argc, char **argv)
             budget = true;
             continue;
         }
+        if (i >= 2 && !strcmp(argv[i], "--ini")) {
+            ini = true;
+            continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            params_usage(stdout);
+            return 0;
+        }
         rest[n++] = argv[i];
     }
     static struct accum_config cfg;
     int rc = config_from(n, rest, &cfg);
     if (rc)
         return rc;
-    if (map && budget) {
-        fprintf(stderr, "accumctl: params takes one of --modbus-map and --can-budget\n");
+    if (map + budget + ini > 1) {
+        fprintf(stderr, "accumctl: params takes one of --ini, --modbus-map and --can-budget\n");
         return 2;
     }
     int fmt = format ? hmi_map_format(format) : HMI_MAP_TEXT;
@@ -449,7 +489,13 @@ static int cmd_params(int argc, char **argv)
             fprintf(stderr, "accumctl: params --format %s: only with --modbus-map\n", format);
         return 2;
     }
-    if (budget) {
+    if (ini) {
+        char err[512];
+        if (params_write_ini(&cfg, stdout, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: params --ini: %s\n", err);
+            return 2;
+        }
+    } else if (budget) {
         char err[512];
         if (config_print_can_budget(&cfg, stdout, err, sizeof err) != 0) {
             fprintf(stderr, "accumctl: %s\n", err);
@@ -460,6 +506,22 @@ static int cmd_params(int argc, char **argv)
     else
         params_print(&cfg, stdout);
     return 0;
+}
+
+static void paper_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl paper [--out DIR] [--preset NAME] [--config FILE]\n"
+            "                      [--set name=value]...\n"
+            "\n"
+            "Recomputes the papers' figures from the configuration (seed 000's ALCOA line, seed\n"
+            "001's heave rig), prints them beside the papers' own, runs Table I by simulation\n"
+            "and draws the plots, each with its gnuplot script and data beside it.\n"
+            "\n"
+            "  --out DIR       where the plots go (default out/paper, made with its parents)\n"
+            "  --preset NAME   start from a preset (see accumctl sim --help)\n"
+            "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
+            "  --set name=value  override one parameter (repeatable)\n");
 }
 
 static int cmd_paper(int argc, char **argv)
@@ -474,6 +536,10 @@ static int cmd_paper(int argc, char **argv)
                 return 2;
             dir = argv[++i];
             continue;
+        }
+        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
+            paper_usage(stdout);
+            return 0;
         }
         rest[n++] = argv[i];
     }
@@ -716,6 +782,50 @@ static int cmd_tune(int argc, char **argv)
     return rc;
 }
 
+/* The usage of an operator's command (status, get, set, ack, mode, log, dump). */
+static void socket_usage(const char *cmd, FILE *out)
+{
+    static const struct {
+        const char *cmd, *args, *text;
+    } u[] = {
+        {"status", "",
+         "Prints the running controller's state, mode, latched faults, tension, pressure and\n"
+         "its reference, spool, ticks, overruns and the loop's timing.\n"},
+        {"get", " NAME", "Prints parameter NAME's running value in its display unit.\n"},
+        {"set", " NAME VALUE",
+         "Sets live parameter NAME to VALUE (a unit may follow: set p_ref 5.4 MPa), checked\n"
+         "against its range and the cross-parameter limits and applied at a tick boundary,\n"
+         "bumplessly; a restart-only parameter is refused ('accumctl params' says which).\n"},
+        {"ack", "", "Acknowledges the latched faults; those whose cause is gone clear.\n"},
+        {"mode", " run|standby", "Asks the supervisor for mode run or standby.\n"},
+        {"log", " [N]", "Prints the event log's last N lines (20; 1 .. 64).\n"},
+        {"recipe", " list | load NAME",
+         "list: the recipes, the NAME.ini files in the controller's recipe.dir.\n"
+         "load NAME: reads recipe.dir/NAME.ini over the running configuration and sets every\n"
+         "live parameter it changes, as a SIGHUP reload does: checked together against the\n"
+         "cross-parameter limits and applied at one tick boundary, or refused whole with\n"
+         "nothing changed. A restart-only parameter the recipe changes is reported, not\n"
+         "set. A later reload (SIGHUP) reads the configuration's own sources again.\n"},
+        {"dump", "",
+         "Prints the running controller's parameters as an INI file, as accumctl params --ini\n"
+         "prints a configuration: every value read back exactly by --config. The values are\n"
+         "the configuration the controller runs, with each set and reload since its start.\n"},
+    };
+    for (size_t i = 0; i < sizeof u / sizeof u[0]; i++) {
+        if (strcmp(u[i].cmd, cmd) != 0)
+            continue;
+        fprintf(out,
+                "usage: accumctl %s%s [--socket PATH]\n\n%s\n"
+                "  --socket PATH   the running controller's command socket (accumctl run's\n"
+                "                  sock.path, sim --socket's PATH; default accumctl.sock)\n\n"
+                "Exit status: 0 ok, 1 the controller refused (its error printed), 2 bad usage or\n"
+                "no controller at PATH.\n",
+                u[i].cmd, u[i].args, u[i].text);
+        return;
+    }
+    usage(out);
+}
+
 /* The operator's commands, over the command socket of a running controller. */
 static int cmd_socket(int argc, char **argv)
 {
@@ -745,7 +855,7 @@ static int cmd_socket(int argc, char **argv)
             continue;
         }
         if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            usage(stdout);
+            socket_usage(argv[1], stdout);
             return 0;
         }
         size_t n = strlen(line);
@@ -1025,6 +1135,167 @@ static int cmd_modbus_read(int argc, char **argv)
     return fresh_all ? 0 : 1;
 }
 
+static void diff_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl diff [--preset NAME] A.ini B.ini\n"
+            "\n"
+            "Reads each file as --config reads it, over the defaults (or --preset NAME), and\n"
+            "prints each parameter the two set differently, in the table's order:\n"
+            "  name: A's value -> B's value\n"
+            "with the values in their display units, exactly (a difference in the last digit\n"
+            "shows). '-' for one of them reads standard input (accumctl dump | accumctl diff -\n"
+            "line.ini). Exit status: 0 the same, 1 different, 2 a file that does not load or\n"
+            "whose configuration is refused (the message names the file, line and limit).\n"
+            "\n"
+            "  --preset NAME   the base both files are read over\n");
+}
+
+/* A FIFO is read to its end by diff, which waits for nothing else (diff <(...) <(...)); a
+ * daemon's configuration is refused as one (config_is_file). */
+static bool is_fifo(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISFIFO(st.st_mode);
+}
+
+/* One side of a diff: the defaults or the preset, the file over them, finalized. Returns 0, or
+ * 2 after printing the error. */
+static int diff_load(const char *preset, const char *path, struct accum_config *cfg)
+{
+    char err[512];
+    config_defaults(cfg);
+    if (preset && config_apply_preset(cfg, preset, err, sizeof err) != 0)
+        goto bad;
+    if (!strcmp(path, "-")) {
+        if (config_load_ini_stream(cfg, stdin, "(standard input)", err, sizeof err) != 0)
+            goto bad;
+    } else if ((!is_fifo(path) && config_is_file(path, err, sizeof err) != 0) ||
+               config_load_ini(cfg, path, err, sizeof err) != 0) {
+        goto bad;
+    }
+    if (config_finalize(cfg, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: diff: %s: %s\n", path, err);
+        return 2;
+    }
+    return 0;
+bad:
+    fprintf(stderr, "accumctl: diff: %s\n", err);
+    return 2;
+}
+
+static int cmd_diff(int argc, char **argv)
+{
+    const char *preset = NULL, *files[2];
+    int nf = 0;
+    for (int i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+            diff_usage(stdout);
+            return 0;
+        } else if (!strcmp(a, "--preset")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            preset = argv[++i];
+        } else if (a[0] == '-' && a[1]) {
+            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl diff --help)\n", a);
+            return 2;
+        } else if (nf < 2) {
+            files[nf++] = a;
+        } else {
+            fprintf(stderr, "accumctl: diff takes two files, got a third: '%s'\n", a);
+            return 2;
+        }
+    }
+    if (nf < 2) {
+        fprintf(stderr, "accumctl: diff takes two files, A.ini B.ini (see accumctl diff --help)\n");
+        return 2;
+    }
+    if (!strcmp(files[0], "-") && !strcmp(files[1], "-")) {
+        fprintf(stderr, "accumctl: diff: '-' (standard input) for one file only\n");
+        return 2;
+    }
+    static struct accum_config a, b;
+    int rc = diff_load(preset, files[0], &a);
+    if (rc == 0)
+        rc = diff_load(preset, files[1], &b);
+    if (rc)
+        return rc;
+    char err[512];
+    int n = params_print_diff(&a, &b, stdout, err, sizeof err);
+    if (n < 0) {
+        fprintf(stderr, "accumctl: diff: %s\n", err);
+        return 2;
+    }
+    return n > 0;
+}
+
+/* recipe list | recipe load NAME, over the command socket. */
+static int cmd_recipe(int argc, char **argv)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    const char *path = d.sock_path, *words[3];
+    int nw = 0;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--socket")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            path = argv[++i];
+        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            socket_usage("recipe", stdout);
+            return 0;
+        } else if (nw < 3) {
+            words[nw++] = argv[i];
+        } else {
+            nw++;
+        }
+    }
+    bool list = nw == 1 && !strcmp(words[0], "list");
+    bool load = nw == 2 && !strcmp(words[0], "load");
+    if (!list && !load) {
+        fprintf(stderr, "accumctl: recipe takes 'list' or 'load NAME' (see accumctl recipe "
+                        "--help)\n");
+        return 2;
+    }
+    char line[160];
+    if (load && (strlen(words[1]) > 64 || strpbrk(words[1], " \t\r\n"))) {
+        fprintf(stderr,
+                "accumctl: recipe load '%.64s': a name is one word of at most 64 "
+                "characters\n",
+                words[1]);
+        return 2;
+    }
+    snprintf(line, sizeof line, "recipe %s%s%s", words[0], load ? " " : "", load ? words[1] : "");
+    return ctlsock_client(path, line, CTLSOCK_CLIENT_TIMEOUT_S);
+}
+
+static int cmd_dump(int argc, char **argv)
+{
+    static struct accum_config d;
+    config_defaults(&d);
+    const char *path = d.sock_path;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--socket")) {
+            if (!need_arg(argc, argv, i))
+                return 2;
+            path = argv[++i];
+        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            socket_usage("dump", stdout);
+            return 0;
+        } else {
+            fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n",
+                    argv[i]);
+            return 2;
+        }
+    }
+    char err[512];
+    int rc = params_dump_client(path, stdout, err, sizeof err);
+    if (rc)
+        fprintf(stderr, "accumctl: %s\n", err);
+    return rc;
+}
+
 /* The status main returns, for check_stdout. */
 static int exit_status;
 
@@ -1072,6 +1343,22 @@ static int run_command(int argc, char **argv)
         return watch_cmd_watch(argc, argv);
     if (!strcmp(cmd, "trend"))
         return watch_cmd_trend(argc, argv);
+    if (!strcmp(cmd, "diff"))
+        return cmd_diff(argc, argv);
+    if (!strcmp(cmd, "dump"))
+        return cmd_dump(argc, argv);
+    if (!strcmp(cmd, "recipe"))
+        return cmd_recipe(argc, argv);
+    if (!strcmp(cmd, "--version") || !strcmp(cmd, "-V")) {
+        printf("accumctl %s (git %s)\n", accum_version, accum_revision);
+        return 0;
+    }
+    if (!strcmp(cmd, "help") && argc >= 3 && strcmp(argv[2], "help") != 0) {
+        /* help COMMAND is COMMAND --help */
+        static char help_opt[] = "--help";
+        char *av[] = {argv[0], argv[2], help_opt, NULL};
+        return run_command(3, av);
+    }
     if (!strcmp(cmd, "help") || !strcmp(cmd, "--help") || !strcmp(cmd, "-h")) {
         usage(stdout);
         return 0;

@@ -802,6 +802,9 @@ const struct param_def param_table[] = {
          "a fault's recorder file goes on this long after the fault"),
     STR("recorder.dir", rec.dir, "", RESTART,
         "the folder of the fault files fault-<UTC time>-<fault>.csv (empty: the event log's)"),
+    STR("recipe.dir", recipe_dir, "recipes", RESTART,
+        "the folder of the named recipes, NAME.ini each: accumctl recipe load NAME sets the live "
+        "parameters the file gives, all or nothing, as a reload does"),
     BOOL("hmi.enabled", hmi_enabled, 1, RESTART,
          "accumctl run: serve the HMI tags over Modbus TCP (accumctl params --modbus-map)"),
     STR("hmi.host", hmi_host, "127.0.0.1", RESTART,

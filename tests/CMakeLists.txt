@@ -10,6 +10,9 @@ accum_test(test_pid)
 accum_test(test_plant)
 accum_test(test_ctl)
 accum_test(test_params)
+# The configuration as INI (params --ini, dump) read back bit for bit: every parameter, every
+# value kind, every unit; the dump's chunks; accumctl diff's differences.
+accum_test(test_params_ini)
 accum_test(test_friction)
 accum_test(test_spans)
 accum_test(test_hydraulics)
@@ -70,6 +73,21 @@ target_link_options(test_alloc PRIVATE
 
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
+# params --ini read back by --config gives the same file; accumctl diff (0 same, 1 different, 2 a
+# file refused); accumctl dump of a running sim --socket equals params --ini of its sources.
+add_test(NAME params_ini COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_ini.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/params_ini)
+# Named recipes (recipe.dir) loaded into a running sim over its socket, all or nothing as a reload.
+add_test(NAME ctlsock_recipe COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/recipe.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/ctlsock_recipe)
+# Every subcommand's --help is its own (the commands read from main.c); --version and -V, the
+# revision "unknown" outside a git checkout.
+add_test(NAME cli_help COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_help.sh $<TARGET_FILE:accumctl>
+         ${PROJECT_SOURCE_DIR}/firmware/main.c ${PROJECT_VERSION} ${PROJECT_SOURCE_DIR}
+         ${CMAKE_COMMAND} ${CMAKE_BINARY_DIR}/cli_help)
+# The gnuplot scripts beside sim's and paper's plots redraw them when run from /.
+add_test(NAME plot_anywhere COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_anywhere.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/plot_anywhere)
 # Bad inputs (config files, CLI values, output files, logs, socket commands), the table in docs/hardening.md.
 add_test(NAME bad_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.sh $<TARGET_FILE:accumctl>
          ${CMAKE_BINARY_DIR}/bad_inputs)
