@@ -42,7 +42,7 @@ struct hal_sim {
     uint64_t tick_ns;
     uint64_t now_ns;
     struct timespec wall0;
-    double v_e_ref_now;
+    double v_e_ref_now, v_p_ref_now; /* the line's references held over this tick */
     struct poll {
         int period_ticks; /* 0: no poll */
         int countdown;
@@ -176,7 +176,7 @@ static void sample_all(struct hal_sim *s)
                                                        s->ch[CH_POSITION].held,
                                                        s->ch[CH_VP].held,
                                                        s->ch[CH_VE].held,
-                                                       ref_sample(s, s->prof.v_p_mps),
+                                                       ref_sample(s, s->v_p_ref_now),
                                                        ref_sample(s, s->v_e_ref_now)};
     for (int i = 0; i < HAL_SIM_POLL_COUNT; i++) {
         struct delay *d = &s->dly[i];
@@ -280,9 +280,10 @@ struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profi
         }
     }
     plant_init_equilibrium(&s->pp, &s->ps, x_c0_m, p_c0_pa, profile_exit_ref(prof, 0.0));
-    s->ps.v_p_mps = prof->v_p_mps;
+    s->ps.v_p_mps = profile_process_ref(prof, 0.0);
     s->spool_cmd = s->ps.x_v;
     s->v_e_ref_now = profile_exit_ref(prof, 0.0);
+    s->v_p_ref_now = s->ps.v_p_mps;
     channel_fill(&s->ch[CH_LOADCELL], loadcell_truth(s), 0);
     channel_fill(&s->ch[CH_PRESSURE], pressure_truth(s), 0);
     channel_fill(&s->ch[CH_POSITION], s->ps.x_c_m, 0);
@@ -318,7 +319,7 @@ static int sim_wait_until(void *be, uint64_t deadline_ns)
          * at the tick's start was computed at the end of the last one). */
         struct plant_input in = {
             .spool_cmd = s->spool_cmd,
-            .v_p_ref_mps = s->prof.v_p_mps,
+            .v_p_ref_mps = s->v_p_ref_now,
             .v_e_ref_mps = s->v_e_ref_now,
         };
         if (s->pq_on) {
@@ -340,6 +341,7 @@ static int sim_wait_until(void *be, uint64_t deadline_ns)
         s->tick++;
         s->now_ns = s->tick * s->tick_ns;
         s->v_e_ref_now = profile_exit_ref(&s->prof, (double)s->now_ns * 1e-9);
+        s->v_p_ref_now = profile_process_ref(&s->prof, (double)s->now_ns * 1e-9);
         sample_all(s);
     }
     if (s->cfg.realtime) {
@@ -440,7 +442,7 @@ static int sim_speeds_read(void *be, struct hal_line_speeds *out)
     const struct hal_sim *s = be;
     out->v_p = polled(s, HAL_SIM_POLL_VP, s->ch[CH_VP].held);
     out->v_e = polled(s, HAL_SIM_POLL_VE, s->ch[CH_VE].held);
-    out->v_p_ref = polled(s, HAL_SIM_POLL_VP_REF, ref_sample(s, s->prof.v_p_mps));
+    out->v_p_ref = polled(s, HAL_SIM_POLL_VP_REF, ref_sample(s, s->v_p_ref_now));
     out->v_e_ref = polled(s, HAL_SIM_POLL_VE_REF, ref_sample(s, s->v_e_ref_now));
     return 0;
 }
@@ -473,6 +475,7 @@ void hal_sim_truth(const struct hal_sim *s, struct hal_sim_truth *out)
     out->v_p_mps = s->ps.v_p_mps;
     out->v_e_mps = s->ps.v_e_mps;
     out->v_e_ref_mps = s->v_e_ref_now;
+    out->v_p_ref_mps = s->v_p_ref_now;
     out->stuck = s->ps.stuck;
 }
 
@@ -491,6 +494,7 @@ void hal_sim_set_profile(struct hal_sim *s, const struct profile *prof)
     s->prof = *prof;
     /* The reference held over the next tick is the new profile's at this tick's time. */
     s->v_e_ref_now = profile_exit_ref(&s->prof, (double)s->now_ns * 1e-9);
+    s->v_p_ref_now = profile_process_ref(&s->prof, (double)s->now_ns * 1e-9);
 }
 
 int hal_sim_set_friction_scale(struct hal_sim *s, double scale)

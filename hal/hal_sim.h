@@ -67,7 +67,7 @@ struct hal_sim_truth {
     double p_c_pa;
     double spool; /* actual spool position */
     double friction_n;
-    double v_p_mps, v_e_mps, v_e_ref_mps;
+    double v_p_mps, v_e_mps, v_e_ref_mps, v_p_ref_mps;
     bool stuck;
 };
 

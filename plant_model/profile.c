@@ -47,6 +47,7 @@ int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct
                  PROFILE_MAX_ROLL_CHANGES);
         return -1;
     }
+    out->table = NULL;
     out->n = 0;
     out->v_p_mps = vp;
     out->n_rc = count;
@@ -77,6 +78,7 @@ int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct
 
 void profile_hold(double v_process_mps, double duration_s, struct profile *out)
 {
+    out->table = NULL;
     out->n = 0;
     out->v_p_mps = v_process_mps;
     add(out, 0.0, v_process_mps);
@@ -94,6 +96,7 @@ int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, dou
                  t_start_s, duration_s);
         return -1;
     }
+    out->table = NULL;
     out->n = 0;
     out->v_p_mps = v_process_mps;
     add(out, 0.0, v_process_mps);
@@ -106,8 +109,47 @@ int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, dou
     return 0;
 }
 
+/* The table's column y at t: a binary search (the loop's cost per tick stays O(log n)). */
+static double table_at(const struct profile_table *tb, const double *y, double t_s)
+{
+    if (!(t_s > tb->t_s[0]))
+        return y[0];
+    if (t_s >= tb->t_s[tb->n - 1])
+        return y[tb->n - 1];
+    int lo = 0, hi = tb->n - 1; /* t_s[lo] < t <= t_s[hi] */
+    while (hi - lo > 1) {
+        int mid = lo + (hi - lo) / 2;
+        if (tb->t_s[mid] < t_s)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    double f = (t_s - tb->t_s[lo]) / (tb->t_s[hi] - tb->t_s[lo]);
+    return y[lo] + f * (y[hi] - y[lo]);
+}
+
+double profile_process_ref(const struct profile *pr, double t_s)
+{
+    return pr->table ? table_at(pr->table, pr->table->v_p_mps, t_s) : pr->v_p_mps;
+}
+
+void profile_replay(const struct profile_table *tab, struct profile *out)
+{
+    out->table = tab;
+    out->n = 1;
+    out->t_s[0] = 0.0;
+    out->v_e_mps[0] = tab->v_e_mps[0];
+    out->v_p_mps = tab->v_p_mps[0];
+    out->t_end_s = tab->t_s[tab->n - 1];
+    out->t_motion_s = 0.0;
+    out->ef_s = 0.0;
+    out->n_rc = 0;
+}
+
 double profile_exit_ref(const struct profile *pr, double t_s)
 {
+    if (pr->table)
+        return table_at(pr->table, pr->table->v_e_mps, t_s);
     if (t_s <= pr->t_s[0])
         return pr->v_e_mps[0];
     for (int i = 1; i < pr->n; i++) {

@@ -22,7 +22,18 @@ struct roll_change_params {
     int count;            /* roll changes in a row, each after the last one's settling time */
 };
 
+/* A recorded log's line-speed references (`accumctl sim --replay`), held by the caller for the
+ * run: n rows, t_s strictly increasing, interpolated linearly between rows and held outside. */
+struct profile_table {
+    int n;
+    const double *t_s;
+    const double *v_p_mps; /* process drive speed reference */
+    const double *v_e_mps; /* exit drive speed reference */
+};
+
 struct profile {
+    const struct profile_table *table;  /* NULL, or a replay: the references come from it and
+                                           the breakpoints below are unused */
     int n;                              /* breakpoints */
     double t_s[PROFILE_MAX_POINTS];     /* strictly increasing */
     double v_e_mps[PROFILE_MAX_POINTS]; /* exit speed reference at t_s[i] */
@@ -48,6 +59,12 @@ int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, dou
 
 /* Exit speed reference at time t (held before the first and after the last breakpoint). */
 double profile_exit_ref(const struct profile *pr, double t_s);
+/* Process speed reference at time t: v_p_mps, or the replay table's. */
+double profile_process_ref(const struct profile *pr, double t_s);
+
+/* A replay: the table's references, its duration the table's span (its first time is time 0 of
+ * the run: the table's times are taken relative to it by the caller). */
+void profile_replay(const struct profile_table *tab, struct profile *out);
 
 /* Net carriage travel (m) the reference profile asks for, by eq. (4): integral of
  * (v_p - v_e)/N dt. */
