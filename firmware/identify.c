@@ -53,12 +53,12 @@ static int find_col(char **names, int n, const char *want)
     return -2;
 }
 
-#define MAX_COLS       64
-#define LINE_MAX_CHARS 4095 /* a line's characters, its newline not counted */
+#define MAX_COLS       ID_CSV_MAX_COLS
+#define LINE_MAX_CHARS ID_CSV_LINE_MAX
 
 /* Splits a CSV line in place (no quoting: the logs are numbers and plain names). Returns the
  * number of fields, or -1 if there are more than max. */
-static int split(char *line, char **fields, int max)
+int id_csv_split(char *line, char **fields, int max)
 {
     int n = 0;
     char *s = line;
@@ -79,7 +79,7 @@ static int split(char *line, char **fields, int max)
  * line, 0 at the end of the file, -1 for a line longer than LINE_MAX_CHARS, -2 for a NUL byte in
  * it, -3 for a read error. The whole line is consumed whatever the result, so that a long line
  * is never read as two: what fgets does with one. */
-static int read_line(FILE *f, char *buf, size_t cap, size_t *len)
+int id_csv_read_line(FILE *f, char *buf, size_t cap, size_t *len)
 {
     size_t n = 0;
     int c, rc = 1;
@@ -113,8 +113,7 @@ static const double col_max[6] = {1e10,        2000 * INCH, 1000 * INCH,
 
 /* A cell as a number: the whole of it (blanks around it aside), plain decimal, finite, within
  * the column's plausible range. Returns 0, or -1 with the reason (after "NAME:LINE: ") in err. */
-static int parse_cell(const char *cell, int k, double scale, const char *unit, double *out,
-                      char *err, size_t errlen)
+int id_csv_number(const char *cell, double *out, char *err, size_t errlen)
 {
     const char *t = cell;
     while (*t == ' ' || *t == '\t')
@@ -141,6 +140,16 @@ static int parse_cell(const char *cell, int k, double scale, const char *unit, d
         snprintf(err, errlen, "'%s' is outside the range of a number", cell);
         return -1;
     }
+    *out = v;
+    return 0;
+}
+
+static int parse_cell(const char *cell, int k, double scale, const char *unit, double *out,
+                      char *err, size_t errlen)
+{
+    double v;
+    if (id_csv_number(cell, &v, err, errlen) != 0)
+        return -1;
     double si = v * scale;
     if (!(si >= col_min[k] && si <= col_max[k])) {
         snprintf(err, errlen, "'%s' is outside the plausible %g .. %g %s", cell, col_min[k] / scale,
@@ -168,7 +177,7 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
         snprintf(err, errlen, "%s: out of memory", name);
         goto done;
     }
-    int r = read_line(f, header, LINE_MAX_CHARS + 1, &len);
+    int r = id_csv_read_line(f, header, LINE_MAX_CHARS + 1, &len);
     if (r == 0) {
         snprintf(err, errlen, "%s: empty file (expected a header row)", name);
         goto done;
@@ -187,7 +196,7 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
         goto done;
     }
     char *names[MAX_COLS];
-    int nc = split(header, names, MAX_COLS);
+    int nc = id_csv_split(header, names, MAX_COLS);
     if (nc < 0) {
         snprintf(err, errlen, "%s:1: more than %d columns in the header", name, MAX_COLS);
         goto done;
@@ -232,7 +241,7 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
         }
     }
     for (;;) {
-        r = read_line(f, line, LINE_MAX_CHARS + 1, &len);
+        r = id_csv_read_line(f, line, LINE_MAX_CHARS + 1, &len);
         if (r == 0)
             break;
         lineno++;
@@ -253,7 +262,7 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
         if (len == 0)
             continue; /* a blank line (the file's last, often) */
         char *fl[MAX_COLS];
-        int nf = split(line, fl, MAX_COLS);
+        int nf = id_csv_split(line, fl, MAX_COLS);
         if (nf != nc) {
             /* A row cut short, or one with more fields than the header: its columns cannot be
              * told apart with certainty. */

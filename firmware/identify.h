@@ -51,6 +51,19 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
                        char *err, size_t errlen);
 void id_free(struct id_log *log);
 
+/* The reader's parts, shared with `sim --replay`'s (replay.c). */
+#define ID_CSV_MAX_COLS 64
+#define ID_CSV_LINE_MAX 4095 /* a line's characters, its newline not counted */
+/* One line of f into buf (cap bytes), its newline (and a CR before it) dropped. 1 for a line, 0
+ * at the end, -1 longer than cap - 1, -2 a NUL byte in it, -3 a read error; the whole line is
+ * consumed whatever the result. */
+int id_csv_read_line(FILE *f, char *buf, size_t cap, size_t *len);
+/* Splits a line in place at its commas; the number of fields, or -1 if more than max. */
+int id_csv_split(char *line, char **fields, int max);
+/* A cell as a number: the whole of it (blanks around it aside), plain decimal (no hex, inf or
+ * nan), finite. 0, or -1 with the reason in err. */
+int id_csv_number(const char *cell, double *out, char *err, size_t errlen);
+
 struct id_dir {
     double coulomb_n, coulomb_se;
     double viscous_nspm, viscous_se;
