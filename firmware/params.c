@@ -797,7 +797,7 @@ const struct param_def param_table[] = {
     /* --- the flight recorder (recorder.h) --- */
     REAL("recorder.seconds", rec.seconds_s, 60, 0, 3600, Q_TIME, "s", RESTART,
          "the flight recorder keeps this long of every signal at the loop's rate, written on "
-         "each fault and by accumctl record (0 = off; 80 bytes a tick)"),
+         "each fault and by accumctl record (0 = off; 88 bytes a tick)"),
     REAL("recorder.after", rec.after_s, 2, 0, 60, Q_TIME, "s", RESTART,
          "a fault's recorder file goes on this long after the fault"),
     STR("recorder.dir", rec.dir, "", RESTART,

@@ -141,6 +141,8 @@ static void row_common(struct rec_row *row, const struct runner_record *rec)
     row->v_p = (float)rec->in.v_p_mps;
     row->v_e = (float)rec->in.v_e_mps;
     row->v_e_ref = (float)rec->in.v_e_ref_mps;
+    row->v_p_ref = (float)rec->in.v_p_ref_mps;
+    row->pad2 = 0.0f;
     row->p_ref = (float)rec->out.p_ref_pa;
     row->spool_cmd = (float)rec->out.spool_cmd;
     row->t_meas = (float)rec->in.t_meas_n;
@@ -172,6 +174,7 @@ void rec_row_sim(struct rec_row *row, const struct runner_record *rec,
     row_common(row, rec);
     row->t_s = tr->time_s;
     row->v_e_ref = (float)tr->v_e_ref_mps;
+    row->v_p_ref = (float)tr->v_p_ref_mps;
     row->x_c = (float)tr->x_c_m;
     row->v_c = (float)tr->v_c_mps;
     row->p_c = (float)tr->p_c_pa;
@@ -246,13 +249,14 @@ size_t recorder_copy(struct recorder *r, uint64_t from, uint64_t to, struct rec_
 
 int rec_row_format(const struct rec_row *w, char *buf, size_t len)
 {
-    return snprintf(
-        buf, len,
-        "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s,%.1f,%.1f,%.3f,%.4f\n",
-        w->t_s, w->v_p / FTMIN, w->v_e / FTMIN, w->v_e_ref / FTMIN, w->x_c / INCH, w->v_c / INCH,
-        w->p_c / PSI, w->p_ref / PSI, (double)w->spool_cmd, w->t_meas / LBF, w->t_true / LBF,
-        w->t_avg / LBF, w->friction / LBF, ctl_mode_name(w->mode), w->fc_up / LBF, w->fc_down / LBF,
-        w->p_meas / PSI, w->x_meas / INCH);
+    return snprintf(buf, len,
+                    "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s,%.1f,%.1f,"
+                    "%.3f,%.4f,%.4f\n",
+                    w->t_s, w->v_p / FTMIN, w->v_e / FTMIN, w->v_e_ref / FTMIN, w->x_c / INCH,
+                    w->v_c / INCH, w->p_c / PSI, w->p_ref / PSI, (double)w->spool_cmd,
+                    w->t_meas / LBF, w->t_true / LBF, w->t_avg / LBF, w->friction / LBF,
+                    ctl_mode_name(w->mode), w->fc_up / LBF, w->fc_down / LBF, w->p_meas / PSI,
+                    w->x_meas / INCH, w->v_p_ref / FTMIN);
 }
 
 /* A line of the recorder's in the event log, as the log's own are: "<UTC time> <loop time s>

@@ -43,7 +43,7 @@ struct recorder_cfg {
     char dir[256];    /* where the fault files go; empty: the event log's folder */
 };
 
-/* One tick, in SI (the CSV converts): 80 bytes. */
+/* One tick, in SI (the CSV converts): 88 bytes. */
 struct rec_row {
     double t_s;
     float v_p, v_e, v_e_ref; /* m/s */
@@ -58,6 +58,8 @@ struct rec_row {
     int8_t state;                          /* enum sup_state, -1 without a supervisor */
     uint16_t pad;
     uint32_t faults; /* bit f: fault f latched */
+    float v_p_ref;   /* m/s: the process drive's reference (`sim --replay` drives the line by it) */
+    float pad2;
 };
 
 #define REC_WORDS (sizeof(struct rec_row) / 8)
@@ -66,7 +68,7 @@ _Static_assert(sizeof(struct rec_row) % 8 == 0, "a row is whole 64-bit words");
 #define RECORDER_CSV_HEADER                                                                        \
     "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,p_ref_psi,spool_cmd,"         \
     "t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode,fc_up_est_lbf,fc_down_est_lbf,p_meas_psi,"  \
-    "x_meas_in\n"
+    "x_meas_in,v_p_ref_ftmin\n"
 
 struct recorder {
     struct recorder_cfg cfg;

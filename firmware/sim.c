@@ -191,12 +191,13 @@ static void hook(void *user, const struct runner_record *rec)
         fprintf(
             x->csv,
             "%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,%.3f,%.3f,%.6f,%.3f,%.3f,%.3f,%.2f,%s,%.1f,%.1f,%.3f,"
-            "%.4f\n",
+            "%.4f,%.4f\n",
             t, rec->in.v_p_mps / FTMIN, rec->in.v_e_mps / FTMIN, tr.v_e_ref_mps / FTMIN,
             tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.p_c_pa / PSI, rec->out.p_ref_pa / PSI,
             rec->out.spool_cmd, rec->in.t_meas_n / LBF, tr.t_loadcell_n / LBF, tr.t_avg_n / LBF,
             tr.friction_n / LBF, ctl_mode_name(rec->out.mode), rec->out.fc_up_est_n / LBF,
-            rec->out.fc_down_est_n / LBF, rec->in.p_meas_pa / PSI, rec->x_c_meas_m / INCH);
+            rec->out.fc_down_est_n / LBF, rec->in.p_meas_pa / PSI, rec->x_c_meas_m / INCH,
+            tr.v_p_ref_mps / FTMIN);
     }
 }
 
@@ -495,7 +496,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         }
         fprintf(x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
                        "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode,"
-                       "fc_up_est_lbf,fc_down_est_lbf,p_meas_psi,x_meas_in\n");
+                       "fc_up_est_lbf,fc_down_est_lbf,p_meas_psi,x_meas_in,v_p_ref_ftmin\n");
     }
 
     struct ctl_coef coef = cfg->ctl;

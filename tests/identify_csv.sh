@@ -76,7 +76,7 @@ refused "a line over 4095 characters" long.csv \
 refused "a NUL byte" nul.csv "nul.csv:$ROW: a NUL byte in the line"
 
 awk -v row=$ROW 'NR == row { $0 = $0 ",42" } 1' "$w/good.csv" >"$w/extra.csv"
-refused "a field more than the header" extra.csv "extra.csv:$ROW: 19 fields, the header has 18"
+refused "a field more than the header" extra.csv "extra.csv:$ROW: 20 fields, the header has 19"
 
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]

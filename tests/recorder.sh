@@ -65,14 +65,14 @@ stop_sim() {
 # The sim --csv header, from a run of ten ticks.
 "$a" sim --scenario hold --set sim.hold_time=0.01 --csv "$w/hdr.csv" --quiet || exit 1
 header=$(head -1 "$w/hdr.csv")
-# rows_ok FILE N TICK: the header is sim --csv's, N rows, each TICK s after the one before, 18
+# rows_ok FILE N TICK: the header is sim --csv's, N rows, each TICK s after the one before, 19
 # cells each.
 rows_ok() {
     local f=$1 n=$2 tick=$3
     [ "$(head -1 "$f")" = "$header" ] || { bad "$f: header $(head -1 "$f")"; return 1; }
     awk -F, -v n="$n" -v tick="$tick" '
         NR == 1 { next }
-        NF != 18 { printf "row %d: %d cells\n", NR, NF; bad = 1 }
+        NF != 19 { printf "row %d: %d cells\n", NR, NF; bad = 1 }
         NR > 2 && ($1 - prev > tick + 5e-5 || $1 - prev < tick - 5e-5) {
             printf "row %d: %s after %s\n", NR, $1, prev; bad = 1 }
         { prev = $1 }
