@@ -5,7 +5,7 @@ add_library(accumrt STATIC rt.c)
 target_include_directories(accumrt PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(accumrt PUBLIC Threads::Threads)
 # Everything but main() is a library, so the tests drive the same code the program runs.
-add_library(accumfw STATIC fsutil.c units.c params.c paramio.c runner.c supervisor.c inject.c eventlog.c ctlsock.c recorder.c watch.c hmi.c sim.c busrig.c live.c paper.c paper001.c identify.c tune.c)
+add_library(accumfw STATIC fsutil.c units.c params.c paramio.c runner.c supervisor.c inject.c eventlog.c ctlsock.c recorder.c watch.c hmi.c sim.c busrig.c live.c paper.c paper001.c identify.c tune.c replay.c)
 target_include_directories(accumfw PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(accumfw PUBLIC control hal accumrt plant PkgConfig::INIH m)
 # sd_notify (READY, WATCHDOG, STATUS) under systemd, if libsystemd is there.

@@ -99,6 +99,10 @@ static void sim_usage(FILE *out)
                  "  --csv FILE         CSV log (every sim.csv_decimation-th tick)\n"
                  "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
                  "  --summary-json F   summary as JSON\n"
+                 "  --replay FILE      the line's history: the line speeds and the drives'\n"
+                 "                     references of a recorded log (the flight recorder's or\n"
+                 "                     sim --csv's) drive the plant, from the log's first\n"
+                 "                     carriage position and pressure, for the log's span\n"
                  "  --realtime         pace the simulation to the wall clock\n"
                  "  --rt               with --realtime: accumctl run's real-time set-up (rt.*):\n"
                  "                     the loop SCHED_FIFO on rt.cpu, memory locked, the other\n"
@@ -258,9 +262,10 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set") ||
-            (sim_opts && (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
-                          !strcmp(a, "--summary-json") || !strcmp(a, "--events") ||
-                          !strcmp(a, "--socket") || !strcmp(a, "--bus")))) {
+            (sim_opts &&
+             (!strcmp(a, "--scenario") || !strcmp(a, "--csv") || !strcmp(a, "--plot") ||
+              !strcmp(a, "--summary-json") || !strcmp(a, "--events") || !strcmp(a, "--socket") ||
+              !strcmp(a, "--bus") || !strcmp(a, "--replay")))) {
             if (!need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
@@ -284,6 +289,8 @@ static int parse_common(int argc, char **argv, struct cli *c, int sim_opts)
                 c->out.events_path = v;
             else if (!strcmp(a, "--socket"))
                 c->out.socket_path = v;
+            else if (!strcmp(a, "--replay"))
+                c->out.replay_path = v;
             else if (!strcmp(a, "--bus")) {
                 c->out.bus = !strcmp(v, "tcp") ? BUSRIG_TCP : !strcmp(v, "rtu") ? BUSRIG_RTU : -1;
                 if (c->out.bus < 0) {
@@ -381,6 +388,7 @@ static int cmd_sim(int argc, char **argv)
     }
     const struct named_path paths[] = {
         {"--config", c.config, false},
+        {"--replay", c.out.replay_path, false},
         {"--csv", c.out.csv_path, true},
         {"--summary-json", c.out.json_path, true},
         {"--events", c.out.events_path, true},

@@ -20,6 +20,7 @@
 #include "inject.h"
 #include "rt.h"
 #include "recorder.h"
+#include "replay.h"
 #include "runner.h"
 
 #define PSI   6894.757293168
@@ -372,20 +373,26 @@ static int sim_can_sensors(const struct accum_config *cfg, const struct sim_outp
     return 0;
 }
 
-int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
-            char *err, size_t errlen)
+/* The run, its line from the scenario's profile or (rl) a log's table. */
+static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *o,
+                      const struct replay_log *rl, struct sim_summary *sum, char *err,
+                      size_t errlen)
 {
     int bad = sim_check_outputs(cfg, o, err, errlen);
     if (bad)
         return bad;
     struct profile pr;
-    if (build_profile(cfg, &pr, err, errlen) != 0)
+    if (rl)
+        profile_replay(&rl->tab, &pr);
+    else if (build_profile(cfg, &pr, err, errlen) != 0)
         return 2;
-    /* Start at the pressure that holds the set-point tension. */
+    /* Start at the pressure that holds the set-point tension, or the log's. */
     double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
                 cfg->plant.a_cyl_m2;
     if (cfg->ctl.strategy == CTL_STRATEGY_PAPER)
         p0 = cfg->ctl.p_ref_pa;
+    if (rl)
+        p0 = rl->p0_pa;
     char msg[256];
     /* A signal configured on Modbus reaches the controller as the backend polls it: sampled at
      * its modbus.<signal>.rate (the transaction's own time is not modelled). Over the buses the
@@ -640,6 +647,8 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         rc = 1;
 
     fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
+    if (rl)
+        sum->scenario = "replay";
     snprintf(sum->can, sizeof sum->can, "%s", on_can);
     sum->scenario_seconds = (double)n_ticks * cfg->hal.tick_s;
     sum->sim_seconds = stopped ? t_stop : sum->scenario_seconds;
@@ -665,6 +674,34 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
         return 1;
     }
     return 0;
+}
+
+int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
+            char *err, size_t errlen)
+{
+    if (!o->replay_path)
+        return sim_run_on(cfg, o, NULL, sum, err, errlen);
+    if (cfg->sim.scenario == SCN_STEP) {
+        snprintf(err, errlen, "--replay: not with the step scenario (the log is the scenario)");
+        return 2;
+    }
+    /* The log whole before the run: the loop allocates nothing and reads no file. */
+    static struct replay_log rl;
+    if (replay_load(o->replay_path, &rl, err, errlen) != 0)
+        return 2;
+    if (!rl.has_v_p_ref)
+        fprintf(stderr,
+                "sim: --replay %s: no column v_p_ref_ftmin (a log from before it was "
+                "recorded): the process speed v_p stands for its reference, and the tension "
+                "carries its encoder's noise\n",
+                o->replay_path);
+    /* The plant starts where the log does: its carriage position and its pressure. */
+    static struct accum_config rc_cfg;
+    rc_cfg = *cfg;
+    rc_cfg.sim.x_start_m = rl.x0_m;
+    int rc = sim_run_on(&rc_cfg, o, &rl, sum, err, errlen);
+    replay_free(&rl);
+    return rc;
 }
 
 void sim_summary_print(const struct sim_summary *s, FILE *out)

@@ -18,6 +18,7 @@ struct sim_outputs {
     const char *socket_path;                 /* the command socket (live tuning), or NULL */
     bool hmi;                                /* with socket_path: the HMI tags too (hmi.*) */
     int (*reload)(struct accum_config *out); /* SIGHUP with socket_path: the config again */
+    const char *replay_path; /* --replay: the line's speeds from this log, or NULL */
     int bus; /* enum busrig_transport: the loop over the real protocol stacks, or 0 */
 
     double win_t0_s, win_t1_s; /* if win_t1_s > win_t0_s: mean tensions over this window */
