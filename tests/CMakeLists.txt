@@ -71,6 +71,10 @@ endforeach()
 target_link_options(test_alloc PRIVATE
   -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
+# sim --replay: a recorded roll change replayed gives its tension trace again (within the log's
+# resolution), another tuning differs; bad logs refused naming the file, line, column and value.
+add_test(NAME sim_replay COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay.sh $<TARGET_FILE:accumctl>
+         ${CMAKE_BINARY_DIR}/sim_replay)
 # The command line: bad parameters exit 2 with a message naming the parameter and the limit.
 add_test(NAME cli_errors COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_errors.sh $<TARGET_FILE:accumctl>)
 # params --ini read back by --config gives the same file; accumctl diff (0 same, 1 different, 2 a
