@@ -81,6 +81,7 @@ static void sim_usage(FILE *out)
             "                    [--config FILE] [--set name=value]... [--csv FILE]\n"
             "                    [--plot FILE.png] [--summary-json FILE] [--realtime] [--quiet]\n"
             "                    [--events FILE] [--socket PATH [--hmi]] [--bus tcp|rtu] [--rt]\n"
+            "                    [--replay FILE]\n"
             "\n"
             "Runs the scenario against the simulated plant in lock-step on a synthetic clock\n"
             "(as fast as it goes; --realtime paces it to the wall clock), prints a summary and\n"
