@@ -66,7 +66,8 @@ void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup)
     if (sup) {
         sup->cfg = cs->sup_staged;
         for (int i = 0; i < cs->staged_n; i++)
-            sup_note(sup, r->next_ns, SUPE_SET, cs->staged_param[i], cs->staged_value[i]);
+            sup_note_from(sup, r->next_ns, SUPE_SET, cs->staged_param[i], cs->staged_value[i],
+                          cs->staged_source);
     }
     atomic_store_explicit(&cs->applied_tick, (unsigned long)r->ticks, memory_order_relaxed);
     atomic_store_explicit(&cs->pending, false, memory_order_release);
@@ -164,6 +165,7 @@ static int stage(struct ctlsock *cs, const struct accum_config *next, const int 
                                             .max_age_speed_s = next->max_age_speed_s,
                                             .overrun_fault_count = next->rt_overrun_count,
                                             .overrun_fault_periods = next->rt_overrun_periods};
+    snprintf(cs->staged_source, sizeof cs->staged_source, "%s", cs->source);
     cs->staged_n = n < CTLSOCK_STAGED_MAX ? n : CTLSOCK_STAGED_MAX;
     for (int i = 0; i < cs->staged_n; i++) {
         cs->staged_param[i] = params[i];
@@ -237,11 +239,36 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
 static void cmd_recipe(struct ctlsock *cs, const char *verb, const char *name, char *out,
                        size_t len);
 
-void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
+void ctlsock_command_from(struct ctlsock *cs, const char *source, const char *line, char *out,
+                          size_t len)
 {
     pthread_mutex_lock(&cs->cmd_lock);
+    snprintf(cs->source, sizeof cs->source, "%s", source && source[0] ? source : "socket");
     command(cs, line, out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
+}
+
+void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t len)
+{
+    ctlsock_command_from(cs, "socket", line, out, len);
+}
+
+void ctlsock_peer_source(int fd, char *out, size_t len)
+{
+    struct ucred cr;
+    socklen_t cl = sizeof cr;
+    /* no peer (not a connected Unix socket): the kernel's overflow uid, -1 */
+    if (getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cr, &cl) != 0 || cl != sizeof cr ||
+        cr.uid == (uid_t)-1) {
+        snprintf(out, len, "socket");
+        return;
+    }
+    struct passwd pw, *res = NULL;
+    char buf[1024];
+    if (getpwuid_r(cr.uid, &pw, buf, sizeof buf, &res) == 0 && res)
+        snprintf(out, len, "socket, user %s uid %u", res->pw_name, (unsigned)cr.uid);
+    else
+        snprintf(out, len, "socket, uid %u", (unsigned)cr.uid);
 }
 
 /* The next word of *p into buf; false if it does not fit (buf then holds its start). */
@@ -454,6 +481,7 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
         return -1;
     }
     pthread_mutex_lock(&cs->cmd_lock);
+    snprintf(cs->source, sizeof cs->source, "SIGHUP reload");
     cs->reloads++;
     int n = apply_fresh(cs, &fresh, "reload", "at the next start", out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
@@ -538,7 +566,9 @@ static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *
         *nl = '\0';
         if (cs->stream && stream_line(cs, c, line))
             return;
-        ctlsock_command(cs, line, reply, sizeof reply);
+        char source[SUP_SOURCE_MAX];
+        ctlsock_peer_source(c->fd, source, sizeof source);
+        ctlsock_command_from(cs, source, line, reply, sizeof reply);
     } else if (n == sizeof c->line - 1) {
         snprintf(reply, sizeof reply, "error: command longer than %d characters\n",
                  CTLSOCK_LINE_MAX);
@@ -687,6 +717,13 @@ static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t 
     }
     char what[80];
     snprintf(what, sizeof what, "recipe %s", name);
+    /* its sets' source: the recipe, and who loaded it */
+    char by[SUP_SOURCE_MAX];
+    snprintf(by, sizeof by, "%s", cs->source);
+    int k = snprintf(cs->source, sizeof cs->source, "recipe %s, ", name);
+    if (k > 0 && (size_t)k < sizeof cs->source)
+        memcpy(cs->source + k, by, strnlen(by, sizeof cs->source - (size_t)k - 1) + 1);
+    cs->source[sizeof cs->source - 1] = '\0';
     static char report[8192];
     report[0] = '\0';
     /* a recipe is no source of the configuration: a restart does not read it */

@@ -83,6 +83,7 @@ struct ctlsock {
     int staged_n;                            /* the parameters it changes, for the events: */
     int staged_param[CTLSOCK_STAGED_MAX];    /* their indices in param_table */
     double staged_value[CTLSOCK_STAGED_MAX]; /* their values, SI */
+    char staged_source[SUP_SOURCE_MAX];      /* who asked for it, for the SET events */
     atomic_bool pending;
     atomic_ulong applied_tick;
     struct ctl_status_pub st;
@@ -101,7 +102,8 @@ struct ctlsock {
     bool running;
     atomic_bool stop;
     unsigned long commands, sets;
-    pthread_mutex_t cmd_lock; /* one command at a time (the socket's and the HMI's threads) */
+    pthread_mutex_t cmd_lock;    /* one command at a time (the socket's and the HMI's threads) */
+    char source[SUP_SOURCE_MAX]; /* the running command's source (under cmd_lock) */
     /* SIGHUP: builds the configuration again from its sources (preset, file, --set); the server
      * thread then sets every live parameter that changed, all together at one tick boundary or
      * none (the new values are checked together, as `set` checks one), and reports the
@@ -135,13 +137,22 @@ void ctlsock_tick(struct ctlsock *cs, struct runner *r, struct supervisor *sup);
 /* Loop side, from the hook: publishes the status. */
 void ctlsock_publish(struct ctlsock *cs, const struct runner_record *rec, const struct runner *r);
 
-/* The server's work for one command line (exposed for tests): writes the reply to out. */
+/* The server's work for one command line (exposed for tests): writes the reply to out. The
+ * change's source in the event log: "socket". */
 void ctlsock_command(struct ctlsock *cs, const char *line, char *out, size_t outlen);
+/* ... from source (the event log's "SET pid.kp = 0.003 1/psi (SOURCE)"): "socket, user alice
+ * uid 1000", "HMI 10.0.0.5:50123"; a recipe's sets name the recipe, then this. */
+void ctlsock_command_from(struct ctlsock *cs, const char *source, const char *line, char *out,
+                          size_t outlen);
+/* A socket client's source: "socket, user NAME uid N" from its SO_PEERCRED ("socket, uid N" if
+ * the uid has no name, "socket" if the kernel does not say). */
+void ctlsock_peer_source(int fd, char *out, size_t len);
 
 /* Asks the server thread to reload (async-signal-safe: an atomic store). */
 void ctlsock_request_reload(struct ctlsock *cs);
-/* The reload itself, in the calling thread; the report to out. Returns the number of live
- * parameters set, or -1 if the configuration did not load or was refused (nothing changed). */
+/* The reload itself, in the calling thread (source "SIGHUP reload"); the report to out. Returns the
+ * number of live parameters set, or -1 if the configuration did not load or was refused (nothing
+ * changed). */
 int ctlsock_reload(struct ctlsock *cs, char *out, size_t outlen);
 
 /* The latest status the loop published (any thread). */

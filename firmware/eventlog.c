@@ -7,10 +7,17 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/uio.h>
+#include <syslog.h>
 #include <time.h>
 #include <unistd.h>
+#ifdef ACCUM_HAVE_SYSTEMD
+#include <systemd/sd-journal.h>
+#endif
 
 static void failed(struct eventlog *l, int e)
 {
@@ -29,7 +36,7 @@ static void sync_log(struct eventlog *l)
 
 static void put(struct eventlog *l, const char *text, bool sync)
 {
-    char line[256], stamp[32];
+    char line[320], stamp[32];
     struct timespec ts;
     clock_gettime(CLOCK_REALTIME, &ts);
     struct tm tm;
@@ -72,42 +79,203 @@ int eventlog_open(struct eventlog *l, const char *path, struct supervisor *s, ch
     return 0;
 }
 
+/* The display unit of a parameter, by name ("" if there is none such). */
+static const char *param_unit(const char *name)
+{
+    const struct param_def *p = param_find(name);
+    return p && p->unit ? p->unit : "";
+}
+
+bool eventlog_fault_value(int fault, double si, char *num, size_t len, const char **unit)
+{
+    const struct quantity *q;
+    const char *u;
+    switch (fault) {
+    case SUPF_LOAD_CELL_STALE:
+    case SUPF_PRESSURE_STALE:
+        q = &Q_TIME, u = "ms";
+        break;
+    case SUPF_LOAD_CELL_NAN:
+    case SUPF_LOAD_CELL_RANGE:
+    case SUPF_LOAD_CELL_RATE:
+    case SUPF_LOAD_CELL_FROZEN:
+        q = &Q_FORCE, u = param_unit("sup.load_cell.min");
+        break;
+    case SUPF_PRESSURE_NAN:
+    case SUPF_PRESSURE_RANGE:
+    case SUPF_PRESSURE_RATE:
+    case SUPF_PRESSURE_FROZEN:
+        q = &Q_PRESSURE, u = param_unit("sup.pressure.min");
+        break;
+    default: /* valve, overrun, shutdown: no reading */
+        return false;
+    }
+    if (!isfinite(si)) {
+        /* a NaN fault's reading is what it is; elsewhere not a value */
+        if (fault != SUPF_LOAD_CELL_NAN && fault != SUPF_PRESSURE_NAN)
+            return false;
+        snprintf(num, len, "%g", si);
+        *unit = "";
+        return true;
+    }
+    double scale = unit_scale(q, u);
+    if (scale == 0.0)
+        scale = 1.0, u = q->units[0].sym; /* not one of its units: SI */
+    double v = si / scale;
+    /* four figures, but no exponent for a large reading: 938.8 psi, 22481 lbf */
+    if (fabs(v) >= 1e4 && fabs(v) < 1e12)
+        snprintf(num, len, "%.0f", v);
+    else
+        snprintf(num, len, "%.4g", v);
+    *unit = u;
+    return true;
+}
+
+void eventlog_describe(const struct sup_event *e, struct eventlog_fields *f)
+{
+    memset(f, 0, sizeof *f);
+    f->unit = "";
+    f->priority = LOG_INFO;
+    double t = (double)e->t_ns * 1e-9;
+    snprintf(f->source, sizeof f->source, "%s", e->source);
+    switch (e->kind) {
+    case SUPE_RAISE: {
+        f->event = "FAULT";
+        f->priority = LOG_ERR;
+        snprintf(f->code, sizeof f->code, "%s", sup_fault_name(e->code));
+        int k = snprintf(f->text, sizeof f->text, "%.3f FAULT %s", t, f->code);
+        if (eventlog_fault_value(e->code, e->value, f->value, sizeof f->value, &f->unit))
+            k += snprintf(f->text + k, sizeof f->text - (size_t)k, " (value %s%s%s)", f->value,
+                          f->unit[0] ? " " : "", f->unit);
+        snprintf(f->text + k, sizeof f->text - (size_t)k, " -> %s", sup_reaction_name(e->reaction));
+        return;
+    }
+    case SUPE_CLEAR:
+        f->event = "CLEAR";
+        snprintf(f->code, sizeof f->code, "%s", sup_fault_name(e->code));
+        break;
+    case SUPE_STATE:
+        f->event = "STATE";
+        f->priority = LOG_NOTICE;
+        snprintf(f->code, sizeof f->code, "%s", sup_state_name(e->code));
+        break;
+    case SUPE_ACK:
+        f->event = "ACK";
+        break;
+    case SUPE_MODE:
+        f->event = "MODE";
+        snprintf(f->code, sizeof f->code, "%s", e->code ? "run" : "standby");
+        break;
+    case SUPE_SET:
+        f->event = "SET";
+        if (e->code >= 0 && (size_t)e->code < param_count) {
+            /* The parameter by name, in its display unit. */
+            const struct param_def *p = &param_table[e->code];
+            snprintf(f->code, sizeof f->code, "%s", p->name);
+            if (p->type == PT_REAL) {
+                snprintf(f->value, sizeof f->value, "%.6g", e->value / unit_scale(p->q, p->unit));
+                f->unit = p->unit;
+            } else if (p->type == PT_ENUM) {
+                snprintf(f->value, sizeof f->value, "%s", p->enum_names[(int)e->value]);
+            } else if (p->type == PT_BOOL) {
+                snprintf(f->value, sizeof f->value, "%s", e->value != 0.0 ? "on" : "off");
+            } else {
+                snprintf(f->value, sizeof f->value, "%g", e->value);
+            }
+            snprintf(f->text, sizeof f->text, "%.3f SET %s = %s%s%s (%s)", t, p->name, f->value,
+                     f->unit[0] ? " " : "", f->unit, f->source[0] ? f->source : "operator");
+            return;
+        }
+        snprintf(f->value, sizeof f->value, "%g", e->value);
+        break;
+    default:
+        f->event = "?";
+        break;
+    }
+    sup_event_format(e, f->text, sizeof f->text);
+}
+
+int eventlog_journal_fields(const struct eventlog_fields *f,
+                            char out[EVENTLOG_JOURNAL_FIELDS][EVENTLOG_FIELD_MAX])
+{
+    int n = 0;
+    snprintf(out[n++], EVENTLOG_FIELD_MAX, "MESSAGE=%s", f->text);
+    snprintf(out[n++], EVENTLOG_FIELD_MAX, "PRIORITY=%d", f->priority);
+    snprintf(out[n++], EVENTLOG_FIELD_MAX, "SYSLOG_IDENTIFIER=accumctl");
+    snprintf(out[n++], EVENTLOG_FIELD_MAX, "ACCUM_EVENT=%s", f->event ? f->event : "?");
+    if (f->code[0])
+        snprintf(out[n++], EVENTLOG_FIELD_MAX, "ACCUM_CODE=%s", f->code);
+    if (f->value[0])
+        snprintf(out[n++], EVENTLOG_FIELD_MAX, "ACCUM_VALUE=%s", f->value);
+    if (f->unit && f->unit[0])
+        snprintf(out[n++], EVENTLOG_FIELD_MAX, "ACCUM_UNIT=%s", f->unit);
+    if (f->source[0])
+        snprintf(out[n++], EVENTLOG_FIELD_MAX, "ACCUM_SOURCE=%s", f->source);
+    return n;
+}
+
+bool eventlog_journal_wanted(int mode, const char *socket_path)
+{
+    if (mode == EVENTLOG_JOURNAL_ON)
+        return true;
+    if (mode != EVENTLOG_JOURNAL_AUTO)
+        return false;
+    struct stat st;
+    return stat(socket_path, &st) == 0 && S_ISSOCK(st.st_mode);
+}
+
+void eventlog_set_journal(struct eventlog *l, int mode)
+{
+#ifdef ACCUM_HAVE_SYSTEMD
+    l->journal = eventlog_journal_wanted(mode, EVENTLOG_JOURNAL_SOCKET);
+#else
+    (void)mode;
+    l->journal = false;
+#endif
+}
+
+/* One event to the journal (the logger's thread, never the loop's). */
+static void journal(struct eventlog *l, const struct eventlog_fields *f)
+{
+    if (!l->journal)
+        return;
+#ifdef ACCUM_HAVE_SYSTEMD
+    char fields[EVENTLOG_JOURNAL_FIELDS][EVENTLOG_FIELD_MAX];
+    struct iovec iov[EVENTLOG_JOURNAL_FIELDS];
+    int n = eventlog_journal_fields(f, fields);
+    for (int i = 0; i < n; i++)
+        iov[i] = (struct iovec){fields[i], strlen(fields[i])};
+    if (sd_journal_sendv(iov, n) < 0)
+        l->journal_errors++; /* the file log is the record; the journal a copy */
+#else
+    (void)f;
+#endif
+}
+
 int eventlog_drain(struct eventlog *l)
 {
     struct sup_event e;
     int n = 0;
+    struct eventlog_fields f;
     while (sup_next_event(l->sup, &e)) {
-        char text[160];
-        sup_event_format(&e, text, sizeof text);
-        if (e.kind == SUPE_SET && e.code >= 0 && (size_t)e.code < param_count) {
-            /* The parameter by name, in its display unit. */
-            const struct param_def *p = &param_table[e.code];
-            char val[64];
-            if (p->type == PT_REAL)
-                snprintf(val, sizeof val, "%.6g %s", e.value / unit_scale(p->q, p->unit), p->unit);
-            else if (p->type == PT_ENUM)
-                snprintf(val, sizeof val, "%s", p->enum_names[(int)e.value]);
-            else if (p->type == PT_BOOL)
-                snprintf(val, sizeof val, "%s", e.value != 0.0 ? "on" : "off");
-            else
-                snprintf(val, sizeof val, "%g", e.value);
-            snprintf(text, sizeof text, "%.3f SET %s = %s (operator)", (double)e.t_ns * 1e-9,
-                     p->name, val);
-        }
+        eventlog_describe(&e, &f);
         bool fault = e.kind == SUPE_RAISE || (e.kind == SUPE_STATE && e.code == SUP_FAULT);
-        if (e.kind == SUPE_RAISE) {
-            size_t k = strlen(text);
-            snprintf(text + k, sizeof text - k, " -> %s", sup_reaction_name(e.reaction));
+        if (e.kind == SUPE_RAISE)
             l->faults++;
-        }
-        put(l, text, fault);
+        put(l, f.text, fault);
+        journal(l, &f);
         n++;
     }
     unsigned long lost = atomic_exchange(&l->sup->ev_lost, 0);
     if (lost) {
-        char text[80];
-        snprintf(text, sizeof text, "%lu events lost (the ring was full)", lost);
-        put(l, text, true);
+        memset(&f, 0, sizeof f);
+        f.event = "LOST";
+        f.unit = "";
+        f.priority = LOG_WARNING;
+        snprintf(f.value, sizeof f.value, "%lu", lost);
+        snprintf(f.text, sizeof f.text, "%lu events lost (the ring was full)", lost);
+        put(l, f.text, true);
+        journal(l, &f);
     }
     return n;
 }
@@ -115,6 +283,9 @@ int eventlog_drain(struct eventlog *l)
 void eventlog_note(struct eventlog *l, const char *text)
 {
     put(l, text, true);
+    struct eventlog_fields f = {.event = "NOTE", .unit = "", .priority = LOG_INFO};
+    snprintf(f.text, sizeof f.text, "%s", text);
+    journal(l, &f);
 }
 
 static void *logger(void *arg)

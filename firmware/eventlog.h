@@ -13,6 +13,26 @@
 
 #include "supervisor.h"
 
+/* events.journal: each event also to the systemd journal (sd-journal), the file log kept.
+ * auto: when the journal's socket is there. */
+enum eventlog_journal { EVENTLOG_JOURNAL_AUTO, EVENTLOG_JOURNAL_ON, EVENTLOG_JOURNAL_OFF };
+#define EVENTLOG_JOURNAL_SOCKET "/run/systemd/journal/socket"
+
+/* One event as an operator reads it: its kind, what it names, its value in the display unit of
+ * its parameter or signal, the source of a change, its journal priority and its log text. */
+struct eventlog_fields {
+    const char *event; /* "FAULT", "CLEAR", "STATE", "ACK", "MODE", "SET", "LOST", "NOTE" */
+    char code[64];     /* "pressure.stale", "RUN", "pid.kp"; "" none */
+    char value[64];    /* "938.8", "hold", "on"; "" none */
+    const char *unit;  /* "psi", "ms"; "" none */
+    char source[SUP_SOURCE_MAX];
+    int priority;   /* syslog's: LOG_ERR a fault, LOG_NOTICE a state change, else LOG_INFO */
+    char text[256]; /* the log line, without the wall time */
+};
+
+#define EVENTLOG_JOURNAL_FIELDS 8 /* at most, each < EVENTLOG_FIELD_MAX characters */
+#define EVENTLOG_FIELD_MAX      320
+
 struct eventlog {
     int fd;
     const char *path;
@@ -22,7 +42,27 @@ struct eventlog {
     pthread_t thread;
     bool threaded;
     atomic_bool stop;
+    bool journal; /* each line also to the journal (eventlog_set_journal) */
+    unsigned long journal_errors;
 };
+
+/* A fault's value (SI, as the supervisor raised it) in its signal's display unit: a stale
+ * fault's age in ms, the load cell's reading in sup.load_cell.min's unit, the pressure's in
+ * sup.pressure.min's. Writes the number to num and points *unit at the unit; returns false if
+ * the fault has no value to show (none, or not a number where one is expected). */
+bool eventlog_fault_value(int fault, double si, char *num, size_t len, const char **unit);
+/* An event of the supervisor's described (eventlog_fields). */
+void eventlog_describe(const struct sup_event *e, struct eventlog_fields *f);
+/* The journal's fields of one event: "MESSAGE=...", "PRIORITY=N", "SYSLOG_IDENTIFIER=accumctl",
+ * "ACCUM_EVENT=...", then those it has of ACCUM_CODE, ACCUM_VALUE, ACCUM_UNIT, ACCUM_SOURCE.
+ * Returns how many (at most EVENTLOG_JOURNAL_FIELDS). */
+int eventlog_journal_fields(const struct eventlog_fields *f,
+                            char out[EVENTLOG_JOURNAL_FIELDS][EVENTLOG_FIELD_MAX]);
+/* Whether events.journal (enum eventlog_journal) sends to the journal, whose socket is at
+ * socket_path. */
+bool eventlog_journal_wanted(int mode, const char *socket_path);
+/* Sends to the journal from now on if mode says so (and the build has libsystemd). */
+void eventlog_set_journal(struct eventlog *l, int mode);
 
 /* Opens (creates, mode 0640) or appends to path. 0, or -1 with err naming the file. */
 int eventlog_open(struct eventlog *l, const char *path, struct supervisor *s, char *err,

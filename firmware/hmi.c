@@ -262,7 +262,7 @@ static int write_tag(struct hmi *h, const struct param_def *p, float f, char *wh
     }
     char line[160], reply[1024];
     snprintf(line, sizeof line, "set %s %s", p->name, value);
-    ctlsock_command(h->cs, line, reply, sizeof reply);
+    ctlsock_command_from(h->cs, h->source[0] ? h->source : "HMI", line, reply, sizeof reply);
     if (strncmp(reply, "ok", 2) != 0) {
         const char *r = strncmp(reply, "error: ", 7) ? reply : reply + 7;
         snprintf(why, whylen, "%.*s", (int)strcspn(r, "\n"), r);
@@ -308,7 +308,7 @@ static int write_cmd(struct hmi *h, unsigned a, unsigned v, char *why, size_t wh
         line = v == MODE_RUN ? "mode run" : "mode standby";
     }
     char reply[256];
-    ctlsock_command(h->cs, line, reply, sizeof reply);
+    ctlsock_command_from(h->cs, h->source[0] ? h->source : "HMI", line, reply, sizeof reply);
     if (strncmp(reply, "ok", 2) != 0) {
         const char *r = strncmp(reply, "error: ", 7) ? reply : reply + 7;
         snprintf(why, whylen, "%.*s", (int)strcspn(r, "\n"), r);
@@ -543,6 +543,7 @@ static void read_client(struct hmi *h, struct hmi_client *c)
     }
     if (got < 0)
         return;
+    snprintf(h->source, sizeof h->source, "HMI %s", c->peer);
     c->have += (size_t)got;
     for (;;) {
         int n = hmi_adu_length(c->buf, c->have);

@@ -59,6 +59,7 @@ struct hmi {
     int hr_count;
     uint16_t cmd[HMI_CMD_COUNT]; /* what the command tags read */
     uint16_t map_version;
+    char source[96]; /* the request's source for the event log: "HMI 10.0.0.5:50123" */
     int listen_fd;
     struct hmi_client client[HMI_CLIENTS_MAX];
     pthread_t th;

@@ -352,6 +352,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     static struct eventlog ev;
     if (eventlog_open(&ev, cfg->events_path, &sup, err, errlen) != 0)
         goto fail_can;
+    eventlog_set_journal(&ev, cfg->events_journal);
     char note[200];
     snprintf(note, sizeof note, "accumctl run: start, valve node %d on %s, %g s",
              cfg->can.valve_node, cfg->can.ifname, o->seconds);

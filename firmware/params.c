@@ -22,6 +22,7 @@ static const char *const heave_load_names[] = {"anchored", "mass", NULL};
 static const char *const mb_bus_names[] = {"tcp", "rtu", NULL};
 static const char *const mb_parity_names[] = {"none", "even", "odd", NULL};
 static const char *const safe_names[] = {"hold", "ramp", "disable", NULL};
+static const char *const journal_names[] = {"auto", "on", "off", NULL}; /* eventlog_journal */
 static const char *const valve_mode_names[] = {"spool", "pq", NULL};
 static const char *const can_fault_names[] = {
     "none", "load_cell_heartbeat", "load_cell_tpdo", "pressure_heartbeat", "pressure_tpdo", NULL};
@@ -788,6 +789,10 @@ const struct param_def param_table[] = {
          "frequency on the spool while the load cell is good and the carriage moves (0 = off)"),
     STR("log.events", events_path, "accumctl-events.log", RESTART,
         "accumctl run: the event log (faults, states, acknowledgements), appended to"),
+    ENUM("events.journal", events_journal, 0, journal_names, RESTART,
+         "accumctl run: each event also to the systemd journal (priority err a fault, notice a "
+         "state change, info the rest; fields ACCUM_EVENT, ACCUM_CODE, ACCUM_VALUE, ACCUM_UNIT, "
+         "ACCUM_SOURCE), the file log kept; auto: when /run/systemd/journal/socket is there"),
     STR("sock.path", sock_path, "accumctl.sock", RESTART,
         "the command socket of accumctl run (status, get, set, ack, mode, log)"),
     STR("sock.owner", sock_owner, "", RESTART,

@@ -99,6 +99,7 @@ struct accum_config {
     double max_age_speed_s;
     struct sup_cfg sup;    /* the supervisor: plausibility limits, reactions */
     char events_path[256]; /* the event log of accumctl run */
+    int events_journal;    /* enum eventlog_journal: auto, on, off */
     char sock_path[108];   /* the command socket */
     char sock_owner[64], sock_group[64];
     char recipe_dir[256];          /* the named recipes' folder (accumctl recipe) */

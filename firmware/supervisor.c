@@ -59,7 +59,8 @@ const char *sup_fault_reaction(const struct supervisor *s, int fault)
     return sup_reaction_name(safe_of(s, fault));
 }
 
-static void push(struct supervisor *s, uint64_t t, int kind, int code, double value)
+static void push_from(struct supervisor *s, uint64_t t, int kind, int code, double value,
+                      const char *source)
 {
     unsigned h = atomic_load_explicit(&s->ev_head, memory_order_relaxed);
     unsigned t0 = atomic_load_explicit(&s->ev_tail, memory_order_acquire);
@@ -70,13 +71,34 @@ static void push(struct supervisor *s, uint64_t t, int kind, int code, double va
     /* The reaction is taken now, in the loop: the logger thread must not read the configuration,
      * which the loop changes (a live set), and it is this moment's reaction that applies. */
     int reaction = kind == SUPE_RAISE ? safe_of(s, code) : -1;
-    s->ev[h % SUP_RING] = (struct sup_event){t, kind, code, value, reaction};
+    struct sup_event *e = &s->ev[h % SUP_RING];
+    e->t_ns = t;
+    e->kind = kind;
+    e->code = code;
+    e->value = value;
+    e->reaction = reaction;
+    size_t k = 0;
+    if (source)
+        for (; k < SUP_SOURCE_MAX - 1 && source[k]; k++)
+            e->source[k] = source[k];
+    e->source[k] = '\0';
     atomic_store_explicit(&s->ev_head, h + 1, memory_order_release);
+}
+
+static void push(struct supervisor *s, uint64_t t, int kind, int code, double value)
+{
+    push_from(s, t, kind, code, value, NULL);
 }
 
 void sup_note(struct supervisor *s, uint64_t t_ns, int kind, int code, double value)
 {
     push(s, t_ns, kind, code, value);
+}
+
+void sup_note_from(struct supervisor *s, uint64_t t_ns, int kind, int code, double value,
+                   const char *source)
+{
+    push_from(s, t_ns, kind, code, value, source);
 }
 
 bool sup_next_event(struct supervisor *s, struct sup_event *out)
@@ -191,7 +213,11 @@ static void judge(struct supervisor *s, uint64_t now, int k, int base,
                                               : (double)(now - x->t_ns) * 1e-9 > lim->max_age_s;
     if (!have_value && x->status == HAL_NO_DATA && !t->have)
         stale = false; /* nothing received yet: INIT's business, not a fault */
-    condition(s, now, base + 0, stale, have_value ? x->value : NAN);
+    /* A stale fault's value is the reading's age (the last fresh one's, if none now). */
+    double age = have_value && x->t_ns <= now  ? (double)(now - x->t_ns) * 1e-9
+                 : t->have && t->last_t <= now ? (double)(now - t->last_t) * 1e-9
+                                               : NAN;
+    condition(s, now, base + 0, stale, age);
     if (!have_value || nan)
         return;
     condition(s, now, base + 2, x->value < lim->min || x->value > lim->max, x->value);

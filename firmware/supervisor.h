@@ -77,13 +77,19 @@ struct sup_cfg {
 
 enum sup_event_kind { SUPE_RAISE, SUPE_CLEAR, SUPE_STATE, SUPE_ACK, SUPE_MODE, SUPE_SET };
 
+/* The source of a change (SUPE_SET): "socket, user alice uid 1000", "HMI 10.0.0.5:50123",
+ * "SIGHUP reload", "recipe NAME, socket, user ..."; empty for the loop's own events. */
+#define SUP_SOURCE_MAX 96
+
 struct sup_event {
     uint64_t t_ns;
     int kind;     /* enum sup_event_kind */
     int code;     /* the fault (RAISE, CLEAR), the new state (STATE, MODE), the parameter (SET) */
-    double value; /* the reading that raised it, SI (NAN if none) */
+    double value; /* RAISE: the reading that raised it, SI; a stale fault's: the reading's age,
+                     s (NAN if none) */
     int reaction; /* RAISE: the reaction in force when it was raised (enum sup_safe), -1 an
                      alarm (pressure-only regulation); else -1 */
+    char source[SUP_SOURCE_MAX]; /* SET: who asked for it; else "" */
 };
 
 #define SUP_RING 256 /* events; a power of two */
@@ -161,6 +167,9 @@ bool sup_safe_reached(const struct supervisor *s);
 /* Loop side: an event of the loop's own (an operator's set taken at a tick boundary: SUPE_SET,
  * code the parameter's index in param_table, value its new value in SI). */
 void sup_note(struct supervisor *s, uint64_t t_ns, int kind, int code, double value);
+/* ... with the change's source (a fixed-size copy, no allocation; NULL or "" none). */
+void sup_note_from(struct supervisor *s, uint64_t t_ns, int kind, int code, double value,
+                   const char *source);
 
 /* Consumer side: the next event, or false if none. */
 bool sup_next_event(struct supervisor *s, struct sup_event *out);

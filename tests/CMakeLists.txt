@@ -53,6 +53,15 @@ accum_test(test_rt_threads)
 # The supervisor: faults injected on the sim backends, their detection, reactions and log.
 accum_test(test_supervisor)
 
+# The event log's lines: fault values in display units, every change's source, the journal's
+# fields; the journal itself where there is one (skipped, 77, where there is none).
+accum_test(test_eventlog)
+add_test(NAME eventlog_journal COMMAND test_eventlog --journal)
+set_tests_properties(eventlog_journal PROPERTIES SKIP_RETURN_CODE 77)
+# Faults provoked in sim runs: their lines in the event log, values in display units.
+add_test(NAME eventlog_faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/eventlog_faults.sh
+         $<TARGET_FILE:accumctl> ${CMAKE_BINARY_DIR}/eventlog_faults)
+
 # Live tuning: bumpless sets during a run, refusals, the command handler.
 accum_test(test_live)
 

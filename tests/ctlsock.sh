@@ -83,7 +83,9 @@ check 0 "ok mode standby requested" -- mode standby
 eventually 0 "state STANDBY" -- status
 check 0 "ok mode run requested" -- mode run
 check 0 "ok acknowledged" -- ack
-eventually 0 "SET pid.kp = 0.003 1/psi (operator)" -- log 20
+# The set's source: the socket's peer, its user by name and uid (SO_PEERCRED).
+me="socket, user $(id -un) uid $(id -u)"
+eventually 0 "SET pid.kp = 0.003 1/psi ($me)" -- log 20
 eventually 0 "STATE STANDBY" -- log
 kill $sim
 wait $sim 2>/dev/null
@@ -99,7 +101,7 @@ check 0 "pid.kp = 0.0025 1/psi" -- get pid.kp
 printf 'pid.kp = 0.0035\nplant.leakage = 0.006\n' >"$w/t.ini"
 kill -HUP $sim
 eventually 0 "pid.kp = 0.0035 1/psi" -- get pid.kp
-eventually 0 "SET pid.kp = 0.0035 1/psi (operator)" -- log
+eventually 0 "SET pid.kp = 0.0035 1/psi (SIGHUP reload)" -- log
 check 0 "plant.leakage = 0.005" -- get plant.leakage
 # The report is printed when the reload ends; the set above is in it, so it is there or coming.
 end=$((SECONDS + CAP_S))

@@ -94,9 +94,10 @@ eventually "0\.003" -t 4:float -B -r "$reg" -c 1 && ok || bad "pid.kp read back 
 out=$(mbw -t 4:float -B -r "$reg" -- 127.0.0.1 -1)
 grep -q "Illegal data value" <<<"$out" && ok || bad "an out-of-range write: $out"
 end=$((SECONDS + CAP_S))
-until "$a" log --socket "$sock" | grep -q "SET pid.kp = 0.003 1/psi (operator)" ||
+# The set's source: the HMI client's address and port.
+until "$a" log --socket "$sock" | grep -q "SET pid.kp = 0.003 1/psi (HMI 127.0.0.1:[0-9]*)" ||
     [ $SECONDS -ge $end ]; do sleep 0.05; done
-"$a" log --socket "$sock" | grep -q "SET pid.kp = 0.003 1/psi (operator)" && ok ||
+"$a" log --socket "$sock" | grep -q "SET pid.kp = 0.003 1/psi (HMI 127.0.0.1:[0-9]*)" && ok ||
     bad "the HMI's set is not in the event log"
 kill $sim; wait $sim 2>/dev/null
 echo "hmi: $pass passed, $fails failed"

@@ -108,7 +108,7 @@ out=$("$a" dump --socket "$sock")
 grep -qx 'kp = 0.005 1/psi' <<<"$out" && grep -qx 'ki = 2 psi/(lbf\*s)' <<<"$out" && ok ||
     bad "dump after the recipes: $(grep -E '^(kp|ki) =' <<<"$out")"
 # Each set is an event.
-eventually "SET pid.kp = 0.004 1/psi" -- log 64
+eventually "SET pid.kp = 0.004 1/psi (recipe good, socket, user $(id -un) uid $(id -u))" -- log 64
 eventually "SET sup.load_cell.max = 8000 lbf" -- log 64
 # SIGHUP reads the configuration's sources again: the recipes' values go.
 kill -HUP $sim
