@@ -670,7 +670,8 @@ static void recipe_list(struct ctlsock *cs, char *out, size_t len)
             continue; /* not one recipe load could name */
         char path[400];
         struct stat st;
-        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        if (snprintf(path, sizeof path, "%s/%s", dir, e->d_name) >= (int)sizeof path)
+            continue; /* a path recipe load could not open either */
         if (stat(path, &st) != 0 || !S_ISREG(st.st_mode))
             continue; /* nor one it would read */
         if (n < 256)
@@ -697,7 +698,13 @@ static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t 
         return;
     }
     char path[400], err[512];
-    snprintf(path, sizeof path, "%s/%s.ini", cs->cfg->recipe_dir, name);
+    if (snprintf(path, sizeof path, "%s/%s.ini", cs->cfg->recipe_dir, name) >= (int)sizeof path) {
+        add(out, len,
+            "error: recipe %s: recipe.dir %s and the name make a path longer than %zu "
+            "characters\n",
+            name, cs->cfg->recipe_dir, sizeof path - 1);
+        return;
+    }
     struct stat st;
     if (stat(path, &st) != 0) {
         add(out, len, "error: recipe %s: %s: %s ('recipe list' names them)\n", name, path,
