@@ -1,5 +1,6 @@
 /* recorder.c - see recorder.h. */
 #include "recorder.h"
+#include "rt.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -112,7 +113,8 @@ int recorder_start_thread(struct recorder *r, char *err, size_t errlen)
 {
     if (!r->ring)
         return 0;
-    int rc = pthread_create(&r->thread, NULL, writer_thread, r);
+    /* An I/O thread like the others: ordinary, off the loop's CPU, whenever it starts. */
+    int rc = rt_thread_create(&r->thread, "accum-recorder", writer_thread, r);
     if (rc != 0) {
         snprintf(err, errlen, "recorder thread: %s", strerror(rc));
         return -1;

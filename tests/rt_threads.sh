@@ -4,7 +4,8 @@
 # the HMI, rt.cpu the last CPU. Every thread of the process read back from /proc/PID/task/*:
 # the policy (stat field 41), the real-time priority (field 40) and Cpus_allowed_list. The
 # loop (the main thread) must be SCHED_FIFO 80 on rt.cpu alone; every other thread (accum-sock,
-# accum-hmi, ...) SCHED_OTHER at 0 on CPUs without rt.cpu (when there is another CPU). Without
+# accum-hmi, accum-recorder, ...) SCHED_OTHER at 0 on CPUs without rt.cpu (when there is
+# another CPU). Without
 # the privilege for SCHED_FIFO (not root, no CAP_SYS_NICE) it skips (77) and says so; as root a
 # loop that is not FIFO fails. accumctl run itself needs CAN, which this kernel lacks: qemu_can
 # checks the same in the VM. --rt without --realtime is refused (exit 2).
@@ -79,7 +80,7 @@ for t in /proc/$pid/task/*; do
         fi
     fi
 done
-for need in accum-sock accum-hmi; do
+for need in accum-sock accum-hmi accum-recorder; do
     grep -qx "$need" /proc/$pid/task/*/comm || { echo "rt_threads: no $need thread"; bad=1; }
 done
 kill $pid
