@@ -1,19 +1,41 @@
-# The real-time set-up and the ordinary threads' start (rt.h), apart: the HAL's I/O threads
-# start through it too.
-find_package(Threads REQUIRED)
-add_library(accumrt STATIC rt.c)
-target_include_directories(accumrt PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(accumrt PUBLIC Threads::Threads)
-# Everything but main() is a library, so the tests drive the same code the program runs.
-add_library(accumfw STATIC fsutil.c units.c params.c paramio.c runner.c supervisor.c inject.c eventlog.c ctlsock.c recorder.c watch.c hmi.c sim.c busrig.c live.c paper.c paper001.c identify.c tune.c replay.c)
-target_include_directories(accumfw PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(accumfw PUBLIC control hal accumrt plant PkgConfig::INIH m)
+# The daemon: its core (the loop's runner, the supervisor, the event log), its services (the
+# command socket, the HMI, the flight recorder and its clients, the parameters' files), and the
+# program (live.c assembles them on the real HAL; main.c is the command line).
+# The loop's runner and the supervisor: the control law's caller and its modes, on the HAL.
+add_library(accumcore STATIC core/runner.c core/supervisor.c)
+target_include_directories(accumcore PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core)
+target_link_libraries(accumcore PUBLIC control hal accumbase m)
+# The event log: faults, mode changes and parameter changes, to a file and the journal.
+add_library(accumevents STATIC core/eventlog.c)
+target_link_libraries(accumevents PUBLIC accumcore accumcfg accumbase)
 # sd_notify (READY, WATCHDOG, STATUS) under systemd, if libsystemd is there.
 pkg_check_modules(SYSTEMD IMPORTED_TARGET libsystemd)
 if(SYSTEMD_FOUND)
-  target_link_libraries(accumfw PUBLIC PkgConfig::SYSTEMD)
-  target_compile_definitions(accumfw PRIVATE ACCUM_HAVE_SYSTEMD=1)
+  target_link_libraries(accumevents PUBLIC PkgConfig::SYSTEMD)
+  target_compile_definitions(accumevents PRIVATE ACCUM_HAVE_SYSTEMD=1)
 endif()
+# The flight recorder on its own: the configuration checks its settings with its own check.
+add_library(accumrec STATIC services/recorder.c)
+target_include_directories(accumrec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/services)
+# Its rows carry the simulated plant's truth beside the measurements when there is one
+# (hal_sim.h's struct only).
+target_include_directories(accumrec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core ${PROJECT_SOURCE_DIR}/sim)
+target_link_libraries(accumrec PUBLIC accumcore control hal plant accumbase m)
+add_library(accumsvc STATIC services/ctlsock.c services/hmi.c services/watch.c
+            services/paramio.c)
+target_include_directories(accumsvc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/services)
+target_link_libraries(accumsvc PUBLIC accumrec accumevents accumcore accumcfg accumbase m)
+add_library(accumd STATIC live.c)
+target_include_directories(accumd PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(accumd PUBLIC accumsvc accumevents accumcore accumcfg hal accumbase)
+if(SYSTEMD_FOUND)
+  target_link_libraries(accumd PUBLIC PkgConfig::SYSTEMD)
+  target_compile_definitions(accumd PRIVATE ACCUM_HAVE_SYSTEMD=1)
+endif()
+# Everything, for the tests, the fuzzers and the benchmarks, which drive the same code the
+# programs run.
+add_library(accumfw INTERFACE)
+target_link_libraries(accumfw INTERFACE accumlab accumd)
 
 # accumctl --version: the project's version and the git revision of the source, found at each
 # build (version.cmake), not only when cmake last ran.

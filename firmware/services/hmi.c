@@ -16,7 +16,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
-#include "units.h"
+#include "unit_parse.h"
 
 /* The input registers (FC 4), float32 unless said, high word first. The layout is fixed: a
  * new tag goes at the end (hmi_map_tag names and describes each). */

@@ -3,7 +3,7 @@
 
 #include "params.h"
 #include "rt.h"
-#include "units.h"
+#include "unit_parse.h"
 
 #include <errno.h>
 #include <fcntl.h>

@@ -1,5 +1,5 @@
-/* units.c - see units.h. */
-#include "units.h"
+/* unit_parse.c - see unit_parse.h. */
+#include "unit_parse.h"
 
 #include <ctype.h>
 #include <errno.h>

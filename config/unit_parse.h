@@ -1,7 +1,7 @@
-/* units.h - the units a person may type, converted to SI at the edge. A quantity is a list of
+/* unit_parse.h - the units a person may type, converted to SI at the edge. A quantity is a list of
  * units of one dimension; the first is its SI unit. value_SI = value * scale. */
-#ifndef UNITS_H
-#define UNITS_H
+#ifndef UNIT_PARSE_H
+#define UNIT_PARSE_H
 
 #include <stddef.h>
 

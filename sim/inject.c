@@ -4,18 +4,6 @@
 #include <math.h>
 #include <string.h>
 
-const char *const inj_kind_names[] = {"none",
-                                      "load_cell_stale",
-                                      "load_cell_nan",
-                                      "load_cell_range",
-                                      "load_cell_frozen",
-                                      "pressure_stale",
-                                      "pressure_nan",
-                                      "pressure_range",
-                                      "pressure_frozen",
-                                      "valve",
-                                      NULL};
-
 static bool inj_on(struct inj *j)
 {
     uint64_t now = j->clock->clock.ops->now_ns(j->clock->clock.be);

@@ -37,6 +37,7 @@ struct inj {
 /* Wraps the device of `kind` in h with the injector j (h's clock gives the time). */
 void inj_bind(struct inj *j, struct hal *h, int kind, double from_s, double to_s);
 
-extern const char *const inj_kind_names[]; /* NULL-terminated, for the parameter table */
+/* NULL-terminated; defined with the parameter table (config/params.c), which names them too. */
+extern const char *const inj_kind_names[];
 
 #endif

@@ -18,6 +18,19 @@ static const char *const scenario_names[] = {"roll-change", "hold", "step", NULL
 static const char *const tap_names[] = {"cylinder", "valve", NULL};
 static const char *const model_names[] = {"average", "spans", NULL};
 static const char *const friction_names[] = {"coulomb", "stribeck", "lugre", NULL};
+/* The faults sim.fault injects, in the order of inject.h's enum; inject.c names them from here. */
+const char *const inj_kind_names[] = {"none",
+                                      "load_cell_stale",
+                                      "load_cell_nan",
+                                      "load_cell_range",
+                                      "load_cell_frozen",
+                                      "pressure_stale",
+                                      "pressure_nan",
+                                      "pressure_range",
+                                      "pressure_frozen",
+                                      "valve",
+                                      NULL};
+
 static const char *const heave_load_names[] = {"anchored", "mass", NULL};
 static const char *const mb_bus_names[] = {"tcp", "rtu", NULL};
 static const char *const mb_parity_names[] = {"none", "even", "odd", NULL};

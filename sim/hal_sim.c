@@ -59,23 +59,6 @@ struct hal_sim {
     int n_delayed; /* signals with a delay stage */
 };
 
-const char *hal_status_name(int status)
-{
-    switch (status) {
-    case HAL_OK:
-        return "ok";
-    case HAL_NO_DATA:
-        return "no-data";
-    case HAL_BAD:
-        return "bad";
-    case HAL_FAULT:
-        return "fault";
-    case HAL_ABSENT:
-        return "absent";
-    }
-    return "?";
-}
-
 static int channel_init(struct channel *c, const struct sensor_model *m, double tick_s,
                         uint64_t seed, const char *name, char *err, unsigned errlen)
 {

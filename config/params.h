@@ -22,7 +22,7 @@
 #include "plant.h"
 #include "profile.h"
 #include "recorder.h"
-#include "units.h"
+#include "unit_parse.h"
 
 enum scenario { SCN_ROLL_CHANGE, SCN_HOLD, SCN_STEP, SCN_COUNT };
 
