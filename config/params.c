@@ -1,5 +1,6 @@
 /* params.c - the parameter table and what is generated from it. */
 #include "params.h"
+#include "units.h"
 
 #include "inject.h"
 
@@ -1771,7 +1772,7 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen,
                  "sim.x_start: %.6g in is out of range: must be <= plant.travel = "
                  "%.6g in",
-                 c->sim.x_start_m / 0.0254, p->travel_m / 0.0254);
+                 c->sim.x_start_m / INCH, p->travel_m / INCH);
         return -1;
     }
     /* The controller's model of the plant: the nominal geometry (its friction estimate is
@@ -1788,8 +1789,8 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen,
                  "sup.load_cell.min %g lbf must be below sup.load_cell.max %g lbf, and "
                  "sup.pressure.min %g psi below sup.pressure.max %g psi",
-                 c->sup.load_cell.min / 4.4482216152605, c->sup.load_cell.max / 4.4482216152605,
-                 c->sup.pressure.min / 6894.757293168, c->sup.pressure.max / 6894.757293168);
+                 c->sup.load_cell.min / LBF, c->sup.load_cell.max / LBF, c->sup.pressure.min / PSI,
+                 c->sup.pressure.max / PSI);
         return -1;
     }
     /* The controller's model: model.* alone (standard gravity: the weight is what is stated). */
@@ -1815,7 +1816,7 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
             snprintf(err, errlen,
                      "model.pipe.dp_half %g psi must lie between a quarter and a half of "
                      "model.pipe.dp %g psi (all turbulent .. all laminar)",
-                     dh / 6894.757293168, dp / 6894.757293168);
+                     dh / PSI, dp / PSI);
             return -1;
         }
         c->ctl.model.pipe_r_quad = 2.0 * (dp - 2.0 * dh) / (q * q);

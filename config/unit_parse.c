@@ -1,5 +1,6 @@
 /* unit_parse.c - see unit_parse.h. */
 #include "unit_parse.h"
+#include "units.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -7,11 +8,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-#define PSI  6894.757293168
-#define LBF  4.4482216152605
-#define INCH 0.0254
-#define IN3  (INCH * INCH * INCH)
 
 #define Q(var, label, ...)                                                                         \
     static const struct unit var##_u[] = {__VA_ARGS__};                                            \
@@ -21,10 +17,10 @@ Q(Q_NONE, "dimensionless", {"", 1.0});
 Q(Q_RATIO, "ratio", {"", 1.0}, {"%", 0.01});
 Q(Q_PRESSURE, "pressure", {"Pa", 1.0}, {"kPa", 1e3}, {"MPa", 1e6}, {"bar", 1e5}, {"psi", PSI});
 Q(Q_FORCE, "force", {"N", 1.0}, {"kN", 1e3}, {"lbf", LBF}, {"kgf", 9.80665});
-Q(Q_MASS, "mass", {"kg", 1.0}, {"t", 1e3}, {"lb", 0.45359237});
-Q(Q_LENGTH, "length", {"m", 1.0}, {"mm", 1e-3}, {"cm", 1e-2}, {"in", INCH}, {"ft", 12 * INCH});
+Q(Q_MASS, "mass", {"kg", 1.0}, {"t", 1e3}, {"lb", LB});
+Q(Q_LENGTH, "length", {"m", 1.0}, {"mm", 1e-3}, {"cm", 1e-2}, {"in", INCH}, {"ft", FT});
 Q(Q_SPEED, "speed", {"m/s", 1.0}, {"mm/s", 1e-3}, {"m/min", 1.0 / 60}, {"in/s", INCH},
-  {"ft/min", 12 * INCH / 60});
+  {"ft/min", FT / 60});
 Q(Q_TIME, "time", {"s", 1.0}, {"ms", 1e-3}, {"us", 1e-6}, {"min", 60.0});
 Q(Q_FREQ, "frequency", {"Hz", 1.0}, {"kHz", 1e3});
 Q(Q_AREA, "area", {"m2", 1.0}, {"cm2", 1e-4}, {"in2", INCH *INCH});
@@ -35,10 +31,9 @@ Q(Q_INERTIA, "moment of inertia", {"kg*m2", 1.0}, {"lb*ft2", 0.0421401});
 Q(Q_ROT_VISC, "rotary viscous coefficient", {"N*m*s", 1.0});
 Q(Q_STIFFNESS, "stiffness", {"N/m", 1.0}, {"kN/m", 1e3}, {"lbf/in", LBF / INCH});
 Q(Q_ORIFICE, "orifice conductance", {"m3/s/sqrt(Pa)", 1.0}, {"in3/s/sqrt(psi)", IN3 / 83.03467});
-Q(Q_ACCEL, "acceleration", {"m/s2", 1.0}, {"in/s2", INCH}, {"ft/s2", 12 * INCH});
+Q(Q_ACCEL, "acceleration", {"m/s2", 1.0}, {"in/s2", INCH}, {"ft/s2", FT});
 Q(Q_VOLUME, "volume", {"m3", 1.0}, {"L", 1e-3}, {"cm3", 1e-6}, {"in3", IN3});
-Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3},
-  {"gpm", 3.785411784e-3 / 60});
+Q(Q_FLOW, "flow", {"m3/s", 1.0}, {"L/min", 1e-3 / 60}, {"in3/s", IN3}, {"gpm", GAL / 60});
 Q(Q_LEAKAGE, "leakage coefficient", {"m3/(s*Pa)", 1.0}, {"in3/(s*psi)", IN3 / PSI},
   {"L/(min*bar)", 1e-3 / 60 / 1e5});
 Q(Q_VISCOUS, "viscous coefficient", {"N*s/m", 1.0}, {"lbf*s/in", LBF / INCH});

@@ -1,4 +1,5 @@
 #include "live.h"
+#include "units.h"
 
 #include <math.h>
 #include <signal.h>
@@ -125,7 +126,7 @@ static void hook(void *user, const struct runner_record *rec)
         s->n_dev++;
     }
     if (s->rows && s->n_rows < s->max_rows && rec->tick % s->decimation == 0) {
-        const double lbf = 4.4482216152605, psi = 6894.757293168;
+        const double lbf = LBF, psi = PSI;
         s->rows[s->n_rows++] =
             (struct live_row){.t_s = (float)((double)(rec->t_ns - s->t0_ns) * 1e-9),
                               .t_meas_lbf = (float)(rec->in.t_meas_n / lbf),
@@ -135,7 +136,7 @@ static void hook(void *user, const struct runner_record *rec)
                               .p_trim_psi = (float)(rec->out.p_trim_pa / psi),
                               .spool_cmd = (float)rec->out.spool_cmd,
                               .spool_actual = (float)rec->in.spool_track,
-                              .v_hat_in_s = (float)(rec->out.v_hat_mps / 0.0254),
+                              .v_hat_in_s = (float)(rec->out.v_hat_mps / INCH),
                               .t_ok = rec->in.t_ok,
                               .p_ok = rec->in.p_ok,
                               .v_ref_ok = rec->in.v_ref_ok,
@@ -433,7 +434,7 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
             break;
         }
     }
-    double lbf = 4.4482216152605, psi = 6894.757293168;
+    double lbf = LBF, psi = PSI;
     printf("run: %lu ticks on the wall clock, valve %s (phase %d, fault '%s'), CAN rx %lu tx %lu\n",
            st.ticks, d408_state_name(can.m.valve_state), can.m.phase, c408_fault_name(can.m.fault),
            can.rx_frames, can.tx_frames);

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "params.h"
+#include "units.h"
 #include "paramio.h"
 #include "version.h"
 #include "fsutil.h"
@@ -691,11 +692,10 @@ static int cmd_identify(int argc, char **argv)
         } else {
             printf("boost sweep: load-cell change during the steady rise\n");
             for (int i = 0; i < bs.n; i++)
-                printf("  %-40s boost %6.1f psi  dT %+7.1f lbf\n", files[i],
-                       bs.boost_pa[i] / 6894.757293168, bs.dt_n[i] / 4.4482216152605);
+                printf("  %-40s boost %6.1f psi  dT %+7.1f lbf\n", files[i], bs.boost_pa[i] / PSI,
+                       bs.dt_n[i] / LBF);
             printf("  slope %.3f lbf/psi; the boost that zeroes dT: %.1f psi\n",
-                   bs.slope_n_per_pa * 6894.757293168 / 4.4482216152605,
-                   bs.zero_boost_pa / 6894.757293168);
+                   bs.slope_n_per_pa * PSI / LBF, bs.zero_boost_pa / PSI);
         }
     } else {
         struct id_result r;
@@ -1096,8 +1096,7 @@ static int cmd_modbus_read(int argc, char **argv)
         fprintf(stderr, "accumctl: %s\n", err);
         return 1;
     }
-    static const double disp[MBS_COUNT] = {4.4482216152605, 6894.757293168, 0.0254, 0.00508,
-                                           0.00508,         0.00508,        0.00508};
+    static const double disp[MBS_COUNT] = {LBF, PSI, INCH, FTMIN, FTMIN, FTMIN, FTMIN};
     static const char *const unit[MBS_COUNT] = {"lbf",    "psi",    "in",    "ft/min",
                                                 "ft/min", "ft/min", "ft/min"};
     int fresh_all = 0;

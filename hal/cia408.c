@@ -1,5 +1,6 @@
 /* cia408.c - see cia408.h. */
 #include "cia408.h"
+#include "units.h"
 
 #include <math.h>
 #include <string.h>
@@ -318,7 +319,7 @@ struct c408_master_cfg c408_master_defaults(uint8_t node)
                                     .consumer_hb_ms = 600,
                                     .valve_hb_timeout_ms = 400,
                                     .control_mode = 1,
-                                    .p_range_pa = 5000.0 * 6894.757293168,
+                                    .p_range_pa = 5000.0 * PSI,
                                     .step_timeout_s = 0.3,
                                     .sync = true,
                                     .sync_every = 1};
@@ -568,7 +569,7 @@ void c408_valve_init(struct c408_valve *v, uint8_t node)
     v->node = node;
     v->nmt = HB_BOOT;
     v->state = D408_INIT;
-    v->p_range_pa = 5000.0 * 6894.757293168;
+    v->p_range_pa = 5000.0 * PSI;
     /* The default PDOs: control word and spool set-point in, status word and spool out. */
     v->rpdo_valid = v->tpdo_valid = true;
     v->rpdo_n = v->tpdo_n = 2;

@@ -1,5 +1,6 @@
 /* identify.c - see identify.h. */
 #include "identify.h"
+#include "units.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -8,10 +9,6 @@
 #include <string.h>
 
 #include "fsutil.h"
-
-#define PSI  6894.757293168
-#define LBF  4.4482216152605
-#define INCH 0.0254
 
 #define DIFF_WINDOW_S 0.5         /* velocity and acceleration: local line fits over this */
 #define MOVING_V      0.3 * INCH  /* sliding: faster than this */

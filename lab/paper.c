@@ -1,5 +1,6 @@
 /* paper.c - see paper.h. */
 #include "paper.h"
+#include "units.h"
 
 #include <errno.h>
 #include <math.h>
@@ -14,10 +15,6 @@
 #include "profile.h"
 #include "sim.h"
 
-#define PSI           6894.757293168
-#define LBF           4.4482216152605
-#define INCH          0.0254
-#define IN3           (INCH * INCH * INCH)
 #define LBF_S2_PER_IN (LBF / INCH) /* kg */
 
 const double table1_boost_psi[TABLE1_ROWS] = {0, 66, 115, 165, 215, 265, 315};

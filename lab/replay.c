@@ -1,5 +1,6 @@
 /* replay.c - see replay.h. */
 #include "replay.h"
+#include "units.h"
 
 #include <errno.h>
 #include <stdio.h>
@@ -7,10 +8,6 @@
 #include <string.h>
 
 #include "identify.h"
-
-#define PSI   6894.757293168
-#define INCH  0.0254
-#define FTMIN (0.3048 / 60.0)
 
 enum { C_TIME, C_VP, C_VE, C_VE_REF, C_X, C_P, C_VP_REF, C_COUNT };
 

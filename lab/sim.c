@@ -1,5 +1,6 @@
 /* sim.c - see sim.h. */
 #include "sim.h"
+#include "units.h"
 
 #include <errno.h>
 #include <math.h>
@@ -22,11 +23,6 @@
 #include "recorder.h"
 #include "replay.h"
 #include "runner.h"
-
-#define PSI   6894.757293168
-#define LBF   4.4482216152605
-#define INCH  0.0254
-#define FTMIN (0.3048 / 60.0)
 
 /* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
  * handler may run in another thread (the command socket's, the HMI's). */

@@ -1,5 +1,6 @@
 /* tune.c - see tune.h. */
 #include "tune.h"
+#include "units.h"
 
 #include <errno.h>
 #include <math.h>
@@ -11,9 +12,6 @@
 #include "pid.h"
 #include "profile.h"
 
-#define PSI            6894.757293168
-#define LBF            4.4482216152605
-#define INCH           0.0254
 #define DISCARD_CYCLES 2
 #define MEASURE_CYCLES 6
 

@@ -52,6 +52,7 @@
 #include <time.h>
 
 #include "busrig.h"
+#include "units.h"
 #include "fsutil.h"
 #include "can_sensor_dev.h"
 #include "can_valve_dev.h"
@@ -422,9 +423,8 @@ int main(int argc, char **argv)
             }
         }
         if (csv && !held && k % 10 == 0)
-            fprintf(csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s,
-                    tr.t_loadcell_n / 4.4482216152605, tr.p_c_pa / 6894.757293168, tr.spool,
-                    tr.x_c_m / 0.0254, tr.v_c_mps / 0.0254, tr.stuck);
+            fprintf(csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s, tr.t_loadcell_n / LBF,
+                    tr.p_c_pa / PSI, tr.spool, tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.stuck);
         double t = k * cfg.hal.tick_s;
         if (fault != MBF_NONE) {
             bool on = fault_by_signal ? fault_signalled != 0 : (t >= f0 && t < f1);
@@ -490,14 +490,12 @@ int main(int argc, char **argv)
     hal_sim_truth(hs, &end);
     printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=%.1f to %.1f s, at "
            "t=%.2f s; plant time %.2f s at the end\n",
-           dev_peak_n / 4.4482216152605, dev_peak_n, pr.t_motion_s, pr.t_end_s, dev_peak_t,
-           end.time_s);
+           dev_peak_n / LBF, dev_peak_n, pr.t_motion_s, pr.t_end_s, dev_peak_t, end.time_s);
     if (pr.n_rc > 1) {
         double sum = 0.0;
         for (int k = 0; k < pr.n_rc; k++) {
-            printf("accum_devsim: roll change %d peak %.1f lbf\n", k + 1,
-                   rc_peak_n[k] / 4.4482216152605);
-            sum += rc_peak_n[k] / 4.4482216152605;
+            printf("accum_devsim: roll change %d peak %.1f lbf\n", k + 1, rc_peak_n[k] / LBF);
+            sum += rc_peak_n[k] / LBF;
         }
         printf("accum_devsim: mean of the %d roll changes' peaks %.1f lbf\n", pr.n_rc,
                sum / pr.n_rc);

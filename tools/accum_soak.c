@@ -29,16 +29,13 @@
 #include <unistd.h>
 
 #include "fsutil.h"
+#include "units.h"
 #include "hal_sim.h"
 #include "inject.h"
 #include "params.h"
 #include "rng.h"
 #include "runner.h"
 #include "supervisor.h"
-
-#define LBF   4.4482216152605
-#define INCH  0.0254
-#define FTMIN (0.3048 / 60.0)
 
 /* The run's fixed choices (not options). */
 #define RC_LEAD_S        15.0   /* from a slot's start (the speed change) to point A */

@@ -1,6 +1,7 @@
 /* ctlsock.c - see ctlsock.h. */
 #define _GNU_SOURCE /* accept4 */
 #include "ctlsock.h"
+#include "units.h"
 #include "rt.h"
 #include "paramio.h"
 
@@ -339,7 +340,7 @@ static void command(struct ctlsock *cs, const char *line, char *out, size_t len)
         memset(&s, 0, sizeof s);
         s.state = -1;
         ctlsock_status(cs, &s);
-        const double lbf = 4.4482216152605, psi = 6894.757293168;
+        const double lbf = LBF, psi = PSI;
         add(out, len, "state %s\nmode %s\n", sup_state_name(s.state), ctl_mode_name(s.mode));
         char faults[256] = "";
         for (int f = 0; f < SUPF_COUNT; f++)

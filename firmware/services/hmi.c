@@ -1,6 +1,7 @@
 /* hmi.c - see hmi.h. */
 #define _GNU_SOURCE
 #include "hmi.h"
+#include "units.h"
 #include "rt.h"
 
 #include <errno.h>
@@ -112,7 +113,7 @@ void hmi_refresh(struct hmi *h)
     struct ctl_status s;
     memset(&s, 0, sizeof s);
     ctlsock_status(h->cs, &s);
-    const double lbf = 4.4482216152605, psi = 6894.757293168;
+    const double lbf = LBF, psi = PSI;
     uint16_t *ir = h->ir;
     memset(h->ir, 0, sizeof h->ir);
     ir[IR_STATE] = (uint16_t)(s.state < 0 ? 0 : s.state);

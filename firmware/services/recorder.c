@@ -1,5 +1,6 @@
 /* recorder.c - see recorder.h. */
 #include "recorder.h"
+#include "units.h"
 #include "rt.h"
 
 #include <ctype.h>
@@ -16,11 +17,6 @@
 
 #include "ctl.h"
 #include "fsutil.h"
-
-#define PSI   6894.757293168
-#define LBF   4.4482216152605
-#define INCH  0.0254
-#define FTMIN (0.3048 / 60.0)
 
 /* The most rows a ring holds (320 MB, and as much again for the fault writer's copy). */
 #define REC_MAX_ROWS 4000000ULL
