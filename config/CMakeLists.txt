@@ -2,7 +2,7 @@
 # units a person may type (unit_parse.h).
 add_library(accumcfg STATIC params.c unit_parse.c)
 target_include_directories(accumcfg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(accumcfg PUBLIC accumrec accumcore control hal plant accumbase PkgConfig::INIH m)
+target_link_libraries(accumcfg PUBLIC accumrec accumcore control hal plantcheck accumbase PkgConfig::INIH m)
 # struct accum_config holds every module's settings, so this sees the headers of the modules it
 # configures; it links the supervisor's and the recorder's, whose checks it calls, and none of
 # the simulated plant's binding (hal_sim.h's settings struct only).

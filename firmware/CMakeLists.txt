@@ -20,11 +20,16 @@ target_include_directories(accumrec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/services)
 # Its rows carry the simulated plant's truth beside the measurements when there is one
 # (hal_sim.h's struct only).
 target_include_directories(accumrec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core ${PROJECT_SOURCE_DIR}/sim)
-target_link_libraries(accumrec PUBLIC accumcore control hal plant accumbase m)
+target_link_libraries(accumrec PUBLIC accumcore control hal plantcheck accumbase m)
+# What the two programs' command lines share (cli.h): the common options, the configuration
+# built from them, the output paths' checks, stdout checked at exit.
+add_library(accumcli STATIC cli.c)
+target_include_directories(accumcli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(accumcli PUBLIC accumcfg accumbase)
 add_library(accumsvc STATIC services/ctlsock.c services/hmi.c services/watch.c
             services/paramio.c)
 target_include_directories(accumsvc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/services)
-target_link_libraries(accumsvc PUBLIC accumrec accumevents accumcore accumcfg accumbase m)
+target_link_libraries(accumsvc PUBLIC accumcli accumrec accumevents accumcore accumcfg accumbase m)
 add_library(accumd STATIC live.c)
 target_include_directories(accumd PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(accumd PUBLIC accumsvc accumevents accumcore accumcfg hal accumbase)
@@ -32,10 +37,6 @@ if(SYSTEMD_FOUND)
   target_link_libraries(accumd PUBLIC PkgConfig::SYSTEMD)
   target_compile_definitions(accumd PRIVATE ACCUM_HAVE_SYSTEMD=1)
 endif()
-# Everything, for the tests, the fuzzers and the benchmarks, which drive the same code the
-# programs run.
-add_library(accumfw INTERFACE)
-target_link_libraries(accumfw INTERFACE accumlab accumd)
 
 # accumctl --version: the project's version and the git revision of the source, found at each
 # build (version.cmake), not only when cmake last ran.
@@ -48,9 +49,12 @@ add_custom_target(accum_version
   BYPRODUCTS ${ACCUM_VERSION_C}
   COMMENT "accumctl version and git revision"
   VERBATIM)
-add_executable(accumctl main.c ${ACCUM_VERSION_C})
-add_dependencies(accumctl accum_version)
-target_link_libraries(accumctl PRIVATE accumfw)
+add_library(accumversion STATIC ${ACCUM_VERSION_C})
+add_dependencies(accumversion accum_version)
+target_include_directories(accumversion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+add_executable(accumctl main.c)
+target_include_directories(accumctl PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(accumctl PRIVATE accumd accumcli accumversion)
 include(GNUInstallDirs)
 install(TARGETS accumctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # The configuration, the systemd unit and the docs: deploy/CMakeLists.txt.

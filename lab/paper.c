@@ -10,6 +10,7 @@
 
 #include "ctl.h"
 #include "fsutil.h"
+#include "plot.h"
 #include "hydraulics.h"
 #include "plant.h"
 #include "profile.h"

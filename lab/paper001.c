@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 
 #include "fsutil.h"
+#include "plot.h"
 #include "paper.h"
 
 #define KGF 9.80665

@@ -16,6 +16,7 @@
 #include "ctlsock.h"
 #include "eventlog.h"
 #include "fsutil.h"
+#include "plot.h"
 #include "hmi.h"
 #include "hal_sim.h"
 #include "inject.h"

@@ -213,38 +213,3 @@ void heave_run(const struct heave_params *p, int cycles, int measure, struct hea
     out->corr_p_x = (spx / m - mp * mx) / sqrt(vp * vx);
     out->corr_p_yb = (spb / m - mp * mb) / sqrt(vp * vb);
 }
-
-#define CHECK(cond, ...)                                                                           \
-    do {                                                                                           \
-        if (!(cond)) {                                                                             \
-            snprintf(err, errlen, __VA_ARGS__);                                                    \
-            return -1;                                                                             \
-        }                                                                                          \
-    } while (0)
-
-int heave_params_check(const struct heave_params *p, char *err, unsigned errlen)
-{
-    CHECK(p->a_m2 > 0.0 && p->m_rod_kg > 0.0 && p->c_nspm >= 0.0 && p->rope_k_npm > 0.0,
-          "heave: area, rod mass and rope stiffness must be > 0, damping >= 0");
-    CHECK(p->p_work_pa > p->gas.precharge_pa,
-          "heave: working pressure %g Pa must exceed the precharge %g Pa, or the accumulator "
-          "holds no oil",
-          p->p_work_pa, p->gas.precharge_pa);
-    CHECK(p->gas.v0_m3 > 0.0 && p->gas.n >= 1.0 && p->gas.n <= 1.7,
-          "heave: gas volume > 0 and 1 <= n <= 1.7");
-    CHECK(p->stroke_m > 0.0 && p->base_period_s > 0.0 && p->base_amp_m >= 0.0 && p->dt_s > 0.0,
-          "heave: stroke, bench period and step > 0, amplitude >= 0");
-    CHECK(2.0 * p->base_amp_m < p->stroke_m,
-          "heave: bench stroke %g m exceeds the cylinder stroke %g m", 2.0 * p->base_amp_m,
-          p->stroke_m);
-    CHECK(!gas_throttled(&p->gas) || (p->v_line_m3 > 0.0 && p->beta_pa > 0.0),
-          "heave: a throttled accumulator needs the line volume and bulk modulus > 0");
-    double k = p->rope_k_npm;
-    if (gas_throttled(&p->gas))
-        k += p->beta_pa * p->a_m2 * p->a_m2 / p->v_line_m3; /* the oil column under the piston */
-    double w = sqrt(k / p->m_rod_kg);
-    CHECK(w * p->dt_s < 1.0,
-          "heave: step %g s too long for the rod on its rope and oil column (need < %g s)", p->dt_s,
-          1.0 / w);
-    return 0;
-}

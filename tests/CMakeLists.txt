@@ -232,3 +232,8 @@ if(NOT ACCUM_SANITIZE AND NOT ACCUM_TSAN)
            $<TARGET_FILE:accum_soak>)
   set_tests_properties(soak_valgrind PROPERTIES TIMEOUT 900)
 endif()
+# The daemon apart from the lab: accumctl links no symbol of the lab's library, the sim binding
+# or the plant's dynamics (nm), no gnuplot caller; the lab's commands still run through it.
+add_test(NAME daemon_apart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon_apart.sh
+         $<TARGET_FILE:accumctl> $<TARGET_FILE:accumlablib> $<TARGET_FILE:accumsimbind>
+         $<TARGET_FILE:plant>)

@@ -39,6 +39,7 @@ ini=$w$etc/accumctl/accumctl.ini
 unit=$w$unitdir/accumctl@.service
 sysusers=$w$sysusersdir/accumctl.conf
 [ -x "$bin" ] || fail "no $bin"
+[ -x "$w$prefix/bin/accumlab" ] || fail "no accumlab beside accumctl (accumctl sim runs it)"
 [ -f "$ini" ] || fail "no $ini ($(cd "$w" && find . -name accumctl.ini))"
 [ -f "$unit" ] || fail "no $unit ($(cd "$w" && find . -name 'accumctl*.service'))"
 [ -f "$sysusers" ] || fail "no $sysusers"

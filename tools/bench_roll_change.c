@@ -22,6 +22,7 @@
 #include <unistd.h>
 
 #include "fsutil.h"
+#include "plot.h"
 #include "heave.h"
 #include "params.h"
 #include "sim.h"

@@ -16,6 +16,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cli.h"
 #include "fsutil.h"
 #include "params.h"
 
@@ -89,8 +90,8 @@ static int next_line(struct lines *l, char **out)
 /* One command; each line of the reply but the last to sink (if not NULL), the last, "ok ..."
  * or "error: ...", into last. Returns 0 for ok, 1 for the server's error (in err), 2 when the
  * socket is not there or was lost (err says why). */
-static int request(const char *path, const char *cmd, int (*sink)(void *, const char *), void *user,
-                   char *last, size_t lastlen, char *err, size_t errlen)
+int watch_request(const char *path, const char *cmd, int (*sink)(void *, const char *), void *user,
+                  char *last, size_t lastlen, char *err, size_t errlen)
 {
     int fd = sock_open(path, err, errlen);
     if (fd < 0)
@@ -139,39 +140,16 @@ static int request(const char *path, const char *cmd, int (*sink)(void *, const 
 }
 
 /* What an "ok ..." line says after its ok. */
-static const char *ok_text(const char *last)
+const char *watch_ok_text(const char *last)
 {
     return strlen(last) > 3 ? last + 3 : "";
 }
 
-static const char *default_socket(void)
+const char *watch_default_socket(void)
 {
     static struct accum_config d;
     config_defaults(&d);
     return d.sock_path;
-}
-
-/* A number of seconds in plain decimal, finite, in (lo, hi] (lo itself when lo_ok). */
-static int parse_secs(const char *v, double lo, bool lo_ok, double hi, double *out)
-{
-    char *end;
-    errno = 0;
-    double x = strtod(v, &end);
-    if (end == v || *end || errno || strspn(v, "0123456789.eE+-") != strlen(v))
-        return -1;
-    if (!(x > lo || (lo_ok && x == lo)) || !(x <= hi))
-        return -1;
-    *out = x;
-    return 0;
-}
-
-static int need(int argc, char **argv, int i)
-{
-    if (i + 1 >= argc) {
-        fprintf(stderr, "accumctl: %s needs a value\n", argv[i]);
-        return 0;
-    }
-    return 1;
 }
 
 /* ---- record ---- */
@@ -184,7 +162,7 @@ static int sink_file(void *user, const char *line)
 
 int watch_cmd_record(int argc, char **argv)
 {
-    const char *path = default_socket(), *file = NULL;
+    const char *path = watch_default_socket(), *file = NULL;
     double seconds = -1.0;
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
@@ -198,12 +176,12 @@ int watch_cmd_record(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--socket") || !strcmp(a, "--seconds")) {
-            if (!need(argc, argv, i))
+            if (cli_need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
             if (!strcmp(a, "--socket"))
                 path = v;
-            else if (parse_secs(v, 0.0, false, 3660.0, &seconds) != 0) {
+            else if (cli_parse_secs(v, 0.0, false, 3660.0, &seconds) != 0) {
                 fprintf(stderr, "accumctl: --seconds %s: must be a number above 0, at most 3660\n",
                         v);
                 return 2;
@@ -241,7 +219,7 @@ int watch_cmd_record(int argc, char **argv)
     char cmd[64] = "record", last[512];
     if (seconds >= 0.0)
         snprintf(cmd, sizeof cmd, "record %.6g", seconds);
-    int rc = request(path, cmd, sink_file, f, last, sizeof last, err, sizeof err);
+    int rc = watch_request(path, cmd, sink_file, f, last, sizeof last, err, sizeof err);
     if (rc != 0) {
         outfile_abort(&out);
         fprintf(stderr, "accumctl: record: %s%s\n", err,
@@ -252,7 +230,7 @@ int watch_cmd_record(int argc, char **argv)
         fprintf(stderr, "accumctl: record %s\n", err);
         return 1;
     }
-    printf("record: %s -> %s\n", ok_text(last), file);
+    printf("record: %s -> %s\n", watch_ok_text(last), file);
     return 0;
 }
 
@@ -330,12 +308,13 @@ static int look(const char *path, struct view *v, char *err, size_t errlen)
 {
     memset(v, 0, sizeof *v);
     char last[512];
-    int rc = request(path, "status", sink_status, v, last, sizeof last, err, errlen);
+    int rc = watch_request(path, "status", sink_status, v, last, sizeof last, err, errlen);
     if (rc != 0)
         return rc;
     struct row_pick p = {.x_col = 17, .v_col = 5};
     char e2[512];
-    if (request(path, "record 0", sink_row, &p, last, sizeof last, e2, sizeof e2) == 0 && p.n >= 2)
+    if (watch_request(path, "record 0", sink_row, &p, last, sizeof last, e2, sizeof e2) == 0 &&
+        p.n >= 2)
         snprintf(v->carriage, sizeof v->carriage, "%.2f in  %+.2f in/s", p.x, p.v);
     else
         snprintf(v->carriage, sizeof v->carriage, "- (no recorder)");
@@ -388,7 +367,7 @@ static void draw(const char *path, double interval, const struct view *v, bool t
 
 int watch_cmd_watch(int argc, char **argv)
 {
-    const char *path = default_socket();
+    const char *path = watch_default_socket();
     double interval = 1.0;
     for (int i = 2; i < argc; i++) {
         const char *a = argv[i];
@@ -402,12 +381,12 @@ int watch_cmd_watch(int argc, char **argv)
             return 0;
         }
         if (!strcmp(a, "--socket") || !strcmp(a, "--interval")) {
-            if (!need(argc, argv, i))
+            if (cli_need_arg(argc, argv, i))
                 return 2;
             const char *v = argv[++i];
             if (!strcmp(a, "--socket"))
                 path = v;
-            else if (parse_secs(v, 0.0, false, 3600.0, &interval) != 0 || interval < 0.01) {
+            else if (cli_parse_secs(v, 0.0, false, 3600.0, &interval) != 0 || interval < 0.01) {
                 fprintf(stderr, "accumctl: --interval %s: must be a number in 0.01 .. 3600\n", v);
                 return 2;
             }
@@ -481,150 +460,4 @@ int watch_cmd_watch(int argc, char **argv)
     }
     terminal_restore();
     return 0;
-}
-
-/* ---- trend ---- */
-
-struct csv_sink {
-    FILE *f;
-    unsigned long rows;
-};
-
-static int sink_csv(void *user, const char *line)
-{
-    struct csv_sink *c = user;
-    c->rows++;
-    return fputs(line, c->f) < 0 || fputc('\n', c->f) == EOF ? -1 : 0;
-}
-
-int watch_cmd_trend(int argc, char **argv)
-{
-    const char *path = default_socket(), *png = NULL;
-    double seconds = 10.0;
-    for (int i = 2; i < argc; i++) {
-        const char *a = argv[i];
-        if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            printf("usage: accumctl trend [--socket PATH] [--seconds S] [--png FILE]\n\n"
-                   "Plots the tension and the pressure (with its reference) of the last S\n"
-                   "seconds (10) from the flight recorder of a running accumctl run or sim\n"
-                   "--socket, with gnuplot: in the terminal (its dumb terminal, the terminal's\n"
-                   "size), or as a PNG to FILE.\n");
-            return 0;
-        }
-        if (!strcmp(a, "--socket") || !strcmp(a, "--seconds") || !strcmp(a, "--png")) {
-            if (!need(argc, argv, i))
-                return 2;
-            const char *v = argv[++i];
-            if (!strcmp(a, "--socket"))
-                path = v;
-            else if (!strcmp(a, "--png"))
-                png = v;
-            else if (parse_secs(v, 0.0, false, 3660.0, &seconds) != 0) {
-                fprintf(stderr, "accumctl: --seconds %s: must be a number above 0, at most 3660\n",
-                        v);
-                return 2;
-            }
-        } else {
-            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl trend --help)\n", a);
-            return 2;
-        }
-    }
-    char err[8400];
-    if (png) {
-        if (strchr(png, '\'')) {
-            fprintf(stderr, "accumctl: %s: a path with a ' cannot be plotted (gnuplot quotes it)\n",
-                    png);
-            return 2;
-        }
-        const struct named_path paths[] = {{"--socket", path, false}, {"--png", png, true}};
-        if (paths_distinct(paths, 2, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: %s\n", err);
-            return 2;
-        }
-        if (mkdir_parent(png, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: --png %s\n", err);
-            return 1;
-        }
-    }
-    /* The rows and the script in a folder of their own, removed at the end. */
-    const char *tmpdir = getenv("TMPDIR");
-    char dir[4096], csv[4200], gp[4200];
-    snprintf(dir, sizeof dir, "%s/accumctl-trend-XXXXXX", tmpdir && tmpdir[0] ? tmpdir : "/tmp");
-    if (!mkdtemp(dir)) {
-        fprintf(stderr, "accumctl: trend: %s: %s\n", dir, strerror(errno));
-        return 1;
-    }
-    snprintf(csv, sizeof csv, "%s/rows.csv", dir);
-    snprintf(gp, sizeof gp, "%s/trend.gp", dir);
-    int rc = 1;
-    struct outfile out;
-    struct csv_sink cs = {NULL, 0};
-    char cmd[64], last[512];
-    snprintf(cmd, sizeof cmd, "record %.6g", seconds);
-    cs.f = outfile_open(&out, csv, OUT_REPLACE, err, sizeof err);
-    if (!cs.f) {
-        fprintf(stderr, "accumctl: trend: %s\n", err);
-        goto done;
-    }
-    int q = request(path, cmd, sink_csv, &cs, last, sizeof last, err, sizeof err);
-    if (q != 0) {
-        outfile_abort(&out);
-        fprintf(stderr, "accumctl: trend: %s%s\n", err, q == 2 ? " (is accumctl run going?)" : "");
-        rc = q;
-        goto done;
-    }
-    if (outfile_close(&out, err, sizeof err) != 0) {
-        fprintf(stderr, "accumctl: trend: %s\n", err);
-        goto done;
-    }
-    if (cs.rows < 3) {
-        fprintf(stderr, "accumctl: trend: %lu rows: nothing to plot yet\n",
-                cs.rows ? cs.rows - 1 : 0);
-        goto done;
-    }
-    int cols = 100, lines = 40;
-    struct winsize ws;
-    if (!png && isatty(STDOUT_FILENO) && ioctl(STDOUT_FILENO, TIOCGWINSZ, &ws) == 0 &&
-        ws.ws_col >= 40 && ws.ws_row >= 16) {
-        cols = ws.ws_col;
-        lines = ws.ws_row - 1;
-    }
-    FILE *g = outfile_open(&out, gp, OUT_REPLACE, err, sizeof err);
-    if (!g) {
-        fprintf(stderr, "accumctl: trend: %s\n", err);
-        goto done;
-    }
-    if (png)
-        fprintf(g, "set terminal pngcairo size 1000,800 font 'Sans,10'\nset output '%s'\n", png);
-    else
-        fprintf(g, "set terminal dumb size %d,%d\n", cols, lines);
-    fprintf(g,
-            "set datafile separator ','\n"
-            "set grid\nset autoscale xfix\n"
-            "set multiplot layout 2,1 title 'accumctl trend: %s'\n"
-            "set ylabel 'tension (lbf)'\n"
-            "plot '%s' using 1:10 with lines lw 2 title 'tension, measured'\n"
-            "set ylabel 'pressure (psi)'\nset xlabel 'time (s)'\n"
-            "plot '%s' using 1:17 with lines lw 2 title 'pressure, measured', "
-            "'' using 1:8 with lines title 'reference'\n"
-            "unset multiplot\n",
-            ok_text(last), csv, csv);
-    if (outfile_close(&out, err, sizeof err) != 0) {
-        fprintf(stderr, "accumctl: trend: %s\n", err);
-        goto done;
-    }
-    fflush(stdout); /* gnuplot's dumb plot comes after what is printed here */
-    const char *pngs[] = {png};
-    if (gnuplot_run(gp, pngs, png ? 1 : 0, false, err, sizeof err) != 0) {
-        fprintf(stderr, "accumctl: trend: %s\n", err);
-        goto done;
-    }
-    if (png)
-        printf("trend: %s -> %s\n", ok_text(last), png);
-    rc = 0;
-done:
-    unlink(csv);
-    unlink(gp);
-    rmdir(dir);
-    return rc;
 }
