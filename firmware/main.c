@@ -95,32 +95,34 @@ static void usage(FILE *out)
 
 static void params_usage(FILE *out)
 {
-    fprintf(
-        out,
-        "usage: accumctl params [--ini | --modbus-map [--format text|csv|json] | --can-budget]\n"
-        "                       [--preset NAME] [--config FILE] [--set name=value]...\n"
-        "\n"
-        "Prints every parameter of the configuration (the defaults, then --preset, then\n"
-        "--config, then each --set): name, value in its display unit, range, live or\n"
-        "restart, what it sets (line, model, sim) and its help.\n"
-        "\n"
-        "  --ini           the configuration as an INI file instead: every parameter, each\n"
-        "                  value with the digits it takes to read back exactly, so that\n"
-        "                  --config of it gives the same configuration, bit for bit\n"
-        "  --modbus-map    the HMI's Modbus TCP tags (hmi.*) instead; --format csv or json\n"
-        "                  for a panel builder's tools (text, the default, to read)\n"
-        "  --can-budget    the CAN bus's worst-case load, frame by frame, against\n"
-        "                  can.max_load instead\n"
-        "  --preset NAME   start from a preset (see accumctl sim --help)\n"
-        "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
-        "  --set name=value  override one parameter (repeatable)\n");
+    fprintf(out,
+            "usage: accumctl params [--ini | --markdown | --modbus-map [--format text|csv|json] |\n"
+            "                       --can-budget]\n"
+            "                       [--preset NAME] [--config FILE] [--set name=value]...\n"
+            "\n"
+            "Prints every parameter of the configuration (the defaults, then --preset, then\n"
+            "--config, then each --set): name, value in its display unit, range, live or\n"
+            "restart, what it sets (line, model, sim) and its help.\n"
+            "\n"
+            "  --ini           the configuration as an INI file instead: every parameter, each\n"
+            "                  value with the digits it takes to read back exactly, so that\n"
+            "                  --config of it gives the same configuration, bit for bit\n"
+            "  --markdown      the parameter table as Markdown instead (docs/parameters.md is\n"
+            "                  this, with no other option)\n"
+            "  --modbus-map    the HMI's Modbus TCP tags (hmi.*) instead; --format csv or json\n"
+            "                  for a panel builder's tools (text, the default, to read)\n"
+            "  --can-budget    the CAN bus's worst-case load, frame by frame, against\n"
+            "                  can.max_load instead\n"
+            "  --preset NAME   start from a preset (see accumctl sim --help)\n"
+            "  --config FILE   INI file: 'name = value' lines, [section] for dotted names\n"
+            "  --set name=value  override one parameter (repeatable)\n");
 }
 
 static int cmd_params(int argc, char **argv)
 {
     char *rest[CLI_MAX_SETS * 2 + 4];
     int n = 0;
-    bool map = false, budget = false, ini = false;
+    bool map = false, budget = false, ini = false, markdown = false;
     const char *format = NULL;
     for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
         if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
@@ -141,6 +143,10 @@ static int cmd_params(int argc, char **argv)
             ini = true;
             continue;
         }
+        if (i >= 2 && !strcmp(argv[i], "--markdown")) {
+            markdown = true;
+            continue;
+        }
         if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
             params_usage(stdout);
             return 0;
@@ -151,8 +157,9 @@ static int cmd_params(int argc, char **argv)
     int rc = cli_config_from(n, rest, &cfg, usage);
     if (rc)
         return rc;
-    if (map + budget + ini > 1) {
-        fprintf(stderr, "accumctl: params takes one of --ini, --modbus-map and --can-budget\n");
+    if (map + budget + ini + markdown > 1) {
+        fprintf(stderr, "accumctl: params takes one of --ini, --markdown, --modbus-map and "
+                        "--can-budget\n");
         return 2;
     }
     int fmt = format ? hmi_map_format(format) : HMI_MAP_TEXT;
@@ -176,7 +183,9 @@ static int cmd_params(int argc, char **argv)
             fprintf(stderr, "accumctl: %s\n", err);
             return 2;
         }
-    } else if (map)
+    } else if (markdown)
+        params_write_markdown(&cfg, stdout);
+    else if (map)
         hmi_print_map(&cfg, fmt, stdout);
     else
         params_print(&cfg, stdout);

@@ -237,3 +237,7 @@ endif()
 add_test(NAME daemon_apart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon_apart.sh
          $<TARGET_FILE:accumctl> $<TARGET_FILE:accumlablib> $<TARGET_FILE:accumsimbind>
          $<TARGET_FILE:plant>)
+# docs/parameters.md is generated from the parameter table (accumctl params --markdown) and
+# checked against it here, so that it cannot go stale.
+add_test(NAME params_doc COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/params_doc.sh $<TARGET_FILE:accumctl>
+         ${PROJECT_SOURCE_DIR}/docs/parameters.md)

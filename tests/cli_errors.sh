@@ -51,7 +51,7 @@ expect 0 "load cell node 10 TPDO1" "SYNC every 1 ms" "CAN in use on can0" -- par
 expect 2 "can.sync_period 2 ms with can.load_cell.node 10" "can.sync_period = 0" -- params \
     --can-budget --set can.sync_period=2ms --set can.load_cell.node=10
 expect 2 "CAN bus load 99.0 %" -- params --can-budget --set can.interface=can0 --set can.bitrate=250000
-expect 2 "one of --ini, --modbus-map and --can-budget" -- params --can-budget --modbus-map
+expect 2 "one of --ini, --markdown, --modbus-map and --can-budget" -- params --can-budget --modbus-map
 expect 2 "params --format xml: not one of text, csv, json" -- params --modbus-map --format xml
 expect 2 "params --format csv: only with --modbus-map" -- params --format csv
 expect 2 "--format needs a value" -- params --modbus-map --format

@@ -96,7 +96,7 @@ expect 2 "for one file only" -- diff - -
 expect 2 "unknown option '--bogus'" -- diff --bogus defaults.ini x.ini
 expect 2 "unknown preset" -- diff --preset nope defaults.ini x.ini
 # params --ini with another printout is refused; a text the INI reader cannot carry too.
-expect 2 "one of --ini, --modbus-map and --can-budget" -- params --ini --can-budget
+expect 2 "one of --ini, --markdown, --modbus-map and --can-budget" -- params --ini --can-budget
 expect 2 "log.events: 'a ;b' has a ';' after white space" -- params --set "log.events=a ;b" --ini
 
 # dump: a running sim's configuration is params --ini of the same sources. sim --socket PATH

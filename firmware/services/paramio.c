@@ -407,3 +407,98 @@ int params_dump_client(const char *path, FILE *out, char *err, size_t errlen)
              path);
     return 1;
 }
+
+/* Text for a Markdown table's cell: a | would end the cell. */
+static void md_cell(FILE *out, const char *s)
+{
+    for (; *s; s++) {
+        if (*s == '|')
+            fputc('\\', out);
+        fputc(*s, out);
+    }
+}
+
+/* The dotted name's first part ("pid" of "pid.kp"), or "" for a name without a dot. */
+static size_t md_section(const char *name, char *buf, size_t len)
+{
+    const char *dot = strchr(name, '.');
+    size_t n = dot ? (size_t)(dot - name) : 0;
+    if (n >= len)
+        n = len - 1;
+    memcpy(buf, name, n);
+    buf[n] = '\0';
+    return n;
+}
+
+static void md_row(const struct accum_config *d, const struct param_def *p, FILE *out);
+
+void params_write_markdown(const struct accum_config *d, FILE *out)
+{
+    fprintf(out,
+            "# Parameters\n\n"
+            "Every parameter of accumctl and accumlab, from the parameter table itself: this page "
+            "is\nwritten by `accumctl params --markdown > docs/parameters.md`, and the test "
+            "`params_doc`\nfails when it differs from the table. Do not edit it by hand.\n\n"
+            "A configuration starts from the defaults below, then `--preset NAME`, then `--config "
+            "FILE`\n(an INI file: `name = value` lines, `[section]` for the dotted names), then "
+            "each\n`--set name=value` in order. A value may carry any unit of its quantity "
+            "(`780psi`,\n`5.4MPa`, `561ft/min`); a bare number is in the unit shown. *live*: may "
+            "change while\nthe controller runs (`accumctl set`, SIGHUP's reload, a recipe); "
+            "*restart*: read at\nthe start only. *for*: line = the controller and the daemon on "
+            "a real line; model =\nthe controller's model of the plant (set it to the line's); "
+            "sim = the simulated plant\nand run only (accumlab).\n");
+    /* A section a table, in the order the table first names it; its rows in table order. */
+    for (size_t k = 0; k < param_count; k++) {
+        char sec[64], seen[64];
+        md_section(param_table[k].name, sec, sizeof sec);
+        bool first = true;
+        for (size_t j = 0; j < k && first; j++)
+            first = md_section(param_table[j].name, seen, sizeof seen) != strlen(sec) ||
+                    strcmp(seen, sec) != 0;
+        if (!first)
+            continue;
+        fprintf(out, "\n## %s\n\n", sec[0] ? sec : "The strategy and its set-points");
+        fprintf(out, "| name | default | range | units taken | set | for | what it is |\n"
+                     "|---|---|---|---|---|---|---|\n");
+        for (size_t i = k; i < param_count; i++) {
+            const struct param_def *p = &param_table[i];
+            char here[64];
+            md_section(p->name, here, sizeof here);
+            if (strcmp(here, sec) != 0)
+                continue;
+            md_row(d, p, out);
+        }
+    }
+}
+
+/* One parameter's row. */
+static void md_row(const struct accum_config *d, const struct param_def *p, FILE *out)
+{
+    char val[64], range[256], units[256] = "";
+    param_format(d, p, val, sizeof val);
+    if (p->type == PT_ENUM) {
+        range[0] = '\0';
+        for (int j = 0; p->enum_names[j]; j++) {
+            strncat(range, j ? ", " : "", sizeof range - strlen(range) - 1);
+            strncat(range, p->enum_names[j], sizeof range - strlen(range) - 1);
+        }
+    } else if (p->type == PT_BOOL) {
+        snprintf(range, sizeof range, "on, off");
+    } else if (p->type == PT_STRING) {
+        snprintf(range, sizeof range, "text, < %zu characters", p->str_size);
+    } else {
+        snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
+                 p->unit);
+    }
+    if (p->type == PT_REAL && p->q && p->q->n > 1)
+        unit_list(p->q, units, sizeof units);
+    fprintf(out, "| `%s` | ", p->name);
+    md_cell(out, val[0] ? val : "\"\"");
+    fputs(" | ", out);
+    md_cell(out, range);
+    fputs(" | ", out);
+    md_cell(out, units);
+    fprintf(out, " | %s | %s | ", (p->flags & PF_LIVE) ? "live" : "restart", param_group(p));
+    md_cell(out, p->help);
+    fputs(" |\n", out);
+}

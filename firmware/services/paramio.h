@@ -41,6 +41,11 @@ size_t params_ini_chunk(const struct accum_config *c, size_t from, char *buf, si
  * 0, or -1 with the message in err. */
 int params_write_ini(const struct accum_config *c, FILE *out, char *err, size_t errlen);
 
+/* The parameter table as Markdown (docs/parameters.md): a table a section, each parameter's
+ * value in C (the defaults, for the page), range, the units it takes, live or restart, what it
+ * sets and its help. */
+void params_write_markdown(const struct accum_config *c, FILE *out);
+
 /* Prints the parameters whose values differ between a and b, one a line:
  * "name: <a's value> -> <b's value>", in table order. Returns their number, or -1 with the
  * message in err. */
