@@ -145,6 +145,8 @@ test)
     install_missing "${PKGS_BUILD[@]}" "${PKGS_TEST[@]}"
     echo "== format check (clang-format) =="
     clang-format --dry-run --Werror $(git ls-files '*.c' '*.h' 2>/dev/null || find . -name '*.[ch]' -not -path './build*')
+    echo "== unit sizes only in common/units.h =="
+    tools/check_units.sh
     echo "== normal build =="
     build build
     (cd build && ctest --output-on-failure)
