@@ -72,19 +72,6 @@ int cli_check_output(const char *opt, const char *path)
     return 0;
 }
 
-const char *cli_config_arg(int argc, char **argv)
-{
-    const char *c = NULL;
-    for (int i = 2; i + 1 < argc; i++)
-        if (!strcmp(argv[i], "--config") || !strcmp(argv[i], "--preset") ||
-            !strcmp(argv[i], "--set")) {
-            if (!strcmp(argv[i], "--config"))
-                c = argv[i + 1];
-            i++;
-        }
-    return c;
-}
-
 int cli_refuse_same_files(const struct named_path *p, int n, const char *hint)
 {
     char err[8400];
@@ -151,14 +138,12 @@ int cli_parse(int argc, char **argv, struct cli *c, cli_opt_fn own, void *ctx,
     return 0;
 }
 
-int cli_config_from(int argc, char **argv, struct accum_config *cfg, void (*usage)(FILE *))
+int cli_parse_config(int argc, char **argv, cli_opt_fn own, void *ctx, void (*usage)(FILE *),
+                     struct cli *c, struct accum_config *cfg)
 {
-    struct cli c;
-    memset(&c, 0, sizeof c);
-    int rc = cli_parse(argc, argv, &c, NULL, NULL, usage);
-    if (rc)
-        return rc;
-    return cli_build_config(&c, cfg);
+    memset(c, 0, sizeof *c);
+    int rc = cli_parse(argc, argv, c, own, ctx, usage);
+    return rc ? rc : cli_build_config(c, cfg);
 }
 
 /* The sources a SIGHUP reads again: set once by the command at its start, read by the loop's

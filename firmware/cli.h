@@ -35,16 +35,14 @@ int cli_parse(int argc, char **argv, struct cli *c, cli_opt_fn own, void *ctx,
  * with the message in err. */
 int cli_config_is_file(const char *path, char *err, size_t errlen);
 
+/* cli_parse into *C, then cli_build_config into *CFG. Returns 0, or 2 after printing the
+ * error. */
+int cli_parse_config(int argc, char **argv, cli_opt_fn own, void *ctx, void (*usage)(FILE *),
+                     struct cli *c, struct accum_config *cfg);
+
 /* The configuration from the defaults, the preset, the --config file, the scenario and each --set
  * in order, finalized. Returns 0, or 2 after printing the error. */
 int cli_build_config(const struct cli *c, struct accum_config *cfg);
-
-/* The common options of a command that takes no others, and the configuration built from them.
- * Returns 0, or 2 after printing the error. */
-int cli_config_from(int argc, char **argv, struct accum_config *cfg, void (*usage)(FILE *));
-
-/* The configuration file the common options name (the last --config), or NULL. */
-const char *cli_config_arg(int argc, char **argv);
 
 /* 1 (with "NAME needs a value" printed) when argv[i] has no value after it, else 0. */
 int cli_need_arg(int argc, char **argv, int i);

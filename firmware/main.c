@@ -118,76 +118,68 @@ static void params_usage(FILE *out)
             "  --set name=value  override one parameter (repeatable)\n");
 }
 
+struct params_cli {
+    bool map, budget, ini, markdown;
+    const char *format;
+};
+
+static int params_option(void *ctx, int argc, char **argv, int *i)
+{
+    struct params_cli *p = ctx;
+    const char *a = argv[*i];
+    if (!strcmp(a, "--format")) {
+        if (cli_need_arg(argc, argv, *i))
+            return 2;
+        p->format = argv[++*i];
+    } else if (!strcmp(a, "--modbus-map"))
+        p->map = true;
+    else if (!strcmp(a, "--can-budget"))
+        p->budget = true;
+    else if (!strcmp(a, "--ini"))
+        p->ini = true;
+    else if (!strcmp(a, "--markdown"))
+        p->markdown = true;
+    else
+        return 0;
+    return 1;
+}
+
 static int cmd_params(int argc, char **argv)
 {
-    char *rest[CLI_MAX_SETS * 2 + 4];
-    int n = 0;
-    bool map = false, budget = false, ini = false, markdown = false;
-    const char *format = NULL;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        if (i >= 2 && !strcmp(argv[i], "--modbus-map")) {
-            map = true;
-            continue;
-        }
-        if (i >= 2 && !strcmp(argv[i], "--format")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            format = argv[++i];
-            continue;
-        }
-        if (i >= 2 && !strcmp(argv[i], "--can-budget")) {
-            budget = true;
-            continue;
-        }
-        if (i >= 2 && !strcmp(argv[i], "--ini")) {
-            ini = true;
-            continue;
-        }
-        if (i >= 2 && !strcmp(argv[i], "--markdown")) {
-            markdown = true;
-            continue;
-        }
-        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
-            params_usage(stdout);
-            return 0;
-        }
-        rest[n++] = argv[i];
-    }
+    struct params_cli p = {0};
+    struct cli c;
     static struct accum_config cfg;
-    int rc = cli_config_from(n, rest, &cfg, usage);
+    int rc = cli_parse_config(argc, argv, params_option, &p, params_usage, &c, &cfg);
     if (rc)
         return rc;
-    if (map + budget + ini + markdown > 1) {
+    if (p.map + p.budget + p.ini + p.markdown > 1) {
         fprintf(stderr, "accumctl: params takes one of --ini, --markdown, --modbus-map and "
                         "--can-budget\n");
         return 2;
     }
-    int fmt = format ? hmi_map_format(format) : HMI_MAP_TEXT;
-    if (format && (fmt < 0 || !map)) {
+    int fmt = p.format ? hmi_map_format(p.format) : HMI_MAP_TEXT;
+    if (p.format && (fmt < 0 || !p.map)) {
         if (fmt < 0)
             fprintf(stderr, "accumctl: params --format %s: not one of " HMI_MAP_FORMATS "\n",
-                    format);
+                    p.format);
         else
-            fprintf(stderr, "accumctl: params --format %s: only with --modbus-map\n", format);
+            fprintf(stderr, "accumctl: params --format %s: only with --modbus-map\n", p.format);
         return 2;
     }
-    if (ini) {
-        char err[512];
-        if (params_write_ini(&cfg, stdout, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: params --ini: %s\n", err);
-            return 2;
-        }
-    } else if (budget) {
-        char err[512];
-        if (config_print_can_budget(&cfg, stdout, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: %s\n", err);
-            return 2;
-        }
-    } else if (markdown)
+    char err[512];
+    if (p.ini && params_write_ini(&cfg, stdout, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: params --ini: %s\n", err);
+        return 2;
+    }
+    if (p.budget && config_print_can_budget(&cfg, stdout, err, sizeof err) != 0) {
+        fprintf(stderr, "accumctl: %s\n", err);
+        return 2;
+    }
+    if (p.markdown)
         params_write_markdown(&cfg, stdout);
-    else if (map)
+    else if (p.map)
         hmi_print_map(&cfg, fmt, stdout);
-    else
+    else if (!p.ini && !p.budget)
         params_print(&cfg, stdout);
     return 0;
 }
@@ -237,22 +229,36 @@ static void socket_usage(const char *cmd, FILE *out)
 }
 
 /* The operator's commands, over the command socket of a running controller. */
+/* The options every command on the socket takes: --socket PATH and --help at argv[*i].
+ * Returns 1 when it was --socket (*i past its value), 3 when it was --help (printed), 0 when
+ * it is neither, 2 after printing what is wrong. */
+static int socket_option(int argc, char **argv, int *i, const char **path)
+{
+    if (!strcmp(argv[*i], "--help") || !strcmp(argv[*i], "-h")) {
+        socket_usage(argv[1], stdout);
+        return 3;
+    }
+    if (strcmp(argv[*i], "--socket") != 0)
+        return 0;
+    if (cli_need_arg(argc, argv, *i))
+        return 2;
+    *path = argv[++*i];
+    return 1;
+}
+
 static int cmd_socket(int argc, char **argv)
 {
-    static struct accum_config d;
-    config_defaults(&d);
-    const char *path = d.sock_path;
+    const char *path = watch_default_socket();
     double timeout_s = CTLSOCK_CLIENT_TIMEOUT_S;
     char line[512];
     snprintf(line, sizeof line, "%s", argv[1]);
     int words = 0;
     for (int i = 2; i < argc; i++) {
-        if (!strcmp(argv[i], "--socket")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            path = argv[++i];
+        int took = socket_option(argc, argv, &i, &path);
+        if (took == 1)
             continue;
-        }
+        if (took)
+            return took == 3 ? 0 : took;
         if (!strcmp(argv[i], "--timeout")) {
             if (cli_need_arg(argc, argv, i))
                 return 2;
@@ -263,10 +269,6 @@ static int cmd_socket(int argc, char **argv)
                 return 2;
             }
             continue;
-        }
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            socket_usage(argv[1], stdout);
-            return 0;
         }
         size_t n = strlen(line);
         /* the server takes a line of at most 510 characters and its newline */
@@ -301,126 +303,138 @@ static int cmd_socket(int argc, char **argv)
     return ctlsock_client(path, line, timeout_s);
 }
 
+static void run_usage(FILE *out)
+{
+    fprintf(out, "usage: accumctl run [--can IFNAME] [--node N] [--seconds S] [--config FILE]\n"
+                 "                    [--set name=value]... [--csv FILE] [--forever]\n"
+                 "       accumctl run --check-rt [--seconds S] [--config FILE] [--set ...]\n\n"
+                 "Runs the controller on real devices for S seconds (60 by default): the\n"
+                 "sensors from the Modbus backend (modbus.<signal>.*) or, for the load cell\n"
+                 "and the pressure, CiA 404 sensors on the valve's bus (can.<signal>.node),\n"
+                 "the valve a CiA 408\n"
+                 "amplifier on SocketCAN interface IFNAME at node N (can.interface and\n"
+                 "can.valve.node, 5 by default; --can and --node override them, after every\n"
+                 "--config and --set), the loop on the wall clock at sim.tick, under the\n"
+                 "supervisor (its events appended to log.events), operated through the\n"
+                 "command socket sock.path (accumctl status, get, set, ack, mode, log).\n"
+                 "SIGTERM or SIGINT ramps to the safe pressure, then it stops; SIGHUP reloads\n"
+                 "the configuration (the live parameters that changed are set, the\n"
+                 "restart-only ones reported). The loop runs SCHED_FIFO with its memory locked\n"
+                 "(rt.*). Prints a summary at the end. A configuration whose worst-case CAN\n"
+                 "bus load is above can.max_load is refused (accumctl params --can-budget\n"
+                 "prints the budget).\n"
+                 "  --forever    run until SIGTERM (the daemon; under systemd it sends READY,\n"
+                 "               WATCHDOG while the loop cycles, STATUS)\n"
+                 "  --check-rt   the real-time set-up (rt.*), then the bare loop, no devices,\n"
+                 "               for S seconds (10) after 1 s of warm-up: wake-up latency,\n"
+                 "               period and execution time (min, mean, p99, max), the\n"
+                 "               latency histogram, page faults\n"
+                 "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
+                 "               loop measured and commanded (kept in memory, written at\n"
+                 "               the end)\n");
+}
+
+struct run_cli {
+    struct live_opts o;
+    const char *can_if, *node;
+    bool check_rt, seconds_given;
+};
+
+static int run_option(void *ctx, int argc, char **argv, int *i)
+{
+    struct run_cli *r = ctx;
+    const char *a = argv[*i];
+    if (!strcmp(a, "--check-rt")) {
+        r->check_rt = true;
+        return 1;
+    }
+    if (!strcmp(a, "--forever")) {
+        r->o.forever = true;
+        return 1;
+    }
+    if (strcmp(a, "--seconds") && strcmp(a, "--can") && strcmp(a, "--node") && strcmp(a, "--csv"))
+        return 0;
+    if (cli_need_arg(argc, argv, *i))
+        return 2;
+    const char *v = argv[++*i];
+    char *end;
+    if (!strcmp(a, "--can")) {
+        r->can_if = v;
+    } else if (!strcmp(a, "--csv")) {
+        r->o.csv = v;
+    } else if (!strcmp(a, "--node")) {
+        long id = strtol(v, &end, 10);
+        if (*end || end == v || id < 1 || id > 127) {
+            fprintf(stderr, "accumctl: --node %s: a CANopen node id is 1 .. 127\n", v);
+            return 2;
+        }
+        r->node = v;
+    } else {
+        r->seconds_given = true;
+        if (cli_parse_secs(v, 0.0, false, 86400.0, &r->o.seconds) != 0) {
+            fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 86400\n", v);
+            return 2;
+        }
+    }
+    return 1;
+}
+
+/* --can and --node are the last settings, so they override the configuration, are checked
+ * with it (the node ids, the bus load) and stay over a SIGHUP's reload. Returns 0, or 2 after
+ * printing the error. */
+static int run_can_sets(const struct run_cli *r, struct cli *src)
+{
+    static char set_if[64], set_node[32];
+    if (r->can_if) {
+        static struct accum_config scratch;
+        char err[512];
+        config_defaults(&scratch);
+        if (param_set(&scratch, "can.interface", r->can_if, err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: --can %s: %s\n", r->can_if, err);
+            return 2;
+        }
+        snprintf(set_if, sizeof set_if, "can.interface=%s", r->can_if);
+    }
+    if (r->node)
+        snprintf(set_node, sizeof set_node, "can.valve.node=%s", r->node);
+    const char *extra[2] = {r->can_if ? set_if : NULL, r->node ? set_node : NULL};
+    for (int k = 0; k < 2; k++) {
+        if (!extra[k])
+            continue;
+        if (src->n_sets >= CLI_MAX_SETS) {
+            fprintf(stderr, "accumctl: too many options\n");
+            return 2;
+        }
+        src->sets[src->n_sets++] = extra[k];
+    }
+    return 0;
+}
+
 static int cmd_run(int argc, char **argv)
 {
     live_catch_signals(); /* before anything a signal could cut short */
-    char *rest[2 + 2 * CLI_MAX_SETS + 8];
-    int n = 0;
-    struct live_opts o = {.seconds = 60.0};
-    const char *can_if = NULL, *node = NULL;
-    bool check_rt = false, seconds_given = false;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        if (i >= 2 && !strcmp(argv[i], "--check-rt")) {
-            check_rt = true;
-            continue;
-        }
-        if (i >= 2 && !strcmp(argv[i], "--forever")) {
-            o.forever = true;
-            continue;
-        }
-        if (i >= 2 && (!strcmp(argv[i], "--seconds") || !strcmp(argv[i], "--can") ||
-                       !strcmp(argv[i], "--node") || !strcmp(argv[i], "--csv"))) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            const char *a = argv[i], *v = argv[++i];
-            char *end;
-            if (!strcmp(a, "--can")) {
-                can_if = v;
-            } else if (!strcmp(a, "--csv")) {
-                o.csv = v;
-            } else if (!strcmp(a, "--node")) {
-                long id = strtol(v, &end, 10);
-                if (*end || end == v || id < 1 || id > 127) {
-                    fprintf(stderr, "accumctl: --node %s: a CANopen node id is 1 .. 127\n", v);
-                    return 2;
-                }
-                node = v;
-            } else {
-                seconds_given = true;
-                if (cli_parse_secs(v, 0.0, false, 86400.0, &o.seconds) != 0) {
-                    fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 86400\n", v);
-                    return 2;
-                }
-            }
-            continue;
-        }
-        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
-            printf("usage: accumctl run [--can IFNAME] [--node N] [--seconds S] [--config FILE]\n"
-                   "                    [--set name=value]... [--csv FILE] [--forever]\n"
-                   "       accumctl run --check-rt [--seconds S] [--config FILE] [--set ...]\n\n"
-                   "Runs the controller on real devices for S seconds (60 by default): the\n"
-                   "sensors from the Modbus backend (modbus.<signal>.*) or, for the load cell\n"
-                   "and the pressure, CiA 404 sensors on the valve's bus (can.<signal>.node),\n"
-                   "the valve a CiA 408\n"
-                   "amplifier on SocketCAN interface IFNAME at node N (can.interface and\n"
-                   "can.valve.node, 5 by default; --can and --node override them, after every\n"
-                   "--config and --set), the loop on the wall clock at sim.tick, under the\n"
-                   "supervisor (its events appended to log.events), operated through the\n"
-                   "command socket sock.path (accumctl status, get, set, ack, mode, log).\n"
-                   "SIGTERM or SIGINT ramps to the safe pressure, then it stops; SIGHUP reloads\n"
-                   "the configuration (the live parameters that changed are set, the\n"
-                   "restart-only ones reported). The loop runs SCHED_FIFO with its memory locked\n"
-                   "(rt.*). Prints a summary at the end. A configuration whose worst-case CAN\n"
-                   "bus load is above can.max_load is refused (accumctl params --can-budget\n"
-                   "prints the budget).\n"
-                   "  --forever    run until SIGTERM (the daemon; under systemd it sends READY,\n"
-                   "               WATCHDOG while the loop cycles, STATUS)\n"
-                   "  --check-rt   the real-time set-up (rt.*), then the bare loop, no devices,\n"
-                   "               for S seconds (10) after 1 s of warm-up: wake-up latency,\n"
-                   "               period and execution time (min, mean, p99, max), the\n"
-                   "               latency histogram, page faults\n"
-                   "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
-                   "               loop measured and commanded (kept in memory, written at\n"
-                   "               the end)\n");
-            return 0;
-        }
-        rest[n++] = argv[i];
-    }
-    if (check_rt) {
+    struct run_cli r = {.o = {.seconds = 60.0}};
+    struct cli src = {0};
+    int rc = cli_parse(argc, argv, &src, run_option, &r, run_usage);
+    if (rc)
+        return rc;
+    struct live_opts o = r.o;
+    if (r.check_rt) {
         static struct accum_config rcfg;
-        int rc = cli_config_from(n, rest, &rcfg, usage);
+        rc = cli_build_config(&src, &rcfg);
         if (rc)
             return rc;
         char err[512];
-        if (live_check_rt(&rcfg, seconds_given ? o.seconds : 10.0, err, sizeof err) != 0) {
+        if (live_check_rt(&rcfg, r.seconds_given ? o.seconds : 10.0, err, sizeof err) != 0) {
             fprintf(stderr, "accumctl: %s\n", err);
             return 1;
         }
         return 0;
     }
-    /* --can and --node are the last settings, so they override the configuration, are checked
-     * with it (the node ids, the bus load) and stay over a SIGHUP's reload. */
-    static char set_if[64], set_node[32];
-    if (can_if) {
-        static struct accum_config scratch;
-        char err[512];
-        config_defaults(&scratch);
-        if (param_set(&scratch, "can.interface", can_if, err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: --can %s: %s\n", can_if, err);
-            return 2;
-        }
-        snprintf(set_if, sizeof set_if, "can.interface=%s", can_if);
-    }
-    if (node)
-        snprintf(set_node, sizeof set_node, "can.valve.node=%s", node);
-    char *extra[2] = {can_if ? set_if : NULL, node ? set_node : NULL};
-    for (int k = 0; k < 2; k++) {
-        if (!extra[k])
-            continue;
-        if (n + 2 > (int)(sizeof rest / sizeof rest[0])) {
-            fprintf(stderr, "accumctl: too many options\n");
-            return 2;
-        }
-        static char set_opt[] = "--set";
-        rest[n++] = set_opt;
-        rest[n++] = extra[k];
-    }
-    static struct accum_config cfg;
-    struct cli src;
-    memset(&src, 0, sizeof src);
-    int rc = cli_parse(n, rest, &src, NULL, NULL, usage);
+    rc = run_can_sets(&r, &src);
     if (rc)
         return rc;
+    static struct accum_config cfg;
     cli_reload_from(&src);
     rc = cli_build_config(&src, &cfg);
     if (rc)
@@ -457,33 +471,35 @@ static int cmd_run(int argc, char **argv)
     return 0;
 }
 
+static void modbus_read_usage(FILE *out)
+{
+    fprintf(out, "usage: accumctl modbus-read [--config FILE] [--set name=value]... "
+                 "[--seconds S]\n\nStarts the Modbus backend on the configured signals "
+                 "(modbus.<signal>.*) and prints\neach one's value, status and age twice a "
+                 "second, then each bus's counts.\nExit 0 when every enabled signal is "
+                 "delivering fresh values, else 1.\n");
+}
+
+static int modbus_read_option(void *ctx, int argc, char **argv, int *i)
+{
+    if (strcmp(argv[*i], "--seconds") != 0)
+        return 0;
+    if (cli_need_arg(argc, argv, *i))
+        return 2;
+    if (cli_parse_secs(argv[++*i], 0.0, false, 3600.0, ctx) != 0) {
+        fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 3600\n", argv[*i]);
+        return 2;
+    }
+    return 1;
+}
+
 static int cmd_modbus_read(int argc, char **argv)
 {
     double seconds = 2.0;
-    char *rest[CLI_MAX_SETS * 2 + 4];
-    int n = 0;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        if (i >= 2 && !strcmp(argv[i], "--seconds")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            if (cli_parse_secs(argv[++i], 0.0, false, 3600.0, &seconds) != 0) {
-                fprintf(stderr, "accumctl: --seconds %s: must be a number in 0 .. 3600\n", argv[i]);
-                return 2;
-            }
-            continue;
-        }
-        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
-            printf("usage: accumctl modbus-read [--config FILE] [--set name=value]... "
-                   "[--seconds S]\n\nStarts the Modbus backend on the configured signals "
-                   "(modbus.<signal>.*) and prints\neach one's value, status and age twice a "
-                   "second, then each bus's counts.\nExit 0 when every enabled signal is "
-                   "delivering fresh values, else 1.\n");
-            return 0;
-        }
-        rest[n++] = argv[i];
-    }
+    struct cli c;
     static struct accum_config cfg;
-    int rc = cli_config_from(n, rest, &cfg, usage);
+    int rc =
+        cli_parse_config(argc, argv, modbus_read_option, &seconds, modbus_read_usage, &c, &cfg);
     if (rc)
         return rc;
     int n_on = 0;
@@ -644,19 +660,15 @@ static int cmd_diff(int argc, char **argv)
 /* recipe list | recipe load NAME, over the command socket. */
 static int cmd_recipe(int argc, char **argv)
 {
-    static struct accum_config d;
-    config_defaults(&d);
-    const char *path = d.sock_path, *words[3];
+    const char *path = watch_default_socket(), *words[3];
     int nw = 0;
     for (int i = 2; i < argc; i++) {
-        if (!strcmp(argv[i], "--socket")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            path = argv[++i];
-        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            socket_usage("recipe", stdout);
-            return 0;
-        } else if (nw < 3) {
+        int took = socket_option(argc, argv, &i, &path);
+        if (took == 1)
+            continue;
+        if (took)
+            return took == 3 ? 0 : took;
+        if (nw < 3) {
             words[nw++] = argv[i];
         } else {
             nw++;
@@ -683,22 +695,15 @@ static int cmd_recipe(int argc, char **argv)
 
 static int cmd_dump(int argc, char **argv)
 {
-    static struct accum_config d;
-    config_defaults(&d);
-    const char *path = d.sock_path;
+    const char *path = watch_default_socket();
     for (int i = 2; i < argc; i++) {
-        if (!strcmp(argv[i], "--socket")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            path = argv[++i];
-        } else if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-            socket_usage("dump", stdout);
-            return 0;
-        } else {
-            fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n",
-                    argv[i]);
-            return 2;
-        }
+        int took = socket_option(argc, argv, &i, &path);
+        if (took == 1)
+            continue;
+        if (took)
+            return took == 3 ? 0 : took;
+        fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n", argv[i]);
+        return 2;
     }
     char err[512];
     int rc = params_dump_client(path, stdout, err, sizeof err);

@@ -238,27 +238,22 @@ static void paper_usage(FILE *out)
             "  --set name=value  override one parameter (repeatable)\n");
 }
 
+static int paper_option(void *ctx, int argc, char **argv, int *i)
+{
+    if (strcmp(argv[*i], "--out") != 0)
+        return 0;
+    if (cli_need_arg(argc, argv, *i))
+        return 2;
+    *(const char **)ctx = argv[++*i];
+    return 1;
+}
+
 static int cmd_paper(int argc, char **argv)
 {
     const char *dir = "out/paper";
-    /* --out DIR is this command's own; the rest are the common options. */
-    char *rest[CLI_MAX_SETS * 2 + 4];
-    int n = 0;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        if (i >= 2 && !strcmp(argv[i], "--out")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            dir = argv[++i];
-            continue;
-        }
-        if (i >= 2 && (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h"))) {
-            paper_usage(stdout);
-            return 0;
-        }
-        rest[n++] = argv[i];
-    }
+    struct cli c;
     static struct accum_config cfg;
-    int rc = cli_config_from(n, rest, &cfg, lab_usage);
+    int rc = cli_parse_config(argc, argv, paper_option, &dir, paper_usage, &c, &cfg);
     if (rc)
         return rc;
     char err[512];
@@ -287,108 +282,83 @@ static void identify_usage(FILE *out)
             "that zeroes the load-cell change during the steady rise.\n");
 }
 
-static int cmd_identify(int argc, char **argv)
-{
+struct identify_cli {
     struct id_columns cols;
-    id_columns_default(&cols);
-    const char *write = NULL;
-    bool sweep = false;
+    const char *write;
+    bool sweep;
     const char *files[64];
-    int nf = 0;
-    char *rest[CLI_MAX_SETS * 2 + 4];
-    int n = 0;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        const char *a = argv[i];
-        if (i < 2) {
-            rest[n++] = argv[i];
-        } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-            identify_usage(stdout);
-            return 0;
-        } else if (!strcmp(a, "--si")) {
-            cols.si = true;
-        } else if (!strcmp(a, "--boost-sweep")) {
-            sweep = true;
-        } else if (!strcmp(a, "--write") || !strcmp(a, "--col")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            const char *v = argv[++i];
-            if (!strcmp(a, "--write")) {
-                write = v;
-                continue;
-            }
-            const char *eq = strchr(v, '=');
-            if (!eq) {
-                fprintf(stderr, "accumctl: --col %s: expected KEY=COLUMN\n", v);
-                return 2;
-            }
-            size_t k = (size_t)(eq - v);
-            const char **slot = NULL;
-            if (k == 4 && !strncmp(v, "time", 4))
-                slot = &cols.time;
-            else if (k == 8 && !strncmp(v, "position", 8))
-                slot = &cols.position;
-            else if (k == 8 && !strncmp(v, "velocity", 8))
-                slot = &cols.velocity;
-            else if (k == 8 && !strncmp(v, "pressure", 8))
-                slot = &cols.pressure;
-            else if (k == 7 && !strncmp(v, "tension", 7))
-                slot = &cols.tension;
-            else if (k == 5 && !strncmp(v, "p_ref", 5))
-                slot = &cols.p_ref;
-            if (!slot) {
-                fprintf(stderr,
-                        "accumctl: --col %s: unknown key (time, position, velocity, pressure, "
-                        "tension, p_ref)\n",
-                        v);
-                return 2;
-            }
-            *slot = eq + 1;
-        } else if (!strcmp(a, "--preset") || !strcmp(a, "--config") || !strcmp(a, "--set")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            rest[n++] = argv[i];
-            rest[n++] = argv[++i];
-        } else if (a[0] == '-') {
-            fprintf(stderr, "accumctl: unknown option '%s' (see accumctl identify --help)\n", a);
-            return 2;
-        } else if (nf < 64) {
-            files[nf++] = a;
-        } else {
-            fprintf(stderr, "accumctl: at most 64 logs\n");
-            return 2;
-        }
-    }
-    if (nf == 0) {
-        fprintf(stderr,
-                "accumctl: identify needs at least one log (see accumctl identify --help)\n");
+    int nf;
+};
+
+/* --col KEY=COLUMN into the column names. Returns 1, or 2 after printing the error. */
+static int identify_col(struct identify_cli *d, const char *v)
+{
+    const char *eq = strchr(v, '=');
+    if (!eq) {
+        fprintf(stderr, "accumctl: --col %s: expected KEY=COLUMN\n", v);
         return 2;
     }
-    /* --write over a log or the configuration would destroy what the fit is read from (the
-     * file would hold the comp.* lines alone): refused, nothing read or written. */
-    if (write) {
-        struct named_path paths[66] = {{"--write", write, true},
-                                       {"--config", cli_config_arg(n, rest), false}};
-        for (int i = 0; i < nf; i++)
-            paths[2 + i] = (struct named_path){"the log", files[i], false};
-        if (cli_refuse_same_files(paths, 2 + nf, NULL))
-            return 2;
+    size_t k = (size_t)(eq - v);
+    const char **slot = NULL;
+    if (k == 4 && !strncmp(v, "time", 4))
+        slot = &d->cols.time;
+    else if (k == 8 && !strncmp(v, "position", 8))
+        slot = &d->cols.position;
+    else if (k == 8 && !strncmp(v, "velocity", 8))
+        slot = &d->cols.velocity;
+    else if (k == 8 && !strncmp(v, "pressure", 8))
+        slot = &d->cols.pressure;
+    else if (k == 7 && !strncmp(v, "tension", 7))
+        slot = &d->cols.tension;
+    else if (k == 5 && !strncmp(v, "p_ref", 5))
+        slot = &d->cols.p_ref;
+    if (!slot) {
+        fprintf(stderr,
+                "accumctl: --col %s: unknown key (time, position, velocity, pressure, "
+                "tension, p_ref)\n",
+                v);
+        return 2;
     }
-    static struct accum_config cfg;
-    int rc = cli_config_from(n, rest, &cfg, lab_usage);
-    if (rc)
-        return rc;
-    static struct id_log logs[64];
+    *slot = eq + 1;
+    return 1;
+}
+
+static int identify_option(void *ctx, int argc, char **argv, int *i)
+{
+    struct identify_cli *d = ctx;
+    const char *a = argv[*i];
+    if (!strcmp(a, "--si")) {
+        d->cols.si = true;
+    } else if (!strcmp(a, "--boost-sweep")) {
+        d->sweep = true;
+    } else if (!strcmp(a, "--write") || !strcmp(a, "--col")) {
+        if (cli_need_arg(argc, argv, *i))
+            return 2;
+        const char *v = argv[++*i];
+        if (!strcmp(a, "--col"))
+            return identify_col(d, v);
+        d->write = v;
+    } else if (!strcmp(a, "--help") || !strcmp(a, "-h") || a[0] == '-') {
+        return 0; /* cli_parse's: the help, or an unknown option */
+    } else if (d->nf < 64) {
+        d->files[d->nf++] = a;
+    } else {
+        fprintf(stderr, "accumctl: at most 64 logs\n");
+        return 2;
+    }
+    return 1;
+}
+
+/* The fit (or the boost sweep) of the logs read, printed; the comp.* lines written if asked.
+ * Returns the exit status. */
+static int identify_fit(const struct identify_cli *d, struct id_log *logs,
+                        const struct accum_config *cfg)
+{
+    const char *const *files = d->files;
+    const char *write = d->write;
+    int nf = d->nf, rc = 0;
     char err[512];
-    for (int i = 0; i < nf; i++) {
-        if (id_load_csv(files[i], &cols, &logs[i], err, sizeof err) != 0) {
-            fprintf(stderr, "accumctl: %s\n", err);
-            for (int j = 0; j < i; j++)
-                id_free(&logs[j]);
-            return 2;
-        }
-    }
-    rc = 0;
-    if (sweep) {
+    if (d->sweep) {
         struct boost_sweep bs;
         if (id_boost_sweep(logs, nf, &bs, err, sizeof err) != 0) {
             fprintf(stderr, "accumctl: %s\n", err);
@@ -403,7 +373,7 @@ static int cmd_identify(int argc, char **argv)
         }
     } else {
         struct id_result r;
-        if (id_friction(logs, nf, &cfg, &r, err, sizeof err) != 0) {
+        if (id_friction(logs, nf, cfg, &r, err, sizeof err) != 0) {
             fprintf(stderr, "accumctl: %s\n", err);
             rc = 1;
         } else {
@@ -419,62 +389,113 @@ static int cmd_identify(int argc, char **argv)
             }
         }
     }
-    for (int i = 0; i < nf; i++)
+    return rc;
+}
+
+static int cmd_identify(int argc, char **argv)
+{
+    struct identify_cli d;
+    memset(&d, 0, sizeof d);
+    id_columns_default(&d.cols);
+    struct cli c = {0};
+    int rc = cli_parse(argc, argv, &c, identify_option, &d, identify_usage);
+    if (rc)
+        return rc;
+    if (d.nf == 0) {
+        fprintf(stderr,
+                "accumctl: identify needs at least one log (see accumctl identify --help)\n");
+        return 2;
+    }
+    /* --write over a log or the configuration would destroy what the fit is read from (the
+     * file would hold the comp.* lines alone): refused, nothing read or written. */
+    if (d.write) {
+        struct named_path paths[66] = {{"--write", d.write, true}, {"--config", c.config, false}};
+        for (int i = 0; i < d.nf; i++)
+            paths[2 + i] = (struct named_path){"the log", d.files[i], false};
+        if (cli_refuse_same_files(paths, 2 + d.nf, NULL))
+            return 2;
+    }
+    static struct accum_config cfg;
+    rc = cli_build_config(&c, &cfg);
+    if (rc)
+        return rc;
+    static struct id_log logs[64];
+    char err[512];
+    for (int i = 0; i < d.nf; i++) {
+        if (id_load_csv(d.files[i], &d.cols, &logs[i], err, sizeof err) != 0) {
+            fprintf(stderr, "accumctl: %s\n", err);
+            for (int j = 0; j < i; j++)
+                id_free(&logs[j]);
+            return 2;
+        }
+    }
+    rc = identify_fit(&d, logs, &cfg);
+    for (int i = 0; i < d.nf; i++)
         id_free(&logs[i]);
     return rc;
 }
 
+static void tune_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: accumctl tune [--preset NAME] [--config FILE] [--set name=value]...\n"
+            "                     [--loop pressure|both] [--write FILE]\n"
+            "\n"
+            "Relay auto-tune (Astrom-Hagglund) against the bound backend (here the\n"
+            "simulated plant): the pressure loop with the carriage at rest, then the tension\n"
+            "loop, through the cascade's own pressure loop, while the carriage rises steadily\n"
+            "through the roll change's stroke (the smallest ultimate gain on the way counts).\n"
+            "Prints the ultimate gain and period measured, the gains suggested and the step\n"
+            "overshoot they promise; --write FILE writes them for --config. Refuses at an\n"
+            "end stop or with the pressure outside p_ref_min .. p_ref_max.\n");
+}
+
+struct tune_cli {
+    const char *write;
+    bool tension;
+};
+
+static int tune_option(void *ctx, int argc, char **argv, int *i)
+{
+    struct tune_cli *t = ctx;
+    const char *a = argv[*i];
+    if (strcmp(a, "--write") && strcmp(a, "--loop"))
+        return 0;
+    if (cli_need_arg(argc, argv, *i))
+        return 2;
+    const char *v = argv[++*i];
+    if (!strcmp(a, "--write"))
+        t->write = v;
+    else if (!strcmp(v, "pressure"))
+        t->tension = false;
+    else if (!strcmp(v, "both"))
+        t->tension = true;
+    else {
+        fprintf(stderr, "accumctl: --loop %s: not one of pressure, both\n", v);
+        return 2;
+    }
+    return 1;
+}
+
 static int cmd_tune(int argc, char **argv)
 {
-    const char *write = NULL;
-    bool tension = true;
-    char *rest[CLI_MAX_SETS * 2 + 4];
-    int n = 0;
-    for (int i = 0; i < argc && n < (int)(sizeof rest / sizeof rest[0]); i++) {
-        const char *a = argv[i];
-        if (i >= 2 && (!strcmp(a, "--help") || !strcmp(a, "-h"))) {
-            printf(
-                "usage: accumctl tune [--preset NAME] [--config FILE] [--set name=value]...\n"
-                "                     [--loop pressure|both] [--write FILE]\n"
-                "\n"
-                "Relay auto-tune (Astrom-Hagglund) against the bound backend (here the\n"
-                "simulated plant): the pressure loop with the carriage at rest, then the tension\n"
-                "loop, through the cascade's own pressure loop, while the carriage rises steadily\n"
-                "through the roll change's stroke (the smallest ultimate gain on the way counts).\n"
-                "Prints the ultimate gain and period measured, the gains suggested and the step\n"
-                "overshoot they promise; --write FILE writes them for --config. Refuses at an\n"
-                "end stop or with the pressure outside p_ref_min .. p_ref_max.\n");
-            return 0;
-        }
-        if (i >= 2 && (!strcmp(a, "--write") || !strcmp(a, "--loop"))) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            const char *v = argv[++i];
-            if (!strcmp(a, "--write"))
-                write = v;
-            else if (!strcmp(v, "pressure"))
-                tension = false;
-            else if (!strcmp(v, "both"))
-                tension = true;
-            else {
-                fprintf(stderr, "accumctl: --loop %s: not one of pressure, both\n", v);
-                return 2;
-            }
-            continue;
-        }
-        rest[n++] = argv[i];
-    }
+    struct tune_cli t = {NULL, true};
+    struct cli c = {0};
+    int rc = cli_parse(argc, argv, &c, tune_option, &t, tune_usage);
+    if (rc)
+        return rc;
+    const char *write = t.write;
+    bool tension = t.tension;
     /* --write writes the gains alone ([pid], [tension]): over the --config file it would
      * replace the configuration with them. Refused before the tuning; the user's file is not
      * rewritten behind their back (its comments, units and layout are theirs). */
-    const struct named_path paths[] = {{"--write", write, true},
-                                       {"--config", cli_config_arg(n, rest), false}};
+    const struct named_path paths[] = {{"--write", write, true}, {"--config", c.config, false}};
     if (cli_refuse_same_files(paths, 2,
                               " (--write writes only the gains, [pid] and [tension]: write them to "
                               "another file and copy its lines into the configuration)"))
         return 2;
     static struct accum_config cfg;
-    int rc = cli_config_from(n, rest, &cfg, lab_usage);
+    rc = cli_build_config(&c, &cfg);
     if (rc)
         return rc;
     struct tune_result r;
