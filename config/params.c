@@ -1912,6 +1912,24 @@ const char *param_group(const struct param_def *p)
     return "line";
 }
 
+void param_range_text(const struct param_def *p, const char *sep, const char *chars, char *buf,
+                      size_t len)
+{
+    if (p->type == PT_ENUM) {
+        buf[0] = '\0';
+        for (int j = 0; p->enum_names[j]; j++) {
+            strncat(buf, j ? sep : "", len - strlen(buf) - 1);
+            strncat(buf, p->enum_names[j], len - strlen(buf) - 1);
+        }
+    } else if (p->type == PT_BOOL) {
+        snprintf(buf, len, "on%soff", sep);
+    } else if (p->type == PT_STRING) {
+        snprintf(buf, len, "text, < %zu %s", p->str_size, chars);
+    } else {
+        snprintf(buf, len, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "", p->unit);
+    }
+}
+
 void params_print(const struct accum_config *c, FILE *out)
 {
     fprintf(out,
@@ -1924,20 +1942,7 @@ void params_print(const struct accum_config *c, FILE *out)
         const struct param_def *p = &param_table[i];
         char val[64], range[64];
         param_format(c, p, val, sizeof val);
-        if (p->type == PT_ENUM) {
-            range[0] = '\0';
-            for (int j = 0; p->enum_names[j]; j++) {
-                strncat(range, j ? "|" : "", sizeof range - strlen(range) - 1);
-                strncat(range, p->enum_names[j], sizeof range - strlen(range) - 1);
-            }
-        } else if (p->type == PT_BOOL) {
-            snprintf(range, sizeof range, "on|off");
-        } else if (p->type == PT_STRING) {
-            snprintf(range, sizeof range, "text, < %zu chars", p->str_size);
-        } else {
-            snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
-                     p->unit);
-        }
+        param_range_text(p, "|", "chars", range, sizeof range);
         fprintf(out, "%-30s %-18s %-28s %-7s %-5s %s\n", p->name, val, range,
                 (p->flags & PF_LIVE) ? "live" : "restart", param_group(p), p->help);
     }

@@ -259,6 +259,11 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen);
  * controller's model of the plant) or "sim" (the simulated plant and run only). */
 const char *param_group(const struct param_def *p);
 
+/* What P takes, into BUF: its choices joined by SEP, "on<SEP>off", "text, < N <CHARS>", or
+ * "MIN .. MAX unit". */
+void param_range_text(const struct param_def *p, const char *sep, const char *chars, char *buf,
+                      size_t len);
+
 /* Prints every parameter with value, unit, range, live/restart, its part and help. */
 void params_print(const struct accum_config *c, FILE *out);
 

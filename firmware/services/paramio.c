@@ -476,20 +476,7 @@ static void md_row(const struct accum_config *d, const struct param_def *p, FILE
 {
     char val[64], range[256], units[256] = "";
     param_format(d, p, val, sizeof val);
-    if (p->type == PT_ENUM) {
-        range[0] = '\0';
-        for (int j = 0; p->enum_names[j]; j++) {
-            strncat(range, j ? ", " : "", sizeof range - strlen(range) - 1);
-            strncat(range, p->enum_names[j], sizeof range - strlen(range) - 1);
-        }
-    } else if (p->type == PT_BOOL) {
-        snprintf(range, sizeof range, "on, off");
-    } else if (p->type == PT_STRING) {
-        snprintf(range, sizeof range, "text, < %zu characters", p->str_size);
-    } else {
-        snprintf(range, sizeof range, "%.6g .. %.6g%s%s", p->min, p->max, p->unit[0] ? " " : "",
-                 p->unit);
-    }
+    param_range_text(p, ", ", "characters", range, sizeof range);
     if (p->type == PT_REAL && p->q && p->q->n > 1)
         unit_list(p->q, units, sizeof units);
     fprintf(out, "| `%s` | ", p->name);
