@@ -1,6 +1,7 @@
 /* can_sensor_dev.c - see can_sensor_dev.h. */
 #define _GNU_SOURCE
 #include "can_sensor_dev.h"
+#include "can_dev_io.h"
 
 #include <errno.h>
 #include <linux/can.h>
@@ -41,26 +42,9 @@ int can_sensor_dev_attach(struct can_sensor_dev *d, int fd, const uint8_t *nodes
 int can_sensor_dev_open(struct can_sensor_dev *d, const char *ifname, const uint8_t *nodes, int n,
                         char *err, size_t errlen)
 {
-    int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-    if (fd < 0) {
-        snprintf(err, errlen, "no CAN socket (does the kernel have CAN?): %s", strerror(errno));
+    int fd = can_dev_socket(ifname, err, errlen);
+    if (fd < 0)
         return -1;
-    }
-    struct ifreq ifr;
-    memset(&ifr, 0, sizeof ifr);
-    snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", ifname);
-    struct sockaddr_can addr = {.can_family = AF_CAN};
-    if (ioctl(fd, SIOCGIFINDEX, &ifr) < 0) {
-        snprintf(err, errlen, "no CAN interface '%s': %s", ifname, strerror(errno));
-        close(fd);
-        return -1;
-    }
-    addr.can_ifindex = ifr.ifr_ifindex;
-    if (bind(fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
-        snprintf(err, errlen, "bind to '%s': %s", ifname, strerror(errno));
-        close(fd);
-        return -1;
-    }
     if (can_sensor_dev_attach(d, fd, nodes, n, err, errlen) != 0) {
         can_sensor_dev_close(d);
         return -1;
@@ -73,26 +57,16 @@ void can_sensor_dev_tick(struct can_sensor_dev *d, uint64_t now_ns)
     struct co_frame rx[32], tx[8];
     int n = 0;
     while (n < 32) {
-        struct can_frame f;
-        if (recv(d->fd, &f, sizeof f, MSG_DONTWAIT) != (ssize_t)sizeof f)
+        int got = can_dev_recv(d->fd, &rx[n]);
+        if (got < 0)
             break;
-        if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))
-            continue;
-        rx[n].id = f.can_id & CAN_SFF_MASK;
-        rx[n].len = f.can_dlc > 8 ? 8 : f.can_dlc;
-        memcpy(rx[n].data, f.data, 8);
-        n++;
+        n += got;
     }
     d->rx_frames += (unsigned long)n;
     for (int k = 0; k < d->n; k++) {
         int nt = c404_device_step(&d->dev[k], now_ns, rx, n, tx, 8);
         for (int i = 0; i < nt; i++) {
-            struct can_frame f;
-            memset(&f, 0, sizeof f);
-            f.can_id = tx[i].id;
-            f.can_dlc = tx[i].len;
-            memcpy(f.data, tx[i].data, 8);
-            if (send(d->fd, &f, sizeof f, MSG_DONTWAIT) == (ssize_t)sizeof f)
+            if (can_dev_send(d->fd, &tx[i]) == 0)
                 d->tx_frames++;
             else
                 d->tx_errors++;

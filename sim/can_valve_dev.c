@@ -1,5 +1,6 @@
 #define _GNU_SOURCE
 #include "can_valve_dev.h"
+#include "can_dev_io.h"
 
 #include <errno.h>
 #include <linux/can.h>
@@ -15,30 +16,11 @@ int can_valve_dev_open(struct can_valve_dev *d, const char *ifname, uint8_t node
                        size_t errlen)
 {
     memset(d, 0, sizeof *d);
-    d->fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-    if (d->fd < 0) {
-        snprintf(err, errlen, "no CAN socket (does the kernel have CAN?): %s", strerror(errno));
+    d->fd = can_dev_socket(ifname, err, errlen);
+    if (d->fd < 0)
         return -1;
-    }
-    struct ifreq ifr;
-    memset(&ifr, 0, sizeof ifr);
-    snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", ifname);
-    struct sockaddr_can addr = {.can_family = AF_CAN};
-    if (ioctl(d->fd, SIOCGIFINDEX, &ifr) < 0) {
-        snprintf(err, errlen, "no CAN interface '%s': %s", ifname, strerror(errno));
-        goto fail;
-    }
-    addr.can_ifindex = ifr.ifr_ifindex;
-    if (bind(d->fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
-        snprintf(err, errlen, "bind to '%s': %s", ifname, strerror(errno));
-        goto fail;
-    }
     can_valve_dev_attach(d, d->fd, node);
     return 0;
-fail:
-    close(d->fd);
-    d->fd = -1;
-    return -1;
 }
 
 void can_valve_dev_attach(struct can_valve_dev *d, int fd, uint8_t node)
@@ -55,14 +37,11 @@ static int drain_step(struct can_valve_dev *d, uint64_t now_ns, double dt_s, boo
     struct co_frame rx[32], tx[16];
     int n = 0, synced = 0;
     while (n < 32 && !synced) {
-        struct can_frame f;
-        if (recv(d->fd, &f, sizeof f, MSG_DONTWAIT) != (ssize_t)sizeof f)
+        int got = can_dev_recv(d->fd, &rx[n]);
+        if (got < 0)
             break;
-        if (f.can_id & (CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_ERR_FLAG))
+        if (got == 0)
             continue;
-        rx[n].id = f.can_id & CAN_SFF_MASK;
-        rx[n].len = f.can_dlc > 8 ? 8 : f.can_dlc;
-        memcpy(rx[n].data, f.data, 8);
         if (at_sync && rx[n].id == CO_SYNC && rx[n].len <= 1) { /* with or without its counter */
             d->syncs++;
             synced = 1;
@@ -72,12 +51,7 @@ static int drain_step(struct can_valve_dev *d, uint64_t now_ns, double dt_s, boo
     d->rx_frames += (unsigned long)n;
     int nt = c408_valve_step(&d->v, now_ns, dt_s, rx, n, tx, 16);
     for (int i = 0; i < nt; i++) {
-        struct can_frame f;
-        memset(&f, 0, sizeof f);
-        f.can_id = tx[i].id;
-        f.can_dlc = tx[i].len;
-        memcpy(f.data, tx[i].data, 8);
-        if (send(d->fd, &f, sizeof f, MSG_DONTWAIT) == (ssize_t)sizeof f)
+        if (can_dev_send(d->fd, &tx[i]) == 0)
             d->tx_frames++;
         else
             d->tx_errors++;
