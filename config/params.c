@@ -1723,7 +1723,8 @@ static int config_finalize_can(struct accum_config *c, char *err, size_t errlen)
     return 0;
 }
 
-int config_finalize(struct accum_config *c, char *err, size_t errlen)
+/* The plant's derivations from its settings, and the checks on its own settings. */
+static int finalize_plant(struct accum_config *c, char *err, size_t errlen)
 {
     struct plant_params *p = &c->plant;
     p->m_c_kg = c->carriage_weight_n / p->g_mps2;
@@ -1750,6 +1751,12 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen, "plant.p_supply: must exceed plant.p_return");
         return -1;
     }
+    return 0;
+}
+
+/* The CAN links' heartbeats and timeouts, then the rest of the CAN settings. */
+static int finalize_can(struct accum_config *c, char *err, size_t errlen)
+{
     if (!(c->can.valve_timeout_s >= 2.0 * c->can.valve_heartbeat_s) ||
         !(c->can.consumer_timeout_s >= 2.0 * c->can.heartbeat_s)) {
         snprintf(err, errlen,
@@ -1760,25 +1767,36 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
                  c->can.consumer_timeout_s * 1e3, c->can.heartbeat_s * 1e3);
         return -1;
     }
-    if (config_finalize_can(c, err, errlen) != 0)
-        return -1;
+    return config_finalize_can(c, err, errlen);
+}
+
+/* The controller's pressure reference range. */
+static int check_reference_range(const struct accum_config *c, char *err, size_t errlen)
+{
     if (!(c->ctl.p_ref_min_pa < c->ctl.p_ref_max_pa)) {
         snprintf(err, errlen, "p_ref_min: must be below p_ref_max");
         return -1;
     }
-    if (recorder_check(&c->rec, c->hal.tick_s, err, errlen) != 0)
-        return -1;
-    if (c->sim.x_start_m > p->travel_m) {
+    return 0;
+}
+
+/* The simulated carriage's start within the plant's travel. */
+static int check_sim_start(const struct accum_config *c, char *err, size_t errlen)
+{
+    if (c->sim.x_start_m > c->plant.travel_m) {
         snprintf(err, errlen,
                  "sim.x_start: %.6g in is out of range: must be <= plant.travel = "
                  "%.6g in",
-                 c->sim.x_start_m / INCH, p->travel_m / INCH);
+                 c->sim.x_start_m / INCH, c->plant.travel_m / INCH);
         return -1;
     }
-    /* The controller's model of the plant: the nominal geometry (its friction estimate is
-     * separate, comp.*). */
-    c->ctl.dt_s = c->hal.tick_s;
-    c->ctl.pq = c->valve_mode == VALVE_PQ;
+    return 0;
+}
+
+/* The supervisor's limits: what it takes from the loop and the controller, and the
+ * plausible ranges of the readings. */
+static int finalize_supervisor(struct accum_config *c, char *err, size_t errlen)
+{
     c->sup.dt_s = c->hal.tick_s;
     c->sup.t_ref_n = c->ctl.t_ref_n;
     c->sup.rest_v_mps = c->ctl.rest_v_mps;
@@ -1793,7 +1811,13 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
                  c->sup.pressure.max / PSI);
         return -1;
     }
-    /* The controller's model: model.* alone (standard gravity: the weight is what is stated). */
+    return 0;
+}
+
+/* The controller's model of the plant: the nominal geometry, model.* alone (its friction
+ * estimate is separate, comp.*; standard gravity: the weight is what is stated). */
+static int finalize_model(struct accum_config *c, char *err, size_t errlen)
+{
     const struct model_settings *ms = &c->model;
     c->ctl.model.n_spans = ms->n_spans;
     c->ctl.model.g_mps2 = 9.80665;
@@ -1828,6 +1852,12 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen, "model.p_supply: must exceed model.p_return");
         return -1;
     }
+    return 0;
+}
+
+/* The controller's friction estimate's breakaway and its loops' output limits; the sim's seed. */
+static void finalize_controller(struct accum_config *c)
+{
     c->ctl.fr.static_up_n = c->ctl.fr.coulomb_up_n * c->comp_static_ratio_up;
     c->ctl.fr.static_down_n = c->ctl.fr.coulomb_down_n * c->comp_static_ratio_down;
     c->ctl.tension.out_min = -c->tension_trim_max_pa;
@@ -1835,7 +1865,11 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
     c->ctl.pressure.out_min = -c->spool_max;
     c->ctl.pressure.out_max = c->spool_max;
     c->hal.seed = (uint64_t)c->sim.seed;
-    /* The Modbus signals: each device unit must be one of its quantity's. */
+}
+
+/* The Modbus signals: each device unit must be one of its quantity's. */
+static int finalize_modbus(struct accum_config *c, char *err, size_t errlen)
+{
     static const struct quantity *const mbq[MBS_COUNT] = {
         &Q_FORCE, &Q_PRESSURE, &Q_LENGTH, &Q_SPEED, &Q_SPEED, &Q_SPEED, &Q_SPEED};
     for (int i = 0; i < MBS_COUNT; i++) {
@@ -1873,6 +1907,13 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
             }
         }
     }
+    return 0;
+}
+
+/* The heave with its gas spring on, the plant and the controller's coefficients, each
+ * checked whole by its own module once everything it reads is derived. */
+static int check_models(struct accum_config *c, char *err, size_t errlen)
+{
     c->heave.gas.enabled = true;
     {
         char hmsg[256];
@@ -1882,7 +1923,7 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         }
     }
     char msg[256];
-    if (plant_params_check(p, msg, sizeof msg) != 0) {
+    if (plant_params_check(&c->plant, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "%s", msg);
         return -1;
     }
@@ -1890,6 +1931,26 @@ int config_finalize(struct accum_config *c, char *err, size_t errlen)
         snprintf(err, errlen, "%s", msg);
         return -1;
     }
+    return 0;
+}
+
+/* The stages in this order, each derivation before the checks that read it; the first check
+ * that fails is the one reported. */
+int config_finalize(struct accum_config *c, char *err, size_t errlen)
+{
+    if (finalize_plant(c, err, errlen) != 0 || finalize_can(c, err, errlen) != 0 ||
+        check_reference_range(c, err, errlen) != 0 ||
+        recorder_check(&c->rec, c->hal.tick_s, err, errlen) != 0 ||
+        check_sim_start(c, err, errlen) != 0)
+        return -1;
+    /* The controller steps on the loop's period; with pq the valve closes the pressure loop. */
+    c->ctl.dt_s = c->hal.tick_s;
+    c->ctl.pq = c->valve_mode == VALVE_PQ;
+    if (finalize_supervisor(c, err, errlen) != 0 || finalize_model(c, err, errlen) != 0)
+        return -1;
+    finalize_controller(c);
+    if (finalize_modbus(c, err, errlen) != 0 || check_models(c, err, errlen) != 0)
+        return -1;
     return 0;
 }
 
