@@ -28,7 +28,9 @@
 #include "supervisor.h"
 
 /* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
- * handler may run in another thread (Modbus, the event logger, the command socket). */
+ * handler may run in another thread (Modbus, the event logger, the command socket). The one
+ * kind of file-scope state allowed here: a signal handler has no argument to find the run by;
+ * everything else a run has is in its struct live_app. */
 _Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
 static atomic_int stop_flag, hup_flag;
 static void on_signal(int s)
@@ -205,11 +207,18 @@ static const struct hal_valve_ops null_valve = {.write = null_write, .read_actua
 
 int live_check_rt(const struct accum_config *cfg, double seconds, char *err, size_t errlen)
 {
+    /* The loop's state, with its timing histograms, allocated before the memory is locked. */
+    struct runner *r = calloc(1, sizeof *r);
+    if (!r) {
+        snprintf(err, errlen, "check-rt: out of memory");
+        return 1;
+    }
     char msg[512];
     int rc = rt_setup(&cfg->rt, msg, sizeof msg);
     printf("check-rt: %s\n", msg);
     if (rc != 0) {
         snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", msg);
+        free(r);
         return 1;
     }
     struct hal h;
@@ -222,8 +231,7 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
     struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
-    static struct runner r;
-    runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL);
+    runner_init(r, &h, &cfg->ctl, &lim, NULL, NULL);
     long ticks = (long)(seconds / cfg->hal.tick_s), warm = (long)(1.0 / cfg->hal.tick_s);
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     signal(SIGINT, on_signal);
@@ -231,18 +239,20 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
          k++) {
         if (k == warm) {
             rt_page_faults(&mn0, &mj0);
-            runner_init(&r, &h, &cfg->ctl, &lim, NULL, NULL); /* the figures from here */
+            runner_init(r, &h, &cfg->ctl, &lim, NULL, NULL); /* the figures from here */
         }
-        if (runner_tick(&r) != 0) {
+        if (runner_tick(r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);
+            free(r);
             return 1;
         }
     }
     rt_page_faults(&mn1, &mj1);
     printf("check-rt: %lu cycles of %.3f ms on the bare loop (after 1 s of warm-up), overruns "
            "%lu\n",
-           (unsigned long)r.ticks, cfg->hal.tick_s * 1e3, r.timing.overruns);
-    print_timing(&r, mn1 - mn0, mj1 - mj0, true);
+           (unsigned long)r->ticks, cfg->hal.tick_s * 1e3, r->timing.overruns);
+    print_timing(r, mn1 - mn0, mj1 - mj0, true);
+    free(r);
     return 0;
 }
 
@@ -291,91 +301,117 @@ static void *notify_thread(void *arg)
     return NULL;
 }
 
+/* Everything one run owns: built at its start, zeroed (as the devices and services expect
+ * before they start), and freed at its end with every thread of the run stopped, so that a
+ * process can run twice. Allocated once, before the memory is locked; the loop only uses it. */
+struct live_app {
+    struct hal_modbus mb;
+    struct hal_can can;
+    struct hal_cansensor csens[CAN_SENSOR_COUNT];
+    bool on_can[CAN_SENSOR_COUNT];
+    struct hal h;
+    struct live_stats st;
+    struct supervisor sup;
+    struct eventlog ev;
+    struct recorder recd;
+    struct ctlsock cs;
+    struct hmi hm;
+    struct runner r;
+    struct notifier nt;
+};
+
+static int run_app(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
+                   char *err, size_t errlen);
+
 int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
 {
-    static struct hal_modbus mb;
-    static struct hal_can can;
-    struct hal h;
-
     /* Again, for a caller that has not (a stop or a reload asked for during the start-up is
      * taken once the loop runs). */
     live_catch_signals();
-    if (hal_modbus_start(&mb, &cfg->mb, err, errlen) != 0)
+    struct live_app *a = calloc(1, sizeof *a);
+    if (!a) {
+        snprintf(err, errlen, "run: out of memory");
+        return 1;
+    }
+    int rc = run_app(a, cfg, o, err, errlen);
+    free(a);
+    return rc;
+}
+
+static int run_app(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
+                   char *err, size_t errlen)
+{
+    if (hal_modbus_start(&a->mb, &cfg->mb, err, errlen) != 0)
         return 1;
     struct c408_master_cfg cc = config_can_master(cfg);
     char msg[256];
     const char *why = NULL; /* the event log's last line on a failed start */
-    if (hal_can_open(&can, cfg->can.ifname, &cc, msg, sizeof msg) != 0) {
+    if (hal_can_open(&a->can, cfg->can.ifname, &cc, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "--can %s: %s", cfg->can.ifname, msg);
         goto fail_modbus;
     }
     /* The CANopen sensors on the valve's socket, with its SYNC; added before the bind, which
      * starts every master on the loop's clock. */
-    static struct hal_cansensor csens[CAN_SENSOR_COUNT];
-    bool on_can[CAN_SENSOR_COUNT] = {false, false};
     for (int i = 0; i < CAN_SENSOR_COUNT; i++) {
         struct c404_master_cfg sc;
         if (!config_can_sensor(cfg, i, &sc))
             continue;
-        if (hal_cansensor_open(&csens[i], &can, &sc, msg, sizeof msg) != 0) {
+        if (hal_cansensor_open(&a->csens[i], &a->can, &sc, msg, sizeof msg) != 0) {
             snprintf(err, errlen, "can.%s.node %u on %s: %s",
                      i == CAN_SENSOR_LOAD_CELL ? "load_cell" : "pressure", (unsigned)sc.node,
                      cfg->can.ifname, msg);
-            hal_can_close(&can);
+            hal_can_close(&a->can);
             goto fail_modbus;
         }
-        on_can[i] = true;
+        a->on_can[i] = true;
     }
-    hal_wall_clock_bind(&h);
-    hal_modbus_bind(&mb, &h);
-    hal_can_bind(&can, &h);
-    if (on_can[CAN_SENSOR_LOAD_CELL])
-        hal_cansensor_bind(&csens[CAN_SENSOR_LOAD_CELL], &h.load_cell);
-    if (on_can[CAN_SENSOR_PRESSURE])
-        hal_cansensor_bind(&csens[CAN_SENSOR_PRESSURE], &h.pressure);
-    struct live_stats st = {
-        .t_ref_n = cfg->ctl.t_ref_n, .p_min_pa = INFINITY, .p_max_pa = -INFINITY};
+    hal_wall_clock_bind(&a->h);
+    hal_modbus_bind(&a->mb, &a->h);
+    hal_can_bind(&a->can, &a->h);
+    if (a->on_can[CAN_SENSOR_LOAD_CELL])
+        hal_cansensor_bind(&a->csens[CAN_SENSOR_LOAD_CELL], &a->h.load_cell);
+    if (a->on_can[CAN_SENSOR_PRESSURE])
+        hal_cansensor_bind(&a->csens[CAN_SENSOR_PRESSURE], &a->h.pressure);
+    a->st.t_ref_n = cfg->ctl.t_ref_n;
+    a->st.p_min_pa = INFINITY;
+    a->st.p_max_pa = -INFINITY;
     long ticks = (long)(o->seconds / cfg->hal.tick_s);
     if (o->csv) {
-        st.decimation = (unsigned long)cfg->sim.csv_decimation;
-        st.max_rows = (unsigned long)ticks / st.decimation + 2;
-        st.rows = calloc(st.max_rows, sizeof *st.rows);
-        if (!st.rows) {
-            snprintf(err, errlen, "--csv: no memory for %lu rows", st.max_rows);
+        a->st.decimation = (unsigned long)cfg->sim.csv_decimation;
+        a->st.max_rows = (unsigned long)ticks / a->st.decimation + 2;
+        a->st.rows = calloc(a->st.max_rows, sizeof *a->st.rows);
+        if (!a->st.rows) {
+            snprintf(err, errlen, "--csv: no memory for %lu rows", a->st.max_rows);
             goto fail_can;
         }
     }
     struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
                                 cfg->max_age_speed_s, cfg->rt_overrun_count,
                                 cfg->rt_overrun_periods};
-    static struct supervisor sup;
-    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
-    static struct eventlog ev;
-    if (eventlog_open(&ev, cfg->events_path, &sup, err, errlen) != 0)
+    sup_init(&a->sup, &cfg->sup, &cfg->ctl.model);
+    if (eventlog_open(&a->ev, cfg->events_path, &a->sup, err, errlen) != 0)
         goto fail_can;
-    eventlog_set_journal(&ev, cfg->events_journal);
+    eventlog_set_journal(&a->ev, cfg->events_journal);
     char note[200];
     snprintf(note, sizeof note, "accumctl run: start, valve node %d on %s, %g s",
              cfg->can.valve_node, cfg->can.ifname, o->seconds);
-    eventlog_note(&ev, note);
+    eventlog_note(&a->ev, note);
     /* The faults' log that cannot be written is found before the loop starts. */
-    if (eventlog_error(&ev, err, errlen) != 0 || eventlog_start_thread(&ev, err, errlen) != 0)
+    if (eventlog_error(&a->ev, err, errlen) != 0 || eventlog_start_thread(&a->ev, err, errlen) != 0)
         goto fail_log;
     /* Its ring touched and its writer started before the real-time set-up locks the memory
      * and makes the threads started after it SCHED_FIFO. */
-    static struct recorder recd;
-    if (recorder_init(&recd, &cfg->rec, cfg->hal.tick_s, &sup, cfg->events_path, err, errlen) !=
-            0 ||
-        recorder_start_thread(&recd, err, errlen) != 0) {
+    if (recorder_init(&a->recd, &cfg->rec, cfg->hal.tick_s, &a->sup, cfg->events_path, err,
+                      errlen) != 0 ||
+        recorder_start_thread(&a->recd, err, errlen) != 0) {
         why = "accumctl run: the flight recorder failed";
         goto fail_rec;
     }
-    static struct ctlsock cs;
-    int sock_rc = ctlsock_init(&cs, cfg, &sup, cfg->events_path, err, errlen);
+    int sock_rc = ctlsock_init(&a->cs, cfg, &a->sup, cfg->events_path, err, errlen);
     if (sock_rc == 0) {
-        cs.stream = recorder_serve; /* record: the flight recorder's rows */
-        cs.stream_user = &recd;
-        sock_rc = ctlsock_listen(&cs, err, errlen);
+        a->cs.stream = recorder_serve; /* record: the flight recorder's rows */
+        a->cs.stream_user = &a->recd;
+        sock_rc = ctlsock_listen(&a->cs, err, errlen);
     }
     if (sock_rc != 0) {
         why = "accumctl run: the command socket failed";
@@ -389,25 +425,22 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     }
     printf("run: real-time: %s\n", rtmsg);
     fflush(stdout);
-    static struct hmi hm;
-    if (cfg->hmi_enabled && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
+    if (cfg->hmi_enabled && hmi_start(&a->hm, cfg, &a->cs, err, errlen) != 0) {
         why = "accumctl run: the HMI server failed";
         goto fail_sock;
     }
-    static struct runner r;
-    runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, &st);
-    runner_set_supervisor(&r, &sup);
-    st.cs = &cs;
-    st.recd = &recd;
-    st.r = &r;
-    cs.reload = o->reload;
-    atomic_init(&st.alive, 0);
-    static struct notifier nt;
-    nt.st = &st;
-    nt.cs = &cs;
-    atomic_init(&nt.stop, false);
-    nt.running = rt_thread_create(&nt.th, "accum-notify", notify_thread, &nt) == 0;
-    st.t0_ns = hal_mono_ns();
+    runner_init(&a->r, &a->h, ctlsock_coef(&a->cs), &lim, hook, &a->st);
+    runner_set_supervisor(&a->r, &a->sup);
+    a->st.cs = &a->cs;
+    a->st.recd = &a->recd;
+    a->st.r = &a->r;
+    a->cs.reload = o->reload;
+    atomic_init(&a->st.alive, 0);
+    a->nt.st = &a->st;
+    a->nt.cs = &a->cs;
+    atomic_init(&a->nt.stop, false);
+    a->nt.running = rt_thread_create(&a->nt.th, "accum-notify", notify_thread, &a->nt) == 0;
+    a->st.t0_ns = hal_mono_ns();
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then
      * the run ends. */
@@ -416,19 +449,19 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
         if (k_stop < 0 && atomic_load_explicit(&stop_flag, memory_order_relaxed)) {
-            sup_shutdown(&sup);
+            sup_shutdown(&a->sup);
             k_stop = k;
         }
-        if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&sup) || k - k_stop > shutdown_ticks))
+        if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&a->sup) || k - k_stop > shutdown_ticks))
             break;
         if (k == (long)(1.0 / cfg->hal.tick_s))
             rt_page_faults(&mn0, &mj0);
         if (atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
             atomic_exchange(&hup_flag, 0)) {
-            ctlsock_request_reload(&cs); /* the server thread does it */
+            ctlsock_request_reload(&a->cs); /* the server thread does it */
         }
-        ctlsock_tick(&cs, &r, &sup);
-        if (runner_tick(&r) != 0) {
+        ctlsock_tick(&a->cs, &a->r, &a->sup);
+        if (runner_tick(&a->r) != 0) {
             snprintf(err, errlen, "the clock failed at tick %ld", k);
             rc = 1;
             break;
@@ -436,92 +469,93 @@ int live_run(const struct accum_config *cfg, const struct live_opts *o, char *er
     }
     double lbf = LBF, psi = PSI;
     printf("run: %lu ticks on the wall clock, valve %s (phase %d, fault '%s'), CAN rx %lu tx %lu\n",
-           st.ticks, d408_state_name(can.m.valve_state), can.m.phase, c408_fault_name(can.m.fault),
-           can.rx_frames, can.tx_frames);
+           a->st.ticks, d408_state_name(a->can.m.valve_state), a->can.m.phase,
+           c408_fault_name(a->can.m.fault), a->can.rx_frames, a->can.tx_frames);
     for (int i = 0; i < CAN_SENSOR_COUNT; i++) {
-        if (!on_can[i])
+        if (!a->on_can[i])
             continue;
         char reason[200];
         struct hal_sample cur;
-        hal_cansensor_sample(&csens[i], &cur);
-        hal_cansensor_reason(&csens[i], reason, sizeof reason);
+        hal_cansensor_sample(&a->csens[i], &cur);
+        hal_cansensor_reason(&a->csens[i], reason, sizeof reason);
         printf("  CAN %-9s node %u: %s, %lu TPDOs (%lu malformed), %s\n", can_sensor_names[i],
-               (unsigned)csens[i].m.cfg.node, hal_status_name(cur.status), csens[i].m.tpdo_rx,
-               csens[i].m.tpdo_malformed, reason);
+               (unsigned)a->csens[i].m.cfg.node, hal_status_name(cur.status), a->csens[i].m.tpdo_rx,
+               a->csens[i].m.tpdo_malformed, reason);
     }
-    printf("  tension set-point          %8.1f lbf\n", st.t_ref_n / lbf);
+    printf("  tension set-point          %8.1f lbf\n", a->st.t_ref_n / lbf);
     printf("  peak deviation, measured   %8.1f lbf  (load cell over %s, from t=2 s), at t=%.2f "
            "s\n",
-           st.dev_peak_n / lbf, on_can[CAN_SENSOR_LOAD_CELL] ? "CAN" : "Modbus", st.dev_peak_t_s);
+           a->st.dev_peak_n / lbf, a->on_can[CAN_SENSOR_LOAD_CELL] ? "CAN" : "Modbus",
+           a->st.dev_peak_t_s);
     printf("  RMS deviation, measured    %8.2f lbf\n",
-           st.n_dev ? sqrt(st.dev_sq_sum / (double)st.n_dev) / lbf : NAN);
-    printf("  pressure range             %8.1f .. %.1f psi\n", st.p_min_pa / psi,
-           st.p_max_pa / psi);
-    printf("  ticks without a fresh load cell %lu, pressure %lu\n", st.t_stale, st.p_stale);
+           a->st.n_dev ? sqrt(a->st.dev_sq_sum / (double)a->st.n_dev) / lbf : NAN);
+    printf("  pressure range             %8.1f .. %.1f psi\n", a->st.p_min_pa / psi,
+           a->st.p_max_pa / psi);
+    printf("  ticks without a fresh load cell %lu, pressure %lu\n", a->st.t_stale, a->st.p_stale);
     printf("  overruns %lu (deadlines skipped %lu, latest start %.3f ms late)%s%s\n",
-           r.timing.overruns, r.timing.skipped, (double)r.timing.max_late_ns * 1e-6,
-           r.timing.fault ? "; FAULT: " : "", r.timing.fault ? r.timing.fault_reason : "");
+           a->r.timing.overruns, a->r.timing.skipped, (double)a->r.timing.max_late_ns * 1e-6,
+           a->r.timing.fault ? "; FAULT: " : "", a->r.timing.fault ? a->r.timing.fault_reason : "");
     rt_page_faults(&mn1, &mj1);
-    print_timing(&r, mn0 ? mn1 - mn0 : 0, mj0 ? mj1 - mj0 : 0, false);
+    print_timing(&a->r, mn0 ? mn1 - mn0 : 0, mj0 ? mj1 - mj0 : 0, false);
     char faults[200] = "";
     for (int f = 0; f < SUPF_COUNT; f++)
-        if (sup.latched[f]) {
+        if (a->sup.latched[f]) {
             size_t n = strlen(faults);
             snprintf(faults + n, sizeof faults - n, "%s%s", n ? ", " : "", sup_fault_name(f));
         }
-    printf("  supervisor %s%s%s%s\n", sup_state_name(sup.state),
+    printf("  supervisor %s%s%s%s\n", sup_state_name(a->sup.state),
            faults[0] ? ", faults latched: " : "", faults,
-           k_stop >= 0 ? (sup_safe_reached(&sup) ? "; stopped at the safe pressure"
-                                                 : "; stopped (the safe pressure not reached "
-                                                   "within 10 s)")
+           k_stop >= 0 ? (sup_safe_reached(&a->sup) ? "; stopped at the safe pressure"
+                                                    : "; stopped (the safe pressure not reached "
+                                                      "within 10 s)")
                        : "");
-    double wall_s = (double)(hal_mono_ns() - st.t0_ns) * 1e-9;
-    for (int k = 0; k < mb.n_bus; k++) {
-        const struct mb_bus *b = &mb.bus[k];
+    double wall_s = (double)(hal_mono_ns() - a->st.t0_ns) * 1e-9;
+    for (int k = 0; k < a->mb.n_bus; k++) {
+        const struct mb_bus *b = &a->mb.bus[k];
         unsigned long n = atomic_load(&b->st.reads);
         char counts[1024];
         mb_stats_format(&b->st, counts, sizeof counts);
         printf("  Modbus bus %d: %.0f reads/s; %s\n", k + 1, wall_s > 0 ? (double)n / wall_s : 0.0,
                counts);
     }
-    if (nt.running) {
-        atomic_store(&nt.stop, true);
-        pthread_join(nt.th, NULL);
+    if (a->nt.running) {
+        atomic_store(&a->nt.stop, true);
+        pthread_join(a->nt.th, NULL);
     }
 #ifdef ACCUM_HAVE_SYSTEMD
     sd_notify(0, "STOPPING=1");
 #endif
-    hmi_stop(&hm);
-    ctlsock_close(&cs);
-    recorder_close(&recd); /* after the socket's server, which reads the ring */
-    hal_can_close(&can);
-    hal_modbus_stop(&mb);
-    snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(sup.state));
-    eventlog_close(&ev, note); /* stops the thread, drains, notes */
-    printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, ev.lines, ev.faults);
-    if (recd.files)
-        printf("  flight recorder: %lu fault file%s, the last %s\n", recd.files,
-               recd.files == 1 ? "" : "s", recd.last_file);
-    if (recd.write_errors)
-        printf("  flight recorder: %lu fault file%s not written: %s\n", recd.write_errors,
-               recd.write_errors == 1 ? "" : "s", recd.last_err);
-    if (o->csv && write_csv(o->csv, &st, err, errlen) != 0)
+    hmi_stop(&a->hm);
+    ctlsock_close(&a->cs);
+    recorder_close(&a->recd); /* after the socket's server, which reads the ring */
+    hal_can_close(&a->can);
+    hal_modbus_stop(&a->mb);
+    snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(a->sup.state));
+    eventlog_close(&a->ev, note); /* stops the thread, drains, notes */
+    printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, a->ev.lines, a->ev.faults);
+    if (a->recd.files)
+        printf("  flight recorder: %lu fault file%s, the last %s\n", a->recd.files,
+               a->recd.files == 1 ? "" : "s", a->recd.last_file);
+    if (a->recd.write_errors)
+        printf("  flight recorder: %lu fault file%s not written: %s\n", a->recd.write_errors,
+               a->recd.write_errors == 1 ? "" : "s", a->recd.last_err);
+    if (o->csv && write_csv(o->csv, &a->st, err, errlen) != 0)
         rc = 1;
-    else if (rc == 0 && eventlog_error(&ev, err, errlen) != 0)
+    else if (rc == 0 && eventlog_error(&a->ev, err, errlen) != 0)
         rc = 1;
-    free(st.rows);
+    free(a->st.rows);
     return rc;
 
 fail_sock:
-    ctlsock_close(&cs);
+    ctlsock_close(&a->cs);
 fail_rec:
-    recorder_close(&recd);
+    recorder_close(&a->recd);
 fail_log:
-    eventlog_close(&ev, why);
+    eventlog_close(&a->ev, why);
 fail_can:
-    free(st.rows);
-    hal_can_close(&can);
+    free(a->st.rows);
+    hal_can_close(&a->can);
 fail_modbus:
-    hal_modbus_stop(&mb);
+    hal_modbus_stop(&a->mb);
     return 1;
 }
