@@ -24,12 +24,36 @@
 #include <time.h>
 #include <unistd.h>
 
+/* The server's working storage: configurations and replies too large for a thread's stack,
+ * allocated with the server and freed with it. Each buffer is a command's, used under cmd_lock
+ * (the socket's and the HMI's threads run commands), unless its comment names the one thread
+ * that uses it. */
+struct ctlsock_work {
+    struct accum_config set_cfg;     /* set: the running configuration with the one change */
+    char log_lines[64][200];         /* log: a ring of the event log's last lines */
+    struct accum_config merged;      /* a reload's or a recipe's changes over the running one */
+    int changed[CTLSOCK_STAGED_MAX]; /* their live parameters, indices in param_table */
+    char change_lines[8192];         /* each live change, reported once it is applied */
+    struct accum_config reload_cfg;  /* a reload's sources, read before cmd_lock: the thread
+                                        that reloads (the server's) */
+    struct accum_config recipe_cfg;  /* a recipe read over the running configuration */
+    char recipe_report[8192];
+    char recipe_names[256][72];
+    char reply[16384];        /* the server thread's: a client's answer */
+    char reload_report[8192]; /* the server thread's: a SIGHUP reload's report */
+};
+
 int ctlsock_init(struct ctlsock *cs, const struct accum_config *cfg, struct supervisor *sup,
                  const char *events_path, char *err, size_t errlen)
 {
     memset(cs, 0, sizeof *cs);
     cs->cfg = malloc(sizeof *cs->cfg);
-    if (!cs->cfg) {
+    cs->work = calloc(1, sizeof *cs->work);
+    if (!cs->cfg || !cs->work) {
+        free(cs->cfg);
+        cs->cfg = NULL;
+        free(cs->work);
+        cs->work = NULL;
         snprintf(err, errlen, "command socket: out of memory");
         return -1;
     }
@@ -194,17 +218,17 @@ static void cmd_set(struct ctlsock *cs, const char *name, const char *value, cha
         add(out, len, "error: %s is restart-only: set it in the configuration and restart\n", name);
         return;
     }
-    static struct accum_config scratch; /* the server thread's alone */
-    scratch = *cs->cfg;
+    struct accum_config *scratch = &cs->work->set_cfg;
+    *scratch = *cs->cfg;
     char err[256];
-    if (param_set(&scratch, name, value, err, sizeof err) != 0 ||
-        config_finalize(&scratch, err, sizeof err) != 0) {
+    if (param_set(scratch, name, value, err, sizeof err) != 0 ||
+        config_finalize(scratch, err, sizeof err) != 0) {
         add(out, len, "error: %s\n", err);
         return;
     }
     int idx = (int)(p - param_table);
     unsigned long tick = 0;
-    int rc = stage(cs, &scratch, &idx, 1, &tick);
+    int rc = stage(cs, scratch, &idx, 1, &tick);
     char buf[128];
     param_format(cs->cfg, p, buf, sizeof buf);
     if (rc < 0)
@@ -223,7 +247,7 @@ static void cmd_log(struct ctlsock *cs, int n, char *out, size_t len)
         return;
     }
     /* The last n lines, through a ring of line starts. */
-    static char lines[64][200];
+    char(*lines)[200] = cs->work->log_lines;
     int count = 0;
     while (fgets(lines[count % 64], sizeof lines[0], f))
         count++;
@@ -418,14 +442,15 @@ void ctlsock_request_reload(struct ctlsock *cs)
 static int apply_fresh(struct ctlsock *cs, struct accum_config *fresh, const char *what,
                        const char *restart_note, char *out, size_t len)
 {
-    static struct accum_config next; /* the server thread's alone */
+    struct accum_config *next = &cs->work->merged;
     /* All or nothing: the new configuration checked whole, then its live changes together. */
     char err[512];
     int n = config_finalize(fresh, err, sizeof err) == 0
-                ? config_reload_merge(cs->cfg, fresh, &next, err, sizeof err)
+                ? config_reload_merge(cs->cfg, fresh, next, err, sizeof err)
                 : -1;
-    static int changed[CTLSOCK_STAGED_MAX];
-    static char lines[8192]; /* each live change, reported once it is applied */
+    int *changed = cs->work->changed;
+    char *lines = cs->work->change_lines;
+    const size_t lines_size = sizeof cs->work->change_lines;
     char names[512] = "";
     int n_live = 0;
     lines[0] = '\0';
@@ -441,13 +466,13 @@ static int apply_fresh(struct ctlsock *cs, struct accum_config *fresh, const cha
                 restart_note);
             continue;
         }
-        add(lines, sizeof lines, "%s: %s %s -> %s\n", what, p->name, was, now);
+        add(lines, lines_size, "%s: %s %s -> %s\n", what, p->name, was, now);
         add(names, sizeof names, "%s%s", n_live ? ", " : " (", p->name);
         if (n_live < CTLSOCK_STAGED_MAX)
             changed[n_live++] = (int)i;
     }
     unsigned long tick = 0;
-    int rc = n > 0 ? stage(cs, &next, changed, n_live, &tick) : 1;
+    int rc = n > 0 ? stage(cs, next, changed, n_live, &tick) : 1;
     if (n > 0 && rc < 0) {
         snprintf(err, sizeof err, "the loop has not taken the last change (is it running?)");
         n = -1;
@@ -476,15 +501,15 @@ int ctlsock_reload(struct ctlsock *cs, char *out, size_t len)
         add(out, len, "reload: no configuration source\n");
         return -1;
     }
-    static struct accum_config fresh; /* the server thread's alone */
-    if (cs->reload(&fresh) != 0) {
+    struct accum_config *fresh = &cs->work->reload_cfg;
+    if (cs->reload(fresh) != 0) {
         add(out, len, "reload: the configuration did not load; nothing changed\n");
         return -1;
     }
     pthread_mutex_lock(&cs->cmd_lock);
     snprintf(cs->source, sizeof cs->source, "SIGHUP reload");
     cs->reloads++;
-    int n = apply_fresh(cs, &fresh, "reload", "at the next start", out, len);
+    int n = apply_fresh(cs, fresh, "reload", "at the next start", out, len);
     pthread_mutex_unlock(&cs->cmd_lock);
     return n;
 }
@@ -550,7 +575,8 @@ static int stream_line(struct ctlsock *cs, struct ctl_client *c, const char *lin
  * else why not; or, given one, the reply why (it is dropped). */
 static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *why)
 {
-    static char reply[16384]; /* the server thread's alone */
+    char *reply = cs->work->reply;
+    const size_t reply_size = sizeof cs->work->reply;
     char *line = c->line;
     size_t n = c->n;
     line[n] = '\0';
@@ -559,24 +585,23 @@ static void client_answer(struct ctlsock *cs, struct ctl_client *c, const char *
      * writing (CTLSOCK_LINE_S) or hung up mid-line could be a different one ("set pid.kp 0.00"
      * of "set pid.kp 0.003"). */
     if (why) {
-        snprintf(reply, sizeof reply, "%s", why);
+        snprintf(reply, reply_size, "%s", why);
     } else if (nl && memchr(line, '\0', (size_t)(nl - line))) {
         /* a NUL would end the command early: "set pid.kp 0.00\0" "3" */
-        snprintf(reply, sizeof reply, "error: a NUL byte in the command\n");
+        snprintf(reply, reply_size, "error: a NUL byte in the command\n");
     } else if (nl) {
         *nl = '\0';
         if (cs->stream && stream_line(cs, c, line))
             return;
         char source[SUP_SOURCE_MAX];
         ctlsock_peer_source(c->fd, source, sizeof source);
-        ctlsock_command_from(cs, source, line, reply, sizeof reply);
+        ctlsock_command_from(cs, source, line, reply, reply_size);
     } else if (n == sizeof c->line - 1) {
-        snprintf(reply, sizeof reply, "error: command longer than %d characters\n",
-                 CTLSOCK_LINE_MAX);
+        snprintf(reply, reply_size, "error: command longer than %d characters\n", CTLSOCK_LINE_MAX);
     } else if (n > 0) {
-        snprintf(reply, sizeof reply, "error: incomplete command (no newline): '%.60s'\n", line);
+        snprintf(reply, reply_size, "error: incomplete command (no newline): '%.60s'\n", line);
     } else {
-        snprintf(reply, sizeof reply, "error: empty command\n");
+        snprintf(reply, reply_size, "error: empty command\n");
     }
     size_t len = strlen(reply), off = 0;
     while (off < len) {
@@ -659,7 +684,7 @@ static void recipe_list(struct ctlsock *cs, char *out, size_t len)
         add(out, len, "error: recipe list: recipe.dir %s: %s\n", dir, strerror(errno));
         return;
     }
-    static char names[256][72];
+    char(*names)[72] = cs->work->recipe_names;
     int n = 0, more = 0;
     for (struct dirent *e; (e = readdir(d));) {
         size_t k = strlen(e->d_name);
@@ -717,9 +742,9 @@ static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t 
         add(out, len, "error: recipe %s: %s: not a regular file\n", name, path);
         return;
     }
-    static struct accum_config fresh; /* the server thread's alone */
-    fresh = *cs->cfg;
-    if (config_load_ini(&fresh, path, err, sizeof err) != 0) {
+    struct accum_config *fresh = &cs->work->recipe_cfg;
+    *fresh = *cs->cfg;
+    if (config_load_ini(fresh, path, err, sizeof err) != 0) {
         add(out, len, "error: recipe %s: refused, nothing changed: %s\n", name, err);
         return;
     }
@@ -732,11 +757,11 @@ static void recipe_load(struct ctlsock *cs, const char *name, char *out, size_t 
     if (k > 0 && (size_t)k < sizeof cs->source)
         memcpy(cs->source + k, by, strnlen(by, sizeof cs->source - (size_t)k - 1) + 1);
     cs->source[sizeof cs->source - 1] = '\0';
-    static char report[8192];
+    char *report = cs->work->recipe_report;
     report[0] = '\0';
     /* a recipe is no source of the configuration: a restart does not read it */
-    int n = apply_fresh(cs, &fresh, what, "not set (a recipe sets live parameters only)", report,
-                        sizeof report);
+    int n = apply_fresh(cs, fresh, what, "not set (a recipe sets live parameters only)", report,
+                        sizeof cs->work->recipe_report);
     add(out, len, "%s", report);
     if (n < 0)
         add(out, len, "error: recipe %s: refused\n", name);
@@ -763,8 +788,8 @@ static void *server(void *arg)
     const uint64_t line_ns = (uint64_t)CTLSOCK_LINE_S * 1000000000ULL;
     while (!atomic_load(&cs->stop)) {
         if (atomic_exchange(&cs->reload_req, false)) {
-            static char report[8192];
-            ctlsock_reload(cs, report, sizeof report);
+            char *report = cs->work->reload_report;
+            ctlsock_reload(cs, report, sizeof cs->work->reload_report);
             fputs(report, stdout);
             fflush(stdout);
         }
@@ -1024,6 +1049,8 @@ void ctlsock_close(struct ctlsock *cs)
     cs->clients = NULL;
     free(cs->cfg);
     cs->cfg = NULL;
+    free(cs->work);
+    cs->work = NULL;
 }
 
 int ctlsock_client(const char *path, const char *line, double timeout_s)
@@ -1068,7 +1095,7 @@ int ctlsock_client(const char *path, const char *line, double timeout_s)
     char msg[CTLSOCK_LINE_MAX + 2];
     int len = snprintf(msg, sizeof msg, "%s\n", line);
     size_t off = 0;
-    static char buf[16384];
+    char buf[16384];
     size_t n = 0;
     bool eof = false;
     for (;;) {

@@ -71,7 +71,8 @@ struct ctl_status_pub {
 /* The most parameters one change names in the event log (a reload's; the live parameters are
  * fewer). */
 #define CTLSOCK_STAGED_MAX 128
-struct ctl_client; /* one connection the server is reading (ctlsock.c) */
+struct ctl_client;   /* one connection the server is reading (ctlsock.c) */
+struct ctlsock_work; /* the server's working storage (ctlsock.c) */
 
 struct ctlsock {
     /* loop side */
@@ -102,6 +103,7 @@ struct ctlsock {
     bool running;
     atomic_bool stop;
     unsigned long commands, sets;
+    struct ctlsock_work *work;   /* allocated by ctlsock_init, freed by ctlsock_close */
     pthread_mutex_t cmd_lock;    /* one command at a time (the socket's and the HMI's threads) */
     char source[SUP_SOURCE_MAX]; /* the running command's source (under cmd_lock) */
     /* SIGHUP: builds the configuration again from its sources (preset, file, --set); the server
