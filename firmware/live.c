@@ -318,37 +318,24 @@ struct live_app {
     struct hmi hm;
     struct runner r;
     struct notifier nt;
+    long ticks;             /* the run's length, without --forever */
+    long k_stop;            /* the tick a stop was asked for at, or -1 */
+    unsigned long mn0, mj0; /* the page faults after the loop's first second */
 };
 
-static int run_app(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
-                   char *err, size_t errlen);
-
-int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
-{
-    /* Again, for a caller that has not (a stop or a reload asked for during the start-up is
-     * taken once the loop runs). */
-    live_catch_signals();
-    struct live_app *a = calloc(1, sizeof *a);
-    if (!a) {
-        snprintf(err, errlen, "run: out of memory");
-        return 1;
-    }
-    int rc = run_app(a, cfg, o, err, errlen);
-    free(a);
-    return rc;
-}
-
-static int run_app(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
-                   char *err, size_t errlen)
+/* The devices: the Modbus backend, the valve's CAN socket and the CAN sensors on it, bound to
+ * the loop's HAL on the wall clock. 0, or 1 with err set and nothing left open. */
+static int open_devices(struct live_app *a, const struct accum_config *cfg, char *err,
+                        size_t errlen)
 {
     if (hal_modbus_start(&a->mb, &cfg->mb, err, errlen) != 0)
         return 1;
     struct c408_master_cfg cc = config_can_master(cfg);
     char msg[256];
-    const char *why = NULL; /* the event log's last line on a failed start */
     if (hal_can_open(&a->can, cfg->can.ifname, &cc, msg, sizeof msg) != 0) {
         snprintf(err, errlen, "--can %s: %s", cfg->can.ifname, msg);
-        goto fail_modbus;
+        hal_modbus_stop(&a->mb);
+        return 1;
     }
     /* The CANopen sensors on the valve's socket, with its SYNC; added before the bind, which
      * starts every master on the loop's clock. */
@@ -361,7 +348,8 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
                      i == CAN_SENSOR_LOAD_CELL ? "load_cell" : "pressure", (unsigned)sc.node,
                      cfg->can.ifname, msg);
             hal_can_close(&a->can);
-            goto fail_modbus;
+            hal_modbus_stop(&a->mb);
+            return 1;
         }
         a->on_can[i] = true;
     }
@@ -372,22 +360,30 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         hal_cansensor_bind(&a->csens[CAN_SENSOR_LOAD_CELL], &a->h.load_cell);
     if (a->on_can[CAN_SENSOR_PRESSURE])
         hal_cansensor_bind(&a->csens[CAN_SENSOR_PRESSURE], &a->h.pressure);
+    return 0;
+}
+
+/* What runs beside the loop, each after what it needs: the summary's figures (and the --csv
+ * rows), the supervisor and its event log, the flight recorder, the command socket, the
+ * real-time set-up, the HMI. 0, or 1 with err set, the event log's last line saying what
+ * failed, and everything closed, the devices too. */
+static int start_services(struct live_app *a, const struct accum_config *cfg,
+                          const struct live_opts *o, char *err, size_t errlen)
+{
+    const char *why = NULL; /* the event log's last line on a failed start */
     a->st.t_ref_n = cfg->ctl.t_ref_n;
     a->st.p_min_pa = INFINITY;
     a->st.p_max_pa = -INFINITY;
-    long ticks = (long)(o->seconds / cfg->hal.tick_s);
+    a->ticks = (long)(o->seconds / cfg->hal.tick_s);
     if (o->csv) {
         a->st.decimation = (unsigned long)cfg->sim.csv_decimation;
-        a->st.max_rows = (unsigned long)ticks / a->st.decimation + 2;
+        a->st.max_rows = (unsigned long)a->ticks / a->st.decimation + 2;
         a->st.rows = calloc(a->st.max_rows, sizeof *a->st.rows);
         if (!a->st.rows) {
             snprintf(err, errlen, "--csv: no memory for %lu rows", a->st.max_rows);
             goto fail_can;
         }
     }
-    struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
-                                cfg->max_age_speed_s, cfg->rt_overrun_count,
-                                cfg->rt_overrun_periods};
     sup_init(&a->sup, &cfg->sup, &cfg->ctl.model);
     if (eventlog_open(&a->ev, cfg->events_path, &a->sup, err, errlen) != 0)
         goto fail_can;
@@ -429,6 +425,29 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         why = "accumctl run: the HMI server failed";
         goto fail_sock;
     }
+    return 0;
+
+fail_sock:
+    ctlsock_close(&a->cs);
+fail_rec:
+    recorder_close(&a->recd);
+fail_log:
+    eventlog_close(&a->ev, why);
+fail_can:
+    free(a->st.rows);
+    hal_can_close(&a->can);
+    hal_modbus_stop(&a->mb);
+    return 1;
+}
+
+/* The loop on the devices, with the supervisor, the hook's figures and the command socket's
+ * coefficients; the notifier watching it. */
+static void start_loop(struct live_app *a, const struct accum_config *cfg,
+                       const struct live_opts *o)
+{
+    struct runner_limits lim = {cfg->max_age_load_cell_s, cfg->max_age_pressure_s,
+                                cfg->max_age_speed_s, cfg->rt_overrun_count,
+                                cfg->rt_overrun_periods};
     runner_init(&a->r, &a->h, ctlsock_coef(&a->cs), &lim, hook, &a->st);
     runner_set_supervisor(&a->r, &a->sup);
     a->st.cs = &a->cs;
@@ -441,12 +460,19 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
     atomic_init(&a->nt.stop, false);
     a->nt.running = rt_thread_create(&a->nt.th, "accum-notify", notify_thread, &a->nt) == 0;
     a->st.t0_ns = hal_mono_ns();
+}
+
+/* The loop, for the run's ticks (or --forever) and through a stop's ramp. 0, or 1 with err
+ * set if the clock failed. */
+static int run_loop(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
+                    char *err, size_t errlen)
+{
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then
      * the run ends. */
     const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
+    const long ticks = a->ticks;
     long k_stop = -1;
-    unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
         if (k_stop < 0 && atomic_load_explicit(&stop_flag, memory_order_relaxed)) {
             sup_shutdown(&a->sup);
@@ -455,7 +481,7 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&a->sup) || k - k_stop > shutdown_ticks))
             break;
         if (k == (long)(1.0 / cfg->hal.tick_s))
-            rt_page_faults(&mn0, &mj0);
+            rt_page_faults(&a->mn0, &a->mj0);
         if (atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
             atomic_exchange(&hup_flag, 0)) {
             ctlsock_request_reload(&a->cs); /* the server thread does it */
@@ -467,7 +493,16 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
             break;
         }
     }
+    a->k_stop = k_stop;
+    return rc;
+}
+
+/* The run's summary: the valve and the CAN sensors, the tension and pressure figures, the
+ * loop's timing, the supervisor, the Modbus buses. */
+static void print_summary(struct live_app *a)
+{
     double lbf = LBF, psi = PSI;
+    unsigned long mn1, mj1;
     printf("run: %lu ticks on the wall clock, valve %s (phase %d, fault '%s'), CAN rx %lu tx %lu\n",
            a->st.ticks, d408_state_name(a->can.m.valve_state), a->can.m.phase,
            c408_fault_name(a->can.m.fault), a->can.rx_frames, a->can.tx_frames);
@@ -496,7 +531,7 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
            a->r.timing.overruns, a->r.timing.skipped, (double)a->r.timing.max_late_ns * 1e-6,
            a->r.timing.fault ? "; FAULT: " : "", a->r.timing.fault ? a->r.timing.fault_reason : "");
     rt_page_faults(&mn1, &mj1);
-    print_timing(&a->r, mn0 ? mn1 - mn0 : 0, mj0 ? mj1 - mj0 : 0, false);
+    print_timing(&a->r, a->mn0 ? mn1 - a->mn0 : 0, a->mj0 ? mj1 - a->mj0 : 0, false);
     char faults[200] = "";
     for (int f = 0; f < SUPF_COUNT; f++)
         if (a->sup.latched[f]) {
@@ -505,10 +540,10 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         }
     printf("  supervisor %s%s%s%s\n", sup_state_name(a->sup.state),
            faults[0] ? ", faults latched: " : "", faults,
-           k_stop >= 0 ? (sup_safe_reached(&a->sup) ? "; stopped at the safe pressure"
-                                                    : "; stopped (the safe pressure not reached "
-                                                      "within 10 s)")
-                       : "");
+           a->k_stop >= 0 ? (sup_safe_reached(&a->sup) ? "; stopped at the safe pressure"
+                                                       : "; stopped (the safe pressure not "
+                                                         "reached within 10 s)")
+                          : "");
     double wall_s = (double)(hal_mono_ns() - a->st.t0_ns) * 1e-9;
     for (int k = 0; k < a->mb.n_bus; k++) {
         const struct mb_bus *b = &a->mb.bus[k];
@@ -518,6 +553,14 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         printf("  Modbus bus %d: %.0f reads/s; %s\n", k + 1, wall_s > 0 ? (double)n / wall_s : 0.0,
                counts);
     }
+}
+
+/* Everything stopped, the socket's server before the recorder whose ring it reads, the event
+ * log last; its and the recorder's figures, and the --csv log. Returns rc, or 1 if the CSV or
+ * the event log failed. */
+static int stop_run(struct live_app *a, const struct accum_config *cfg, const struct live_opts *o,
+                    int rc, char *err, size_t errlen)
+{
     if (a->nt.running) {
         atomic_store(&a->nt.stop, true);
         pthread_join(a->nt.th, NULL);
@@ -530,6 +573,7 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
     recorder_close(&a->recd); /* after the socket's server, which reads the ring */
     hal_can_close(&a->can);
     hal_modbus_stop(&a->mb);
+    char note[200];
     snprintf(note, sizeof note, "accumctl run: stop, state %s", sup_state_name(a->sup.state));
     eventlog_close(&a->ev, note); /* stops the thread, drains, notes */
     printf("  event log %s: %lu lines, %lu faults\n", cfg->events_path, a->ev.lines, a->ev.faults);
@@ -545,17 +589,25 @@ static int run_app(struct live_app *a, const struct accum_config *cfg, const str
         rc = 1;
     free(a->st.rows);
     return rc;
+}
 
-fail_sock:
-    ctlsock_close(&a->cs);
-fail_rec:
-    recorder_close(&a->recd);
-fail_log:
-    eventlog_close(&a->ev, why);
-fail_can:
-    free(a->st.rows);
-    hal_can_close(&a->can);
-fail_modbus:
-    hal_modbus_stop(&a->mb);
-    return 1;
+int live_run(const struct accum_config *cfg, const struct live_opts *o, char *err, size_t errlen)
+{
+    /* Again, for a caller that has not (a stop or a reload asked for during the start-up is
+     * taken once the loop runs). */
+    live_catch_signals();
+    struct live_app *a = calloc(1, sizeof *a);
+    if (!a) {
+        snprintf(err, errlen, "run: out of memory");
+        return 1;
+    }
+    int rc = 1;
+    if (open_devices(a, cfg, err, errlen) == 0 && start_services(a, cfg, o, err, errlen) == 0) {
+        start_loop(a, cfg, o);
+        rc = run_loop(a, cfg, o, err, errlen);
+        print_summary(a);
+        rc = stop_run(a, cfg, o, rc, err, errlen);
+    }
+    free(a);
+    return rc;
 }
