@@ -468,7 +468,7 @@ static int run_loop(struct live_app *a, const struct accum_config *cfg, const st
                     char *err, size_t errlen)
 {
     int rc = 0;
-    /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (at most SHUTDOWN_S), then
+    /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (for at most 10 s), then
      * the run ends. */
     const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
     const long ticks = a->ticks;

@@ -179,9 +179,9 @@ static inline void judge_inputs(struct runner *r, const struct tick_reads *d, ui
     /* While disabled the loops follow the valve's spool, to take over from it bumplessly; but
      * before their first start the spool is the amplifier's fail-safe centre, not an operating
      * point, and they start from the model instead (NAN: the feedforward of the leakage and the
-     * motion). Started from the centre, the pressure fell until the integrator had wound up
-     * (15 psi for 0.3 s in the default line), the carriage settled into its stiction band and
-     * the tension stayed 11.6 lbf low until the first roll change. */
+     * motion). Started from the centre, the pressure sags until the integrator winds up, and
+     * the carriage can settle into its stiction band with the tension low until the next roll
+     * change moves it. */
     rec->in.spool_track = spool->status == HAL_OK && r->ran ? spool->value : NAN;
     rec->x_c_meas_m = value_of(xc);
     rec->x_c_ok = fresh(xc, now, 1.0);

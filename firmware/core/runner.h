@@ -1,7 +1,7 @@
 /* runner.h - the fixed-step control loop: HAL read -> control step -> HAL write -> log.
  * It knows nothing of simulation: bound to the sim backend it runs in lock-step on the synthetic
- * clock; bound to real backends (issues 5, 6) it is the real-time loop. No allocation, no
- * blocking call other than the clock's wait_until(). */
+ * clock; bound to real backends it is the real-time loop. No allocation, no blocking call other
+ * than the clock's wait_until(). */
 #ifndef RUNNER_H
 #define RUNNER_H
 
