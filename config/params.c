@@ -736,7 +736,6 @@ const struct param_def param_table[] = {
     /* --- simulated run --- */
     ENUM("sim.scenario", sim.scenario, SCN_ROLL_CHANGE, scenario_names, RESTART,
          "scenario: roll-change, hold, step (the --scenario option sets it too)"),
-    REAL("sim.tick", hal.tick_s, 0.001, 1e-5, 0.1, Q_TIME, "s", RESTART, "control loop period"),
     REAL("sim.x_start", sim.x_start_m, 36, 0, 2000, Q_LENGTH, "in", RESTART,
          "carriage start position above the bottom stop"),
     REAL("sim.hold_time", sim.hold_s, 20, 0.01, 36000, Q_TIME, "s", RESTART,
@@ -749,8 +748,6 @@ const struct param_def param_table[] = {
          "step scenario: exit slower than process by this, so the carriage rises steadily"),
     REAL("sim.step_duration", sim.step_duration_s, 20, 0.1, 36000, Q_TIME, "s", RESTART,
          "step scenario: duration"),
-    INT("sim.csv_decimation", sim.csv_decimation, 10, 1, 1000000, RESTART,
-        "write every n-th tick to the CSV log"),
     INT("sim.seed", sim.seed, 1, 0, 2147483647, RESTART, "sensor noise seed"),
     ENUM("sim.fault", sim.fault, 0, inj_kind_names, RESTART,
          "a fault injected between the sim's devices and the loop: none, load_cell_stale, "
@@ -801,6 +798,11 @@ const struct param_def param_table[] = {
     REAL("sup.hold_trim_hz", sup.hold_trim_hz, 0.5, 0, 5, Q_FREQ, "Hz", LIVE,
          "supervisor: the open-loop hold (pressure lost) closes a tension loop of this natural "
          "frequency on the spool while the load cell is good and the carriage moves (0 = off)"),
+    /* --- the loop and its log --- */
+    REAL("loop.period", loop_period_s, 0.001, 1e-5, 0.1, Q_TIME, "s", RESTART,
+         "control loop period (was sim.tick, which is still taken)"),
+    INT("log.decimation", log_decimation, 10, 1, 1000000, RESTART,
+        "write every n-th tick to a run's CSV log (was sim.csv_decimation, still taken)"),
     STR("log.events", events_path, "accumctl-events.log", RESTART,
         "accumctl run: the event log (faults, states, acknowledgements), appended to"),
     ENUM("events.journal", events_journal, 0, journal_names, RESTART,
@@ -874,7 +876,7 @@ const struct param_def param_table[] = {
          "pressure set-point 0x6380 and actual value 0x6381 (its transducer's range)"),
     REAL("can.sync_period", can.sync_period_s, 0, 0, 1000, Q_TIME, "ms", RESTART,
          "accumctl run: the SYNC period; the valve's set-point (RPDO1) goes with each SYNC (0: "
-         "every loop tick, sim.tick; else a whole multiple of it)"),
+         "every loop tick, loop.period; else a whole multiple of it)"),
     INT("can.load_cell.node", can.load_cell_node, 0, 0, 127, RESTART,
         "the load cell's CANopen node id (CiA 404, TPDO1 on every SYNC), read over CAN instead "
         "of Modbus (0: not on CAN)"),
@@ -904,11 +906,20 @@ const struct param_def param_table[] = {
 };
 const size_t param_count = sizeof param_table / sizeof param_table[0];
 
+/* Names a parameter had before it moved, still taken on the way in (--set, INI files, the
+ * socket); everything written names it by its name now. */
+static const struct {
+    const char *was, *now;
+} renamed[] = {{"sim.tick", "loop.period"}, {"sim.csv_decimation", "log.decimation"}};
+
 const struct param_def *param_find(const char *name)
 {
     for (size_t i = 0; i < param_count; i++)
         if (strcmp(param_table[i].name, name) == 0)
             return &param_table[i];
+    for (size_t k = 0; k < sizeof renamed / sizeof renamed[0]; k++)
+        if (strcmp(renamed[k].was, name) == 0)
+            return param_find(renamed[k].now);
     return NULL;
 }
 
@@ -973,7 +984,7 @@ static uint32_t can_sync_ticks(const struct accum_config *c)
 {
     if (!(c->can.sync_period_s > 0.0))
         return 1;
-    long n = lround(c->can.sync_period_s / c->hal.tick_s);
+    long n = lround(c->can.sync_period_s / c->loop_period_s);
     return n < 1 ? 1 : (uint32_t)n;
 }
 
@@ -1020,7 +1031,7 @@ int config_can_budget(const struct accum_config *c, struct can_budget *b, char *
     struct can_budget_in in;
     memset(&in, 0, sizeof in);
     in.bitrate_bps = c->can.bitrate_bps;
-    in.loop_period_s = c->hal.tick_s;
+    in.loop_period_s = c->loop_period_s;
     in.sync_period_s = c->can.sync_period_s;
     in.sync_bytes = 0; /* the master's SYNC carries no counter */
     in.own_node = c->can.node;
@@ -1048,7 +1059,7 @@ int config_print_can_budget(const struct accum_config *c, FILE *out, char *err, 
             "# bring-up (NMT, SDO) and EMCY are not counted\n");
     fprintf(out, "bit rate %d bit/s (can.bitrate), SYNC every %.6g ms (can.sync_period%s)\n",
             c->can.bitrate_bps, b.sync_period_s * 1e3,
-            c->can.sync_period_s > 0.0 ? "" : " 0: every sim.tick");
+            c->can.sync_period_s > 0.0 ? "" : " 0: every loop.period");
     fprintf(out, "%-30s %5s %5s %10s %10s %8s\n", "frame", "bytes", "bits", "period", "bit/s",
             "load");
     for (int i = 0; i < b.n; i++) {
@@ -1650,10 +1661,10 @@ static int config_finalize_can(struct accum_config *c, char *err, size_t errlen)
     if (k->sync_period_s > 0.0 && (k->load_cell_node || k->pressure_node)) {
         snprintf(err, errlen,
                  "can.sync_period %.6g ms with can.%s.node %d: a CAN sensor samples on the SYNC, "
-                 "which goes out every tick (sim.tick %.6g ms) once a sensor is on the bus; set "
+                 "which goes out every tick (loop.period %.6g ms) once a sensor is on the bus; set "
                  "can.sync_period = 0",
                  k->sync_period_s * 1e3, k->load_cell_node ? "load_cell" : "pressure",
-                 k->load_cell_node ? k->load_cell_node : k->pressure_node, c->hal.tick_s * 1e3);
+                 k->load_cell_node ? k->load_cell_node : k->pressure_node, c->loop_period_s * 1e3);
         return -1;
     }
     const int need[] = {0, k->load_cell_node, k->load_cell_node, k->pressure_node,
@@ -1667,12 +1678,12 @@ static int config_finalize_can(struct accum_config *c, char *err, size_t errlen)
         return -1;
     }
     if (k->sync_period_s > 0.0) {
-        double n = k->sync_period_s / c->hal.tick_s;
+        double n = k->sync_period_s / c->loop_period_s;
         if (!(n >= 1.0 - 1e-9) || fabs(n - nearbyint(n)) > 1e-6 * n) {
             snprintf(err, errlen,
                      "can.sync_period %.6g ms: must be 0 (every tick) or a whole multiple of "
-                     "sim.tick %.6g ms",
-                     k->sync_period_s * 1e3, c->hal.tick_s * 1e3);
+                     "loop.period %.6g ms",
+                     k->sync_period_s * 1e3, c->loop_period_s * 1e3);
             return -1;
         }
     }
@@ -1797,7 +1808,7 @@ static int check_sim_start(const struct accum_config *c, char *err, size_t errle
  * plausible ranges of the readings. */
 static int finalize_supervisor(struct accum_config *c, char *err, size_t errlen)
 {
-    c->sup.dt_s = c->hal.tick_s;
+    c->sup.dt_s = c->loop_period_s;
     c->sup.t_ref_n = c->ctl.t_ref_n;
     c->sup.rest_v_mps = c->ctl.rest_v_mps;
     c->sup.load_cell.max_age_s = c->max_age_load_cell_s;
@@ -1938,13 +1949,16 @@ static int check_models(struct accum_config *c, char *err, size_t errlen)
  * that fails is the one reported. */
 int config_finalize(struct accum_config *c, char *err, size_t errlen)
 {
+    /* The simulated plant's binding and the sim's log take the loop's period and decimation. */
+    c->hal.tick_s = c->loop_period_s;
+    c->sim.csv_decimation = c->log_decimation;
     if (finalize_plant(c, err, errlen) != 0 || finalize_can(c, err, errlen) != 0 ||
         check_reference_range(c, err, errlen) != 0 ||
-        recorder_check(&c->rec, c->hal.tick_s, err, errlen) != 0 ||
+        recorder_check(&c->rec, c->loop_period_s, err, errlen) != 0 ||
         check_sim_start(c, err, errlen) != 0)
         return -1;
     /* The controller steps on the loop's period; with pq the valve closes the pressure loop. */
-    c->ctl.dt_s = c->hal.tick_s;
+    c->ctl.dt_s = c->loop_period_s;
     c->ctl.pq = c->valve_mode == VALVE_PQ;
     if (finalize_supervisor(c, err, errlen) != 0 || finalize_model(c, err, errlen) != 0)
         return -1;
@@ -1962,10 +1976,8 @@ const char *param_group(const struct param_def *p)
     const char *n = p->name;
     if (strncmp(n, "model.", 6) == 0)
         return "model";
-    /* the loop's own period, its CSV, the age limits and how the valve is driven serve the
-     * daemon too */
-    if (!strcmp(n, "sim.tick") || !strcmp(n, "sim.csv_decimation") || strstr(n, ".max_age") ||
-        !strcmp(n, "valve.control_mode"))
+    /* the age limits and how the valve is driven serve the daemon too */
+    if (strstr(n, ".max_age") || !strcmp(n, "valve.control_mode"))
         return "line";
     for (int i = 0; sim_prefixes[i]; i++)
         if (strncmp(n, sim_prefixes[i], strlen(sim_prefixes[i])) == 0)

@@ -77,6 +77,8 @@ struct model_settings {
 
 /* Everything the user can set. */
 struct accum_config {
+    double loop_period_s;           /* loop.period: the control loop's period */
+    int log_decimation;             /* log.decimation: every n-th tick to a run's CSV */
     struct plant_params plant;      /* the simulated plant; its friction is derived from plant_fr */
     struct plant_friction plant_fr; /* friction.* as set: finalize scales it into plant.fr */
     struct model_settings model;

@@ -232,7 +232,7 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
                                 .max_age_pressure_s = cfg->max_age_pressure_s,
                                 .max_age_speed_s = cfg->max_age_speed_s};
     runner_init(r, &h, &cfg->ctl, &lim, NULL, NULL);
-    long ticks = (long)(seconds / cfg->hal.tick_s), warm = (long)(1.0 / cfg->hal.tick_s);
+    long ticks = (long)(seconds / cfg->loop_period_s), warm = (long)(1.0 / cfg->loop_period_s);
     unsigned long mn0 = 0, mj0 = 0, mn1, mj1;
     signal(SIGINT, on_signal);
     for (long k = 0; k < ticks + warm && !atomic_load_explicit(&stop_flag, memory_order_relaxed);
@@ -250,7 +250,7 @@ int live_check_rt(const struct accum_config *cfg, double seconds, char *err, siz
     rt_page_faults(&mn1, &mj1);
     printf("check-rt: %lu cycles of %.3f ms on the bare loop (after 1 s of warm-up), overruns "
            "%lu\n",
-           (unsigned long)r->ticks, cfg->hal.tick_s * 1e3, r->timing.overruns);
+           (unsigned long)r->ticks, cfg->loop_period_s * 1e3, r->timing.overruns);
     print_timing(r, mn1 - mn0, mj1 - mj0, true);
     free(r);
     return 0;
@@ -374,9 +374,9 @@ static int start_services(struct live_app *a, const struct accum_config *cfg,
     a->st.t_ref_n = cfg->ctl.t_ref_n;
     a->st.p_min_pa = INFINITY;
     a->st.p_max_pa = -INFINITY;
-    a->ticks = (long)(o->seconds / cfg->hal.tick_s);
+    a->ticks = (long)(o->seconds / cfg->loop_period_s);
     if (o->csv) {
-        a->st.decimation = (unsigned long)cfg->sim.csv_decimation;
+        a->st.decimation = (unsigned long)cfg->log_decimation;
         a->st.max_rows = (unsigned long)a->ticks / a->st.decimation + 2;
         a->st.rows = calloc(a->st.max_rows, sizeof *a->st.rows);
         if (!a->st.rows) {
@@ -397,7 +397,7 @@ static int start_services(struct live_app *a, const struct accum_config *cfg,
         goto fail_log;
     /* Its ring touched and its writer started before the real-time set-up locks the memory
      * and makes the threads started after it SCHED_FIFO. */
-    if (recorder_init(&a->recd, &cfg->rec, cfg->hal.tick_s, &a->sup, cfg->events_path, err,
+    if (recorder_init(&a->recd, &cfg->rec, cfg->loop_period_s, &a->sup, cfg->events_path, err,
                       errlen) != 0 ||
         recorder_start_thread(&a->recd, err, errlen) != 0) {
         why = "accumctl run: the flight recorder failed";
@@ -470,7 +470,7 @@ static int run_loop(struct live_app *a, const struct accum_config *cfg, const st
     int rc = 0;
     /* SIGTERM or SIGINT: the supervisor ramps to the safe pressure (for at most 10 s), then
      * the run ends. */
-    const long shutdown_ticks = (long)(10.0 / cfg->hal.tick_s);
+    const long shutdown_ticks = (long)(10.0 / cfg->loop_period_s);
     const long ticks = a->ticks;
     long k_stop = -1;
     for (long k = 0; o->forever || k < ticks || k_stop >= 0; k++) {
@@ -480,7 +480,7 @@ static int run_loop(struct live_app *a, const struct accum_config *cfg, const st
         }
         if (k_stop >= 0 && k > k_stop && (sup_safe_reached(&a->sup) || k - k_stop > shutdown_ticks))
             break;
-        if (k == (long)(1.0 / cfg->hal.tick_s))
+        if (k == (long)(1.0 / cfg->loop_period_s))
             rt_page_faults(&a->mn0, &a->mj0);
         if (atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
             atomic_exchange(&hup_flag, 0)) {

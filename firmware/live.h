@@ -14,7 +14,7 @@
  * can.valve.node), which --can and --node set. */
 struct live_opts {
     double seconds;
-    const char *csv; /* a log of the run, every sim.csv_decimation-th tick, or NULL */
+    const char *csv; /* a log of the run, every log.decimation-th tick, or NULL */
     bool forever;    /* until SIGTERM (the daemon), not for seconds */
     int (*reload)(struct accum_config *out); /* SIGHUP: the configuration again */
 };

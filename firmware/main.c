@@ -314,7 +314,7 @@ static void run_usage(FILE *out)
                  "the valve a CiA 408\n"
                  "amplifier on SocketCAN interface IFNAME at node N (can.interface and\n"
                  "can.valve.node, 5 by default; --can and --node override them, after every\n"
-                 "--config and --set), the loop on the wall clock at sim.tick, under the\n"
+                 "--config and --set), the loop on the wall clock at loop.period, under the\n"
                  "supervisor (its events appended to log.events), operated through the\n"
                  "command socket sock.path (accumctl status, get, set, ack, mode, log).\n"
                  "SIGTERM or SIGINT ramps to the safe pressure, then it stops; SIGHUP reloads\n"
@@ -329,7 +329,7 @@ static void run_usage(FILE *out)
                  "               for S seconds (10) after 1 s of warm-up: wake-up latency,\n"
                  "               period and execution time (min, mean, p99, max), the\n"
                  "               latency histogram, page faults\n"
-                 "  --csv FILE   the run's log, every sim.csv_decimation-th tick: what the\n"
+                 "  --csv FILE   the run's log, every log.decimation-th tick: what the\n"
                  "               loop measured and commanded (kept in memory, written at\n"
                  "               the end)\n");
 }

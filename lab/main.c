@@ -56,7 +56,7 @@ static void sim_usage(FILE *out)
     config_list_presets(out);
     fprintf(out, "  --config FILE      INI file: 'name = value' lines, [section] for dotted names\n"
                  "  --set name=value   override one parameter (repeatable)\n"
-                 "  --csv FILE         CSV log (every sim.csv_decimation-th tick)\n"
+                 "  --csv FILE         CSV log (every log.decimation-th tick)\n"
                  "  --plot FILE.png    tension, pressure, carriage and line speeds against time\n"
                  "  --summary-json F   summary as JSON\n"
                  "  --replay FILE      the line's history: the line speeds and the drives'\n"
@@ -275,7 +275,7 @@ static void identify_usage(FILE *out)
             "Fits the carriage friction from the force balance P A - M g - N t - M a, with the\n"
             "geometry of the configuration, and prints each value with its standard error.\n"
             "The logs are accumctl's own (accumctl sim --csv, every tick: --set\n"
-            "sim.csv_decimation=1) or any CSV with a header; --col names its columns (keys:\n"
+            "log.decimation=1) or any CSV with a header; --col names its columns (keys:\n"
             "time, position, velocity, pressure, tension, p_ref), in s, in, in/s, psi, lbf, or\n"
             "in SI with --si. --write FILE writes the comp.* parameters for --config.\n"
             "--boost-sweep: logs of the paper's practice at several boosts; prints the boost\n"

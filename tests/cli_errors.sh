@@ -36,7 +36,7 @@ expect 2 "modbus.load_cell.enabled or can.load_cell.node" -- run --can vcan0 --s
 expect 2 "run needs --can IFNAME or can.interface" -- run --set can.valve.node=7
 expect 2 "can.valve.node 1 is also can.node" "--node sets can.valve.node" -- run --can vcan0 --node 1
 expect 2 "--can a-name-longer-than-ifnamsiz" "at most 15" -- run --can a-name-longer-than-ifnamsiz
-expect 2 "can.sync_period 1.5 ms" "whole multiple of sim.tick 1 ms" -- run --can vcan0 --set can.sync_period=1.5ms
+expect 2 "can.sync_period 1.5 ms" "whole multiple of loop.period 1 ms" -- run --can vcan0 --set can.sync_period=1.5ms
 expect 2 "CAN bus load 99.0 %" "can.max_load 70 %" "valve node 5 RPDO1 38.0 %" -- run --can vcan0 --set can.bitrate=250000
 expect 2 "CAN bus load 99.0 %" -- run --set can.interface=vcan0 --set can.bitrate=250000
 expect 2 "CAN bus load 99.0 %" -- sim --set can.interface=vcan0 --set can.bitrate=250000

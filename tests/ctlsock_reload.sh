@@ -81,7 +81,7 @@ value reload_refused_whole pid.kp "0.0025 1/psi"
 value reload_refused_whole comp.ref_model_hz "25 Hz"
 value reload_refused_whole sim.tick "0.001 s"
 has reload_refused_whole "reload: refused, nothing changed (pid.kp, comp.ref_model_hz): control: reference model 100 Hz must be > 0 and below 100 Hz at this step"
-has reload_refused_whole "reload: sim.tick changed (0.001 s -> 0.0005 s): restart-only"
+has reload_refused_whole "reload: loop.period changed (0.001 s -> 0.0005 s): restart-only"
 
 kill $sim
 wait $sim 2>/dev/null

@@ -95,6 +95,11 @@ expect 2 "takes two files, got a third: 'c.ini'" -- diff defaults.ini x.ini c.in
 expect 2 "for one file only" -- diff - -
 expect 2 "unknown option '--bogus'" -- diff --bogus defaults.ini x.ini
 expect 2 "unknown preset" -- diff --preset nope defaults.ini x.ini
+# The loop's period and log decimation under their own names; the names they had are still taken
+# (a configuration written before), and what is written names them by their names now.
+printf '[sim]\ntick = 2 ms\ncsv_decimation = 5\n' >old-names.ini
+expect 0 "[loop]" "period = 0.002 s" "[log]" "decimation = 5" -- params --config old-names.ini --ini
+expect 0 "loop.period" "0.0005 s" -- params --set sim.tick=0.5ms
 # params --ini with another printout is refused; a text the INI reader cannot carry too.
 expect 2 "one of --ini, --markdown, --modbus-map and --can-budget" -- params --ini --can-budget
 expect 2 "log.events: 'a ;b' has a ';' after white space" -- params --set "log.events=a ;b" --ini

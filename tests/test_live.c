@@ -413,7 +413,7 @@ static void test_reload_refused_whole(void **st)
     int n = reload_while_ticking(sets, report, sizeof report);
     print_message("%s", report);
     assert_int_equal(n, -1);
-    assert_non_null(strstr(report, "reload: sim.tick changed"));
+    assert_non_null(strstr(report, "reload: loop.period changed"));
     assert_non_null(strstr(report, "reload: refused, nothing changed (pid.kp, comp.ref_model_hz): "
                                    "control: reference model 100 Hz must be > 0 and below "
                                    "100 Hz at this step"));

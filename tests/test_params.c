@@ -652,9 +652,9 @@ static void test_can_sync_period(void **st)
     assert_int_equal(config_can_master(&c).sync_every, 3);
     set_ok(&c, "can.sync_period=2.5ms");
     finalize_refused(
-        &c, (const char *[]){"can.sync_period 2.5 ms", "whole multiple", "sim.tick 1 ms", NULL});
+        &c, (const char *[]){"can.sync_period 2.5 ms", "whole multiple", "loop.period 1 ms", NULL});
     set_ok(&c, "can.sync_period=0.5ms");
-    finalize_refused(&c, (const char *[]){"can.sync_period 0.5 ms", "sim.tick 1 ms", NULL});
+    finalize_refused(&c, (const char *[]){"can.sync_period 0.5 ms", "loop.period 1 ms", NULL});
     set_ok(&c, "sim.tick=0.5ms");
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     assert_int_equal(config_can_master(&c).sync_every, 1);

@@ -299,8 +299,9 @@ static void test_size_limit(void **st)
     struct recorder_cfg c = {.seconds_s = 3600, .after_s = 2};
     assert_int_equal(recorder_check(&c, 1e-3, err, sizeof err), 0);
     assert_int_equal(recorder_check(&c, 1e-4, err, sizeof err), -1);
-    assert_non_null(strstr(err, "recorder.seconds 3600 s and recorder.after 2 s at sim.tick 0.1 ms "
-                                "are 36030000 rows"));
+    assert_non_null(strstr(err,
+                           "recorder.seconds 3600 s and recorder.after 2 s at loop.period 0.1 ms "
+                           "are 36030000 rows"));
     c.seconds_s = 0;
     assert_int_equal(recorder_check(&c, 1e-6, err, sizeof err), 0);
 }

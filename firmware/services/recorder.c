@@ -27,10 +27,11 @@ int recorder_check(const struct recorder_cfg *cfg, double tick_s, char *err, siz
         return 0;
     double rows = (cfg->seconds_s + cfg->after_s) / tick_s + fmax(1.0 / tick_s, 16.0);
     if (!(rows <= (double)REC_MAX_ROWS)) {
-        snprintf(err, errlen,
-                 "recorder.seconds %g s and recorder.after %g s at sim.tick %g ms are %.0f rows: "
-                 "more than the recorder's %llu; lower recorder.seconds",
-                 cfg->seconds_s, cfg->after_s, tick_s * 1e3, rows, REC_MAX_ROWS);
+        snprintf(
+            err, errlen,
+            "recorder.seconds %g s and recorder.after %g s at loop.period %g ms are %.0f rows: "
+            "more than the recorder's %llu; lower recorder.seconds",
+            cfg->seconds_s, cfg->after_s, tick_s * 1e3, rows, REC_MAX_ROWS);
         return -1;
     }
     return 0;
