@@ -4,6 +4,8 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "units.h"
+
 /* Rate filter of the feedforward (Pa/s) for the flow feedforward; short against the pressure
  * loop, long against a tick. */
 #define BASE_RATE_FILTER_S 0.002
@@ -12,7 +14,7 @@
 #define PARK_V_FRACTION 0.1
 /* Below this valve drop the square-root law is not divided out further (avoids huge gains when
  * the cylinder pressure nears the supply or the return). */
-#define DP_FLOOR_PA (20.0 * 6894.757293168)
+#define DP_FLOOR_PA (20.0 * PSI)
 /* The breakaway probe's filter of the tension (the load cell's noise against its lag). */
 #define PROBE_FILTER_S 0.01
 /* The valve's identification: its memory, the excitation it needs (a spool error of 5 % for
@@ -29,9 +31,9 @@
 /* The flow gain's identification: a transient is the reference model's rate above FG_RATE_PAS;
  * the window after its start; the least change that counts; the share of an error taken at once;
  * the gain's limits. */
-#define FG_RATE_PAS (1000.0 * 6894.757293168)
+#define FG_RATE_PAS (1000.0 * PSI)
 #define FG_WINDOW_S 0.06
-#define FG_MIN_PA   (30.0 * 6894.757293168)
+#define FG_MIN_PA   (30.0 * PSI)
 #define FG_SHARE    0.5
 #define FG_GAIN_MAX 2.0
 #define FG_BAND     0.05

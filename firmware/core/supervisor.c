@@ -5,6 +5,8 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "units.h"
+
 static const char *const state_names[] = {"INIT", "STANDBY", "RUN", "FAULT"};
 static const char *const fault_names[SUPF_COUNT] = {
     "load_cell.stale", "load_cell.nan", "load_cell.range", "load_cell.rate", "load_cell.frozen",
@@ -173,7 +175,7 @@ bool sup_safe_reached(const struct supervisor *s)
         return true;
     if (s->safe == SUP_SAFE_RAMP)
         return s->p_hold_pa == s->cfg.safe_pressure_pa && isfinite(s->p_good_pa) &&
-               fabs(s->p_good_pa - s->cfg.safe_pressure_pa) < 10.0 * 6894.757293168;
+               fabs(s->p_good_pa - s->cfg.safe_pressure_pa) < 10.0 * PSI;
     return false;
 }
 
