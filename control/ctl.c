@@ -294,6 +294,24 @@ double ctl_oil_volume(const struct ctl_model *m, double x_c_m)
     return m->v_in_m3 + m->a_cyl_m2 * 0.5 * x;
 }
 
+double ctl_valve_drop(const struct ctl_model *m, double p_pa, bool up)
+{
+    return up ? m->p_s_pa - p_pa : p_pa - m->p_r_pa;
+}
+
+double ctl_valve_gain(const struct ctl_model *m, double p_pa, bool up, double k, double dp_floor_pa,
+                      double dp_ref_pa)
+{
+    double dp = ctl_valve_drop(m, p_pa, up);
+    return k * sqrt((dp > dp_floor_pa ? dp : dp_floor_pa) / dp_ref_pa);
+}
+
+double ctl_valve_spool(const struct ctl_model *m, double q, double p_pa, double k,
+                       double dp_floor_pa, double dp_ref_pa)
+{
+    return q / ctl_valve_gain(m, p_pa, q >= 0.0, k, dp_floor_pa, dp_ref_pa);
+}
+
 double ctl_gain_schedule(const struct ctl_coef *c, double x_c_m)
 {
     /* The pressure plant is an integrator of gain beta / V(x): scaling the gains with V keeps the
@@ -349,7 +367,7 @@ static double predict(const struct ctl_coef *c, struct ctl_state *s, const struc
  * the square-root law of eq. (28), meter-in from the supply, meter-out to the return. */
 static double valve_flow(const struct ctl_model *m, double s, double p_pa)
 {
-    double dp = s >= 0.0 ? m->p_s_pa - p_pa : p_pa - m->p_r_pa;
+    double dp = ctl_valve_drop(m, p_pa, s >= 0.0);
     return dp > 0.0 ? m->k_q * s * sqrt(dp) : 0.0;
 }
 
@@ -942,11 +960,10 @@ static void ref_model_rates(const struct ctl_coef *c, const struct ctl_state *s,
     const struct ctl_model *m = &c->model;
     double g = c->flow_gain_id ? s->fg_gain : 1.0;
     double x = in->x_ok ? in->x_c_m : c->x_ref_m;
-    double dp_up = m->p_s_pa - s->p_m, dp_dn = s->p_m - m->p_r_pa;
     double q_up =
-        g * m->k_q * sqrt(dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) * c->pressure.out_max;
+        ctl_valve_gain(m, s->p_m, true, g * m->k_q, DP_FLOOR_PA, 1.0) * c->pressure.out_max;
     double q_dn =
-        g * m->k_q * sqrt(dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) * -c->pressure.out_min;
+        ctl_valve_gain(m, s->p_m, false, g * m->k_q, DP_FLOOR_PA, 1.0) * -c->pressure.out_min;
     double q_other = m->a_cyl_m2 * 0.5 * v_hat + m->c_m * (s->p_m - m->p_r_pa);
     double k = c->ref_model_rate * m->beta_pa / ctl_oil_volume(m, x);
     double floor_q = 0.1 * (q_up < q_dn ? q_up : q_dn);
@@ -977,9 +994,8 @@ static double pq_setpoint(const struct ctl_coef *c, const struct ctl_state *s,
     double qc = cv * (rate + c->valve_lag_s * acc);
     *q_ff = qc / (m->k_q * sqrt(c->dp_ref_pa));
     if (m->pq_kp_per_pa > 0.0) {
-        double dp = qc >= 0.0 ? m->p_s_pa - p_set : p_set - m->p_r_pa;
-        double k = m->k_q * sqrt(dp > DP_FLOOR_PA ? dp : DP_FLOOR_PA);
-        p_set += (qc / k + m->pq_kd_s_per_pa * rate) / m->pq_kp_per_pa;
+        double u = ctl_valve_spool(m, qc, p_set, m->k_q, DP_FLOOR_PA, 1.0);
+        p_set += (u + m->pq_kd_s_per_pa * rate) / m->pq_kp_per_pa;
     }
     return p_set;
 }
@@ -1201,12 +1217,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     double r_up = 1.0, r_dn = 1.0;
     bool lin = full && c->lin;
     if (lin) {
-        double dp_up = m->p_s_pa - p_fb, dp_dn = p_fb - m->p_r_pa;
-        r_up = sqrt((dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) / c->dp_ref_pa);
-        r_dn = sqrt((dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) / c->dp_ref_pa);
         /* the valve passes g times the model's flow: a spool that much shorter does */
-        r_up *= g;
-        r_dn *= g;
+        r_up = ctl_valve_gain(m, p_fb, true, g, DP_FLOOR_PA, c->dp_ref_pa);
+        r_dn = ctl_valve_gain(m, p_fb, false, g, DP_FLOOR_PA, c->dp_ref_pa);
         pc.out_max = c->pressure.out_max * r_up; /* the most flow the valve can pass each way */
         pc.out_min = c->pressure.out_min * r_dn;
     }
@@ -1238,7 +1251,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     double u = pid_step(&pc, &s->pressure, dt, p_sp, p_fb, ff, p_on,
                         in->enable && s->pressure.primed ? s->pressure.prev_out : track_q);
     if (lin)
-        u = u >= 0.0 ? u / r_up : u / r_dn;
+        u = ctl_valve_spool(m, u, p_fb, g, DP_FLOOR_PA, c->dp_ref_pa);
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
     if (pred_on)
         pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g, 1.0);

@@ -94,6 +94,22 @@ struct ctl_friction_est {
 /* One cylinder's oil volume (with its pipe) at carriage position x_c_m (below 0: as at 0), m^3. */
 double ctl_oil_volume(const struct ctl_model *m, double x_c_m);
 
+/* The valve's square-root law (eq. 28) for one cylinder at pressure p_pa, each way: up, the edge
+ * from the supply into the cylinder, else the one from the cylinder to the return.
+ * ctl_valve_drop is the drop across that edge, Pa. ctl_valve_gain is the flow per unit spool
+ * through it, k sqrt(dp / dp_ref_pa), with the drop held at dp_floor_pa or above (near the supply
+ * or the return the law's gain falls to zero and a spool for a given flow grows without bound).
+ * k and dp_ref_pa state the flow's unit: m->k_q and 1 for m^3/s; a flow gain g and the drop at
+ * which the pressure gains are stated for a fraction of the full-spool flow there (times g).
+ * ctl_valve_spool inverts the law, flow demand to spool: q (in that unit; below 0 out of the
+ * cylinder) over the gain of the edge q's sign opens, not clamped. With no floor (0) and no drop
+ * left the spool is not finite: a caller without a floor checks ctl_valve_drop first. */
+double ctl_valve_drop(const struct ctl_model *m, double p_pa, bool up);
+double ctl_valve_gain(const struct ctl_model *m, double p_pa, bool up, double k, double dp_floor_pa,
+                      double dp_ref_pa);
+double ctl_valve_spool(const struct ctl_model *m, double q, double p_pa, double k,
+                       double dp_floor_pa, double dp_ref_pa);
+
 struct ctl_coef {
     int strategy; /* enum ctl_strategy */
     double dt_s;  /* fixed step */
