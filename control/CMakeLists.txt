@@ -1,3 +1,3 @@
-add_library(control STATIC pid.c ctl.c)
+add_library(control STATIC pid.c ctl.c hold.c)
 target_include_directories(control PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(control PUBLIC accumunits m)

@@ -306,9 +306,7 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
         if (s->state != SUP_FAULT) {
             /* Hold or ramp from the reference of the moment (or the last good pressure). */
             s->p_hold_pa = isfinite(s->p_ref_last_pa) ? s->p_ref_last_pa : s->p_good_pa;
-            s->hold_int_ns = 0.0;
-            s->hold_rate_pas = 0.0;
-            s->hold_u_last = 0.0;
+            hold_reset(&s->hold);
             set_state(s, now, SUP_FAULT);
         }
         s->safe = safe;
@@ -348,70 +346,40 @@ void sup_before(struct supervisor *s, uint64_t now, const struct hal_sample *lc,
     }
 }
 
-/* The carriage's speed the line asks for, (v_p - v_e)/N from the drives' references (free of
- * the encoders' noise); 0 without fresh references (a stale measured speed would be fed open
- * loop for good). */
-static double hold_motion(const struct supervisor *s, const struct ctl_in *in)
+/* The hold law's coefficients, from the configuration of the moment (a live set changes it). */
+static void hold_coef_of(const struct supervisor *s, struct hold_coef *c)
 {
-    if (in->v_ref_ok && isfinite(in->v_p_ref_mps) && isfinite(in->v_e_ref_mps))
-        return (in->v_p_ref_mps - in->v_e_ref_mps) / s->model.n_spans;
-    return 0.0;
+    c->dt_s = s->cfg.dt_s;
+    c->model = s->model;
+    c->trim_hz = s->cfg.hold_trim_hz;
+    c->t_ref_n = s->cfg.t_ref_n;
+    c->rest_v_mps = s->cfg.rest_v_mps;
+    c->failsafe_spool = s->cfg.failsafe_spool;
 }
 
-/* The open-loop hold's pressure rate. The hold alone (leakage and motion) is right while the
- * motion and the friction stay as they were; across a reversal (the friction flips from up to
- * down) or over a long hold it is not: one from C + 0.85 s went 360 lbf off within 20 s of the
- * descent (test_pressure_stale_reversal). So, as the pressure loop would: the rate of the
- * reference's smooth part (the friction and acceleration compensation the controller still computes
- * from the drives' references), plus, while the load cell is good and the carriage moves, a tension
- * loop of its own. Moving, the strip holds the carriage to the line's motion and the tension
- * follows the pressure, dT/dp = A/N, so a PI from the tension error to the pressure rate, r = (2 w
- * e + w^2 integral(e)) N/A, closes a critically damped loop of natural frequency w = 2 pi
- * sup.hold_trim_hz; its integral takes up the hold's own flow error (the valve's law at a pressure
- * it cannot measure), and it stops while the spool is at its stop. At rest the strip does not see
- * the pressure (stiction): nothing is trimmed there. */
-static void hold_rate_step(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out)
+/* The hold law's inputs: the last good pressure (or, with none, the reference held), the load
+ * cell as this tick judged it, and the line's motion from the controller's inputs. */
+static void hold_in_of(const struct supervisor *s, const struct ctl_in *in, double dp_base_pas,
+                       struct hold_in *h)
 {
-    double dt = s->cfg.dt_s;
-    s->hold_rate_pas = isfinite(out->dp_base_pas) ? out->dp_base_pas : 0.0;
-    double w = 2.0 * M_PI * s->cfg.hold_trim_hz;
-    double g = s->model.a_cyl_m2 / s->model.n_spans; /* N of tension per Pa */
-    if (!(w > 0.0) || !(g > 0.0) || !(dt > 0.0) || !s->t_hold_ok ||
-        fabs(hold_motion(s, in)) < s->cfg.rest_v_mps)
-        return;
-    double e = s->cfg.t_ref_n - s->t_hold_n;
-    /* Anti-windup: no integration further into a spool stop. */
-    bool wind = (s->hold_u_last >= 1.0 && e > 0.0) || (s->hold_u_last <= -1.0 && e < 0.0);
-    double i = wind ? s->hold_int_ns : s->hold_int_ns + e * dt;
-    double r = (2.0 * w * e + w * w * i) / g;
-    if (!isfinite(r))
-        return;
-    s->hold_int_ns = i;
-    s->hold_rate_pas += r;
+    h->p_pa = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
+    h->t_meas_n = s->t_hold_n;
+    h->t_ok = s->t_hold_ok;
+    h->x_c_m = in->x_c_m;
+    h->x_ok = in->x_ok;
+    h->v_p_ref_mps = in->v_p_ref_mps;
+    h->v_e_ref_mps = in->v_e_ref_mps;
+    h->v_ref_ok = in->v_ref_ok;
+    h->dp_base_pas = dp_base_pas;
 }
 
 double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in)
 {
-    /* Hold without a good pressure, open loop: the spool that passes the leakage at the last
-     * good pressure, and the oil the carriage's motion moves. The line asks the carriage to move
-     * at (v_p - v_e)/N (eq. 4) and each cylinder at half that (the 2:1 reeving): with only the
-     * leakage fed, a rising carriage would stop and slacken the strip, and a descending one
-     * could not push its oil out, so the pressure and the tension would climb to the supply's.
-     * Without fresh references, the leakage alone. Plus the compression at the pressure rate
-     * hold_rate_step asks for. */
-    const struct ctl_model *m = &s->model;
-    double p = isfinite(s->p_good_pa) ? s->p_good_pa : s->p_hold_pa;
-    if (!isfinite(p))
-        return s->cfg.failsafe_spool;
-    double v_c = hold_motion(s, in);
-    double vol = ctl_oil_volume(m, in->x_ok && isfinite(in->x_c_m) ? in->x_c_m : 0.0);
-    double q = m->c_m * (p - m->p_r_pa) + m->a_cyl_m2 * 0.5 * v_c +
-               vol / m->beta_pa * s->hold_rate_pas; /* into each cylinder */
-    double dp = q >= 0.0 ? m->p_s_pa - p : p - m->p_r_pa;
-    if (!(dp > 0.0))
-        return s->cfg.failsafe_spool;
-    double u = q / (m->k_q * sqrt(dp));
-    return u > 1.0 ? 1.0 : (u < -1.0 ? -1.0 : u);
+    struct hold_coef c;
+    struct hold_in h;
+    hold_coef_of(s, &c);
+    hold_in_of(s, in, NAN, &h);
+    return hold_spool(&c, &s->hold, &h);
 }
 
 /* In FAULT with ramp, the next tick's reference: one step nearer the safe pressure. */
@@ -457,9 +425,14 @@ double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl
     if (s->safe == SUP_SAFE_DISABLE)
         return s->cfg.failsafe_spool;
     if (!in->p_ref_override) {
-        hold_rate_step(s, in, out);
-        s->hold_u_last = sup_hold_spool(s, in);
-        return s->hold_u_last;
+        /* Hold without a good pressure: the hold law, open loop on the spool. */
+        struct hold_coef c;
+        struct hold_in h;
+        struct hold_out o;
+        hold_coef_of(s, &c);
+        hold_in_of(s, in, out->dp_base_pas, &h);
+        hold_step(&c, &s->hold, &h, &o);
+        return o.spool_cmd;
     }
     return out->spool_cmd;
 }

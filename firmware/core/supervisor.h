@@ -28,6 +28,7 @@
 
 #include "ctl.h"
 #include "hal.h"
+#include "hold.h"
 
 enum sup_state { SUP_INIT, SUP_STANDBY, SUP_RUN, SUP_FAULT };
 
@@ -116,12 +117,10 @@ struct supervisor {
     bool spool_have;
     double p_good_pa; /* last good pressure */
     double p_ref_last_pa;
-    double p_hold_pa;     /* the reference held or ramped in FAULT */
-    bool t_hold_ok;       /* this tick's load cell is good (before FAULT masks it from the loops) */
-    double t_hold_n;      /* ... and its reading */
-    double hold_int_ns;   /* the hold's tension loop: its integral of the error, N s */
-    double hold_u_last;   /* the hold spool of the last tick */
-    double hold_rate_pas; /* the pressure rate the hold spool feeds as flow this tick */
+    double p_hold_pa; /* the reference held or ramped in FAULT */
+    bool t_hold_ok;   /* this tick's load cell is good (before FAULT masks it from the loops) */
+    double t_hold_n;  /* ... and its reading */
+    struct hold_state hold; /* the hold law's, without a good pressure (hold.h) */
     /* the event ring */
     struct sup_event ev[SUP_RING];
     atomic_uint ev_head; /* written by the loop */
@@ -153,11 +152,12 @@ void sup_after_pq(struct supervisor *s, const struct ctl_in *in, const struct ct
                   double *p_set_pa, double *q_limit);
 double sup_after(struct supervisor *s, const struct ctl_in *in, const struct ctl_out *out);
 
-/* Operator requests (any thread): acknowledge the latched faults; ask for RUN or STANDBY. */
-/* The spool of the hold safe state without a good pressure (open loop): the leakage at the last
- * good pressure plus the flow of the carriage's motion, from the line speeds in `in`. */
+/* The spool of the hold safe state without a good pressure (open loop, the law of hold.h): the
+ * leakage at the last good pressure, the flow of the carriage's motion from the line speeds in
+ * `in`, and the compression at the hold's pressure rate of the last tick. */
 double sup_hold_spool(const struct supervisor *s, const struct ctl_in *in);
 
+/* Operator requests (any thread): acknowledge the latched faults; ask for RUN or STANDBY. */
 void sup_ack(struct supervisor *s);
 void sup_mode(struct supervisor *s, bool run);
 /* Shutdown (async-signal-safe): ramp to the safe pressure; sup_safe_reached says when done. */
