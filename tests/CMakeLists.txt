@@ -9,6 +9,7 @@ endfunction()
 accum_test(test_pid)
 accum_test(test_plant)
 accum_test(test_ctl)
+accum_test(test_hold)
 accum_test(test_params)
 # The configuration as INI (params --ini, dump) read back bit for bit: every parameter, every
 # value kind, every unit; the dump's chunks; accumctl diff's differences.
