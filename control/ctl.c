@@ -1000,21 +1000,23 @@ static double pq_setpoint(const struct ctl_coef *c, const struct ctl_state *s,
     return p_set;
 }
 
-void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
-              struct ctl_out *out)
+/* On the first step the estimates start from the coefficients (ctl_init leaves them unset). */
+static void estimates_start(const struct ctl_coef *c, struct ctl_state *s)
 {
-    const struct ctl_model *m = &c->model;
-    const double n = (double)m->n_spans;
-    const double dt = c->dt_s;
-    const bool full = c->strategy == CTL_STRATEGY_FULL;
-
     if (s->fc_up_n < 0.0) {
         s->fc_up_n = c->fr.coulomb_up_n;
         s->fc_down_n = c->fr.coulomb_down_n;
         s->load_n = 0.0;
         adapt_prior(c, s->adapt_p);
     }
-    double v_hat = predict(c, s, in, full && c->use_speed_ref);
+}
+
+/* The motion estimate: the predicted carriage velocity (returned) and its filtered derivative. */
+static double motion_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                          bool first, struct ctl_out *out)
+{
+    const double dt = c->dt_s;
+    double v_hat = predict(c, s, in, c->strategy == CTL_STRATEGY_FULL && c->use_speed_ref);
     /* Disabled with the inputs not all there: no motion estimate, so none reaches the
      * compensation, the flow feedforward, or the integrators' tracking. Disabled with them there
      * (a hold), the estimate runs on: the compensation follows the motion, and so does the
@@ -1027,7 +1029,6 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         v_hat = 0.0;
         s->v_ref = 0.0;
     }
-    bool first = !s->primed;
     if (first) {
         s->v_hat_prev = v_hat;
         s->a_hat = 0.0;
@@ -1035,9 +1036,98 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     /* Filtered derivative (backward Euler of s / (1 + Tf s)). */
     s->a_hat = (c->accel_filter_s * s->a_hat + (v_hat - s->v_hat_prev)) / (c->accel_filter_s + dt);
     s->v_hat_prev = v_hat;
-
     out->v_hat_mps = v_hat;
     out->a_hat_mps2 = s->a_hat;
+    return v_hat;
+}
+
+/* The paper's reference: the regulated pressure, plus the boost while the process runs faster
+ * than the exit by the threshold. Returns it; *base gets its smooth part (all of it). */
+static double paper_reference(const struct ctl_coef *c, struct ctl_state *s,
+                              const struct ctl_in *in, struct ctl_out *out, double *base)
+{
+    bool boost = (in->v_p_mps - in->v_e_mps) >= c->boost_threshold_mps;
+    out->p_comp_pa = boost ? c->boost_pa : 0.0;
+    *base = c->p_ref_pa + out->p_comp_pa;
+    out->mode = boost ? CTL_MODE_BOOST : CTL_MODE_PRESSURE;
+    /* Keep the tension loop state coherent (not used by this strategy). */
+    pid_step(&c->tension, &s->tension, c->dt_s, c->t_ref_n, in->t_meas_n, 0.0, false, 0.0);
+    return *base;
+}
+
+/* The full strategy's compensation: friction and acceleration, the rest park, the breakaway
+ * probe (out->p_comp_pa, f_fric_hat_n, p_probe_pa). */
+static void compensation_step(const struct ctl_coef *c, struct ctl_state *s,
+                              const struct ctl_in *in, double v_hat, bool tension_on, bool at_rest,
+                              struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    double ffr = 0.0;
+    out->p_comp_pa =
+        ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref, s->last_dir, s->a_hat, &ffr) /
+        m->a_cyl_m2;
+    if ((in->enable || in->motion_ok) && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
+        s->last_dir = v_hat > 0.0 ? 1 : -1;
+    out->f_fric_hat_n = ffr;
+    out->p_comp_pa += park_step(c, s, in, at_rest, v_hat) / m->a_cyl_m2;
+    tension_filter_step(c, s, in, at_rest);
+    /* The tension readings fresh enough that the probe sees the carriage start before the ramp
+     * has gone far past it. */
+    bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway && tension_on &&
+               at_rest && s->t_filt_primed && in->p_ok && !in->p_ref_override &&
+               in->t_age_s <= PROBE_MAX_AGE_S;
+    out->p_probe_pa = probe_step(c, s, can, !at_rest, in->p_meas_pa) / m->a_cyl_m2;
+}
+
+/* The tension loop: the pressure trim from the tension error (out->sat_tension: limited). base
+ * is the reference's smooth part, for the trim's tracking value. */
+static double tension_loop(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                           bool tension_on, bool at_rest, double base, struct ctl_out *out)
+{
+    /* Tracking value when the tension loop is off: the trim that explains the pressure now
+     * (bumpless on enable), or the trim held (load cell lost). */
+    double track = in->enable || !in->p_ok ? s->tension.prev_out : in->p_meas_pa - base;
+    /* A carriage held by static friction does not pass pressure changes on to the strip:
+     * integrating a tension error then only winds the trim up for the next start. */
+    struct pid_coef tc = c->tension;
+    if (c->hold_at_rest && at_rest)
+        tc.ki = 0.0;
+    double trim =
+        pid_step(&tc, &s->tension, c->dt_s, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
+    s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
+    out->sat_tension = s->tension.saturated;
+    return trim;
+}
+
+/* The cascade's reference: the feedforward and the compensation (*base, its smooth part), the
+ * tension loop's trim, less what the adaptation moves into the estimates, and the probe's
+ * offset. Returns it. */
+static double cascade_reference(const struct ctl_coef *c, struct ctl_state *s,
+                                const struct ctl_in *in, double v_hat, struct ctl_out *out,
+                                double *base)
+{
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
+    bool tension_on = in->enable && in->t_ok;
+    bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
+    if (full)
+        compensation_step(c, s, in, v_hat, tension_on, at_rest, out);
+    /* (the probe's offset is not part of the reference's smooth part: the supervisor's
+     * open-loop hold follows that part's rate, and a fault ends the probe) */
+    *base = out->p_ff_pa + out->p_comp_pa;
+    out->p_trim_pa = tension_loop(c, s, in, tension_on, at_rest, *base, out);
+    if (full)
+        out->p_trim_pa = adapt_step(c, s, tension_on, out->sat_tension, v_hat, out->p_trim_pa);
+    out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
+    return *base + out->p_trim_pa + out->p_probe_pa;
+}
+
+/* The pressure reference: the strategy's (its smooth part in *base), or the supervisor's
+ * override, within its limits (returned); and the estimates it was made with. */
+static double reference_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                             double v_hat, struct ctl_out *out, double *base)
+{
+    const struct ctl_model *m = &c->model;
+    const double n = (double)m->n_spans;
     out->p_ff_pa = (m->m_c_kg * m->g_mps2 + n * c->t_ref_n + s->load_n) / m->a_cyl_m2;
     out->p_comp_pa = 0.0;
     out->p_probe_pa = 0.0;
@@ -1045,59 +1135,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->f_fric_hat_n = 0.0;
     out->sat_tension = false;
     out->q_ff = 0.0;
-
-    double p_ref, base;
-    if (c->strategy == CTL_STRATEGY_PAPER) {
-        bool boost = (in->v_p_mps - in->v_e_mps) >= c->boost_threshold_mps;
-        out->p_comp_pa = boost ? c->boost_pa : 0.0;
-        base = c->p_ref_pa + out->p_comp_pa;
-        p_ref = base;
-        out->mode = boost ? CTL_MODE_BOOST : CTL_MODE_PRESSURE;
-        /* Keep the tension loop state coherent (not used by this strategy). */
-        pid_step(&c->tension, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, false, 0.0);
-    } else {
-        if (full) {
-            double ffr = 0.0;
-            out->p_comp_pa = ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref,
-                                            s->last_dir, s->a_hat, &ffr) /
-                             m->a_cyl_m2;
-            if ((in->enable || in->motion_ok) && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
-                s->last_dir = v_hat > 0.0 ? 1 : -1;
-            out->f_fric_hat_n = ffr;
-        }
-        bool tension_on = in->enable && in->t_ok;
-        bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
-        if (full)
-            out->p_comp_pa += park_step(c, s, in, at_rest, v_hat) / m->a_cyl_m2;
-        if (full) {
-            tension_filter_step(c, s, in, at_rest);
-            /* The tension readings fresh enough that the probe sees the carriage start before
-             * the ramp has gone far past it. */
-            bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway &&
-                       tension_on && at_rest && s->t_filt_primed && in->p_ok &&
-                       !in->p_ref_override && in->t_age_s <= PROBE_MAX_AGE_S;
-            out->p_probe_pa = probe_step(c, s, can, !at_rest, in->p_meas_pa) / m->a_cyl_m2;
-        }
-        /* (the probe's offset is not part of the reference's smooth part: the supervisor's
-         * open-loop hold follows that part's rate, and a fault ends the probe) */
-        base = out->p_ff_pa + out->p_comp_pa;
-        /* Tracking value when the tension loop is off: the trim that explains the pressure now
-         * (bumpless on enable), or the trim held (load cell lost). */
-        double track = in->enable || !in->p_ok ? s->tension.prev_out : in->p_meas_pa - base;
-        /* A carriage held by static friction does not pass pressure changes on to the strip:
-         * integrating a tension error then only winds the trim up for the next start. */
-        struct pid_coef tc = c->tension;
-        if (c->hold_at_rest && at_rest)
-            tc.ki = 0.0;
-        out->p_trim_pa =
-            pid_step(&tc, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
-        s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
-        out->sat_tension = s->tension.saturated;
-        if (full)
-            out->p_trim_pa = adapt_step(c, s, tension_on, out->sat_tension, v_hat, out->p_trim_pa);
-        p_ref = base + out->p_trim_pa + out->p_probe_pa;
-        out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
-    }
+    double p_ref = c->strategy == CTL_STRATEGY_PAPER
+                       ? paper_reference(c, s, in, out, base)
+                       : cascade_reference(c, s, in, v_hat, out, base);
     if (in->p_ref_override)
         p_ref = in->p_ref_override_pa;
     out->fc_up_est_n = s->fc_up_n;
@@ -1107,87 +1147,100 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->p_ref_limited = p_ref_lim != p_ref;
     s->p_ref_was_limited = out->p_ref_limited;
     out->p_ref_pa = p_ref_lim;
+    return p_ref_lim;
+}
 
-    /* The rate of the smooth part of the reference, for the flow feedforward. */
+/* The rate of the smooth part of the reference, for the flow feedforward. */
+static void base_rate_step(const struct ctl_coef *c, struct ctl_state *s, double base, bool first,
+                           struct ctl_out *out)
+{
+    const double dt = c->dt_s;
     if (first)
         s->p_base_prev = base;
     double raw_rate = (base - s->p_base_prev) / dt;
     s->p_base_prev = base;
     s->dp_base = (BASE_RATE_FILTER_S * s->dp_base + dt * raw_rate) / (BASE_RATE_FILTER_S + dt);
     out->dp_base_pas = s->dp_base;
-    /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
-     * motion estimate or direction behind them. */
-    s->primed = s->primed || in->enable;
+}
 
-    /* Reference model: p_m'' = w^2 (p_ref - p_m) - 2 w p_m' (critically damped), integrated
-     * semi-implicitly. Off, or disabled, it follows the measured pressure (bumpless). */
-    double p_sp = p_ref_lim;
-    bool model_on = full && c->ref_model;
-    if (model_on) {
-        if (first || !in->enable) {
-            s->p_m = in->enable ? p_ref_lim : in->p_meas_pa;
-            s->dp_m = 0.0;
-            s->ddp_m = 0.0;
-        } else {
-            double w = 2.0 * M_PI * c->ref_model_hz * s->vid.rho;
-            s->ddp_m = w * w * (p_ref_lim - s->p_m) - 2.0 * w * s->dp_m;
-            double dp = s->dp_m + dt * s->ddp_m;
-            if (c->ref_model_rate > 0.0) {
-                double lo, hi;
-                ref_model_rates(c, s, in, v_hat, &lo, &hi);
-                dp = clampd(dp, -lo, hi);
-                s->ddp_m = (dp - s->dp_m) / dt;
-            }
-            s->dp_m = dp;
-            s->p_m += dt * s->dp_m;
+/* Reference model: p_m'' = w^2 (p_ref - p_m) - 2 w p_m' (critically damped), integrated
+ * semi-implicitly. Off, or disabled, it follows the measured pressure (bumpless). Returns the
+ * pressure the loop is asked for now. */
+static double reference_model_step(const struct ctl_coef *c, struct ctl_state *s,
+                                   const struct ctl_in *in, double p_ref_lim, double v_hat,
+                                   bool first, bool model_on)
+{
+    const double dt = c->dt_s;
+    if (!model_on)
+        return p_ref_lim;
+    if (first || !in->enable) {
+        s->p_m = in->enable ? p_ref_lim : in->p_meas_pa;
+        s->dp_m = 0.0;
+        s->ddp_m = 0.0;
+    } else {
+        double w = 2.0 * M_PI * c->ref_model_hz * s->vid.rho;
+        s->ddp_m = w * w * (p_ref_lim - s->p_m) - 2.0 * w * s->dp_m;
+        double dp = s->dp_m + dt * s->ddp_m;
+        if (c->ref_model_rate > 0.0) {
+            double lo, hi;
+            ref_model_rates(c, s, in, v_hat, &lo, &hi);
+            dp = clampd(dp, -lo, hi);
+            s->ddp_m = (dp - s->dp_m) / dt;
         }
-        p_sp = s->p_m;
+        s->dp_m = dp;
+        s->p_m += dt * s->dp_m;
     }
+    return s->p_m;
+}
 
-    out->p_set_pa = p_sp;
-    if (c->pq) {
-        /* The valve closes the loop on its own transducer: it gets the set-point (the
-         * reference model's, which it can follow) and the full flow the limit allows. */
-        s->pred.on = false;
-        s->vid.primed = false;
-        s->e_p_last = in->enable && in->p_ok ? p_sp - in->p_meas_pa : 0.0;
-        out->p_fb_pa = in->p_meas_pa;
-        out->q_dist_m3ps = 0.0;
-        out->flow_gain = 1.0;
-        out->valve_speed = 1.0;
-        out->q_ff = 0.0;
-        /* The valve reports its actual spool: at its flow limit, the pressure is not what was
-         * asked, and the adaptation must not learn from the tension that follows. */
-        out->sat_pressure = in->enable && isfinite(in->spool_track) &&
-                            fabs(in->spool_track) >= PQ_SAT_SHARE * c->pressure.out_max;
-        s->pressure.saturated = out->sat_pressure;
-        out->spool_cmd = c->pressure.out_max;
-        if (full && c->flow_ff)
-            out->p_set_pa = pq_setpoint(c, s, in, p_sp, v_hat, model_on, &out->q_ff);
-        if (!in->enable) {
-            /* Not under control yet, or held: the valve keeps the pressure there is. */
-            out->p_set_pa = in->p_meas_pa;
-            out->mode = CTL_MODE_OFF;
-        }
-        return;
+/* The valve closes the loop on its own transducer: it gets the set-point (the reference model's,
+ * which it can follow) and the full flow the limit allows. */
+static void pq_output(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                      double p_sp, double v_hat, bool model_on, struct ctl_out *out)
+{
+    s->pred.on = false;
+    s->vid.primed = false;
+    s->e_p_last = in->enable && in->p_ok ? p_sp - in->p_meas_pa : 0.0;
+    out->p_fb_pa = in->p_meas_pa;
+    out->q_dist_m3ps = 0.0;
+    out->flow_gain = 1.0;
+    out->valve_speed = 1.0;
+    out->q_ff = 0.0;
+    /* The valve reports its actual spool: at its flow limit, the pressure is not what was
+     * asked, and the adaptation must not learn from the tension that follows. */
+    out->sat_pressure = in->enable && isfinite(in->spool_track) &&
+                        fabs(in->spool_track) >= PQ_SAT_SHARE * c->pressure.out_max;
+    s->pressure.saturated = out->sat_pressure;
+    out->spool_cmd = c->pressure.out_max;
+    if (c->strategy == CTL_STRATEGY_FULL && c->flow_ff)
+        out->p_set_pa = pq_setpoint(c, s, in, p_sp, v_hat, model_on, &out->q_ff);
+    if (!in->enable) {
+        /* Not under control yet, or held: the valve keeps the pressure there is. */
+        out->p_set_pa = in->p_meas_pa;
+        out->mode = CTL_MODE_OFF;
     }
+}
 
-    /* The pressure loop. Its gains are stated at x_ref and dp_ref; in the full strategy they
-     * are scheduled with the oil volume and its output is a flow (fraction of the full-spool
-     * flow at dp_ref), turned into a spool position through the square-root law. */
-    double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+/* The pressure the loop closes on (returned): predicted to now from an old reading, or the
+ * reading; with the valve's speed (*rho) and flow gain (*g) against the model's as identified,
+ * and *pred_on whether the predictor runs. */
+static double pressure_feedback(const struct ctl_coef *c, struct ctl_state *s,
+                                const struct ctl_in *in, double x, bool model_on, double *rho,
+                                double *g, bool *pred_on, struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
     /* The valve's speed against its model's: the loop, the reference model, the feedforward's
      * lead and the predictor's spool follow it. */
-    double rho = 1.0;
+    *rho = 1.0;
     if (full && c->valve_id && in->enable)
-        rho = valve_id_step(c, s, in->spool_track, s->pred.on ? s->pred.x_s : NAN);
+        *rho = valve_id_step(c, s, in->spool_track, s->pred.on ? s->pred.x_s : NAN);
     else
         s->vid.primed = false;
-    out->valve_speed = rho;
-    /* The pressure the loop closes on: predicted to now from an old reading, or the reading. */
-    bool pred_on = full && c->predict && in->enable && in->p_ok;
+    out->valve_speed = *rho;
+    *pred_on = full && c->predict && in->enable && in->p_ok;
     double p_fb = in->p_meas_pa;
-    if (pred_on) {
+    if (*pred_on) {
         if (!s->pred.on)
             pred_reset(&s->pred, in->p_meas_pa, in->spool_track);
         double age = isfinite(in->p_age_s) ? in->p_age_s + m->p_latency_s : m->p_latency_s;
@@ -1197,9 +1250,17 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     }
     out->p_fb_pa = p_fb;
     out->q_dist_m3ps = s->pred.q_dist;
-    double g = full && c->flow_gain_id ? s->fg_gain : 1.0;
-    flow_gain_step(c, s, in, full && c->flow_gain_id && pred_on && model_on);
-    out->flow_gain = g;
+    *g = full && c->flow_gain_id ? s->fg_gain : 1.0;
+    flow_gain_step(c, s, in, full && c->flow_gain_id && *pred_on && model_on);
+    out->flow_gain = *g;
+    return p_fb;
+}
+
+/* The pressure loop's gains at carriage position x for a valve of speed rho against its model's:
+ * scaled down with a slower valve, and in the full strategy scheduled with the oil volume. */
+static struct pid_coef pressure_gains(const struct ctl_coef *c, struct ctl_state *s, double x,
+                                      double rho)
+{
     struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
     if (rho != 1.0) {
@@ -1207,13 +1268,29 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         pc.ki *= rho * rho;
         pc.kd *= rho;
     }
-    if (full && c->sched) {
+    if (c->strategy == CTL_STRATEGY_FULL && c->sched) {
         double k = ctl_gain_schedule(c, x);
         pc.kp *= k;
         pc.ki *= k;
         pc.kd *= k;
         s->k_sched_last = k;
     }
+    return pc;
+}
+
+/* The pressure loop and the valve. Its gains are stated at x_ref and dp_ref; in the full
+ * strategy they are scheduled with the oil volume and its output is a flow (fraction of the
+ * full-spool flow at dp_ref), turned into a spool position through the square-root law. */
+static void pressure_loop(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                          double p_sp, double v_hat, bool model_on, struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
+    double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+    double rho, g;
+    bool pred_on;
+    double p_fb = pressure_feedback(c, s, in, x, model_on, &rho, &g, &pred_on, out);
+    struct pid_coef pc = pressure_gains(c, s, x, rho);
     double r_up = 1.0, r_dn = 1.0;
     bool lin = full && c->lin;
     if (lin) {
@@ -1248,7 +1325,7 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     s->e_p_last = p_on ? p_sp - p_fb : 0.0;
     /* Enabled, the loop continues from its last output; on its first step (enabled from the
      * start) it has none and starts from the tracking value like a disabled one. */
-    double u = pid_step(&pc, &s->pressure, dt, p_sp, p_fb, ff, p_on,
+    double u = pid_step(&pc, &s->pressure, c->dt_s, p_sp, p_fb, ff, p_on,
                         in->enable && s->pressure.primed ? s->pressure.prev_out : track_q);
     if (lin)
         u = ctl_valve_spool(m, u, p_fb, g, DP_FLOOR_PA, c->dp_ref_pa);
@@ -1261,4 +1338,24 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;
+}
+
+void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+              struct ctl_out *out)
+{
+    estimates_start(c, s);
+    bool first = !s->primed;
+    double v_hat = motion_step(c, s, in, first, out);
+    double base;
+    double p_ref_lim = reference_step(c, s, in, v_hat, out, &base);
+    base_rate_step(c, s, base, first, out);
+    /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
+     * motion estimate or direction behind them. */
+    s->primed = s->primed || in->enable;
+    bool model_on = c->strategy == CTL_STRATEGY_FULL && c->ref_model;
+    out->p_set_pa = reference_model_step(c, s, in, p_ref_lim, v_hat, first, model_on);
+    if (c->pq)
+        pq_output(c, s, in, out->p_set_pa, v_hat, model_on, out);
+    else
+        pressure_loop(c, s, in, out->p_set_pa, v_hat, model_on, out);
 }
