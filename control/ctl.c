@@ -19,9 +19,9 @@
 #define PROBE_FILTER_S 0.01
 /* The valve's identification: its memory, the excitation it needs (a spool error of 5 % for
  * 0.5 s, or as much), the slowest valve it scales for, how much faster than its bandwidth ratio
- * the fit reads a valve (1.13 for the modelled valve itself, 1.28 for one at 0.57 of its speed),
- * and the band below the model's speed it leaves alone (a spool read over a fieldbus, its
- * steps and quantisation, reads the modelled valve at 0.94). */
+ * the fit reads a valve (a little for the modelled valve itself, more for a slower one), and the
+ * band below the model's speed it leaves alone (a spool read over a fieldbus, its steps and
+ * quantisation, reads even the modelled valve somewhat slower than it is). */
 #define VID_MEMORY_S     60.0
 #define VID_EXCITATION   (0.05 * 0.05)
 #define VID_EXCITATION_S 0.5
@@ -516,8 +516,8 @@ static double adapt_move_h(const struct ctl_coef *c, struct ctl_state *s, const 
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             h0 += h[i] * p0[i][j] * h[j];
-    /* Known this well, a sum is no longer moved along P h but along P0 h: the direction of a
-     * nearly singular P is rounding. */
+    /* Known this well, a sum is moved along P0 h, not P h: the direction of a nearly singular P
+     * is rounding. */
     bool fallback = !(hph > 1e-6 * h0);
     if (fallback) {
         for (int i = 0; i < 3; i++)
@@ -952,8 +952,8 @@ static double park_step(const struct ctl_coef *c, struct ctl_state *s, const str
 /* The rates at which the valve can move the pressure, down and up (Pa/s), at the reference
  * model's pressure: its flow at full spool each way, less what the carriage's motion and the
  * leakage take, over the oil's compliance; the share ref_model_rate of that, so that the loop
- * keeps a margin. A model that asked for more than this left the pressure behind it the moment
- * the spool saturated, and the loop's proportional action alone closed the gap. */
+ * keeps a margin. A model that asks for more leaves the pressure behind it the moment the spool
+ * saturates, and only the loop's proportional action closes the gap. */
 static void ref_model_rates(const struct ctl_coef *c, const struct ctl_state *s,
                             const struct ctl_in *in, double v_hat, double *lo, double *hi)
 {
@@ -1021,10 +1021,10 @@ static double motion_step(const struct ctl_coef *c, struct ctl_state *s, const s
      * compensation, the flow feedforward, or the integrators' tracking. Disabled with them there
      * (a hold), the estimate runs on: the compensation follows the motion, and so does the
      * tension trim's tracking value (the pressure now less the smooth part of the reference),
-     * so the enable continues from the pressure there is. Zeroed instead, the estimate stepped
-     * from 0 to the motion on the enable: its derivative kicked the acceleration term and the
-     * reference jumped by the friction's change (80 lbf bumps within 20 ms of every return to
-     * RUN in motion, in the soak). */
+     * so the enable continues from the pressure there is. Zeroed, the estimate would step from 0
+     * to the motion on the enable: its derivative would kick the acceleration term and the
+     * reference jump by the friction's change, a bump in the tension at every return to RUN in
+     * motion. */
     if (!in->enable && !in->motion_ok) {
         v_hat = 0.0;
         s->v_ref = 0.0;
