@@ -4,6 +4,8 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "units.h"
+
 /* Rate filter of the feedforward (Pa/s) for the flow feedforward; short against the pressure
  * loop, long against a tick. */
 #define BASE_RATE_FILTER_S 0.002
@@ -12,14 +14,14 @@
 #define PARK_V_FRACTION 0.1
 /* Below this valve drop the square-root law is not divided out further (avoids huge gains when
  * the cylinder pressure nears the supply or the return). */
-#define DP_FLOOR_PA (20.0 * 6894.757293168)
+#define DP_FLOOR_PA (20.0 * PSI)
 /* The breakaway probe's filter of the tension (the load cell's noise against its lag). */
 #define PROBE_FILTER_S 0.01
 /* The valve's identification: its memory, the excitation it needs (a spool error of 5 % for
  * 0.5 s, or as much), the slowest valve it scales for, how much faster than its bandwidth ratio
- * the fit reads a valve (1.13 for the modelled valve itself, 1.28 for one at 0.57 of its speed),
- * and the band below the model's speed it leaves alone (a spool read over a fieldbus, its
- * steps and quantisation, reads the modelled valve at 0.94). */
+ * the fit reads a valve (a little for the modelled valve itself, more for a slower one), and the
+ * band below the model's speed it leaves alone (a spool read over a fieldbus, its steps and
+ * quantisation, reads even the modelled valve somewhat slower than it is). */
 #define VID_MEMORY_S     60.0
 #define VID_EXCITATION   (0.05 * 0.05)
 #define VID_EXCITATION_S 0.5
@@ -29,9 +31,9 @@
 /* The flow gain's identification: a transient is the reference model's rate above FG_RATE_PAS;
  * the window after its start; the least change that counts; the share of an error taken at once;
  * the gain's limits. */
-#define FG_RATE_PAS (1000.0 * 6894.757293168)
+#define FG_RATE_PAS (1000.0 * PSI)
 #define FG_WINDOW_S 0.06
-#define FG_MIN_PA   (30.0 * 6894.757293168)
+#define FG_MIN_PA   (30.0 * PSI)
 #define FG_SHARE    0.5
 #define FG_GAIN_MAX 2.0
 #define FG_BAND     0.05
@@ -292,6 +294,24 @@ double ctl_oil_volume(const struct ctl_model *m, double x_c_m)
     return m->v_in_m3 + m->a_cyl_m2 * 0.5 * x;
 }
 
+double ctl_valve_drop(const struct ctl_model *m, double p_pa, bool up)
+{
+    return up ? m->p_s_pa - p_pa : p_pa - m->p_r_pa;
+}
+
+double ctl_valve_gain(const struct ctl_model *m, double p_pa, bool up, double k, double dp_floor_pa,
+                      double dp_ref_pa)
+{
+    double dp = ctl_valve_drop(m, p_pa, up);
+    return k * sqrt((dp > dp_floor_pa ? dp : dp_floor_pa) / dp_ref_pa);
+}
+
+double ctl_valve_spool(const struct ctl_model *m, double q, double p_pa, double k,
+                       double dp_floor_pa, double dp_ref_pa)
+{
+    return q / ctl_valve_gain(m, p_pa, q >= 0.0, k, dp_floor_pa, dp_ref_pa);
+}
+
 double ctl_gain_schedule(const struct ctl_coef *c, double x_c_m)
 {
     /* The pressure plant is an integrator of gain beta / V(x): scaling the gains with V keeps the
@@ -347,7 +367,7 @@ static double predict(const struct ctl_coef *c, struct ctl_state *s, const struc
  * the square-root law of eq. (28), meter-in from the supply, meter-out to the return. */
 static double valve_flow(const struct ctl_model *m, double s, double p_pa)
 {
-    double dp = s >= 0.0 ? m->p_s_pa - p_pa : p_pa - m->p_r_pa;
+    double dp = ctl_valve_drop(m, p_pa, s >= 0.0);
     return dp > 0.0 ? m->k_q * s * sqrt(dp) : 0.0;
 }
 
@@ -496,8 +516,8 @@ static double adapt_move_h(const struct ctl_coef *c, struct ctl_state *s, const 
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++)
             h0 += h[i] * p0[i][j] * h[j];
-    /* Known this well, a sum is no longer moved along P h but along P0 h: the direction of a
-     * nearly singular P is rounding. */
+    /* Known this well, a sum is moved along P0 h, not P h: the direction of a nearly singular P
+     * is rounding. */
     bool fallback = !(hph > 1e-6 * h0);
     if (fallback) {
         for (int i = 0; i < 3; i++)
@@ -932,19 +952,18 @@ static double park_step(const struct ctl_coef *c, struct ctl_state *s, const str
 /* The rates at which the valve can move the pressure, down and up (Pa/s), at the reference
  * model's pressure: its flow at full spool each way, less what the carriage's motion and the
  * leakage take, over the oil's compliance; the share ref_model_rate of that, so that the loop
- * keeps a margin. A model that asked for more than this left the pressure behind it the moment
- * the spool saturated, and the loop's proportional action alone closed the gap. */
+ * keeps a margin. A model that asks for more leaves the pressure behind it the moment the spool
+ * saturates, and only the loop's proportional action closes the gap. */
 static void ref_model_rates(const struct ctl_coef *c, const struct ctl_state *s,
                             const struct ctl_in *in, double v_hat, double *lo, double *hi)
 {
     const struct ctl_model *m = &c->model;
     double g = c->flow_gain_id ? s->fg_gain : 1.0;
     double x = in->x_ok ? in->x_c_m : c->x_ref_m;
-    double dp_up = m->p_s_pa - s->p_m, dp_dn = s->p_m - m->p_r_pa;
     double q_up =
-        g * m->k_q * sqrt(dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) * c->pressure.out_max;
+        ctl_valve_gain(m, s->p_m, true, g * m->k_q, DP_FLOOR_PA, 1.0) * c->pressure.out_max;
     double q_dn =
-        g * m->k_q * sqrt(dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) * -c->pressure.out_min;
+        ctl_valve_gain(m, s->p_m, false, g * m->k_q, DP_FLOOR_PA, 1.0) * -c->pressure.out_min;
     double q_other = m->a_cyl_m2 * 0.5 * v_hat + m->c_m * (s->p_m - m->p_r_pa);
     double k = c->ref_model_rate * m->beta_pa / ctl_oil_volume(m, x);
     double floor_q = 0.1 * (q_up < q_dn ? q_up : q_dn);
@@ -975,41 +994,41 @@ static double pq_setpoint(const struct ctl_coef *c, const struct ctl_state *s,
     double qc = cv * (rate + c->valve_lag_s * acc);
     *q_ff = qc / (m->k_q * sqrt(c->dp_ref_pa));
     if (m->pq_kp_per_pa > 0.0) {
-        double dp = qc >= 0.0 ? m->p_s_pa - p_set : p_set - m->p_r_pa;
-        double k = m->k_q * sqrt(dp > DP_FLOOR_PA ? dp : DP_FLOOR_PA);
-        p_set += (qc / k + m->pq_kd_s_per_pa * rate) / m->pq_kp_per_pa;
+        double u = ctl_valve_spool(m, qc, p_set, m->k_q, DP_FLOOR_PA, 1.0);
+        p_set += (u + m->pq_kd_s_per_pa * rate) / m->pq_kp_per_pa;
     }
     return p_set;
 }
 
-void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
-              struct ctl_out *out)
+/* On the first step the estimates start from the coefficients (ctl_init leaves them unset). */
+static void estimates_start(const struct ctl_coef *c, struct ctl_state *s)
 {
-    const struct ctl_model *m = &c->model;
-    const double n = (double)m->n_spans;
-    const double dt = c->dt_s;
-    const bool full = c->strategy == CTL_STRATEGY_FULL;
-
     if (s->fc_up_n < 0.0) {
         s->fc_up_n = c->fr.coulomb_up_n;
         s->fc_down_n = c->fr.coulomb_down_n;
         s->load_n = 0.0;
         adapt_prior(c, s->adapt_p);
     }
-    double v_hat = predict(c, s, in, full && c->use_speed_ref);
+}
+
+/* The motion estimate: the predicted carriage velocity (returned) and its filtered derivative. */
+static double motion_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                          bool first, struct ctl_out *out)
+{
+    const double dt = c->dt_s;
+    double v_hat = predict(c, s, in, c->strategy == CTL_STRATEGY_FULL && c->use_speed_ref);
     /* Disabled with the inputs not all there: no motion estimate, so none reaches the
      * compensation, the flow feedforward, or the integrators' tracking. Disabled with them there
      * (a hold), the estimate runs on: the compensation follows the motion, and so does the
      * tension trim's tracking value (the pressure now less the smooth part of the reference),
-     * so the enable continues from the pressure there is. Zeroed instead, the estimate stepped
-     * from 0 to the motion on the enable: its derivative kicked the acceleration term and the
-     * reference jumped by the friction's change (80 lbf bumps within 20 ms of every return to
-     * RUN in motion, in the soak). */
+     * so the enable continues from the pressure there is. Zeroed, the estimate would step from 0
+     * to the motion on the enable: its derivative would kick the acceleration term and the
+     * reference jump by the friction's change, a bump in the tension at every return to RUN in
+     * motion. */
     if (!in->enable && !in->motion_ok) {
         v_hat = 0.0;
         s->v_ref = 0.0;
     }
-    bool first = !s->primed;
     if (first) {
         s->v_hat_prev = v_hat;
         s->a_hat = 0.0;
@@ -1017,9 +1036,98 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     /* Filtered derivative (backward Euler of s / (1 + Tf s)). */
     s->a_hat = (c->accel_filter_s * s->a_hat + (v_hat - s->v_hat_prev)) / (c->accel_filter_s + dt);
     s->v_hat_prev = v_hat;
-
     out->v_hat_mps = v_hat;
     out->a_hat_mps2 = s->a_hat;
+    return v_hat;
+}
+
+/* The paper's reference: the regulated pressure, plus the boost while the process runs faster
+ * than the exit by the threshold. Returns it; *base gets its smooth part (all of it). */
+static double paper_reference(const struct ctl_coef *c, struct ctl_state *s,
+                              const struct ctl_in *in, struct ctl_out *out, double *base)
+{
+    bool boost = (in->v_p_mps - in->v_e_mps) >= c->boost_threshold_mps;
+    out->p_comp_pa = boost ? c->boost_pa : 0.0;
+    *base = c->p_ref_pa + out->p_comp_pa;
+    out->mode = boost ? CTL_MODE_BOOST : CTL_MODE_PRESSURE;
+    /* Keep the tension loop state coherent (not used by this strategy). */
+    pid_step(&c->tension, &s->tension, c->dt_s, c->t_ref_n, in->t_meas_n, 0.0, false, 0.0);
+    return *base;
+}
+
+/* The full strategy's compensation: friction and acceleration, the rest park, the breakaway
+ * probe (out->p_comp_pa, f_fric_hat_n, p_probe_pa). */
+static void compensation_step(const struct ctl_coef *c, struct ctl_state *s,
+                              const struct ctl_in *in, double v_hat, bool tension_on, bool at_rest,
+                              struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    double ffr = 0.0;
+    out->p_comp_pa =
+        ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref, s->last_dir, s->a_hat, &ffr) /
+        m->a_cyl_m2;
+    if ((in->enable || in->motion_ok) && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
+        s->last_dir = v_hat > 0.0 ? 1 : -1;
+    out->f_fric_hat_n = ffr;
+    out->p_comp_pa += park_step(c, s, in, at_rest, v_hat) / m->a_cyl_m2;
+    tension_filter_step(c, s, in, at_rest);
+    /* The tension readings fresh enough that the probe sees the carriage start before the ramp
+     * has gone far past it. */
+    bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway && tension_on &&
+               at_rest && s->t_filt_primed && in->p_ok && !in->p_ref_override &&
+               in->t_age_s <= PROBE_MAX_AGE_S;
+    out->p_probe_pa = probe_step(c, s, can, !at_rest, in->p_meas_pa) / m->a_cyl_m2;
+}
+
+/* The tension loop: the pressure trim from the tension error (out->sat_tension: limited). base
+ * is the reference's smooth part, for the trim's tracking value. */
+static double tension_loop(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                           bool tension_on, bool at_rest, double base, struct ctl_out *out)
+{
+    /* Tracking value when the tension loop is off: the trim that explains the pressure now
+     * (bumpless on enable), or the trim held (load cell lost). */
+    double track = in->enable || !in->p_ok ? s->tension.prev_out : in->p_meas_pa - base;
+    /* A carriage held by static friction does not pass pressure changes on to the strip:
+     * integrating a tension error then only winds the trim up for the next start. */
+    struct pid_coef tc = c->tension;
+    if (c->hold_at_rest && at_rest)
+        tc.ki = 0.0;
+    double trim =
+        pid_step(&tc, &s->tension, c->dt_s, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
+    s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
+    out->sat_tension = s->tension.saturated;
+    return trim;
+}
+
+/* The cascade's reference: the feedforward and the compensation (*base, its smooth part), the
+ * tension loop's trim, less what the adaptation moves into the estimates, and the probe's
+ * offset. Returns it. */
+static double cascade_reference(const struct ctl_coef *c, struct ctl_state *s,
+                                const struct ctl_in *in, double v_hat, struct ctl_out *out,
+                                double *base)
+{
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
+    bool tension_on = in->enable && in->t_ok;
+    bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
+    if (full)
+        compensation_step(c, s, in, v_hat, tension_on, at_rest, out);
+    /* (the probe's offset is not part of the reference's smooth part: the supervisor's
+     * open-loop hold follows that part's rate, and a fault ends the probe) */
+    *base = out->p_ff_pa + out->p_comp_pa;
+    out->p_trim_pa = tension_loop(c, s, in, tension_on, at_rest, *base, out);
+    if (full)
+        out->p_trim_pa = adapt_step(c, s, tension_on, out->sat_tension, v_hat, out->p_trim_pa);
+    out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
+    return *base + out->p_trim_pa + out->p_probe_pa;
+}
+
+/* The pressure reference: the strategy's (its smooth part in *base), or the supervisor's
+ * override, within its limits (returned); and the estimates it was made with. */
+static double reference_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                             double v_hat, struct ctl_out *out, double *base)
+{
+    const struct ctl_model *m = &c->model;
+    const double n = (double)m->n_spans;
     out->p_ff_pa = (m->m_c_kg * m->g_mps2 + n * c->t_ref_n + s->load_n) / m->a_cyl_m2;
     out->p_comp_pa = 0.0;
     out->p_probe_pa = 0.0;
@@ -1027,59 +1135,9 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->f_fric_hat_n = 0.0;
     out->sat_tension = false;
     out->q_ff = 0.0;
-
-    double p_ref, base;
-    if (c->strategy == CTL_STRATEGY_PAPER) {
-        bool boost = (in->v_p_mps - in->v_e_mps) >= c->boost_threshold_mps;
-        out->p_comp_pa = boost ? c->boost_pa : 0.0;
-        base = c->p_ref_pa + out->p_comp_pa;
-        p_ref = base;
-        out->mode = boost ? CTL_MODE_BOOST : CTL_MODE_PRESSURE;
-        /* Keep the tension loop state coherent (not used by this strategy). */
-        pid_step(&c->tension, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, false, 0.0);
-    } else {
-        if (full) {
-            double ffr = 0.0;
-            out->p_comp_pa = ctl_comp_force(c, s->fc_up_n, s->fc_down_n, v_hat, s->v_ref,
-                                            s->last_dir, s->a_hat, &ffr) /
-                             m->a_cyl_m2;
-            if ((in->enable || in->motion_ok) && fabs(v_hat) > 3.0 * c->fr.v_smooth_mps)
-                s->last_dir = v_hat > 0.0 ? 1 : -1;
-            out->f_fric_hat_n = ffr;
-        }
-        bool tension_on = in->enable && in->t_ok;
-        bool at_rest = fabs(v_hat) < c->rest_v_mps && fabs(s->v_ref) < c->rest_v_mps;
-        if (full)
-            out->p_comp_pa += park_step(c, s, in, at_rest, v_hat) / m->a_cyl_m2;
-        if (full) {
-            tension_filter_step(c, s, in, at_rest);
-            /* The tension readings fresh enough that the probe sees the carriage start before
-             * the ramp has gone far past it. */
-            bool can = c->probe && c->adapt && c->comp_friction && c->comp_breakaway &&
-                       tension_on && at_rest && s->t_filt_primed && in->p_ok &&
-                       !in->p_ref_override && in->t_age_s <= PROBE_MAX_AGE_S;
-            out->p_probe_pa = probe_step(c, s, can, !at_rest, in->p_meas_pa) / m->a_cyl_m2;
-        }
-        /* (the probe's offset is not part of the reference's smooth part: the supervisor's
-         * open-loop hold follows that part's rate, and a fault ends the probe) */
-        base = out->p_ff_pa + out->p_comp_pa;
-        /* Tracking value when the tension loop is off: the trim that explains the pressure now
-         * (bumpless on enable), or the trim held (load cell lost). */
-        double track = in->enable || !in->p_ok ? s->tension.prev_out : in->p_meas_pa - base;
-        /* A carriage held by static friction does not pass pressure changes on to the strip:
-         * integrating a tension error then only winds the trim up for the next start. */
-        struct pid_coef tc = c->tension;
-        if (c->hold_at_rest && at_rest)
-            tc.ki = 0.0;
-        out->p_trim_pa =
-            pid_step(&tc, &s->tension, dt, c->t_ref_n, in->t_meas_n, 0.0, tension_on, track);
-        s->e_t_last = tension_on ? c->t_ref_n - in->t_meas_n : 0.0;
-        out->sat_tension = s->tension.saturated;
-        if (full)
-            out->p_trim_pa = adapt_step(c, s, tension_on, out->sat_tension, v_hat, out->p_trim_pa);
-        p_ref = base + out->p_trim_pa + out->p_probe_pa;
-        out->mode = tension_on ? CTL_MODE_CASCADE : CTL_MODE_PRESSURE_ONLY;
-    }
+    double p_ref = c->strategy == CTL_STRATEGY_PAPER
+                       ? paper_reference(c, s, in, out, base)
+                       : cascade_reference(c, s, in, v_hat, out, base);
     if (in->p_ref_override)
         p_ref = in->p_ref_override_pa;
     out->fc_up_est_n = s->fc_up_n;
@@ -1089,87 +1147,100 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->p_ref_limited = p_ref_lim != p_ref;
     s->p_ref_was_limited = out->p_ref_limited;
     out->p_ref_pa = p_ref_lim;
+    return p_ref_lim;
+}
 
-    /* The rate of the smooth part of the reference, for the flow feedforward. */
+/* The rate of the smooth part of the reference, for the flow feedforward. */
+static void base_rate_step(const struct ctl_coef *c, struct ctl_state *s, double base, bool first,
+                           struct ctl_out *out)
+{
+    const double dt = c->dt_s;
     if (first)
         s->p_base_prev = base;
     double raw_rate = (base - s->p_base_prev) / dt;
     s->p_base_prev = base;
     s->dp_base = (BASE_RATE_FILTER_S * s->dp_base + dt * raw_rate) / (BASE_RATE_FILTER_S + dt);
     out->dp_base_pas = s->dp_base;
-    /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
-     * motion estimate or direction behind them. */
-    s->primed = s->primed || in->enable;
+}
 
-    /* Reference model: p_m'' = w^2 (p_ref - p_m) - 2 w p_m' (critically damped), integrated
-     * semi-implicitly. Off, or disabled, it follows the measured pressure (bumpless). */
-    double p_sp = p_ref_lim;
-    bool model_on = full && c->ref_model;
-    if (model_on) {
-        if (first || !in->enable) {
-            s->p_m = in->enable ? p_ref_lim : in->p_meas_pa;
-            s->dp_m = 0.0;
-            s->ddp_m = 0.0;
-        } else {
-            double w = 2.0 * M_PI * c->ref_model_hz * s->vid.rho;
-            s->ddp_m = w * w * (p_ref_lim - s->p_m) - 2.0 * w * s->dp_m;
-            double dp = s->dp_m + dt * s->ddp_m;
-            if (c->ref_model_rate > 0.0) {
-                double lo, hi;
-                ref_model_rates(c, s, in, v_hat, &lo, &hi);
-                dp = clampd(dp, -lo, hi);
-                s->ddp_m = (dp - s->dp_m) / dt;
-            }
-            s->dp_m = dp;
-            s->p_m += dt * s->dp_m;
+/* Reference model: p_m'' = w^2 (p_ref - p_m) - 2 w p_m' (critically damped), integrated
+ * semi-implicitly. Off, or disabled, it follows the measured pressure (bumpless). Returns the
+ * pressure the loop is asked for now. */
+static double reference_model_step(const struct ctl_coef *c, struct ctl_state *s,
+                                   const struct ctl_in *in, double p_ref_lim, double v_hat,
+                                   bool first, bool model_on)
+{
+    const double dt = c->dt_s;
+    if (!model_on)
+        return p_ref_lim;
+    if (first || !in->enable) {
+        s->p_m = in->enable ? p_ref_lim : in->p_meas_pa;
+        s->dp_m = 0.0;
+        s->ddp_m = 0.0;
+    } else {
+        double w = 2.0 * M_PI * c->ref_model_hz * s->vid.rho;
+        s->ddp_m = w * w * (p_ref_lim - s->p_m) - 2.0 * w * s->dp_m;
+        double dp = s->dp_m + dt * s->ddp_m;
+        if (c->ref_model_rate > 0.0) {
+            double lo, hi;
+            ref_model_rates(c, s, in, v_hat, &lo, &hi);
+            dp = clampd(dp, -lo, hi);
+            s->ddp_m = (dp - s->dp_m) / dt;
         }
-        p_sp = s->p_m;
+        s->dp_m = dp;
+        s->p_m += dt * s->dp_m;
     }
+    return s->p_m;
+}
 
-    out->p_set_pa = p_sp;
-    if (c->pq) {
-        /* The valve closes the loop on its own transducer: it gets the set-point (the
-         * reference model's, which it can follow) and the full flow the limit allows. */
-        s->pred.on = false;
-        s->vid.primed = false;
-        s->e_p_last = in->enable && in->p_ok ? p_sp - in->p_meas_pa : 0.0;
-        out->p_fb_pa = in->p_meas_pa;
-        out->q_dist_m3ps = 0.0;
-        out->flow_gain = 1.0;
-        out->valve_speed = 1.0;
-        out->q_ff = 0.0;
-        /* The valve reports its actual spool: at its flow limit, the pressure is not what was
-         * asked, and the adaptation must not learn from the tension that follows. */
-        out->sat_pressure = in->enable && isfinite(in->spool_track) &&
-                            fabs(in->spool_track) >= PQ_SAT_SHARE * c->pressure.out_max;
-        s->pressure.saturated = out->sat_pressure;
-        out->spool_cmd = c->pressure.out_max;
-        if (full && c->flow_ff)
-            out->p_set_pa = pq_setpoint(c, s, in, p_sp, v_hat, model_on, &out->q_ff);
-        if (!in->enable) {
-            /* Not under control yet, or held: the valve keeps the pressure there is. */
-            out->p_set_pa = in->p_meas_pa;
-            out->mode = CTL_MODE_OFF;
-        }
-        return;
+/* The valve closes the loop on its own transducer: it gets the set-point (the reference model's,
+ * which it can follow) and the full flow the limit allows. */
+static void pq_output(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                      double p_sp, double v_hat, bool model_on, struct ctl_out *out)
+{
+    s->pred.on = false;
+    s->vid.primed = false;
+    s->e_p_last = in->enable && in->p_ok ? p_sp - in->p_meas_pa : 0.0;
+    out->p_fb_pa = in->p_meas_pa;
+    out->q_dist_m3ps = 0.0;
+    out->flow_gain = 1.0;
+    out->valve_speed = 1.0;
+    out->q_ff = 0.0;
+    /* The valve reports its actual spool: at its flow limit, the pressure is not what was
+     * asked, and the adaptation must not learn from the tension that follows. */
+    out->sat_pressure = in->enable && isfinite(in->spool_track) &&
+                        fabs(in->spool_track) >= PQ_SAT_SHARE * c->pressure.out_max;
+    s->pressure.saturated = out->sat_pressure;
+    out->spool_cmd = c->pressure.out_max;
+    if (c->strategy == CTL_STRATEGY_FULL && c->flow_ff)
+        out->p_set_pa = pq_setpoint(c, s, in, p_sp, v_hat, model_on, &out->q_ff);
+    if (!in->enable) {
+        /* Not under control yet, or held: the valve keeps the pressure there is. */
+        out->p_set_pa = in->p_meas_pa;
+        out->mode = CTL_MODE_OFF;
     }
+}
 
-    /* The pressure loop. Its gains are stated at x_ref and dp_ref; in the full strategy they
-     * are scheduled with the oil volume and its output is a flow (fraction of the full-spool
-     * flow at dp_ref), turned into a spool position through the square-root law. */
-    double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+/* The pressure the loop closes on (returned): predicted to now from an old reading, or the
+ * reading; with the valve's speed (*rho) and flow gain (*g) against the model's as identified,
+ * and *pred_on whether the predictor runs. */
+static double pressure_feedback(const struct ctl_coef *c, struct ctl_state *s,
+                                const struct ctl_in *in, double x, bool model_on, double *rho,
+                                double *g, bool *pred_on, struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
     /* The valve's speed against its model's: the loop, the reference model, the feedforward's
      * lead and the predictor's spool follow it. */
-    double rho = 1.0;
+    *rho = 1.0;
     if (full && c->valve_id && in->enable)
-        rho = valve_id_step(c, s, in->spool_track, s->pred.on ? s->pred.x_s : NAN);
+        *rho = valve_id_step(c, s, in->spool_track, s->pred.on ? s->pred.x_s : NAN);
     else
         s->vid.primed = false;
-    out->valve_speed = rho;
-    /* The pressure the loop closes on: predicted to now from an old reading, or the reading. */
-    bool pred_on = full && c->predict && in->enable && in->p_ok;
+    out->valve_speed = *rho;
+    *pred_on = full && c->predict && in->enable && in->p_ok;
     double p_fb = in->p_meas_pa;
-    if (pred_on) {
+    if (*pred_on) {
         if (!s->pred.on)
             pred_reset(&s->pred, in->p_meas_pa, in->spool_track);
         double age = isfinite(in->p_age_s) ? in->p_age_s + m->p_latency_s : m->p_latency_s;
@@ -1179,9 +1250,17 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     }
     out->p_fb_pa = p_fb;
     out->q_dist_m3ps = s->pred.q_dist;
-    double g = full && c->flow_gain_id ? s->fg_gain : 1.0;
-    flow_gain_step(c, s, in, full && c->flow_gain_id && pred_on && model_on);
-    out->flow_gain = g;
+    *g = full && c->flow_gain_id ? s->fg_gain : 1.0;
+    flow_gain_step(c, s, in, full && c->flow_gain_id && *pred_on && model_on);
+    out->flow_gain = *g;
+    return p_fb;
+}
+
+/* The pressure loop's gains at carriage position x for a valve of speed rho against its model's:
+ * scaled down with a slower valve, and in the full strategy scheduled with the oil volume. */
+static struct pid_coef pressure_gains(const struct ctl_coef *c, struct ctl_state *s, double x,
+                                      double rho)
+{
     struct pid_coef pc = c->pressure;
     s->k_sched_last = 1.0;
     if (rho != 1.0) {
@@ -1189,22 +1268,35 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
         pc.ki *= rho * rho;
         pc.kd *= rho;
     }
-    if (full && c->sched) {
+    if (c->strategy == CTL_STRATEGY_FULL && c->sched) {
         double k = ctl_gain_schedule(c, x);
         pc.kp *= k;
         pc.ki *= k;
         pc.kd *= k;
         s->k_sched_last = k;
     }
+    return pc;
+}
+
+/* The pressure loop and the valve. Its gains are stated at x_ref and dp_ref; in the full
+ * strategy they are scheduled with the oil volume and its output is a flow (fraction of the
+ * full-spool flow at dp_ref), turned into a spool position through the square-root law. */
+static void pressure_loop(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+                          double p_sp, double v_hat, bool model_on, struct ctl_out *out)
+{
+    const struct ctl_model *m = &c->model;
+    const bool full = c->strategy == CTL_STRATEGY_FULL;
+    double x = in->x_ok ? in->x_c_m : c->x_ref_m;
+    double rho, g;
+    bool pred_on;
+    double p_fb = pressure_feedback(c, s, in, x, model_on, &rho, &g, &pred_on, out);
+    struct pid_coef pc = pressure_gains(c, s, x, rho);
     double r_up = 1.0, r_dn = 1.0;
     bool lin = full && c->lin;
     if (lin) {
-        double dp_up = m->p_s_pa - p_fb, dp_dn = p_fb - m->p_r_pa;
-        r_up = sqrt((dp_up > DP_FLOOR_PA ? dp_up : DP_FLOOR_PA) / c->dp_ref_pa);
-        r_dn = sqrt((dp_dn > DP_FLOOR_PA ? dp_dn : DP_FLOOR_PA) / c->dp_ref_pa);
         /* the valve passes g times the model's flow: a spool that much shorter does */
-        r_up *= g;
-        r_dn *= g;
+        r_up = ctl_valve_gain(m, p_fb, true, g, DP_FLOOR_PA, c->dp_ref_pa);
+        r_dn = ctl_valve_gain(m, p_fb, false, g, DP_FLOOR_PA, c->dp_ref_pa);
         pc.out_max = c->pressure.out_max * r_up; /* the most flow the valve can pass each way */
         pc.out_min = c->pressure.out_min * r_dn;
     }
@@ -1233,10 +1325,10 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     s->e_p_last = p_on ? p_sp - p_fb : 0.0;
     /* Enabled, the loop continues from its last output; on its first step (enabled from the
      * start) it has none and starts from the tracking value like a disabled one. */
-    double u = pid_step(&pc, &s->pressure, dt, p_sp, p_fb, ff, p_on,
+    double u = pid_step(&pc, &s->pressure, c->dt_s, p_sp, p_fb, ff, p_on,
                         in->enable && s->pressure.primed ? s->pressure.prev_out : track_q);
     if (lin)
-        u = u >= 0.0 ? u / r_up : u / r_dn;
+        u = ctl_valve_spool(m, u, p_fb, g, DP_FLOOR_PA, c->dp_ref_pa);
     out->spool_cmd = clampd(u, c->pressure.out_min, c->pressure.out_max);
     if (pred_on)
         pred_advance(c, &s->pred, out->spool_cmd, p_fb, v_hat, x, g, 1.0);
@@ -1246,4 +1338,24 @@ void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in
     out->sat_pressure = s->pressure.saturated;
     if (!in->enable)
         out->mode = CTL_MODE_OFF;
+}
+
+void ctl_step(const struct ctl_coef *c, struct ctl_state *s, const struct ctl_in *in,
+              struct ctl_out *out)
+{
+    estimates_start(c, s);
+    bool first = !s->primed;
+    double v_hat = motion_step(c, s, in, first, out);
+    double base;
+    double p_ref_lim = reference_step(c, s, in, v_hat, out, &base);
+    base_rate_step(c, s, base, first, out);
+    /* Primed on the first enabled tick: disabled ticks (the inputs not all there yet) leave no
+     * motion estimate or direction behind them. */
+    s->primed = s->primed || in->enable;
+    bool model_on = c->strategy == CTL_STRATEGY_FULL && c->ref_model;
+    out->p_set_pa = reference_model_step(c, s, in, p_ref_lim, v_hat, first, model_on);
+    if (c->pq)
+        pq_output(c, s, in, out->p_set_pa, v_hat, model_on, out);
+    else
+        pressure_loop(c, s, in, out->p_set_pa, v_hat, model_on, out);
 }
