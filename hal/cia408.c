@@ -391,65 +391,80 @@ static void rpdo(const struct c408_master *m, struct co_frame *f, uint16_t cw, d
         co_rpdo1(f, m->cfg.node, cw, d408_spool_to_raw(spool));
 }
 
-int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame *rx, int n_rx,
-                     struct co_frame *tx, int max_tx)
+/* The frames a step sends: up to max, the rest dropped. */
+struct txq {
+    struct co_frame *tx;
+    int n, max;
+};
+
+static struct co_frame *emit(struct txq *q)
+{
+    return q->n < q->max ? &q->tx[q->n++] : NULL;
+}
+
+/* What this step's frames said of the SDO request in flight: confirmed or aborted, and the
+ * object the (last) answer named. */
+struct sdo_rx {
+    bool ok, abort;
+    uint16_t index;
+    uint8_t sub;
+};
+
+/* One received frame: the valve's heartbeat, an EMCY, its TPDO1 or an SDO answer. */
+static void master_frame(struct c408_master *m, uint64_t now, const struct co_frame *f,
+                         struct sdo_rx *s)
 {
     const uint8_t node = m->cfg.node;
-    int n_tx = 0;
-#define EMIT() (n_tx < max_tx ? &tx[n_tx++] : NULL)
-    /* What came in. */
-    bool sdo_ok = false, sdo_abort = false;
-    uint16_t sdo_index = 0;
-    uint8_t sdo_sub = 0;
-    for (int i = 0; i < n_rx; i++) {
-        const struct co_frame *f = &rx[i];
-        m->frames_rx++;
-        uint8_t hb;
-        uint16_t code, sw;
-        uint8_t reg;
-        int16_t act, prs = 0;
-        uint32_t ab = 0;
-        int r;
-        if (co_heartbeat_of(f, node, &hb) == 0) {
-            m->hb_rx_ns = now;
-            m->hb_seen = true;
-            m->hb_state = hb;
-            /* Running, the valve beats OPERATIONAL; anything else (a boot-up: it reset;
-             * pre-operational, stopped, or no NMT state at all) means it no longer takes the
-             * set-points. */
-            if (m->phase == C408_RUN && hb != HB_OPERATIONAL)
-                go_fault(m, C408_NOT_OPERATIONAL);
-        } else if (co_emcy_of(f, node, &code, &reg) == 0) {
-            m->emcy_count++;
-            if (code != 0x0000) {
-                m->emcy_code = code;
-                go_fault(m, C408_EMCY);
-            }
-        } else if (m->cfg.control_mode != D408_MODE_PQ && co_tpdo1(f, node, &sw, &act) == 0) {
-            m->status_word = sw;
-            m->valve_state = d408_state_of(sw);
-            m->actual_raw = act;
-            m->actual_t_ns = now;
-        } else if (m->cfg.control_mode == D408_MODE_PQ &&
-                   (co_tpdo1_pq(f, node, &sw, &act, &prs) == 0 ||
-                    (m->phase < C408_START && co_tpdo1(f, node, &sw, &act) == 0))) {
-            /* (before the remap is through the valve still sends its default TPDO) */
-            m->status_word = sw;
-            m->valve_state = d408_state_of(sw);
-            m->actual_raw = act;
-            if (f->len == CO_TPDO1_PQ_LEN)
-                m->p_actual_raw = prs;
-            m->actual_t_ns = now;
-        } else if ((r = co_sdo_answer(f, node, &sdo_index, &sdo_sub, &ab)) >= 0) {
-            if (r == 0)
-                sdo_ok = true;
-            else {
-                sdo_abort = true;
-                m->abort_code = ab;
-            }
+    m->frames_rx++;
+    uint8_t hb;
+    uint16_t code, sw;
+    uint8_t reg;
+    int16_t act, prs = 0;
+    uint32_t ab = 0;
+    int r;
+    if (co_heartbeat_of(f, node, &hb) == 0) {
+        m->hb_rx_ns = now;
+        m->hb_seen = true;
+        m->hb_state = hb;
+        /* Running, the valve beats OPERATIONAL; anything else (a boot-up: it reset;
+         * pre-operational, stopped, or no NMT state at all) means it does not take the
+         * set-points. */
+        if (m->phase == C408_RUN && hb != HB_OPERATIONAL)
+            go_fault(m, C408_NOT_OPERATIONAL);
+    } else if (co_emcy_of(f, node, &code, &reg) == 0) {
+        m->emcy_count++;
+        if (code != 0x0000) {
+            m->emcy_code = code;
+            go_fault(m, C408_EMCY);
+        }
+    } else if (m->cfg.control_mode != D408_MODE_PQ && co_tpdo1(f, node, &sw, &act) == 0) {
+        m->status_word = sw;
+        m->valve_state = d408_state_of(sw);
+        m->actual_raw = act;
+        m->actual_t_ns = now;
+    } else if (m->cfg.control_mode == D408_MODE_PQ &&
+               (co_tpdo1_pq(f, node, &sw, &act, &prs) == 0 ||
+                (m->phase < C408_START && co_tpdo1(f, node, &sw, &act) == 0))) {
+        /* (before the remap is through the valve still sends its default TPDO) */
+        m->status_word = sw;
+        m->valve_state = d408_state_of(sw);
+        m->actual_raw = act;
+        if (f->len == CO_TPDO1_PQ_LEN)
+            m->p_actual_raw = prs;
+        m->actual_t_ns = now;
+    } else if ((r = co_sdo_answer(f, node, &s->index, &s->sub, &ab)) >= 0) {
+        if (r == 0)
+            s->ok = true;
+        else {
+            s->abort = true;
+            m->abort_code = ab;
         }
     }
-    /* Supervision of the valve's heartbeat once it has been started. */
+}
+
+/* The valve's heartbeat once it has been started, and its state while running. */
+static void master_supervise(struct c408_master *m, uint64_t now)
+{
     /* (Monitoring starts at the first heartbeat, as CiA 301 has it; before it, the enable
      * steps' timeout covers a valve that never answers.) */
     if (m->phase >= C408_START && m->phase != C408_FAULT && m->hb_seen &&
@@ -459,106 +474,141 @@ int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame 
         (m->valve_state == D408_FAULT_DISABLED || m->valve_state == D408_FAULT_HOLD ||
          m->valve_state == D408_FAULT_REACTION))
         go_fault(m, C408_DEVICE_FAULT);
+}
 
+/* The start: the downloads planned, the valve to pre-operational for them. */
+static void master_reset(struct c408_master *m, uint64_t now, struct txq *q)
+{
     struct co_frame *f;
-    switch (m->phase) {
-    case C408_RESET:
-        plan_sdo(m);
-        if ((f = EMIT()))
-            co_nmt(f, NMT_PREOP, node);
-        m->phase = C408_SDO;
+    plan_sdo(m);
+    if ((f = emit(q)))
+        co_nmt(f, NMT_PREOP, m->cfg.node);
+    m->phase = C408_SDO;
+    m->step = 0;
+    m->step_t_ns = now;
+}
+
+/* The bring-up's downloads, one at a time: even steps send a request, odd ones wait for its
+ * answer; all confirmed, the valve is started. */
+static void master_sdo(struct c408_master *m, uint64_t now, const struct sdo_rx *s, struct txq *q)
+{
+    const uint8_t node = m->cfg.node;
+    const int n_steps = 2 * m->n_sdo;
+    struct co_frame *f;
+    if (s->abort) {
+        go_fault(m, C408_SDO_ABORT);
+        return;
+    }
+    if (s->ok && m->step < n_steps && (m->step & 1) && s->index == m->sdo[m->step / 2].index &&
+        s->sub == m->sdo[m->step / 2].sub) {
+        m->step++; /* confirmed: on to the next object */
+        m->step_t_ns = now;
+        m->retries = 0;
+    }
+    if (m->step >= n_steps) {
+        if ((f = emit(q)))
+            co_nmt(f, NMT_START, node);
+        m->phase = C408_ENABLE;
         m->step = 0;
         m->step_t_ns = now;
-        /* the first request goes out below, on this same tick */
-        /* fall through */
-    case C408_SDO: {
-        const int n_steps = 2 * m->n_sdo;
-        if (sdo_abort) {
-            go_fault(m, C408_SDO_ABORT);
-            break;
-        }
-        if (sdo_ok && m->step < n_steps && (m->step & 1) &&
-            sdo_index == m->sdo[m->step / 2].index && sdo_sub == m->sdo[m->step / 2].sub) {
-            m->step++; /* confirmed: on to the next object */
-            m->step_t_ns = now;
-            m->retries = 0;
-        }
-        if (m->step >= n_steps) {
-            if ((f = EMIT()))
-                co_nmt(f, NMT_START, node);
-            m->phase = C408_ENABLE;
-            m->step = 0;
-            m->step_t_ns = now;
-            break;
-        }
-        if (!(m->step & 1)) {
-            const struct c408_sdo *q = &m->sdo[m->step / 2];
-            if ((f = EMIT()))
-                co_sdo_download(f, node, q->index, q->sub, q->value, q->size);
-            m->step++; /* sent: wait for the answer */
-            m->step_t_ns = now;
-        } else if (timed_out(m, now)) {
-            /* A request can be lost (a valve still booting, a busy bus): resend it a few
-             * times before calling it a fault. */
-            if (m->retries < 3) {
-                m->retries++;
-                m->step--;
-            } else {
-                go_fault(m, C408_SDO_TIMEOUT);
-            }
-        }
-        break;
+        return;
     }
-    case C408_ENABLE: {
-        static const uint16_t cw[3] = {CW_D, CW_D | CW_H, CW_D | CW_H | CW_M};
-        static const int want[3] = {D408_DISABLED, D408_HOLD, D408_ACTIVE};
-        if (m->valve_state == want[m->step] && m->actual_t_ns > m->step_t_ns) {
-            m->step++;
-            m->step_t_ns = now;
-            if (m->step == 3) {
-                m->phase = C408_RUN;
-                goto run;
-            }
-        } else if (timed_out(m, now)) {
-            go_fault(m, C408_ENABLE_TIMEOUT);
-            break;
+    if (!(m->step & 1)) {
+        const struct c408_sdo *d = &m->sdo[m->step / 2];
+        if ((f = emit(q)))
+            co_sdo_download(f, node, d->index, d->sub, d->value, d->size);
+        m->step++; /* sent: wait for the answer */
+        m->step_t_ns = now;
+    } else if (timed_out(m, now)) {
+        /* A request can be lost (a valve still booting, a busy bus): resend it a few
+         * times before calling it a fault. */
+        if (m->retries < 3) {
+            m->retries++;
+            m->step--;
+        } else {
+            go_fault(m, C408_SDO_TIMEOUT);
         }
-        if ((f = EMIT()))
-            rpdo(m, f, cw[m->step], 0.0);
-        break;
     }
+}
+
+/* Running: the set-point goes with the SYNC, once a SYNC period: a synchronous RPDO takes
+ * effect at the next SYNC, so more between two would only load the bus. */
+static void master_run(struct c408_master *m, struct txq *q)
+{
+    struct co_frame *f;
+    const uint32_t every = m->cfg.sync_every > 1 ? m->cfg.sync_every : 1;
+    if (m->sync_phase == 0) {
+        if (m->cfg.sync && (f = emit(q)))
+            co_sync(f);
+        if ((f = emit(q)))
+            rpdo(m, f, CW_D | CW_H | CW_M, m->setpoint);
+    }
+    if (++m->sync_phase >= every)
+        m->sync_phase = 0;
+}
+
+/* The enable steps: DISABLED, HOLD, ACTIVE, each control word sent until the valve's TPDO1
+ * reports its state; on ACTIVE the run begins on this same tick. */
+static void master_enable(struct c408_master *m, uint64_t now, struct txq *q)
+{
+    static const uint16_t cw[3] = {CW_D, CW_D | CW_H, CW_D | CW_H | CW_M};
+    static const int want[3] = {D408_DISABLED, D408_HOLD, D408_ACTIVE};
+    struct co_frame *f;
+    if (m->valve_state == want[m->step] && m->actual_t_ns > m->step_t_ns) {
+        m->step++;
+        m->step_t_ns = now;
+        if (m->step == 3) {
+            m->phase = C408_RUN;
+            master_run(m, q);
+            return;
+        }
+    } else if (timed_out(m, now)) {
+        go_fault(m, C408_ENABLE_TIMEOUT);
+        return;
+    }
+    if ((f = emit(q)))
+        rpdo(m, f, cw[m->step], 0.0);
+}
+
+int c408_master_step(struct c408_master *m, uint64_t now, const struct co_frame *rx, int n_rx,
+                     struct co_frame *tx, int max_tx)
+{
+    struct txq q = {.tx = tx, .n = 0, .max = max_tx};
+    struct sdo_rx s = {0};
+    struct co_frame *f;
+    for (int i = 0; i < n_rx; i++)
+        master_frame(m, now, &rx[i], &s);
+    master_supervise(m, now);
+    switch (m->phase) {
+    case C408_RESET:
+        master_reset(m, now, &q);
+        master_sdo(m, now, &s, &q); /* the first request on this same tick */
+        break;
+    case C408_SDO:
+        master_sdo(m, now, &s, &q);
+        break;
+    case C408_ENABLE:
+        master_enable(m, now, &q);
+        break;
     case C408_RUN:
-    run : {
-        /* The set-point goes with the SYNC, once a SYNC period: a synchronous RPDO takes effect
-         * at the next SYNC, so more between two would only load the bus. */
-        const uint32_t every = m->cfg.sync_every > 1 ? m->cfg.sync_every : 1;
-        if (m->sync_phase == 0) {
-            if (m->cfg.sync && (f = EMIT()))
-                co_sync(f);
-            if ((f = EMIT()))
-                rpdo(m, f, CW_D | CW_H | CW_M, m->setpoint);
-        }
-        if (++m->sync_phase >= every)
-            m->sync_phase = 0;
+        master_run(m, &q);
         break;
-    }
     case C408_FAULT:
         /* Report and keep the valve disabled (spool to its fail-safe position); what the plant
          * does about it is the supervisor's decision. */
-        if ((f = EMIT()))
+        if ((f = emit(&q)))
             rpdo(m, f, CW_D, 0.0);
         break;
     default:
         break;
     }
     /* Our own heartbeat, which the valve consumes. */
-    if ((double)(now - m->hb_tx_ns) * 1e-6 >= m->cfg.own_hb_ms && (f = EMIT())) {
+    if ((double)(now - m->hb_tx_ns) * 1e-6 >= m->cfg.own_hb_ms && (f = emit(&q))) {
         co_heartbeat(f, m->cfg.own_node, HB_OPERATIONAL);
         m->hb_tx_ns = now;
     }
-#undef EMIT
-    m->frames_tx += (unsigned long)n_tx;
-    return n_tx;
+    m->frames_tx += (unsigned long)q.n;
+    return q.n;
 }
 
 /* --- the valve amplifier --- */
@@ -642,13 +692,14 @@ static int pdo_len(const uint32_t *map, int n)
     return bits / 8;
 }
 
-static void valve_fault(struct c408_valve *v, uint16_t code, struct co_frame *tx, int *n, int max)
+static void valve_fault(struct c408_valve *v, uint16_t code, struct txq *q)
 {
     if (v->state == D408_FAULT_HOLD || v->state == D408_FAULT_DISABLED)
         return;
     v->state = D408_FAULT_HOLD; /* fault reaction done: hold the hold set-point */
-    if (*n < max)
-        co_emcy(&tx[(*n)++], v->node, code, 0x01);
+    struct co_frame *f = emit(q);
+    if (f)
+        co_emcy(f, v->node, code, 0x01);
 }
 
 int c408_valve_pq(const struct c408_valve *v, double *p_set_pa, double *q_limit)
@@ -671,14 +722,121 @@ double c408_valve_target(const struct c408_valve *v)
     return s > 1.0 ? 1.0 : (s < -1.0 ? -1.0 : s);
 }
 
+/* An NMT command addressed to this node or to all. */
+static void valve_nmt(struct c408_valve *v, uint8_t cs)
+{
+    switch (cs) {
+    case NMT_START:
+        v->nmt = HB_OPERATIONAL;
+        break;
+    case NMT_STOP:
+        v->nmt = HB_STOPPED;
+        break;
+    case NMT_PREOP:
+        v->nmt = HB_PREOP;
+        break;
+    case NMT_RESET_NODE:
+    case NMT_RESET_COMM: {
+        double range = v->p_range_pa; /* the valve's, not its communication's */
+        c408_valve_init(v, v->node);
+        v->p_range_pa = range;
+        break;
+    }
+    }
+}
+
+/* An expedited SDO download to the objects this valve has (device and control mode, the PDOs,
+ * the heartbeats): the abort code, 0 if written. */
+static uint32_t valve_sdo(struct c408_valve *v, uint16_t index, uint8_t sub, uint32_t val, int size)
+{
+    uint32_t abort = 0;
+    if (size == 0)
+        abort = 0x05040001;
+    else if (index == 0x6042 && sub == 0)
+        size == 1 ? (void)(v->device_mode = (uint8_t)val) : (void)(abort = 0x06070010);
+    else if (index == 0x6043 && sub == 0) {
+        if (size != 1)
+            abort = 0x06070010;
+        else if (val != D408_MODE_SPOOL && val != D408_MODE_SPOOL_CLOSED && val != D408_MODE_PQ)
+            abort = 0x06090030; /* spool control and p/Q here */
+        else
+            v->control_mode = (uint8_t)val;
+    } else if (index == 0x1400 || index == 0x1800 || index == 0x1600 || index == 0x1A00)
+        abort = pdo_sdo(v, index == 0x1800 || index == 0x1A00, index == 0x1400 || index == 0x1800,
+                        sub, val, size);
+    else if (index == 0x1017 && sub == 0)
+        size == 2 ? (void)(v->producer_hb_ms = (uint16_t)val) : (void)(abort = 0x06070010);
+    else if (index == 0x1016 && sub == 1) {
+        if (size != 4)
+            abort = 0x06070010;
+        else {
+            v->consumer_node = (uint8_t)((val >> 16) & 0x7F);
+            v->consumer_hb_ms = (uint16_t)(val & 0xFFFF);
+            v->consumer_seen = false;
+        }
+    } else
+        abort = 0x06020000;
+    return abort;
+}
+
+/* TPDO1 in the valve's mapping: its status word, spool and pressure actual values. */
+static void valve_tpdo(const struct c408_valve *v, struct co_frame *t)
+{
+    frame(t, CO_TPDO1 + v->node, (uint8_t)pdo_len(v->tpdo_map, v->tpdo_n));
+    for (int k = 0, at = 0; k < v->tpdo_n; k++, at += 2) {
+        uint16_t w = 0;
+        if (v->tpdo_map[k] == D408_MAP_STATUS_WORD)
+            w = d408_status_bits(v->state);
+        else if (v->tpdo_map[k] == D408_MAP_SPL_ACTUAL)
+            w = (uint16_t)d408_spool_to_raw(v->actual);
+        else if (v->tpdo_map[k] == D408_MAP_PRS_ACTUAL)
+            w = (uint16_t)d408_pressure_to_raw(v->p_actual_pa, v->p_range_pa);
+        put16(&t->data[at], w);
+    }
+}
+
+/* RPDO1 in the valve's mapping: the control word moves the state machine, the set-points are
+ * taken, and TPDO1 answers it. */
+static void valve_rpdo(struct c408_valve *v, const struct co_frame *f, struct txq *q)
+{
+    uint16_t cw = v->control_word;
+    int16_t sp = v->setpoint_raw;
+    for (int k = 0, at = 0; k < v->rpdo_n; k++, at += 2) {
+        uint16_t w = get16(&f->data[at]);
+        if (v->rpdo_map[k] == D408_MAP_CONTROL_WORD)
+            cw = w;
+        else if (v->rpdo_map[k] == D408_MAP_SPL_SETPOINT)
+            sp = (int16_t)w;
+        else if (v->rpdo_map[k] == D408_MAP_PRS_SETPOINT)
+            v->p_setpoint_raw = (int16_t)w;
+    }
+    bool fault = v->state == D408_FAULT_HOLD || v->state == D408_FAULT_DISABLED;
+    if (fault) {
+        if ((cw & CW_R) && !(v->control_word & CW_R))
+            v->state = D408_DISABLED; /* rising edge of R resets the fault */
+    } else if ((cw & (CW_D | CW_H | CW_M)) == (CW_D | CW_H | CW_M) && v->device_mode == 1) {
+        v->state = D408_ACTIVE;
+    } else if ((cw & (CW_D | CW_H)) == (CW_D | CW_H)) {
+        v->state = D408_HOLD;
+    } else if (cw & CW_D) {
+        v->state = D408_DISABLED;
+    }
+    v->control_word = cw;
+    v->setpoint_raw = sp;
+    struct co_frame *t;
+    if (v->tpdo_valid && (t = emit(q)))
+        valve_tpdo(v, t);
+}
+
 int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struct co_frame *rx,
                     int n_rx, struct co_frame *tx, int max_tx)
 {
-    int n = 0;
+    struct txq q = {.tx = tx, .n = 0, .max = max_tx};
+    struct co_frame *t;
     if (!v->booted) {
         /* Boot-up message, then pre-operational; the hardware enable is present: DISABLED. */
-        if (n < max_tx)
-            co_heartbeat(&tx[n++], v->node, HB_BOOT);
+        if ((t = emit(&q)))
+            co_heartbeat(t, v->node, HB_BOOT);
         v->booted = true;
         v->nmt = HB_PREOP;
         v->state = D408_DISABLED;
@@ -691,122 +849,41 @@ int c408_valve_step(struct c408_valve *v, uint64_t now, double dt_s, const struc
         int size;
         const struct co_frame *f = &rx[i];
         if (f->id == CO_NMT && f->len == 2 && (f->data[1] == v->node || f->data[1] == 0)) {
-            switch (f->data[0]) {
-            case NMT_START:
-                v->nmt = HB_OPERATIONAL;
-                break;
-            case NMT_STOP:
-                v->nmt = HB_STOPPED;
-                break;
-            case NMT_PREOP:
-                v->nmt = HB_PREOP;
-                break;
-            case NMT_RESET_NODE:
-            case NMT_RESET_COMM: {
-                double range = v->p_range_pa; /* the valve's, not its communication's */
-                c408_valve_init(v, v->node);
-                v->p_range_pa = range;
-                break;
-            }
-            }
+            valve_nmt(v, f->data[0]);
         } else if (v->nmt != HB_STOPPED &&
                    co_sdo_download_of(f, v->node, &index, &sub, &val, &size) == 0) {
-            uint32_t abort = 0;
-            if (size == 0)
-                abort = 0x05040001;
-            else if (index == 0x6042 && sub == 0)
-                size == 1 ? (void)(v->device_mode = (uint8_t)val) : (void)(abort = 0x06070010);
-            else if (index == 0x6043 && sub == 0) {
-                if (size != 1)
-                    abort = 0x06070010;
-                else if (val != D408_MODE_SPOOL && val != D408_MODE_SPOOL_CLOSED &&
-                         val != D408_MODE_PQ)
-                    abort = 0x06090030; /* spool control and p/Q here */
-                else
-                    v->control_mode = (uint8_t)val;
-            } else if (index == 0x1400 || index == 0x1800 || index == 0x1600 || index == 0x1A00)
-                abort = pdo_sdo(v, index == 0x1800 || index == 0x1A00,
-                                index == 0x1400 || index == 0x1800, sub, val, size);
-            else if (index == 0x1017 && sub == 0)
-                size == 2 ? (void)(v->producer_hb_ms = (uint16_t)val) : (void)(abort = 0x06070010);
-            else if (index == 0x1016 && sub == 1) {
-                if (size != 4)
-                    abort = 0x06070010;
-                else {
-                    v->consumer_node = (uint8_t)((val >> 16) & 0x7F);
-                    v->consumer_hb_ms = (uint16_t)(val & 0xFFFF);
-                    v->consumer_seen = false;
-                }
-            } else
-                abort = 0x06020000;
-            if (n < max_tx)
-                co_sdo_reply(&tx[n++], v->node, index, sub, abort);
+            uint32_t abort = valve_sdo(v, index, sub, val, size);
+            if ((t = emit(&q)))
+                co_sdo_reply(t, v->node, index, sub, abort);
         } else if (f->id == (uint32_t)(CO_HB + v->consumer_node) && f->len == 1 &&
                    v->consumer_hb_ms) {
             v->consumer_rx_ns = now;
             v->consumer_seen = true;
         } else if (f->id == (uint32_t)(CO_RPDO1 + v->node) && v->rpdo_valid &&
                    f->len == pdo_len(v->rpdo_map, v->rpdo_n) && v->nmt == HB_OPERATIONAL) {
-            uint16_t cw = v->control_word;
-            int16_t sp = v->setpoint_raw;
-            for (int k = 0, at = 0; k < v->rpdo_n; k++, at += 2) {
-                uint16_t w = get16(&f->data[at]);
-                if (v->rpdo_map[k] == D408_MAP_CONTROL_WORD)
-                    cw = w;
-                else if (v->rpdo_map[k] == D408_MAP_SPL_SETPOINT)
-                    sp = (int16_t)w;
-                else if (v->rpdo_map[k] == D408_MAP_PRS_SETPOINT)
-                    v->p_setpoint_raw = (int16_t)w;
-            }
-            bool fault = v->state == D408_FAULT_HOLD || v->state == D408_FAULT_DISABLED;
-            if (fault) {
-                if ((cw & CW_R) && !(v->control_word & CW_R))
-                    v->state = D408_DISABLED; /* rising edge of R resets the fault */
-            } else if ((cw & (CW_D | CW_H | CW_M)) == (CW_D | CW_H | CW_M) && v->device_mode == 1) {
-                v->state = D408_ACTIVE;
-            } else if ((cw & (CW_D | CW_H)) == (CW_D | CW_H)) {
-                v->state = D408_HOLD;
-            } else if (cw & CW_D) {
-                v->state = D408_DISABLED;
-            }
-            v->control_word = cw;
-            v->setpoint_raw = sp;
-            if (v->tpdo_valid && n < max_tx) {
-                struct co_frame *t = &tx[n++];
-                frame(t, CO_TPDO1 + v->node, (uint8_t)pdo_len(v->tpdo_map, v->tpdo_n));
-                for (int k = 0, at = 0; k < v->tpdo_n; k++, at += 2) {
-                    uint16_t w = 0;
-                    if (v->tpdo_map[k] == D408_MAP_STATUS_WORD)
-                        w = d408_status_bits(v->state);
-                    else if (v->tpdo_map[k] == D408_MAP_SPL_ACTUAL)
-                        w = (uint16_t)d408_spool_to_raw(v->actual);
-                    else if (v->tpdo_map[k] == D408_MAP_PRS_ACTUAL)
-                        w = (uint16_t)d408_pressure_to_raw(v->p_actual_pa, v->p_range_pa);
-                    put16(&t->data[at], w);
-                }
-            }
+            valve_rpdo(v, f, &q);
         }
     }
     /* The consumer heartbeat: the master gone means a fault. */
     if (v->consumer_hb_ms && v->consumer_seen &&
         (double)(now - v->consumer_rx_ns) * 1e-6 > v->consumer_hb_ms)
-        valve_fault(v, 0x8130, tx, &n, max_tx);
+        valve_fault(v, 0x8130, &q);
     if (v->emcy_pending) {
         v->emcy_pending = false;
-        valve_fault(v, v->emcy_code, tx, &n, max_tx);
+        valve_fault(v, v->emcy_code, &q);
     }
     if (v->go_fault_hold) {
         v->go_fault_hold = false;
-        valve_fault(v, 0x5000, tx, &n, max_tx);
+        valve_fault(v, 0x5000, &q);
     }
     /* The spool: the set-point in ACTIVE, centre (its fail-safe here) otherwise. */
     double target = c408_valve_target(v);
     double tau = 1.0 / (2.0 * M_PI * 35.0);
     v->actual += dt_s / (tau + dt_s) * (target - v->actual);
     if (v->producer_hb_ms && !v->stop_heartbeat &&
-        (double)(now - v->hb_tx_ns) * 1e-6 >= v->producer_hb_ms && n < max_tx) {
-        co_heartbeat(&tx[n++], v->node, v->nmt);
+        (double)(now - v->hb_tx_ns) * 1e-6 >= v->producer_hb_ms && (t = emit(&q))) {
+        co_heartbeat(t, v->node, v->nmt);
         v->hb_tx_ns = now;
     }
-    return n;
+    return q.n;
 }
