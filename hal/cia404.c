@@ -237,145 +237,188 @@ static double decode_pv(const struct c404_master *m, uint32_t raw)
     return pv * m->cfg.scale + m->cfg.offset;
 }
 
+/* The frames a step sends: up to max, the rest dropped. */
+struct txq {
+    struct co_frame *tx;
+    int n, max;
+};
+
+static struct co_frame *emit(struct txq *q)
+{
+    return q->n < q->max ? &q->tx[q->n++] : NULL;
+}
+
+/* What this step's frames brought: the SDO answer's verdict and object, and the TPDO1 to take
+ * (the last of the batch answers the last SYNC). */
+struct c404_rx {
+    bool sdo_ok, sdo_abort;
+    uint16_t sdo_index;
+    uint8_t sdo_sub;
+    const struct co_frame *tpdo;
+};
+
+/* One received frame: the sensor's heartbeat, an EMCY, its TPDO1 or an SDO answer. */
+static void master_frame(struct c404_master *m, uint64_t now, const struct co_frame *f,
+                         struct c404_rx *s)
+{
+    const uint8_t node = m->cfg.node;
+    m->frames_rx++;
+    uint8_t hb, reg;
+    uint16_t code, ix = 0;
+    uint8_t sb = 0;
+    uint32_t ab = 0;
+    int r;
+    if (co_heartbeat_of(f, node, &hb) == 0) {
+        m->hb_rx_ns = now;
+        m->hb_state = hb;
+        /* Running, it beats OPERATIONAL; a boot-up means it reset (its PDO set-up is
+         * gone), pre-operational or stopped that it sends no PDO. */
+        if (m->phase == C404_RUN && hb != HB_OPERATIONAL)
+            go_fault(m, C404_NOT_OPERATIONAL);
+    } else if (co_emcy_of(f, node, &code, &reg) == 0) {
+        m->emcy_count++;
+        if (code != 0x0000) {
+            m->emcy_code = code;
+            go_fault(m, C404_EMCY);
+        }
+    } else if (f->id == (uint32_t)(CO_TPDO1 + node)) {
+        if (f->len != m->tpdo_len)
+            m->tpdo_malformed++;
+        else if (m->phase == C404_RUN)
+            s->tpdo = f; /* the last of the batch answers the last SYNC */
+    } else if ((r = co_sdo_answer(f, node, &ix, &sb, &ab)) >= 0) {
+        s->sdo_index = ix;
+        s->sdo_sub = sb;
+        if (r == 0)
+            s->sdo_ok = true;
+        else {
+            s->sdo_abort = true;
+            m->abort_code = ab;
+            m->abort_index = ix;
+            m->abort_sub = sb;
+        }
+    }
+}
+
+/* The TPDO1 taken as the sample of the SYNC it answers. */
+static void take_tpdo(struct c404_master *m, const struct co_sync_info *sync,
+                      const struct co_frame *tpdo)
+{
+    m->tpdo_rx++;
+    /* A synchronous TPDO answers a SYNC; one before any SYNC has no time to stamp. */
+    if (!sync || sync->seq == 0 || sync->seq <= m->run_sync_seq) {
+        m->tpdo_unsynced++;
+        return;
+    }
+    uint32_t raw = get32(tpdo->data);
+    m->raw = raw;
+    m->value = decode_pv(m, raw);
+    m->ai_status = m->cfg.map_status ? tpdo->data[4] : 0;
+    m->bad = !isfinite(m->value) || (m->ai_status & C404_AI_STATUS_BAD);
+    m->sample_seq = sync->seq;
+    m->sample_t_ns = sync->t_ns;
+    m->sample_counter = sync->counter;
+    m->have = true;
+}
+
+/* Download k of the plan. */
+static void send_plan(const struct c404_master *m, int k, struct txq *q)
+{
+    struct co_frame *f;
+    if ((f = emit(q)))
+        co_sdo_download(f, m->cfg.node, m->plan[k].index, m->plan[k].sub, m->plan[k].value,
+                        m->plan[k].size);
+}
+
+/* The bring-up's downloads, one at a time: even steps send a request, odd ones wait for its
+ * answer; all confirmed, the sensor is started and the run begins. */
+static void master_sdo(struct c404_master *m, uint64_t now, const struct co_sync_info *sync,
+                       const struct c404_rx *s, struct txq *q)
+{
+    struct co_frame *f;
+    if (s->sdo_abort) {
+        go_fault(m, C404_SDO_ABORT);
+        return;
+    }
+    int k = m->step / 2;
+    if ((m->step & 1) && s->sdo_ok && s->sdo_index == m->plan[k].index &&
+        s->sdo_sub == m->plan[k].sub) {
+        m->step++;
+        m->step_t_ns = now;
+        m->retries = 0;
+        k++;
+    }
+    if (k >= m->n_plan) {
+        if ((f = emit(q)))
+            co_nmt(f, NMT_START, m->cfg.node);
+        m->phase = C404_RUN;
+        m->run_t_ns = now;
+        /* The start counts as a beat: a sensor that never beats faults after the
+         * timeout, one that does is watched from its first beat. */
+        m->hb_rx_ns = now;
+        m->run_sync_seq = sync ? sync->seq : 0;
+        return;
+    }
+    if (!(m->step & 1)) {
+        send_plan(m, k, q);
+        m->step++;
+        m->step_t_ns = now;
+    } else if ((double)(now - m->step_t_ns) * 1e-9 > m->cfg.step_timeout_s) {
+        /* A request can be lost (a sensor still booting): resend it a few times. */
+        if (m->retries < 3) {
+            m->retries++;
+            m->step--;
+            send_plan(m, k, q);
+            m->step++;
+            m->step_t_ns = now;
+        } else {
+            go_fault(m, C404_SDO_TIMEOUT);
+        }
+    }
+}
+
+/* Staleness: each SYNC sent after the sample's (or after the start, before any sample) is one
+ * the sensor has not answered yet. The SYNC sent on the last tick is answered by now on time,
+ * so a fresh sample has lag 0. The count is the master's own, not the wire's 1-byte counter, so
+ * a sensor silent for a whole counter cycle does not look fresh again. */
+static void judge_staleness(struct c404_master *m, const struct co_sync_info *sync)
+{
+    uint64_t ref = m->have ? m->sample_seq : m->run_sync_seq;
+    m->lag_syncs = sync->seq > ref ? sync->seq - ref : 0;
+    m->stale = m->lag_syncs > m->cfg.stale_syncs;
+}
+
 int c404_master_step(struct c404_master *m, uint64_t now, const struct co_sync_info *sync,
                      const struct co_frame *rx, int n_rx, struct co_frame *tx, int max_tx)
 {
-    const uint8_t node = m->cfg.node;
-    int n_tx = 0;
-    bool sdo_ok = false, sdo_abort = false;
-    uint16_t sdo_index = 0;
-    uint8_t sdo_sub = 0;
-    const struct co_frame *tpdo = NULL;
-    for (int i = 0; i < n_rx; i++) {
-        const struct co_frame *f = &rx[i];
-        m->frames_rx++;
-        uint8_t hb, reg;
-        uint16_t code, ix = 0;
-        uint8_t sb = 0;
-        uint32_t ab = 0;
-        int r;
-        if (co_heartbeat_of(f, node, &hb) == 0) {
-            m->hb_rx_ns = now;
-            m->hb_state = hb;
-            /* Running, it beats OPERATIONAL; a boot-up means it reset (its PDO set-up is
-             * gone), pre-operational or stopped that it sends no PDO. */
-            if (m->phase == C404_RUN && hb != HB_OPERATIONAL)
-                go_fault(m, C404_NOT_OPERATIONAL);
-        } else if (co_emcy_of(f, node, &code, &reg) == 0) {
-            m->emcy_count++;
-            if (code != 0x0000) {
-                m->emcy_code = code;
-                go_fault(m, C404_EMCY);
-            }
-        } else if (f->id == (uint32_t)(CO_TPDO1 + node)) {
-            if (f->len != m->tpdo_len)
-                m->tpdo_malformed++;
-            else if (m->phase == C404_RUN)
-                tpdo = f; /* the last of the batch answers the last SYNC */
-        } else if ((r = co_sdo_answer(f, node, &ix, &sb, &ab)) >= 0) {
-            sdo_index = ix;
-            sdo_sub = sb;
-            if (r == 0)
-                sdo_ok = true;
-            else {
-                sdo_abort = true;
-                m->abort_code = ab;
-                m->abort_index = ix;
-                m->abort_sub = sb;
-            }
-        }
-    }
-    if (tpdo) {
-        m->tpdo_rx++;
-        /* A synchronous TPDO answers a SYNC; one before any SYNC has no time to stamp. */
-        if (!sync || sync->seq == 0 || sync->seq <= m->run_sync_seq) {
-            m->tpdo_unsynced++;
-        } else {
-            uint32_t raw = get32(tpdo->data);
-            m->raw = raw;
-            m->value = decode_pv(m, raw);
-            m->ai_status = m->cfg.map_status ? tpdo->data[4] : 0;
-            m->bad = !isfinite(m->value) || (m->ai_status & C404_AI_STATUS_BAD);
-            m->sample_seq = sync->seq;
-            m->sample_t_ns = sync->t_ns;
-            m->sample_counter = sync->counter;
-            m->have = true;
-        }
-    }
+    struct txq q = {.tx = tx, .n = 0, .max = max_tx};
+    struct c404_rx s = {0};
+    struct co_frame *f;
+    for (int i = 0; i < n_rx; i++)
+        master_frame(m, now, &rx[i], &s);
+    if (s.tpdo)
+        take_tpdo(m, sync, s.tpdo);
     if (m->phase == C404_RUN && (double)(now - m->hb_rx_ns) * 1e-6 > m->cfg.hb_timeout_ms)
         go_fault(m, C404_HEARTBEAT_LOST);
-
-    struct co_frame *f;
-#define EMIT() (n_tx < max_tx ? &tx[n_tx++] : NULL)
     switch (m->phase) {
     case C404_RESET:
-        if ((f = EMIT()))
-            co_nmt(f, NMT_PREOP, node);
+        if ((f = emit(&q)))
+            co_nmt(f, NMT_PREOP, m->cfg.node);
         m->phase = C404_SDO;
         m->step = 0;
         m->step_t_ns = now;
-        /* the first request goes out below, on this same tick */
-        /* fall through */
-    case C404_SDO: {
-        if (sdo_abort) {
-            go_fault(m, C404_SDO_ABORT);
-            break;
-        }
-        int k = m->step / 2;
-        if ((m->step & 1) && sdo_ok && sdo_index == m->plan[k].index && sdo_sub == m->plan[k].sub) {
-            m->step++;
-            m->step_t_ns = now;
-            m->retries = 0;
-            k++;
-        }
-        if (k >= m->n_plan) {
-            if ((f = EMIT()))
-                co_nmt(f, NMT_START, node);
-            m->phase = C404_RUN;
-            m->run_t_ns = now;
-            /* The start counts as a beat: a sensor that never beats faults after the
-             * timeout, one that does is watched from its first beat. */
-            m->hb_rx_ns = now;
-            m->run_sync_seq = sync ? sync->seq : 0;
-            break;
-        }
-        if (!(m->step & 1)) {
-            if ((f = EMIT()))
-                co_sdo_download(f, node, m->plan[k].index, m->plan[k].sub, m->plan[k].value,
-                                m->plan[k].size);
-            m->step++;
-            m->step_t_ns = now;
-        } else if ((double)(now - m->step_t_ns) * 1e-9 > m->cfg.step_timeout_s) {
-            /* A request can be lost (a sensor still booting): resend it a few times. */
-            if (m->retries < 3) {
-                m->retries++;
-                m->step--;
-                if ((f = EMIT()))
-                    co_sdo_download(f, node, m->plan[k].index, m->plan[k].sub, m->plan[k].value,
-                                    m->plan[k].size);
-                m->step++;
-                m->step_t_ns = now;
-            } else {
-                go_fault(m, C404_SDO_TIMEOUT);
-            }
-        }
+        master_sdo(m, now, sync, &s, &q); /* the first request on this same tick */
         break;
-    }
+    case C404_SDO:
+        master_sdo(m, now, sync, &s, &q);
+        break;
     default:
         break;
     }
-#undef EMIT
-    /* Staleness: each SYNC sent after the sample's (or after the start, before any sample) is
-     * one the sensor has not answered yet. The SYNC sent on the last tick is answered by now on
-     * time, so a fresh sample has lag 0. The count is the master's own, not the wire's 1-byte
-     * counter, so a sensor silent for a whole counter cycle does not look fresh again. */
-    if (m->phase == C404_RUN && sync) {
-        uint64_t ref = m->have ? m->sample_seq : m->run_sync_seq;
-        m->lag_syncs = sync->seq > ref ? sync->seq - ref : 0;
-        m->stale = m->lag_syncs > m->cfg.stale_syncs;
-    }
-    m->frames_tx += (unsigned long)n_tx;
-    return n_tx;
+    if (m->phase == C404_RUN && sync)
+        judge_staleness(m, sync);
+    m->frames_tx += (unsigned long)q.n;
+    return q.n;
 }
 
 void c404_reason(const struct c404_master *m, char *buf, size_t len)
