@@ -9,8 +9,11 @@
  * other than ALCOA's), three roll changes each; per roll change peaks and RMS, the robustness
  * targets, and plots with CSV logs of the three conditions worst for full.
  *
- * usage: bench_roll_change [--suite nominal|robust] [OUTDIR]
- *        (default suite nominal; OUTDIR out/bench, out/robust for the robust suite) */
+ * --suite wiring: the full strategy on each wiring (Modbus or CANopen sensors, the valve in
+ * spool or p/Q control) under a few plant conditions, and the wiring recommended.
+ *
+ * usage: bench_roll_change [--suite nominal|robust|wiring] [--set NAME=VALUE]... [OUTDIR]
+ *        (default suite nominal; OUTDIR out/bench, out/robust or out/wiring) */
 #include <errno.h>
 #include <math.h>
 #include <stdbool.h>
@@ -219,8 +222,8 @@ static int suite_nominal(const char *dir)
            "full (%.1f) < pid (%.1f) < paper (%.1f) on peak", nom[2].peak, nom[1].peak,
            nom[0].peak);
     printf("\nCSV logs and plots (tension against time, paper beside full): %s/\n", dir);
-    /* A benchmark reports its targets; the exit status says only whether it ran (a known
-     * missed target, hard breakaway's re-sticking, would fail every run). */
+    /* A benchmark reports its targets; the exit status says only whether it ran (a target
+     * missed for a known limitation of the plant or the controller would fail every run). */
     if (missed)
         printf("%d target%s missed\n", missed, missed == 1 ? "" : "s");
     return 0;
@@ -249,7 +252,8 @@ struct condition {
     double paper_factor_min; /* paper's peak / full's, over every roll change */
 };
 
-/* The groups of targets. */
+/* Groups of targets: a model mismatch (spans, weight, valve, bulk modulus) and a friction
+ * change. */
 #define MISMATCH   .rc1_peak_max = 100, .rc3_peak_max = 30
 #define FRICTION   .rc1_peak_max = 120, .rc3_peak_max = 25
 #define EVERY_ONLY .peak_max = 0 /* only the targets on every condition */
@@ -516,189 +520,242 @@ static double now_s(void)
 
 enum { S_PAPER, S_PID, S_FULL, S_ALT, N_SLOT };
 
-static int suite_robust(const char *dir)
+/* The robust suite's conditions, runs and results. */
+struct robust {
+    struct condition conds[N_ROBUST + MAX_PRESET_CONDS];
+    char what[MAX_PRESET_CONDS][128];
+    int nc, n_preset;
+    struct job jobs[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
+    struct rres res[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
+    int slot[N_ROBUST + MAX_PRESET_CONDS][N_SLOT]; /* condition, strategy: the job, or -1 */
+    int nj;
+};
+
+/* The result of condition i with strategy slot j (S_*). */
+static const struct rres *rres_of(const struct robust *s, int i, int j)
 {
-    double t0 = now_s();
-    /* The table's conditions, then one per preset of another line than ALCOA's. */
-    static struct condition conds[N_ROBUST + MAX_PRESET_CONDS];
-    static char what[MAX_PRESET_CONDS][128];
-    int nc = 0, n_preset = 0;
+    return &s->res[s->slot[i][j]];
+}
+
+/* The table's conditions, then one per preset of another line than ALCOA's. */
+static void robust_conditions_set(struct robust *s)
+{
+    s->nc = 0;
+    s->n_preset = 0;
     for (size_t i = 0; i < N_ROBUST; i++)
-        conds[nc++] = robust_conditions[i];
+        s->conds[s->nc++] = robust_conditions[i];
     for (int i = 0; i < config_preset_count(); i++) {
         const char *p = config_preset_name(i);
         if (!p || strncmp(p, "alcoa", 5) == 0)
             continue;
-        if (n_preset == MAX_PRESET_CONDS) {
+        if (s->n_preset == MAX_PRESET_CONDS) {
             fprintf(stderr, "bench_roll_change: more than %d presets of other lines; %s left out\n",
                     MAX_PRESET_CONDS, p);
             continue;
         }
-        snprintf(what[n_preset], sizeof what[n_preset], "preset %s (another line), nothing else",
-                 p);
-        conds[nc++] = (struct condition){.name = p,
-                                         .what = what[n_preset],
-                                         .sets = {NULL},
-                                         .preset = p,
-                                         .peak_pct_max = 3,
-                                         .paper_factor_min = 10};
-        n_preset++;
+        snprintf(s->what[s->n_preset], sizeof s->what[s->n_preset],
+                 "preset %s (another line), nothing else", p);
+        s->conds[s->nc++] = (struct condition){.name = p,
+                                               .what = s->what[s->n_preset],
+                                               .sets = {NULL},
+                                               .preset = p,
+                                               .peak_pct_max = 3,
+                                               .paper_factor_min = 10};
+        s->n_preset++;
     }
+}
 
-    /* Every run, then the three worst conditions for full again with their CSV logs. */
-    static struct job jobs[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
-    static struct rres res[(N_ROBUST + MAX_PRESET_CONDS) * N_SLOT];
-    int slot[N_ROBUST + MAX_PRESET_CONDS][N_SLOT];
-    int nj = 0;
-    for (int i = 0; i < nc; i++)
+/* Every condition with each strategy (and its alternative full, if it has one). Returns the
+ * number of processes that ran them, or -1 (said on stderr) if a run failed. */
+static int robust_run(struct robust *s)
+{
+    s->nj = 0;
+    for (int i = 0; i < s->nc; i++)
         for (int j = 0; j < N_SLOT; j++) {
-            slot[i][j] = -1;
-            if (j == S_ALT && !conds[i].alt_full)
+            s->slot[i][j] = -1;
+            if (j == S_ALT && !s->conds[i].alt_full)
                 continue;
-            jobs[nj] = (struct job){.c = &conds[i],
-                                    .strategy = j == S_ALT ? "full" : strategies[j],
-                                    .extra = j == S_ALT ? conds[i].alt_full : NULL};
-            slot[i][j] = nj++;
+            s->jobs[s->nj] = (struct job){.c = &s->conds[i],
+                                          .strategy = j == S_ALT ? "full" : strategies[j],
+                                          .extra = j == S_ALT ? s->conds[i].alt_full : NULL};
+            s->slot[i][j] = s->nj++;
         }
-    int nw = run_jobs(jobs, nj, res);
+    int nw = run_jobs(s->jobs, s->nj, s->res);
     int failed = 0;
-    for (int k = 0; k < nj; k++)
-        if (res[k].status != 0) {
-            fprintf(stderr, "bench_roll_change: %s / %s%s%s: %s\n", jobs[k].c->name,
-                    jobs[k].strategy, jobs[k].extra ? " " : "", jobs[k].extra ? jobs[k].extra : "",
-                    res[k].err[0] ? res[k].err : "the run ended without a result");
+    for (int k = 0; k < s->nj; k++) {
+        const struct job *jb = &s->jobs[k];
+        if (s->res[k].status != 0) {
+            fprintf(stderr, "bench_roll_change: %s / %s%s%s: %s\n", jb->c->name, jb->strategy,
+                    jb->extra ? " " : "", jb->extra ? jb->extra : "",
+                    s->res[k].err[0] ? s->res[k].err : "the run ended without a result");
             failed++;
         }
-    if (failed)
-        return 1;
-#define R(i, j) (&res[slot[i][j]])
+    }
+    return failed ? -1 : nw;
+}
 
+/* The conditions, then each run's peaks and RMS per roll change. */
+static void robust_table(const struct robust *s)
+{
     printf("robust suite: %d conditions, each set on the plant only (the controller at its "
            "defaults; a preset's condition: that preset), %d roll changes (profile.count=%d), "
            "paper, pid and full\n",
-           nc, ROBUST_RC, ROBUST_RC);
-    for (int i = 0; i < nc; i++) {
-        printf("  %-14s %s", conds[i].name, conds[i].what);
-        for (int k = 0; k < MAX_SETS && conds[i].sets[k]; k++)
-            printf("%s%s", k ? ", " : ": ", conds[i].sets[k]);
+           s->nc, ROBUST_RC, ROBUST_RC);
+    for (int i = 0; i < s->nc; i++) {
+        printf("  %-14s %s", s->conds[i].name, s->conds[i].what);
+        for (int k = 0; k < MAX_SETS && s->conds[i].sets[k]; k++)
+            printf("%s%s", k ? ", " : ": ", s->conds[i].sets[k]);
         printf("\n");
     }
     printf("\npeaks and RMS of the tension deviation (lbf), each roll change from its point A to "
            "the next; x paper = paper's peak / the strategy's\n");
     printf("%-14s %-6s %9s %8s %9s %8s %10s %10s %10s %10s\n", "condition", "strat", "RC1 peak",
            "RC1 RMS", "RC3 peak", "RC3 RMS", "RC2-3 max", "x paper 1", "x paper 3", "steady RMS");
-    for (int i = 0; i < nc; i++) {
-        const struct rres *pa = R(i, S_PAPER);
+    for (int i = 0; i < s->nc; i++) {
+        const struct rres *pa = rres_of(s, i, S_PAPER);
         for (int j = 0; j < N_SLOT; j++) {
-            if (slot[i][j] < 0)
+            if (s->slot[i][j] < 0)
                 continue;
-            const struct rres *r = R(i, j);
+            const struct rres *r = rres_of(s, i, j);
             printf("%-14s %-6s %9.1f %8.2f %9.1f %8.2f %10.1f %9.1fx %9.1fx %10.2f\n",
-                   conds[i].name, j == S_ALT ? "full'" : strategies[j], r->rc_peak[0], r->rc_rms[0],
-                   r->rc_peak[ROBUST_RC - 1], r->rc_rms[ROBUST_RC - 1], from_rc2(r),
+                   s->conds[i].name, j == S_ALT ? "full'" : strategies[j], r->rc_peak[0],
+                   r->rc_rms[0], r->rc_peak[ROBUST_RC - 1], r->rc_rms[ROBUST_RC - 1], from_rc2(r),
                    pa->rc_peak[0] / r->rc_peak[0],
                    pa->rc_peak[ROBUST_RC - 1] / r->rc_peak[ROBUST_RC - 1], r->steady_rms);
         }
-        if (conds[i].alt_full)
+        if (s->conds[i].alt_full)
             printf("%-14s (full' = full with %s, for this condition only)\n", "",
-                   conds[i].alt_full);
+                   s->conds[i].alt_full);
     }
+}
 
+/* Full against pid and paper from RC2 on, a row a condition; *n_vs_pid and *n_vs_paper count
+ * the conditions where full is no worse. */
+static void robust_summary(const struct robust *s, int *n_vs_pid, int *n_vs_paper)
+{
     printf("\nsummary (lbf); from RC2 on = the higher peak of RC2 and RC3; x below paper = "
            "paper's from RC2 on / full's;\nfull<=pid: full's from RC2 on <= pid's; "
            "full<=paper/5: full's from RC2 on <= paper's from RC2 on / 5\n");
     printf("%-14s %9s %9s %9s %9s %15s %10s %14s\n", "condition", "full RC1", "full RC3", "pid RC3",
            "paper RC3", "x below paper", "full<=pid", "full<=paper/5");
-    int n_vs_pid = 0, n_vs_paper = 0;
-    for (int i = 0; i < nc; i++) {
-        const struct rres *fu = R(i, S_FULL), *pi = R(i, S_PID), *pa = R(i, S_PAPER);
+    *n_vs_pid = 0;
+    *n_vs_paper = 0;
+    for (int i = 0; i < s->nc; i++) {
+        const struct rres *fu = rres_of(s, i, S_FULL), *pi = rres_of(s, i, S_PID),
+                          *pa = rres_of(s, i, S_PAPER);
         int ok_pid = from_rc2(fu) <= from_rc2(pi);
         int ok_paper = from_rc2(fu) <= from_rc2(pa) / 5.0;
-        n_vs_pid += ok_pid;
-        n_vs_paper += ok_paper;
-        printf("%-14s %9.1f %9.1f %9.1f %9.1f %14.1fx %10s %14s\n", conds[i].name, fu->rc_peak[0],
-               fu->rc_peak[ROBUST_RC - 1], pi->rc_peak[ROBUST_RC - 1], pa->rc_peak[ROBUST_RC - 1],
-               from_rc2(pa) / from_rc2(fu), ok_pid ? "yes" : "NO", ok_paper ? "yes" : "NO");
+        *n_vs_pid += ok_pid;
+        *n_vs_paper += ok_paper;
+        printf("%-14s %9.1f %9.1f %9.1f %9.1f %14.1fx %10s %14s\n", s->conds[i].name,
+               fu->rc_peak[0], fu->rc_peak[ROBUST_RC - 1], pi->rc_peak[ROBUST_RC - 1],
+               pa->rc_peak[ROBUST_RC - 1], from_rc2(pa) / from_rc2(fu), ok_pid ? "yes" : "NO",
+               ok_paper ? "yes" : "NO");
     }
+}
 
+/* Condition i's own targets for full, a line each; returns the number missed. */
+static int condition_targets(const struct robust *s, int i)
+{
+    const struct condition *c = &s->conds[i];
+    const struct rres *fu = rres_of(s, i, S_FULL), *pi = rres_of(s, i, S_PID),
+                      *pa = rres_of(s, i, S_PAPER);
+    const char *n = c->name;
     int missed = 0;
-    printf("\ntargets (the full strategy; peak = over RC1..RC3; no sustained oscillation = RC3 "
-           "RMS <= RC3 peak / 3\n(a sustained sine's RMS is 0.71 of its peak) and RMS in steady "
-           "motion (BC, EF, every roll change) <= 2 lbf, the load cell's noise):\n");
-    for (int i = 0; i < nc; i++) {
-        const struct condition *c = &conds[i];
-        const struct rres *fu = R(i, S_FULL), *pi = R(i, S_PID), *pa = R(i, S_PAPER);
-        const char *n = c->name;
-        if (c->rc1_peak_max > 0)
-            TARGET(fu->rc_peak[0] <= c->rc1_peak_max, "%s: RC1 peak %.1f <= %g lbf", n,
-                   fu->rc_peak[0], c->rc1_peak_max);
-        if (c->rc1_rms_max > 0)
-            TARGET(fu->rc_rms[0] <= c->rc1_rms_max, "%s: RC1 RMS %.2f <= %g lbf", n, fu->rc_rms[0],
-                   c->rc1_rms_max);
-        if (c->rc3_peak_max > 0)
-            TARGET(fu->rc_peak[ROBUST_RC - 1] <= c->rc3_peak_max, "%s: RC3 peak %.1f <= %g lbf", n,
-                   fu->rc_peak[ROBUST_RC - 1], c->rc3_peak_max);
-        if (c->peak_max > 0)
-            TARGET(fu->peak <= c->peak_max, "%s: peak %.1f <= %g lbf", n, fu->peak, c->peak_max);
-        if (c->no_oscillation) {
-            double p3 = fu->rc_peak[ROBUST_RC - 1], r3 = fu->rc_rms[ROBUST_RC - 1];
-            TARGET(r3 <= p3 / 3.0 && fu->steady_rms <= 2.0,
-                   "%s: no sustained oscillation: RC3 RMS %.2f <= RC3 peak / 3 (%.2f), "
-                   "steady-motion RMS %.2f <= 2 lbf",
-                   n, r3, p3 / 3.0, fu->steady_rms);
-        }
-        if (c->vs_pid)
-            TARGET(fu->peak <= pi->peak, "%s: peak full %.1f <= pid %.1f lbf", n, fu->peak,
-                   pi->peak);
-        if (c->vs_alt && c->alt_full)
-            TARGET(fu->peak <= R(i, S_ALT)->peak, "%s: peak full %.1f <= full with %s %.1f lbf", n,
-                   fu->peak, c->alt_full, R(i, S_ALT)->peak);
-        if (c->peak_pct_max > 0)
-            TARGET(fu->peak <= c->peak_pct_max / 100.0 * fu->t_ref,
-                   "%s: peak %.1f lbf = %.2f %% <= %g %% of its set-point (%.0f lbf)", n, fu->peak,
-                   100.0 * fu->peak / fu->t_ref, c->peak_pct_max, fu->t_ref);
-        if (c->paper_factor_min > 0)
-            TARGET(pa->peak >= c->paper_factor_min * fu->peak,
-                   "%s: peak %.1fx below paper (%.1f lbf; >= %gx)", n, pa->peak / fu->peak,
-                   pa->peak, c->paper_factor_min);
+    if (c->rc1_peak_max > 0)
+        TARGET(fu->rc_peak[0] <= c->rc1_peak_max, "%s: RC1 peak %.1f <= %g lbf", n, fu->rc_peak[0],
+               c->rc1_peak_max);
+    if (c->rc1_rms_max > 0)
+        TARGET(fu->rc_rms[0] <= c->rc1_rms_max, "%s: RC1 RMS %.2f <= %g lbf", n, fu->rc_rms[0],
+               c->rc1_rms_max);
+    if (c->rc3_peak_max > 0)
+        TARGET(fu->rc_peak[ROBUST_RC - 1] <= c->rc3_peak_max, "%s: RC3 peak %.1f <= %g lbf", n,
+               fu->rc_peak[ROBUST_RC - 1], c->rc3_peak_max);
+    if (c->peak_max > 0)
+        TARGET(fu->peak <= c->peak_max, "%s: peak %.1f <= %g lbf", n, fu->peak, c->peak_max);
+    if (c->no_oscillation) {
+        double p3 = fu->rc_peak[ROBUST_RC - 1], r3 = fu->rc_rms[ROBUST_RC - 1];
+        TARGET(r3 <= p3 / 3.0 && fu->steady_rms <= 2.0,
+               "%s: no sustained oscillation: RC3 RMS %.2f <= RC3 peak / 3 (%.2f), "
+               "steady-motion RMS %.2f <= 2 lbf",
+               n, r3, p3 / 3.0, fu->steady_rms);
     }
-    if (n_preset == 0)
-        printf("  (no preset of another line: every preset's name starts with alcoa)\n");
-    /* The targets on every condition: one line each, naming the conditions that missed. */
+    if (c->vs_pid)
+        TARGET(fu->peak <= pi->peak, "%s: peak full %.1f <= pid %.1f lbf", n, fu->peak, pi->peak);
+    if (c->vs_alt && c->alt_full)
+        TARGET(fu->peak <= rres_of(s, i, S_ALT)->peak,
+               "%s: peak full %.1f <= full with %s %.1f lbf", n, fu->peak, c->alt_full,
+               rres_of(s, i, S_ALT)->peak);
+    if (c->peak_pct_max > 0)
+        TARGET(fu->peak <= c->peak_pct_max / 100.0 * fu->t_ref,
+               "%s: peak %.1f lbf = %.2f %% <= %g %% of its set-point (%.0f lbf)", n, fu->peak,
+               100.0 * fu->peak / fu->t_ref, c->peak_pct_max, fu->t_ref);
+    if (c->paper_factor_min > 0)
+        TARGET(pa->peak >= c->paper_factor_min * fu->peak,
+               "%s: peak %.1fx below paper (%.1f lbf; >= %gx)", n, pa->peak / fu->peak, pa->peak,
+               c->paper_factor_min);
+    return missed;
+}
+
+/* The targets on every condition: one line each, naming the conditions that missed. Returns
+ * the number missed. */
+static int every_condition_targets(const struct robust *s, int n_vs_pid, int n_vs_paper)
+{
+    int missed = 0;
     for (int t = 0; t < 2; t++) {
         int n_ok = t ? n_vs_paper : n_vs_pid;
         char list[2048] = "";
         size_t len = 0;
-        for (int i = 0; i < nc; i++) {
-            double f = from_rc2(R(i, S_FULL));
-            double lim = t ? from_rc2(R(i, S_PAPER)) / 5.0 : from_rc2(R(i, S_PID));
+        for (int i = 0; i < s->nc; i++) {
+            double f = from_rc2(rres_of(s, i, S_FULL));
+            double lim =
+                t ? from_rc2(rres_of(s, i, S_PAPER)) / 5.0 : from_rc2(rres_of(s, i, S_PID));
             if (f <= lim || len >= sizeof list)
                 continue;
             int k = snprintf(list + len, sizeof list - len, "%s %s %.1f > %.1f",
-                             len ? "," : "; missed:", conds[i].name, f, lim);
+                             len ? "," : "; missed:", s->conds[i].name, f, lim);
             len = k > 0 ? len + (size_t)k : len;
         }
-        TARGET(n_ok == nc, "every condition, from RC2 on: full <= %s on %d of %d%s",
-               t ? "paper / 5" : "pid", n_ok, nc, list);
+        TARGET(n_ok == s->nc, "every condition, from RC2 on: full <= %s on %d of %d%s",
+               t ? "paper / 5" : "pid", n_ok, s->nc, list);
     }
+    return missed;
+}
+
+/* The targets and the verdict line. */
+static void robust_targets(const struct robust *s, int n_vs_pid, int n_vs_paper)
+{
+    int missed = 0;
+    printf("\ntargets (the full strategy; peak = over RC1..RC3; no sustained oscillation = RC3 "
+           "RMS <= RC3 peak / 3\n(a sustained sine's RMS is 0.71 of its peak) and RMS in steady "
+           "motion (BC, EF, every roll change) <= 2 lbf, the load cell's noise):\n");
+    for (int i = 0; i < s->nc; i++)
+        missed += condition_targets(s, i);
+    if (s->n_preset == 0)
+        printf("  (no preset of another line: every preset's name starts with alcoa)\n");
+    missed += every_condition_targets(s, n_vs_pid, n_vs_paper);
     if (missed)
         printf("%d target%s missed\n", missed, missed == 1 ? "" : "s");
     else
         printf("every target met\n");
+}
 
-    /* The three worst for full (its peak over every roll change, as a part of the set-point):
-     * run again with their CSV logs, and plotted. */
+/* The three worst for full (its peak over every roll change, as a part of the set-point): run
+ * again with their CSV logs, and plotted. Returns the number of runs. */
+static int robust_worst(const struct robust *s, const char *dir)
+{
     int worst[3], n_worst = 0;
-    for (int w = 0; w < 3 && w < nc; w++) {
+    for (int w = 0; w < 3 && w < s->nc; w++) {
         int best = -1;
-        for (int i = 0; i < nc; i++) {
+        for (int i = 0; i < s->nc; i++) {
             int taken = 0;
             for (int k = 0; k < n_worst; k++)
                 taken |= worst[k] == i;
             if (taken)
                 continue;
-            const struct rres *fu = R(i, S_FULL);
-            if (best < 0 || fu->peak / fu->t_ref > R(best, S_FULL)->peak / R(best, S_FULL)->t_ref)
+            const struct rres *fu = rres_of(s, i, S_FULL);
+            if (best < 0 || fu->peak / fu->t_ref >
+                                rres_of(s, best, S_FULL)->peak / rres_of(s, best, S_FULL)->t_ref)
                 best = i;
         }
         worst[n_worst++] = best;
@@ -708,8 +765,8 @@ static int suite_robust(const char *dir)
     int np = 0;
     for (int w = 0; w < n_worst; w++)
         for (int j = 0; j < 3; j++) {
-            pj[np] = (struct job){.c = &conds[worst[w]], .strategy = strategies[j]};
-            snprintf(pj[np].csv, sizeof pj[np].csv, "%s/%s-%s.csv", dir, conds[worst[w]].name,
+            pj[np] = (struct job){.c = &s->conds[worst[w]], .strategy = strategies[j]};
+            snprintf(pj[np].csv, sizeof pj[np].csv, "%s/%s-%s.csv", dir, s->conds[worst[w]].name,
                      strategies[j]);
             np++;
         }
@@ -717,27 +774,42 @@ static int suite_robust(const char *dir)
     printf("\nthe three worst conditions for full (its peak over RC1..RC3 against its "
            "set-point), plotted:\n");
     for (int w = 0; w < n_worst; w++) {
-        const struct condition *c = &conds[worst[w]];
-        const struct rres *fu = R(worst[w], S_FULL);
+        const struct condition *c = &s->conds[worst[w]];
+        const struct rres *fu = rres_of(s, worst[w], S_FULL);
         printf("  %-14s full peak %.1f lbf (%.2f %% of the set-point, %.1fx nominal's)\n", c->name,
-               fu->peak, 100.0 * fu->peak / fu->t_ref, fu->peak / R(0, S_FULL)->peak);
+               fu->peak, 100.0 * fu->peak / fu->t_ref, fu->peak / rres_of(s, 0, S_FULL)->peak);
         for (int j = 0; j < 3; j++) {
             const struct rres *again = &pr[3 * w + j];
             if (again->status != 0)
                 fprintf(stderr, "bench_roll_change: %s / %s, with its CSV: %s\n", c->name,
                         strategies[j], again->err);
-            else if (again->peak != R(worst[w], j)->peak)
+            else if (again->peak != rres_of(s, worst[w], j)->peak)
                 printf("  note: %s / %s with its CSV: peak %.3f lbf, %.3f without\n", c->name,
-                       strategies[j], again->peak, R(worst[w], j)->peak);
+                       strategies[j], again->peak, rres_of(s, worst[w], j)->peak);
         }
         plot_robust(dir, c);
         printf("                 %s/%s.png; %s/%s-{paper,pid,full}.csv\n", dir, c->name, dir,
                c->name);
     }
     printf("CSV logs (column 11 the true span tension) and plots: %s/ (those three only)\n", dir);
-#undef R
-    printf("wall time %.1f s: %d runs, %d more with CSV logs, on %d process%s\n", now_s() - t0, nj,
-           np, nw, nw == 1 ? "" : "es");
+    return np;
+}
+
+static int suite_robust(const char *dir)
+{
+    double t0 = now_s();
+    static struct robust s;
+    robust_conditions_set(&s);
+    int nw = robust_run(&s);
+    if (nw < 0)
+        return 1;
+    robust_table(&s);
+    int n_vs_pid, n_vs_paper;
+    robust_summary(&s, &n_vs_pid, &n_vs_paper);
+    robust_targets(&s, n_vs_pid, n_vs_paper);
+    int np = robust_worst(&s, dir);
+    printf("wall time %.1f s: %d runs, %d more with CSV logs, on %d process%s\n", now_s() - t0,
+           s.nj, np, nw, nw == 1 ? "" : "es");
     return 0;
 }
 
