@@ -14,7 +14,7 @@
  * With --lockstep (and --can) the plant's clock is the master's SYNC: one tick per SYNC, with the
  * set-point of the RPDO before it, instead of the wall clock. A hardware-in-the-loop rig on a
  * slow or shared machine (an emulated CPU) then gives the controller the plant it would have on
- * time: a late controller tick no longer lets the plant run on under an old command, and a late
+ * time: a late controller tick does not let the plant run on under an old command, and a late
  * simulator catches up tick by tick with the commands that were sent. The plant stands still
  * while the master sends no SYNC (before RUN, in a valve fault, after it stops).
  *
@@ -145,26 +145,96 @@ static int step_plant(struct hal *h, struct can_valve_dev *valve, uint64_t tick_
     return 0;
 }
 
-int main(int argc, char **argv)
-{
-    static struct accum_config cfg;
+/* The command line's choices. */
+struct devsim_opts {
+    int port;
+    double seconds, f0, f1; /* --seconds; --fault's T0 and T1 */
+    int fault;              /* MBF_* */
+    bool fault_by_signal;
+    const char *fault_kind; /* --fault's value, "" without */
+    const char *can_if, *csv_path;
+    int node, lc_node, pt_node; /* --node, else can.valve.node */
+    bool lockstep;
+    int can_fault; /* an index into can_fault_kinds */
+    double cf0, cf1;
+    const char *can_fault_arg;
+};
+
+/* The run: the plant, the devices it is served by, and what the loop measures. */
+struct devsim {
+    struct devsim_opts o;
+    struct accum_config cfg;
     char err[512];
-    config_defaults(&cfg);
-    int port = 1502;
-    double seconds = 3600.0, f0 = -1, f1 = -1;
-    int fault = MBF_NONE;
-    bool fault_by_signal = false;
-    const char *fault_kind = "";
-    const char *can_if = NULL, *csv_path = NULL;
-    int node = 0, lc_node = 0, pt_node = 0; /* --node, else can.valve.node */
-    bool lockstep = false;
-    int can_fault = -1; /* an index into can_fault_kinds */
-    double cf0 = 0.0, cf1 = 0.0;
-    const char *can_fault_arg = "";
+    struct profile pr;
+    struct hal_sim *hs;
+    struct hal h;
+    struct runner r;
+    struct can_valve_dev valve;
+    struct can_sensor_dev sens;
+    int k_lc, k_pt; /* the load cell's and the transmitter's index in sens.dev, or -1 */
+    FILE *csv;
+    struct outfile csv_out;
+    struct mb_slave sl;
+    struct sensor_bank bank;
+    bool fault_on, can_fault_on;
+    uint64_t tick_ns;
+    double dev_peak_n, dev_peak_t;
+    double rc_peak_n[PROFILE_MAX_ROLL_CHANGES];
+    int rc; /* the roll change under way: from its A to the next one's, as accumctl sim's */
+    bool held;
+    uint64_t t_open_ns;
+    int last_state;
+};
+
+/* The error in d->err, said; the exit status of a bad use or a failed set-up. */
+static int bad(const struct devsim *d)
+{
+    fprintf(stderr, "accum_devsim: %s\n", d->err);
+    return 2;
+}
+
+/* --fault KIND@T0-T1 or KIND@signal. 0, or 2 (said on stderr). */
+static int parse_fault(struct devsim_opts *o, const char *v)
+{
+    char kind[32], tail[2];
+    if (sscanf(v, "%31[a-z]@signal%1s", kind, tail) == 1 && !strcmp(v + strlen(kind), "@signal")) {
+        o->fault_by_signal = true;
+    } else if (sscanf(v, "%31[a-z]@%lf-%lf%1s", kind, &o->f0, &o->f1, tail) != 3) {
+        fprintf(stderr, "accum_devsim: --fault %s: expected KIND@T0-T1 or KIND@signal\n", v);
+        return 2;
+    }
+    o->fault = !strcmp(kind, "silent")      ? MBF_SILENT
+               : !strcmp(kind, "late")      ? MBF_LATE
+               : !strcmp(kind, "exception") ? MBF_EXCEPTION
+               : !strcmp(kind, "drop")      ? MBF_DROP
+                                            : -1;
+    if (o->fault < 0) {
+        fprintf(stderr, "accum_devsim: --fault %s: unknown kind\n", kind);
+        return 2;
+    }
+    o->fault_kind = v;
+    return 0;
+}
+
+/* A CANopen node id option's value: 1..127, or 0 (said on stderr). */
+static int node_id(const char *opt, const char *v)
+{
+    int n = atoi(v);
+    if (n < 1 || n > 127) {
+        fprintf(stderr, "accum_devsim: %s %s: a CANopen node id is 1..127\n", opt, v);
+        return 0;
+    }
+    return n;
+}
+
+/* The options, each in turn, onto the default configuration. 0, or 2 (said on stderr). */
+static int parse_args(struct devsim *d, int argc, char **argv)
+{
+    struct devsim_opts *o = &d->o;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--lockstep")) {
-            lockstep = true;
+            o->lockstep = true;
             continue;
         }
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -174,151 +244,147 @@ int main(int argc, char **argv)
         }
         i++;
         if (!strcmp(a, "--config")) {
-            if (config_load_ini(&cfg, v, err, sizeof err) != 0)
-                goto bad;
+            if (config_load_ini(&d->cfg, v, d->err, sizeof d->err) != 0)
+                return bad(d);
         } else if (!strcmp(a, "--set")) {
-            if (param_set_assignment(&cfg, v, err, sizeof err) != 0)
-                goto bad;
+            if (param_set_assignment(&d->cfg, v, d->err, sizeof d->err) != 0)
+                return bad(d);
         } else if (!strcmp(a, "--port")) {
-            port = atoi(v);
+            o->port = atoi(v);
         } else if (!strcmp(a, "--can")) {
-            can_if = v;
+            o->can_if = v;
         } else if (!strcmp(a, "--node")) {
-            node = atoi(v);
-            if (node < 1 || node > 127) {
-                fprintf(stderr, "accum_devsim: --node %s: a CANopen node id is 1..127\n", v);
+            if (!(o->node = node_id(a, v)))
                 return 2;
-            }
         } else if (!strcmp(a, "--can-load-cell") || !strcmp(a, "--can-pressure")) {
-            int n = atoi(v);
-            if (n < 1 || n > 127) {
-                fprintf(stderr, "accum_devsim: %s %s: a CANopen node id is 1..127\n", a, v);
+            int n = node_id(a, v);
+            if (!n)
                 return 2;
-            }
-            *(!strcmp(a, "--can-load-cell") ? &lc_node : &pt_node) = n;
+            *(!strcmp(a, "--can-load-cell") ? &o->lc_node : &o->pt_node) = n;
         } else if (!strcmp(a, "--can-fault")) {
-            if (parse_can_fault(v, &can_fault, &cf0, &cf1, err, sizeof err) != 0)
-                goto bad;
-            can_fault_arg = v;
+            if (parse_can_fault(v, &o->can_fault, &o->cf0, &o->cf1, d->err, sizeof d->err) != 0)
+                return bad(d);
+            o->can_fault_arg = v;
         } else if (!strcmp(a, "--csv")) {
-            csv_path = v;
+            o->csv_path = v;
         } else if (!strcmp(a, "--seconds")) {
-            seconds = atof(v);
+            o->seconds = atof(v);
         } else if (!strcmp(a, "--fault")) {
-            char kind[32], tail[2];
-            if (sscanf(v, "%31[a-z]@signal%1s", kind, tail) == 1 &&
-                !strcmp(v + strlen(kind), "@signal")) {
-                fault_by_signal = true;
-            } else if (sscanf(v, "%31[a-z]@%lf-%lf%1s", kind, &f0, &f1, tail) != 3) {
-                fprintf(stderr, "accum_devsim: --fault %s: expected KIND@T0-T1 or KIND@signal\n",
-                        v);
+            if (parse_fault(o, v) != 0)
                 return 2;
-            }
-            fault = !strcmp(kind, "silent")      ? MBF_SILENT
-                    : !strcmp(kind, "late")      ? MBF_LATE
-                    : !strcmp(kind, "exception") ? MBF_EXCEPTION
-                    : !strcmp(kind, "drop")      ? MBF_DROP
-                                                 : -1;
-            if (fault < 0) {
-                fprintf(stderr, "accum_devsim: --fault %s: unknown kind\n", kind);
-                return 2;
-            }
-            fault_kind = v;
         } else {
             fprintf(stderr, "accum_devsim: unknown option %s\n", a);
             return 2;
         }
     }
-    if (lockstep && !can_if) {
+    return 0;
+}
+
+/* The options that only go together, the configuration finalized, the CAN nodes apart. 0, or
+ * 2 (said on stderr). */
+static int check_args(struct devsim *d)
+{
+    struct devsim_opts *o = &d->o;
+    if (o->lockstep && !o->can_if) {
         fprintf(stderr, "accum_devsim: --lockstep needs --can (the plant steps on the master's "
                         "SYNC)\n");
         return 2;
     }
-    if ((lc_node || pt_node) && !can_if) {
+    if ((o->lc_node || o->pt_node) && !o->can_if) {
         fprintf(stderr, "accum_devsim: --can-load-cell and --can-pressure need --can (the "
                         "sensors are on the valve's CAN interface)\n");
         return 2;
     }
-    if (can_fault >= 0 && !(can_fault < 2 ? lc_node : pt_node)) {
+    if (o->can_fault >= 0 && !(o->can_fault < 2 ? o->lc_node : o->pt_node)) {
         fprintf(stderr, "accum_devsim: --can-fault %s: the %s is not on CAN (no %s)\n",
-                can_fault_arg, can_fault < 2 ? "load cell" : "pressure transmitter",
-                can_fault < 2 ? "--can-load-cell" : "--can-pressure");
+                o->can_fault_arg, o->can_fault < 2 ? "load cell" : "pressure transmitter",
+                o->can_fault < 2 ? "--can-load-cell" : "--can-pressure");
         return 2;
     }
-    cfg.hal.realtime = !lockstep;
-    if (config_finalize(&cfg, err, sizeof err) != 0)
-        goto bad;
-    if (!node)
-        node = cfg.can.valve_node;
-    if ((lc_node && (lc_node == node || lc_node == pt_node)) || (pt_node && pt_node == node)) {
+    d->cfg.hal.realtime = !o->lockstep;
+    if (config_finalize(&d->cfg, d->err, sizeof d->err) != 0)
+        return bad(d);
+    if (!o->node)
+        o->node = d->cfg.can.valve_node;
+    if ((o->lc_node && (o->lc_node == o->node || o->lc_node == o->pt_node)) ||
+        (o->pt_node && o->pt_node == o->node)) {
         fprintf(stderr,
-                "accum_devsim: CAN nodes valve %d, load cell %d, pressure %d: each its own\n", node,
-                lc_node, pt_node);
+                "accum_devsim: CAN nodes valve %d, load cell %d, pressure %d: each its own\n",
+                o->node, o->lc_node, o->pt_node);
         return 2;
     }
-    if (lockstep && cfg.can.sync_period_s > 0.0) {
+    if (o->lockstep && d->cfg.can.sync_period_s > 0.0) {
         fprintf(stderr,
                 "accum_devsim: --lockstep steps the plant one tick per SYNC: it needs "
                 "can.sync_period 0 (a SYNC every tick), not %g ms\n",
-                cfg.can.sync_period_s * 1e3);
+                d->cfg.can.sync_period_s * 1e3);
         return 2;
     }
+    return 0;
+}
+
+/* The plant on its profile and the in-process loop; then the CAN valve and sensors, if any.
+ * 0, or -1 with d->err. */
+static int open_plant(struct devsim *d)
+{
+    struct accum_config *cfg = &d->cfg;
     /* The closed loop: a hold (line running, carriage still) unless a scenario is set. */
-    struct profile pr;
-    if (cfg.sim.scenario == SCN_ROLL_CHANGE) {
-        if (profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err) != 0)
-            goto bad;
+    if (cfg->sim.scenario == SCN_ROLL_CHANGE) {
+        if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, &d->pr, d->err, sizeof d->err) != 0)
+            return -1;
     } else {
-        profile_hold(cfg.rc.v_process_mps, seconds, &pr);
+        profile_hold(cfg->rc.v_process_mps, d->o.seconds, &d->pr);
     }
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    if (!hs)
-        goto bad;
-    struct hal h;
-    hal_sim_bind(hs, &h);
-    struct runner r;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
-    runner_init(&r, &h, &cfg.ctl, &lim, NULL, NULL);
-    static struct can_valve_dev valve;
-    if (can_if && can_valve_dev_open(&valve, can_if, (uint8_t)node, err, sizeof err) != 0)
-        goto bad;
-    valve.v.p_range_pa = cfg.hal.pq.range_pa; /* its transducer, for a p/Q master */
-    static struct can_sensor_dev sens;
-    sens.fd = -1;
-    int k_lc = -1, k_pt = -1;
-    if (lc_node || pt_node) {
+    double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
+                cfg->plant.a_cyl_m2;
+    d->hs = hal_sim_create(&cfg->plant, &d->pr, &cfg->hal, cfg->sim.x_start_m, p0, d->err,
+                           sizeof d->err);
+    if (!d->hs)
+        return -1;
+    hal_sim_bind(d->hs, &d->h);
+    struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
+                                .max_age_pressure_s = cfg->max_age_pressure_s,
+                                .max_age_speed_s = cfg->max_age_speed_s};
+    runner_init(&d->r, &d->h, &cfg->ctl, &lim, NULL, NULL);
+    if (d->o.can_if &&
+        can_valve_dev_open(&d->valve, d->o.can_if, (uint8_t)d->o.node, d->err, sizeof d->err) != 0)
+        return -1;
+    d->valve.v.p_range_pa = cfg->hal.pq.range_pa; /* its transducer, for a p/Q master */
+    d->sens.fd = -1;
+    d->k_lc = -1;
+    d->k_pt = -1;
+    if (d->o.lc_node || d->o.pt_node) {
         uint8_t nodes[2];
         int n_s = 0;
-        if (lc_node)
-            nodes[k_lc = n_s++] = (uint8_t)lc_node;
-        if (pt_node)
-            nodes[k_pt = n_s++] = (uint8_t)pt_node;
-        if (can_sensor_dev_open(&sens, can_if, nodes, n_s, err, sizeof err) != 0)
-            goto bad;
+        if (d->o.lc_node)
+            nodes[d->k_lc = n_s++] = (uint8_t)d->o.lc_node;
+        if (d->o.pt_node)
+            nodes[d->k_pt = n_s++] = (uint8_t)d->o.pt_node;
+        if (can_sensor_dev_open(&d->sens, d->o.can_if, nodes, n_s, d->err, sizeof d->err) != 0)
+            return -1;
     }
-    FILE *csv = NULL;
-    static struct outfile csv_out;
-    if (csv_path) {
-        csv = outfile_open(&csv_out, csv_path, OUT_STREAM, err, sizeof err);
-        if (!csv) {
-            snprintf(err, sizeof err, "--csv %.400s: %s", csv_path, strerror(errno));
-            goto bad;
+    return 0;
+}
+
+/* The CSV, the Modbus slave and its sensor bank, the signals; the start-up line. 0, or -1
+ * with d->err. */
+static int open_outputs(struct devsim *d)
+{
+    if (d->o.csv_path) {
+        d->csv = outfile_open(&d->csv_out, d->o.csv_path, OUT_STREAM, d->err, sizeof d->err);
+        if (!d->csv) {
+            snprintf(d->err, sizeof d->err, "--csv %.400s: %s", d->o.csv_path, strerror(errno));
+            return -1;
         }
         /* A buffer large enough that the run writes to the file at the end, not in the loop. */
         static char csv_buf[1 << 22];
-        setvbuf(csv, csv_buf, _IOFBF, sizeof csv_buf);
-        fprintf(csv, "t_s,tension_lbf,p_cyl_psi,spool,x_c_in,v_c_in_s,stuck\n");
+        setvbuf(d->csv, csv_buf, _IOFBF, sizeof csv_buf);
+        fprintf(d->csv, "t_s,tension_lbf,p_cyl_psi,spool,x_c_in,v_c_in_s,stuck\n");
     }
-    static struct mb_slave sl;
-    memset(&sl, 0, sizeof sl);
-    sl.tcp = 1;
-    snprintf(sl.host, sizeof sl.host, "127.0.0.1");
-    sl.port = port;
+    memset(&d->sl, 0, sizeof d->sl);
+    d->sl.tcp = 1;
+    snprintf(d->sl.host, sizeof d->sl.host, "127.0.0.1");
+    d->sl.port = d->o.port;
     /* The fault's signals go to this thread, not to the slave's (which they would interrupt):
      * the slave's thread starts with them blocked. */
     sigset_t usr, old_mask;
@@ -326,187 +392,249 @@ int main(int argc, char **argv)
     sigaddset(&usr, SIGUSR1);
     sigaddset(&usr, SIGUSR2);
     pthread_sigmask(SIG_BLOCK, &usr, &old_mask);
-    int started = mb_slave_start(&sl, err, sizeof err);
+    int started = mb_slave_start(&d->sl, d->err, sizeof d->err);
     pthread_sigmask(SIG_SETMASK, &old_mask, NULL);
     if (started != 0)
-        goto bad;
-    static struct sensor_bank bank;
-    sensor_bank_init(&bank, &sl, &cfg.mb);
+        return -1;
+    sensor_bank_init(&d->bank, &d->sl, &d->cfg.mb);
     int n_on = 0;
     for (int i = 0; i < MBS_COUNT; i++)
-        n_on += cfg.mb.sig[i].enabled;
+        n_on += d->cfg.mb.sig[i].enabled;
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
-    if (fault_by_signal) {
+    if (d->o.fault_by_signal) {
         signal(SIGUSR1, on_fault_signal);
         signal(SIGUSR2, on_fault_signal);
     }
-    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, sl.port,
-           lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
+    printf("accum_devsim: %d signals on 127.0.0.1:%d, the plant on %s\n", n_on, d->sl.port,
+           d->o.lockstep ? "the master's SYNC (lock-step)" : "the wall clock");
     fflush(stdout);
-    bool fault_on = false, can_fault_on = false;
-    long ticks = (long)(seconds / cfg.hal.tick_s);
-    uint64_t tick_ns = (uint64_t)(cfg.hal.tick_s * 1e9 + 0.5);
-    double dev_peak_n = 0.0, dev_peak_t = 0.0;
-    double rc_peak_n[PROFILE_MAX_ROLL_CHANGES] = {0};
-    int rc = 0; /* the roll change under way: from its A to the next one's, as accumctl sim's */
-    bool held = can_if != NULL;
-    uint64_t t_open_ns = hal_mono_ns();
-    int last_state = -1;
-    for (long k = 0; k < ticks && !stop; k++) {
-        if (held) {
-            /* Waiting for the controller: the amplifier runs, the plant stays where it is, and
-             * the valve reports it so (a p/Q master takes the loop's pressure from its TPDO1 as
-             * soon as it is ACTIVE). */
-            can_valve_dev_sense(&valve, &h.valve);
-            can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
-            if (valve.v.state == D408_ACTIVE) {
-                held = false;
-                hal_sim_repace(hs);
-                printf("accum_devsim: valve ACTIVE %.2f s after start; the plant runs from now\n",
-                       (double)(hal_mono_ns() - t_open_ns) * 1e-9);
-                fflush(stdout);
-            } else {
-                struct timespec ts = {0, (long)tick_ns};
-                nanosleep(&ts, NULL);
-                k--;
-                if ((double)(hal_mono_ns() - t_open_ns) * 1e-9 > seconds)
-                    break;
-            }
-        }
-        if (held) {
-            /* the sensors still read, the plant's initial state */
-        } else if (can_if && lockstep) {
-            /* One plant tick per SYNC; between them the amplifier still answers (SDO, NMT,
-             * heartbeats) on the wall clock. */
-            bool synced = false, late = false;
-            while (!stop) {
-                if (can_valve_dev_tick_sync(&valve, hal_mono_ns(), 0.0)) {
-                    synced = true;
-                    break;
-                }
-                report_state(&valve, &last_state, t_open_ns);
-                if ((double)(hal_mono_ns() - t_open_ns) * 1e-9 > seconds) {
-                    late = true;
-                    break;
-                }
-                struct pollfd pf = {.fd = valve.fd, .events = POLLIN};
-                (void)poll(&pf, 1, 2);
-            }
-            if (!synced || late)
+    return 0;
+}
+
+/* Waiting for the controller: the amplifier runs, the plant stays where it is, and the valve
+ * reports it so (a p/Q master takes the loop's pressure from its TPDO1 as soon as it is
+ * ACTIVE). Until it is, the tick does not count (*k goes back one). 1 if the run's time is
+ * over, else 0. */
+static int wait_for_valve(struct devsim *d, long *k)
+{
+    can_valve_dev_sense(&d->valve, &d->h.valve);
+    can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.hal.tick_s);
+    if (d->valve.v.state == D408_ACTIVE) {
+        d->held = false;
+        hal_sim_repace(d->hs);
+        printf("accum_devsim: valve ACTIVE %.2f s after start; the plant runs from now\n",
+               (double)(hal_mono_ns() - d->t_open_ns) * 1e-9);
+        fflush(stdout);
+        return 0;
+    }
+    struct timespec ts = {0, (long)d->tick_ns};
+    nanosleep(&ts, NULL);
+    (*k)--;
+    return (double)(hal_mono_ns() - d->t_open_ns) * 1e-9 > d->o.seconds;
+}
+
+/* One plant tick: under the CAN amplifier (on its SYNC with --lockstep, else on the wall
+ * clock) or under the in-process loop; none while held. 1 if the run ends here, else 0. */
+static int plant_tick(struct devsim *d)
+{
+    if (d->held) {
+        /* the sensors still read, the plant's initial state */
+    } else if (d->o.can_if && d->o.lockstep) {
+        /* One plant tick per SYNC; between them the amplifier still answers (SDO, NMT,
+         * heartbeats) on the wall clock. */
+        bool synced = false, late = false;
+        while (!stop) {
+            if (can_valve_dev_tick_sync(&d->valve, hal_mono_ns(), 0.0)) {
+                synced = true;
                 break;
-            report_state(&valve, &last_state, t_open_ns);
-            if (step_plant(&h, &valve, tick_ns) != 0)
+            }
+            report_state(&d->valve, &d->last_state, d->t_open_ns);
+            if ((double)(hal_mono_ns() - d->t_open_ns) * 1e-9 > d->o.seconds) {
+                late = true;
                 break;
-        } else if (can_if) {
-            can_valve_dev_tick(&valve, hal_mono_ns(), cfg.hal.tick_s);
-            report_state(&valve, &last_state, t_open_ns);
-            if (step_plant(&h, &valve, tick_ns) != 0)
-                break;
-        } else {
-            runner_tick(&r);
+            }
+            struct pollfd pf = {.fd = d->valve.fd, .events = POLLIN};
+            (void)poll(&pf, 1, 2);
         }
-        struct hal_sim_truth tr;
-        hal_sim_truth(hs, &tr);
-        /* The window of accumctl sim's peak: the carriage's motion to the scenario's end, while
-         * the controller is in charge (the valve ACTIVE, with --can). */
-        bool in_charge = !can_if || valve.v.state == D408_ACTIVE;
-        if (!held && in_charge && tr.time_s >= pr.t_motion_s && tr.time_s <= pr.t_end_s) {
-            double d = fabs(tr.t_loadcell_n - cfg.ctl.t_ref_n);
-            while (rc + 1 < pr.n_rc && tr.time_s >= pr.t_rc_start_s[rc + 1])
-                rc++;
-            if (pr.n_rc > 0 && d > rc_peak_n[rc])
-                rc_peak_n[rc] = d;
-            if (d > dev_peak_n) {
-                dev_peak_n = d;
-                dev_peak_t = tr.time_s;
-            }
-        }
-        if (csv && !held && k % 10 == 0)
-            fprintf(csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s, tr.t_loadcell_n / LBF,
-                    tr.p_c_pa / PSI, tr.spool, tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.stuck);
-        double t = k * cfg.hal.tick_s;
-        if (fault != MBF_NONE) {
-            bool on = fault_by_signal ? fault_signalled != 0 : (t >= f0 && t < f1);
-            mb_slave_fault(&sl, on ? fault : MBF_NONE, 100);
-            if (on != fault_on) {
-                printf("accum_devsim: fault %.*s %s at %.3f s\n", (int)strcspn(fault_kind, "@"),
-                       fault_kind, on ? "on" : "off", t);
-                fflush(stdout);
-                fault_on = on;
-            }
-        }
-        /* The bank every tick: the registers hold what the sensors read now (each sensor's own
-         * rate and latency are its sensor.* model's). */
-        sensor_bank_update(&bank, &h);
-        if (sens.fd >= 0) {
-            /* The CAN sensors answer the SYNCs that came with what the plant's sensors read. */
-            struct hal_sample x;
-            if (k_lc >= 0) {
-                h.load_cell.ops->read(h.load_cell.be, &x);
-                sens.dev[k_lc].pv = x.value;
-                sens.dev[k_lc].ai_status = x.status == HAL_OK ? 0 : 0x01; /* not valid */
-            }
-            if (k_pt >= 0) {
-                h.pressure.ops->read(h.pressure.be, &x);
-                sens.dev[k_pt].pv = x.value / 1e5;
-                sens.dev[k_pt].ai_status = x.status == HAL_OK ? 0 : 0x01; /* not valid */
-            }
-            if (can_fault >= 0) {
-                bool on = t >= cf0 && t < cf1;
-                struct c404_device *d = &sens.dev[can_fault < 2 ? k_lc : k_pt];
-                if (can_fault % 2 == 0)
-                    d->stop_heartbeat = on;
-                else
-                    d->stop_tpdo = on;
-                if (on != can_fault_on) {
-                    printf("accum_devsim: CAN fault %s %s at %.3f s (monotonic clock %.3f s)\n",
-                           can_fault_kinds[can_fault], on ? "on" : "off", t,
-                           (double)hal_mono_ns() * 1e-9);
-                    fflush(stdout);
-                    can_fault_on = on;
-                }
-            }
-            can_sensor_dev_tick(&sens, hal_mono_ns());
+        if (!synced || late)
+            return 1;
+        report_state(&d->valve, &d->last_state, d->t_open_ns);
+        if (step_plant(&d->h, &d->valve, d->tick_ns) != 0)
+            return 1;
+    } else if (d->o.can_if) {
+        can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.hal.tick_s);
+        report_state(&d->valve, &d->last_state, d->t_open_ns);
+        if (step_plant(&d->h, &d->valve, d->tick_ns) != 0)
+            return 1;
+    } else {
+        runner_tick(&d->r);
+    }
+    return 0;
+}
+
+/* The plant's truth after tick k: the peaks, and the CSV row every 10 ms. */
+static void measure(struct devsim *d, long k)
+{
+    const struct profile *pr = &d->pr;
+    struct hal_sim_truth tr;
+    hal_sim_truth(d->hs, &tr);
+    /* The window of accumctl sim's peak: the carriage's motion to the scenario's end, while
+     * the controller is in charge (the valve ACTIVE, with --can). */
+    bool in_charge = !d->o.can_if || d->valve.v.state == D408_ACTIVE;
+    if (!d->held && in_charge && tr.time_s >= pr->t_motion_s && tr.time_s <= pr->t_end_s) {
+        double dv = fabs(tr.t_loadcell_n - d->cfg.ctl.t_ref_n);
+        while (d->rc + 1 < pr->n_rc && tr.time_s >= pr->t_rc_start_s[d->rc + 1])
+            d->rc++;
+        if (pr->n_rc > 0 && dv > d->rc_peak_n[d->rc])
+            d->rc_peak_n[d->rc] = dv;
+        if (dv > d->dev_peak_n) {
+            d->dev_peak_n = dv;
+            d->dev_peak_t = tr.time_s;
         }
     }
-    mb_slave_stop(&sl);
-    printf("accum_devsim: served %lu requests\n", atomic_load(&sl.requests));
-    if (can_if) {
+    if (d->csv && !d->held && k % 10 == 0)
+        fprintf(d->csv, "%.3f,%.2f,%.2f,%.5f,%.3f,%.3f,%d\n", tr.time_s, tr.t_loadcell_n / LBF,
+                tr.p_c_pa / PSI, tr.spool, tr.x_c_m / INCH, tr.v_c_mps / INCH, tr.stuck);
+}
+
+/* The Modbus fault at simulator time t: on or off as --fault says, each change printed. */
+static void modbus_fault(struct devsim *d, double t)
+{
+    const struct devsim_opts *o = &d->o;
+    bool on = o->fault_by_signal ? fault_signalled != 0 : (t >= o->f0 && t < o->f1);
+    mb_slave_fault(&d->sl, on ? o->fault : MBF_NONE, 100);
+    if (on != d->fault_on) {
+        printf("accum_devsim: fault %.*s %s at %.3f s\n", (int)strcspn(o->fault_kind, "@"),
+               o->fault_kind, on ? "on" : "off", t);
+        fflush(stdout);
+        d->fault_on = on;
+    }
+}
+
+/* The CAN sensors answer the SYNCs that came with what the plant's sensors read, and
+ * --can-fault silences one of them at simulator time t. */
+static void can_sensors(struct devsim *d, double t)
+{
+    const struct devsim_opts *o = &d->o;
+    struct can_sensor_dev *sens = &d->sens;
+    struct hal_sample x;
+    if (d->k_lc >= 0) {
+        d->h.load_cell.ops->read(d->h.load_cell.be, &x);
+        sens->dev[d->k_lc].pv = x.value;
+        sens->dev[d->k_lc].ai_status = x.status == HAL_OK ? 0 : 0x01; /* not valid */
+    }
+    if (d->k_pt >= 0) {
+        d->h.pressure.ops->read(d->h.pressure.be, &x);
+        sens->dev[d->k_pt].pv = x.value / 1e5;
+        sens->dev[d->k_pt].ai_status = x.status == HAL_OK ? 0 : 0x01; /* not valid */
+    }
+    if (o->can_fault >= 0) {
+        bool on = t >= o->cf0 && t < o->cf1;
+        struct c404_device *dev = &sens->dev[o->can_fault < 2 ? d->k_lc : d->k_pt];
+        if (o->can_fault % 2 == 0)
+            dev->stop_heartbeat = on;
+        else
+            dev->stop_tpdo = on;
+        if (on != d->can_fault_on) {
+            printf("accum_devsim: CAN fault %s %s at %.3f s (monotonic clock %.3f s)\n",
+                   can_fault_kinds[o->can_fault], on ? "on" : "off", t,
+                   (double)hal_mono_ns() * 1e-9);
+            fflush(stdout);
+            d->can_fault_on = on;
+        }
+    }
+    can_sensor_dev_tick(sens, hal_mono_ns());
+}
+
+/* The run: tick by tick until --seconds or a signal. */
+static void run(struct devsim *d)
+{
+    long ticks = (long)(d->o.seconds / d->cfg.hal.tick_s);
+    d->tick_ns = (uint64_t)(d->cfg.hal.tick_s * 1e9 + 0.5);
+    d->held = d->o.can_if != NULL;
+    d->t_open_ns = hal_mono_ns();
+    d->last_state = -1;
+    for (long k = 0; k < ticks && !stop; k++) {
+        if (d->held && wait_for_valve(d, &k))
+            break;
+        if (plant_tick(d))
+            break;
+        measure(d, k);
+        double t = k * d->cfg.hal.tick_s;
+        if (d->o.fault != MBF_NONE)
+            modbus_fault(d, t);
+        /* The bank every tick: the registers hold what the sensors read now (each sensor's own
+         * rate and latency are its sensor.* model's). */
+        sensor_bank_update(&d->bank, &d->h);
+        if (d->sens.fd >= 0)
+            can_sensors(d, t);
+    }
+}
+
+/* What the devices did, the peaks; the devices closed. The exit status. */
+static int finish(struct devsim *d)
+{
+    const struct profile *pr = &d->pr;
+    mb_slave_stop(&d->sl);
+    printf("accum_devsim: served %lu requests\n", atomic_load(&d->sl.requests));
+    if (d->o.can_if) {
+        const struct can_valve_dev *valve = &d->valve;
         printf("accum_devsim: valve node %d ended in %s, CAN rx %lu tx %lu (send errors %lu)\n",
-               node, d408_state_name(valve.v.state), valve.rx_frames, valve.tx_frames,
-               valve.tx_errors);
-        if (lockstep)
-            printf("accum_devsim: lock-step: %lu SYNCs stepped the plant\n", valve.syncs);
-        can_valve_dev_close(&valve);
-        if (sens.fd >= 0) {
-            for (int k = 0; k < sens.n; k++)
+               d->o.node, d408_state_name(valve->v.state), valve->rx_frames, valve->tx_frames,
+               valve->tx_errors);
+        if (d->o.lockstep)
+            printf("accum_devsim: lock-step: %lu SYNCs stepped the plant\n", valve->syncs);
+        can_valve_dev_close(&d->valve);
+        if (d->sens.fd >= 0) {
+            for (int k = 0; k < d->sens.n; k++)
                 printf("accum_devsim: CAN sensor node %u: %lu SYNCs, %lu TPDOs\n",
-                       (unsigned)sens.dev[k].node, sens.dev[k].syncs, sens.dev[k].tpdo_sent);
-            can_sensor_dev_close(&sens);
+                       (unsigned)d->sens.dev[k].node, d->sens.dev[k].syncs,
+                       d->sens.dev[k].tpdo_sent);
+            can_sensor_dev_close(&d->sens);
         }
     }
     struct hal_sim_truth end;
-    hal_sim_truth(hs, &end);
+    hal_sim_truth(d->hs, &end);
     printf("accum_devsim: peak tension deviation %.1f lbf (%.0f N) from t=%.1f to %.1f s, at "
            "t=%.2f s; plant time %.2f s at the end\n",
-           dev_peak_n / LBF, dev_peak_n, pr.t_motion_s, pr.t_end_s, dev_peak_t, end.time_s);
-    if (pr.n_rc > 1) {
+           d->dev_peak_n / LBF, d->dev_peak_n, pr->t_motion_s, pr->t_end_s, d->dev_peak_t,
+           end.time_s);
+    if (pr->n_rc > 1) {
         double sum = 0.0;
-        for (int k = 0; k < pr.n_rc; k++) {
-            printf("accum_devsim: roll change %d peak %.1f lbf\n", k + 1, rc_peak_n[k] / LBF);
-            sum += rc_peak_n[k] / LBF;
+        for (int k = 0; k < pr->n_rc; k++) {
+            printf("accum_devsim: roll change %d peak %.1f lbf\n", k + 1, d->rc_peak_n[k] / LBF);
+            sum += d->rc_peak_n[k] / LBF;
         }
-        printf("accum_devsim: mean of the %d roll changes' peaks %.1f lbf\n", pr.n_rc,
-               sum / pr.n_rc);
+        printf("accum_devsim: mean of the %d roll changes' peaks %.1f lbf\n", pr->n_rc,
+               sum / pr->n_rc);
     }
-    hal_sim_destroy(hs);
-    if (csv && outfile_close(&csv_out, err, sizeof err) != 0) {
-        fprintf(stderr, "accum_devsim: --csv %s\n", err);
+    hal_sim_destroy(d->hs);
+    if (d->csv && outfile_close(&d->csv_out, d->err, sizeof d->err) != 0) {
+        fprintf(stderr, "accum_devsim: --csv %s\n", d->err);
         return 1;
     }
     return 0;
-bad:
-    fprintf(stderr, "accum_devsim: %s\n", err);
-    return 2;
+}
+
+int main(int argc, char **argv)
+{
+    static struct devsim d = {.o = {.port = 1502,
+                                    .seconds = 3600.0,
+                                    .f0 = -1,
+                                    .f1 = -1,
+                                    .fault = MBF_NONE,
+                                    .fault_kind = "",
+                                    .can_fault = -1,
+                                    .can_fault_arg = ""}};
+    config_defaults(&d.cfg);
+    int rc = parse_args(&d, argc, argv);
+    if (rc == 0)
+        rc = check_args(&d);
+    if (rc != 0)
+        return rc;
+    if (open_plant(&d) != 0 || open_outputs(&d) != 0)
+        return bad(&d);
+    run(&d);
+    return finish(&d);
 }
