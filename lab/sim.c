@@ -24,8 +24,10 @@
 #include "replay.h"
 #include "runner.h"
 
-/* Set by the handlers, read by the loop: lock-free atomics, not volatile sig_atomic_t, since the
- * handler may run in another thread (the command socket's, the HMI's). */
+/* Set by the handlers, read by the loop: the one kind of mutable state at file scope here, since
+ * a signal handler has no run to reach (everything else is the run's, in its struct sim_app).
+ * Lock-free atomics, not volatile sig_atomic_t, since the handler may run in another thread (the
+ * command socket's, the HMI's). */
 _Static_assert(ATOMIC_INT_LOCK_FREE == 2, "the signal flags are lock-free");
 static atomic_int hup_flag, stop_signal;
 static void on_hup(int s)
@@ -321,9 +323,48 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
         }
 }
 
-/* Stops the HMI and the command socket (its file removed), if the run has them. */
+/* One run's state, made at the start of sim_run and freed at its end, so that nothing of a run
+ * outlives it and runs can follow one another in one process. The supervisor, the runner, the
+ * recorder, the HMI and the rig are large: allocated once with the rest, not on the stack and
+ * not on the loop's path. */
+struct sim_app {
+    const struct accum_config *cfg;
+    const struct sim_outputs *o;
+    const struct replay_log *rl; /* the log replayed, or NULL: the scenario's profile */
+    struct profile pr;
+    double p0; /* the cylinder pressure the plant starts at */
+    struct hal_sim_config hc;
+    char polled[sizeof((struct sim_summary *)0)->polled];
+    char on_can[sizeof((struct sim_summary *)0)->can];
+    struct hal_sim *hs;
+    struct hal h;
+    struct busrig rig_store;
+    struct busrig *rig; /* &rig_store over the buses, else NULL */
+    struct sim_ctx x;
+    struct supervisor sup;
+    struct ctlsock cs;
+    struct hmi hm;
+    struct recorder recd;
+    const char *csv_path;
+    char tmp_csv[4096];
+    struct outfile csv_out;
+    struct ctl_coef coef;
+    struct runner_limits lim;
+    struct inj inj;
+    struct eventlog ev;
+    struct runner r;
+    struct timespec w0, w1;
+    uint64_t n_ticks;
+    const char *stop_why; /* the run stopped short: the event log's last line */
+    int stopped;          /* SIGINT or SIGTERM: the run ends at this tick boundary */
+    double t_stop;        /* the plant's time then */
+    /* sim_run's, for --replay: the log and the configuration the plant starts from */
+    struct replay_log log;
+    struct accum_config replay_cfg;
+};
+
 /* The command socket and the HMI, then the flight recorder, whose ring the socket's server
- * reads. */
+ * reads; each only if the run has it. */
 static void close_socket(struct sim_ctx *x, struct hmi *hm)
 {
     if (x->cs) {
@@ -369,26 +410,23 @@ static int sim_can_sensors(const struct accum_config *cfg, const struct sim_outp
     return 0;
 }
 
-/* The run, its line from the scenario's profile or (rl) a log's table. */
-static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *o,
-                      const struct replay_log *rl, struct sim_summary *sum, char *err,
-                      size_t errlen)
+/* The line's profile (the scenario's, or the log's table), the plant's HAL with its sampling
+ * stages, and over the buses the rig. 0, or the run's status with the message in err. */
+static int sim_make_plant(struct sim_app *a, char *err, size_t errlen)
 {
-    int bad = sim_check_outputs(cfg, o, err, errlen);
-    if (bad)
-        return bad;
-    struct profile pr;
-    if (rl)
-        profile_replay(&rl->tab, &pr);
-    else if (build_profile(cfg, &pr, err, errlen) != 0)
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
+    if (a->rl)
+        profile_replay(&a->rl->tab, &a->pr);
+    else if (build_profile(cfg, &a->pr, err, errlen) != 0)
         return 2;
     /* Start at the pressure that holds the set-point tension, or the log's. */
-    double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
-                cfg->plant.a_cyl_m2;
+    a->p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
+            cfg->plant.a_cyl_m2;
     if (cfg->ctl.strategy == CTL_STRATEGY_PAPER)
-        p0 = cfg->ctl.p_ref_pa;
-    if (rl)
-        p0 = rl->p0_pa;
+        a->p0 = cfg->ctl.p_ref_pa;
+    if (a->rl)
+        a->p0 = a->rl->p0_pa;
     char msg[256];
     /* A signal configured on Modbus reaches the controller as the backend polls it: sampled at
      * its modbus.<signal>.rate (the transaction's own time is not modelled). Over the buses the
@@ -397,136 +435,137 @@ static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *
                        (int)MBS_PRESSURE == (int)HAL_SIM_POLL_PRESSURE &&
                        (int)MBS_VE_REF == (int)HAL_SIM_POLL_VE_REF,
                    "the sim's poll stages follow the Modbus signals");
-    struct hal_sim_config hc = cfg->hal;
-    char polled[sizeof sum->polled] = "";
+    a->hc = cfg->hal;
     for (int i = 0; i < MBS_COUNT; i++) {
-        hc.poll_hz[i] = cfg->mb.sig[i].enabled && !o->bus ? cfg->mb.sig[i].rate_hz : 0.0;
+        a->hc.poll_hz[i] = cfg->mb.sig[i].enabled && !o->bus ? cfg->mb.sig[i].rate_hz : 0.0;
         if (cfg->mb.sig[i].enabled) {
-            size_t n = strlen(polled);
-            snprintf(polled + n, sizeof polled - n, "%s%s %g Hz", n ? ", " : "",
+            size_t n = strlen(a->polled);
+            snprintf(a->polled + n, sizeof a->polled - n, "%s%s %g Hz", n ? ", " : "",
                      hal_modbus_signal_name(i), cfg->mb.sig[i].rate_hz);
         }
     }
     /* A CAN sensor's sample answers the SYNC of one tick and is drained on the next, after the
      * loop's read: the loop sees it two ticks after the plant's sensor gave it. Over the buses
      * the rig's CiA 404 devices do that; in process a delay stage after the sensor models it. */
-    char on_can[sizeof sum->can] = "";
-    if (sim_can_sensors(cfg, o, &hc, on_can, sizeof on_can, err, errlen) != 0)
+    if (sim_can_sensors(cfg, o, &a->hc, a->on_can, sizeof a->on_can, err, errlen) != 0)
         return 2;
-    struct hal_sim *hs =
-        hal_sim_create(&cfg->plant, &pr, &hc, cfg->sim.x_start_m, p0, msg, sizeof msg);
-    if (!hs) {
+    a->hs = hal_sim_create(&cfg->plant, &a->pr, &a->hc, cfg->sim.x_start_m, a->p0, msg, sizeof msg);
+    if (!a->hs) {
         snprintf(err, errlen, "%s", msg);
         return 2;
     }
-    struct hal h;
-    hal_sim_bind(hs, &h);
-    static struct busrig rig_store;
-    struct busrig *rig = NULL;
+    hal_sim_bind(a->hs, &a->h);
     if (o->bus) {
-        if (busrig_open(&rig_store, cfg, o->bus, hs, msg, sizeof msg) != 0) {
+        if (busrig_open(&a->rig_store, cfg, o->bus, a->hs, msg, sizeof msg) != 0) {
             snprintf(err, errlen, "--bus %s: %s", busrig_transport_name(o->bus), msg);
-            hal_sim_destroy(hs);
+            hal_sim_destroy(a->hs);
             return 1;
         }
-        rig = &rig_store;
-        busrig_bind(rig, &h);
+        a->rig = &a->rig_store;
+        busrig_bind(a->rig, &a->h);
     }
+    return 0;
+}
 
-    struct sim_ctx x;
-    ctx_init(&x, cfg, o, &pr, hs, rig);
-    static struct supervisor sup;
-    sup_init(&sup, &cfg->sup, &cfg->ctl.model);
+/* The hook's context, the supervisor, the flight recorder and the command socket with its HMI.
+ * The command socket comes before any output is opened: a socket refused (its path another
+ * file, or another controller's) must not cost the CSV, the event log or the JSON of the run
+ * that is there. 0, or 1 with the message in err and the plant torn down. */
+static int sim_start_services(struct sim_app *a, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
+    ctx_init(&a->x, cfg, o, &a->pr, a->hs, a->rig);
+    sup_init(&a->sup, &cfg->sup, &cfg->ctl.model);
 
-    /* The command socket before any output is opened: a socket refused (its path another
-     * file, or another controller's) must not cost the CSV, the event log or the JSON of the
-     * run that is there. */
-    static struct ctlsock cs;
-    static struct hmi hm;
     /* The flight recorder, where its files have somewhere to go or `record` someone to ask;
      * before the socket, whose `record` streams from it. */
-    static struct recorder recd;
     if (o->events_path || o->socket_path || cfg->rec.dir[0]) {
-        if (recorder_init(&recd, &cfg->rec, cfg->hal.tick_s, &sup, o->events_path, err, errlen) !=
-                0 ||
-            (cfg->hal.realtime && recorder_start_thread(&recd, err, errlen) != 0)) {
-            recorder_close(&recd);
-            teardown(hs, rig);
+        if (recorder_init(&a->recd, &cfg->rec, cfg->hal.tick_s, &a->sup, o->events_path, err,
+                          errlen) != 0 ||
+            (cfg->hal.realtime && recorder_start_thread(&a->recd, err, errlen) != 0)) {
+            recorder_close(&a->recd);
+            teardown(a->hs, a->rig);
             return 1;
         }
-        x.recd = &recd;
+        a->x.recd = &a->recd;
     }
     if (o->socket_path) {
         int rc_sock = 0;
-        if (ctlsock_init(&cs, cfg, &sup, o->events_path, err, errlen) != 0) {
+        if (ctlsock_init(&a->cs, cfg, &a->sup, o->events_path, err, errlen) != 0) {
             rc_sock = 1;
         } else {
-            cs.opt = "--socket";
-            snprintf(cs.cfg->sock_path, sizeof cs.cfg->sock_path, "%s", o->socket_path);
-            cs.stream = recorder_serve;
-            cs.stream_user = &recd;
-            if (ctlsock_listen(&cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
+            a->cs.opt = "--socket";
+            snprintf(a->cs.cfg->sock_path, sizeof a->cs.cfg->sock_path, "%s", o->socket_path);
+            a->cs.stream = recorder_serve;
+            a->cs.stream_user = &a->recd;
+            if (ctlsock_listen(&a->cs, err, errlen) != 0) {
+                ctlsock_close(&a->cs);
                 rc_sock = 1;
-            } else if (o->hmi && hmi_start(&hm, cfg, &cs, err, errlen) != 0) {
-                ctlsock_close(&cs);
+            } else if (o->hmi && hmi_start(&a->hm, cfg, &a->cs, err, errlen) != 0) {
+                ctlsock_close(&a->cs);
                 rc_sock = 1;
             }
         }
         if (rc_sock) {
-            close_socket(&x, &hm);
-            teardown(hs, rig);
+            close_socket(&a->x, &a->hm);
+            teardown(a->hs, a->rig);
             return rc_sock;
         }
-        x.cs = &cs;
-        cs.reload = o->reload;
+        a->x.cs = &a->cs;
+        a->cs.reload = o->reload;
     }
+    return 0;
+}
 
-    const char *csv_path = o->csv_path;
-    char tmp_csv[4096];
-    if (!csv_path && o->plot_path) {
-        snprintf(tmp_csv, sizeof tmp_csv, "%s.csv", o->plot_path);
-        csv_path = tmp_csv;
+/* A run given up before its loop: the CSV not kept, the socket, the HMI and the recorder
+ * stopped, the plant torn down. Returns the run's status, 1. */
+static int sim_abandon(struct sim_app *a)
+{
+    if (a->x.csv)
+        outfile_abort(&a->csv_out);
+    close_socket(&a->x, &a->hm);
+    teardown(a->hs, a->rig);
+    return 1;
+}
+
+/* The CSV (--csv, or beside --plot's image), the fault injection, the event log and --rt's
+ * set-up. 0, or 1 with the message in err and everything the run had made undone. */
+static int sim_open_outputs(struct sim_app *a, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
+    a->csv_path = o->csv_path;
+    if (!a->csv_path && o->plot_path) {
+        snprintf(a->tmp_csv, sizeof a->tmp_csv, "%s.csv", o->plot_path);
+        a->csv_path = a->tmp_csv;
     }
-    struct outfile csv_out;
-    if (csv_path) {
-        x.csv = outfile_open(&csv_out, csv_path, OUT_STREAM, err, errlen);
-        if (!x.csv) {
-            snprintf(err, errlen, "%s: cannot write CSV: %s", csv_path, strerror(errno));
-            close_socket(&x, &hm);
-            teardown(hs, rig);
-            return 1;
+    if (a->csv_path) {
+        a->x.csv = outfile_open(&a->csv_out, a->csv_path, OUT_STREAM, err, errlen);
+        if (!a->x.csv) {
+            snprintf(err, errlen, "%s: cannot write CSV: %s", a->csv_path, strerror(errno));
+            return sim_abandon(a);
         }
-        fprintf(x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
-                       "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode,"
-                       "fc_up_est_lbf,fc_down_est_lbf,p_meas_psi,x_meas_in,v_p_ref_ftmin\n");
+        fprintf(a->x.csv, "time_s,v_p_ftmin,v_e_ftmin,v_e_ref_ftmin,x_c_in,v_c_ins,p_c_psi,"
+                          "p_ref_psi,spool_cmd,t_meas_lbf,t_true_lbf,t_avg_lbf,friction_lbf,mode,"
+                          "fc_up_est_lbf,fc_down_est_lbf,p_meas_psi,x_meas_in,v_p_ref_ftmin\n");
     }
 
-    struct ctl_coef coef = cfg->ctl;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg->max_age_load_cell_s,
-                                .max_age_pressure_s = cfg->max_age_pressure_s,
-                                .max_age_speed_s = cfg->max_age_speed_s};
-    static struct inj inj;
-    inj_bind(&inj, &h, cfg->sim.fault, cfg->sim.fault_at_s,
+    a->coef = cfg->ctl;
+    a->lim = (struct runner_limits){.max_age_load_cell_s = cfg->max_age_load_cell_s,
+                                    .max_age_pressure_s = cfg->max_age_pressure_s,
+                                    .max_age_speed_s = cfg->max_age_speed_s};
+    inj_bind(&a->inj, &a->h, cfg->sim.fault, cfg->sim.fault_at_s,
              cfg->sim.fault_at_s + cfg->sim.fault_for_s);
-    struct eventlog ev = {.fd = -1};
-    if (o->events_path && eventlog_open(&ev, o->events_path, &sup, err, errlen) != 0) {
-        if (x.csv)
-            outfile_abort(&csv_out);
-        close_socket(&x, &hm);
-        teardown(hs, rig);
-        return 1;
-    }
-    if (ev.fd >= 0) {
+    a->ev = (struct eventlog){.fd = -1};
+    if (o->events_path && eventlog_open(&a->ev, o->events_path, &a->sup, err, errlen) != 0)
+        return sim_abandon(a);
+    if (a->ev.fd >= 0) {
         /* A log that cannot be written is found before the run, not after it. */
-        eventlog_note(&ev, "accumctl sim: start (loop time 0 s)");
-        if (eventlog_error(&ev, err, errlen) != 0) {
-            eventlog_close(&ev, NULL);
-            if (x.csv)
-                outfile_abort(&csv_out);
-            close_socket(&x, &hm);
-            teardown(hs, rig);
-            return 1;
+        eventlog_note(&a->ev, "accumctl sim: start (loop time 0 s)");
+        if (eventlog_error(&a->ev, err, errlen) != 0) {
+            eventlog_close(&a->ev, NULL);
+            return sim_abandon(a);
         }
     }
     /* --rt: accumctl run's set-up, after every I/O thread has started (the buses', the
@@ -535,43 +574,44 @@ static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *
         char rtmsg[512];
         if (rt_setup(&cfg->rt, rtmsg, sizeof rtmsg) != 0) {
             snprintf(err, errlen, "rt.require is on and the real-time set-up failed: %s", rtmsg);
-            if (ev.fd >= 0)
-                eventlog_close(&ev, "accumctl sim: the real-time set-up failed");
-            if (x.csv)
-                outfile_abort(&csv_out);
-            close_socket(&x, &hm);
-            teardown(hs, rig);
-            return 1;
+            if (a->ev.fd >= 0)
+                eventlog_close(&a->ev, "accumctl sim: the real-time set-up failed");
+            return sim_abandon(a);
         }
         fprintf(stderr, "sim: real-time: %s\n", rtmsg);
     }
-    struct runner r;
-    runner_init(&r, &h, &coef, &lim, hook, &x);
-    runner_set_supervisor(&r, &sup);
-    r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
-    if (x.cs) {
-        r.coef = ctlsock_coef(&cs);
-        x.r = &r;
+    return 0;
+}
+
+/* The loop, tick by tick to the profile's end, a signal's stop or a failure (stop_why, with
+ * the message in err). */
+static void sim_loop(struct sim_app *a, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
+    struct busrig *rig = a->rig;
+    runner_init(&a->r, &a->h, &a->coef, &a->lim, hook, &a->x);
+    runner_set_supervisor(&a->r, &a->sup);
+    a->r.keep_stats = o->socket_path != NULL; /* the command socket's status shows them */
+    if (a->x.cs) {
+        a->r.coef = ctlsock_coef(&a->cs);
+        a->x.r = &a->r;
     }
 
-    struct timespec w0, w1;
-    clock_gettime(CLOCK_MONOTONIC, &w0);
-    uint64_t n_ticks = (uint64_t)llround(pr.t_end_s / cfg->hal.tick_s);
+    clock_gettime(CLOCK_MONOTONIC, &a->w0);
+    a->n_ticks = (uint64_t)llround(a->pr.t_end_s / cfg->hal.tick_s);
     /* Over the buses the valve's bring-up comes first (about 20 ticks); a valve that does not
      * come up in this long never will. */
     const double bringup_s = 10.0;
     const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->hal.tick_s);
     bool stepped = false;
-    const char *stop_why = NULL; /* the run stopped short: the event log's last line */
-    int stopped = 0;             /* SIGINT or SIGTERM: the run ends at this tick boundary */
-    double t_stop = 0.0;         /* the plant's time then */
     for (uint64_t k = 0;; k++) {
         double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
-        if (rig ? rig->plant_ticks >= n_ticks && rig->running : k > n_ticks)
+        if (rig ? rig->plant_ticks >= a->n_ticks && rig->running : k > a->n_ticks)
             break;
         if (atomic_load_explicit(&stop_signal, memory_order_relaxed)) {
-            stopped = atomic_load(&stop_signal);
-            t_stop = t_plant;
+            a->stopped = atomic_load(&stop_signal);
+            a->t_stop = t_plant;
             break;
         }
         if (rig && !rig->running && k > bringup_ticks) {
@@ -580,80 +620,89 @@ static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *
                      "phase %d, fault '%s', amplifier %s)",
                      busrig_transport_name(o->bus), bringup_s, rig->can.m.phase,
                      c408_fault_name(rig->can.m.fault), d408_state_name(rig->dev.v.state));
-            stop_why = "accumctl sim: the valve did not come up";
+            a->stop_why = "accumctl sim: the valve did not come up";
             break;
         }
         /* Set-point step of the step scenario, applied at a tick boundary. */
         if (cfg->sim.scenario == SCN_STEP && !stepped && t_plant >= cfg->sim.step_at_s) {
-            coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
-            x.t_ref_n = coef.t_ref_n;
+            a->coef.t_ref_n = cfg->ctl.t_ref_n + cfg->sim.step_n;
+            a->x.t_ref_n = a->coef.t_ref_n;
             stepped = true;
         }
-        if (x.cs && atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
+        if (a->x.cs && atomic_load_explicit(&hup_flag, memory_order_relaxed) &&
             atomic_exchange(&hup_flag, 0)) {
-            ctlsock_request_reload(&cs);
+            ctlsock_request_reload(&a->cs);
         }
-        if (x.cs)
-            ctlsock_tick(&cs, &r, &sup);
-        if (runner_tick(&r) != 0) {
+        if (a->x.cs)
+            ctlsock_tick(&a->cs, &a->r, &a->sup);
+        if (runner_tick(&a->r) != 0) {
             if (rig)
                 snprintf(err, errlen, "--bus %s: %s", busrig_transport_name(o->bus), rig->err);
             else
                 snprintf(err, errlen, "sim: clock failed at tick %llu", (unsigned long long)k);
-            stop_why = "accumctl sim: the clock failed";
+            a->stop_why = "accumctl sim: the clock failed";
             break;
         }
         /* Between ticks (the sim's loop is not real-time): the events to the log, the faults
          * to the summary. */
-        if (x.recd && !recd.threaded)
-            recorder_poll(&recd, false);
-        if (ev.fd >= 0) {
-            eventlog_drain(&ev);
+        if (a->x.recd && !a->recd.threaded)
+            recorder_poll(&a->recd, false);
+        if (a->ev.fd >= 0) {
+            eventlog_drain(&a->ev);
         } else {
             struct sup_event e;
-            while (sup_next_event(&sup, &e)) {
+            while (sup_next_event(&a->sup, &e)) {
             }
         }
     }
-    close_socket(&x, &hm);
-    if (stop_why) {
-        if (x.csv)
-            outfile_abort(&csv_out);
-        if (ev.fd >= 0)
-            eventlog_close(&ev, stop_why);
-        teardown(hs, rig);
+}
+
+/* After the loop: the event log's last line, the CSV kept, the summary, then the JSON and the
+ * plot. The run's status, with the message in err. */
+static int sim_finish(struct sim_app *a, struct sim_summary *sum, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
+    close_socket(&a->x, &a->hm);
+    if (a->stop_why) {
+        if (a->x.csv)
+            outfile_abort(&a->csv_out);
+        if (a->ev.fd >= 0)
+            eventlog_close(&a->ev, a->stop_why);
+        teardown(a->hs, a->rig);
         return 1;
     }
     /* The run's other outputs are still written when the event log failed; its error is the
      * one returned, at the end. */
     char ev_err[4400] = "";
-    if (ev.fd >= 0 && stopped) {
+    if (a->ev.fd >= 0 && a->stopped) {
         char note[128];
         snprintf(note, sizeof note, "accumctl sim: stopped by %s at loop time %.3f s",
-                 sim_signal_name(stopped), t_stop);
-        eventlog_close(&ev, note);
-        eventlog_error(&ev, ev_err, sizeof ev_err);
-    } else if (ev.fd >= 0) {
-        eventlog_close(&ev, "accumctl sim: end");
-        eventlog_error(&ev, ev_err, sizeof ev_err);
+                 sim_signal_name(a->stopped), a->t_stop);
+        eventlog_close(&a->ev, note);
+        eventlog_error(&a->ev, ev_err, sizeof ev_err);
+    } else if (a->ev.fd >= 0) {
+        eventlog_close(&a->ev, "accumctl sim: end");
+        eventlog_error(&a->ev, ev_err, sizeof ev_err);
     }
-    clock_gettime(CLOCK_MONOTONIC, &w1);
+    clock_gettime(CLOCK_MONOTONIC, &a->w1);
     int rc = 0;
-    if (x.csv && outfile_close(&csv_out, err, errlen) != 0)
+    if (a->x.csv && outfile_close(&a->csv_out, err, errlen) != 0)
         rc = 1;
 
-    fill_summary(sum, &x, cfg, &pr, hal_sim_plant(hs), &sup, polled);
-    if (rl)
+    fill_summary(sum, &a->x, cfg, &a->pr, hal_sim_plant(a->hs), &a->sup, a->polled);
+    if (a->rl)
         sum->scenario = "replay";
-    snprintf(sum->can, sizeof sum->can, "%s", on_can);
-    sum->scenario_seconds = (double)n_ticks * cfg->hal.tick_s;
-    sum->sim_seconds = stopped ? t_stop : sum->scenario_seconds;
-    sum->stop_signal = stopped;
-    sum->wall_seconds = (double)(w1.tv_sec - w0.tv_sec) + 1e-9 * (double)(w1.tv_nsec - w0.tv_nsec);
-    sum->ticks = (unsigned long)r.ticks;
-    if (rig)
-        busrig_describe(rig, sum->bus, sizeof sum->bus);
-    teardown(hs, rig);
+    snprintf(sum->can, sizeof sum->can, "%s", a->on_can);
+    sum->scenario_seconds = (double)a->n_ticks * cfg->hal.tick_s;
+    sum->sim_seconds = a->stopped ? a->t_stop : sum->scenario_seconds;
+    sum->stop_signal = a->stopped;
+    sum->wall_seconds =
+        (double)(a->w1.tv_sec - a->w0.tv_sec) + 1e-9 * (double)(a->w1.tv_nsec - a->w0.tv_nsec);
+    sum->ticks = (unsigned long)a->r.ticks;
+    if (a->rig)
+        busrig_describe(a->rig, sum->bus, sizeof sum->bus);
+    teardown(a->hs, a->rig);
     if (rc != 0)
         return rc;
 
@@ -662,7 +711,7 @@ static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *
     if (o->plot_path) {
         char title[128];
         snprintf(title, sizeof title, "%s, strategy %s", sum->scenario, sum->strategy);
-        if (sim_plot(csv_path, o->plot_path, title, err, errlen) != 0)
+        if (sim_plot(a->csv_path, o->plot_path, title, err, errlen) != 0)
             return 1;
     }
     if (ev_err[0]) {
@@ -672,31 +721,64 @@ static int sim_run_on(const struct accum_config *cfg, const struct sim_outputs *
     return 0;
 }
 
-int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
-            char *err, size_t errlen)
+/* The run of a's configuration, its line from the scenario's profile or (a->rl) a log's
+ * table. */
+static int sim_run_on(struct sim_app *a, struct sim_summary *sum, char *err, size_t errlen)
 {
-    if (!o->replay_path)
-        return sim_run_on(cfg, o, NULL, sum, err, errlen);
+    int rc = sim_check_outputs(a->cfg, a->o, err, errlen);
+    if (rc == 0)
+        rc = sim_make_plant(a, err, errlen);
+    if (rc == 0)
+        rc = sim_start_services(a, err, errlen);
+    if (rc == 0)
+        rc = sim_open_outputs(a, err, errlen);
+    if (rc != 0)
+        return rc;
+    sim_loop(a, err, errlen);
+    return sim_finish(a, sum, err, errlen);
+}
+
+/* --replay: the log read whole before the run (the loop allocates nothing and reads no file),
+ * and the plant started where the log starts. */
+static int sim_replay(struct sim_app *a, struct sim_summary *sum, char *err, size_t errlen)
+{
+    const struct accum_config *cfg = a->cfg;
+    const struct sim_outputs *o = a->o;
     if (cfg->sim.scenario == SCN_STEP) {
         snprintf(err, errlen, "--replay: not with the step scenario (the log is the scenario)");
         return 2;
     }
-    /* The log whole before the run: the loop allocates nothing and reads no file. */
-    static struct replay_log rl;
-    if (replay_load(o->replay_path, &rl, err, errlen) != 0)
+    if (replay_load(o->replay_path, &a->log, err, errlen) != 0)
         return 2;
-    if (!rl.has_v_p_ref)
+    if (!a->log.has_v_p_ref)
         fprintf(stderr,
                 "sim: --replay %s: no column v_p_ref_ftmin (a log from before it was "
                 "recorded): the process speed v_p stands for its reference, and the tension "
                 "carries its encoder's noise\n",
                 o->replay_path);
     /* The plant starts where the log does: its carriage position and its pressure. */
-    static struct accum_config rc_cfg;
-    rc_cfg = *cfg;
-    rc_cfg.sim.x_start_m = rl.x0_m;
-    int rc = sim_run_on(&rc_cfg, o, &rl, sum, err, errlen);
-    replay_free(&rl);
+    a->replay_cfg = *cfg;
+    a->replay_cfg.sim.x_start_m = a->log.x0_m;
+    a->cfg = &a->replay_cfg;
+    a->rl = &a->log;
+    int rc = sim_run_on(a, sum, err, errlen);
+    replay_free(&a->log);
+    return rc;
+}
+
+int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
+            char *err, size_t errlen)
+{
+    struct sim_app *a = calloc(1, sizeof *a);
+    if (!a) {
+        snprintf(err, errlen, "sim: out of memory");
+        return 1;
+    }
+    a->cfg = cfg;
+    a->o = o;
+    a->ev.fd = -1;
+    int rc = o->replay_path ? sim_replay(a, sum, err, errlen) : sim_run_on(a, sum, err, errlen);
+    free(a);
     return rc;
 }
 
@@ -789,15 +871,24 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
 {
     char gp[4096];
     snprintf(gp, sizeof gp, "%s.gp", png_path);
-    /* The script is kept beside the image to be run again, from wherever: its paths absolute. */
-    static char png_abs[8400], csv_abs[8400];
-    if (gp_path(png_path, png_abs, sizeof png_abs, err, errlen) != 0 ||
-        gp_path(csv_path, csv_abs, sizeof csv_abs, err, errlen) != 0)
+    /* The script is kept beside the image to be run again, from wherever: its paths absolute.
+     * Each path's room is large: on the heap, not the stack. */
+    enum { ABS_LEN = 8400 };
+    char *png_abs = malloc(2 * ABS_LEN), *csv_abs = png_abs ? png_abs + ABS_LEN : NULL;
+    if (!png_abs) {
+        snprintf(err, errlen, "%s: out of memory", gp);
         return -1;
+    }
+    if (gp_path(png_path, png_abs, ABS_LEN, err, errlen) != 0 ||
+        gp_path(csv_path, csv_abs, ABS_LEN, err, errlen) != 0) {
+        free(png_abs);
+        return -1;
+    }
     struct outfile out;
     FILE *f = outfile_open(&out, gp, OUT_REPLACE, err, errlen);
     if (!f) {
         snprintf(err, errlen, "%s: cannot write plot script: %s", gp, strerror(errno));
+        free(png_abs);
         return -1;
     }
     fprintf(f,
@@ -825,6 +916,7 @@ int sim_plot(const char *csv_path, const char *png_path, const char *title, char
             "'' using 1:4 with lines dt 2 lc rgb '#e377c2' title 'v_e reference'\n"
             "unset multiplot\n",
             png_abs, title, csv_abs, csv_abs, csv_abs, csv_abs);
+    free(png_abs);
     if (outfile_close(&out, err, errlen) != 0)
         return -1;
     const char *png[] = {png_path};
