@@ -102,7 +102,7 @@ int id_csv_read_line(FILE *f, char *buf, size_t cap, size_t *len)
 }
 
 /* The columns' plausible ranges in SI, for log values that are numbers but no measurement of
- * this machine: a cell of 1e300 psi once made the fit, and the file it wrote, -nan. */
+ * this machine: a cell such as 1e300 psi would make the fit, and the file it writes, -nan. */
 static const double col_min[6] = {-1e10,      -2000 * INCH, -1000 * INCH,
                                   -100 * PSI, -50000 * LBF, -100 * PSI};
 static const double col_max[6] = {1e10,        2000 * INCH, 1000 * INCH,
@@ -157,55 +157,69 @@ static int parse_cell(const char *cell, int k, double scale, const char *unit, d
     return 0;
 }
 
-int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols, struct id_log *log,
-                       char *err, size_t errlen)
-{
-    memset(log, 0, sizeof *log);
-    static const char *const what[6] = {"time",     "position", "velocity",
+static const char *const col_what[6] = {"time",     "position", "velocity",
                                         "pressure", "tension",  "p_ref"};
-    static const char *const unit_log[6] = {"s", "in", "in/s", "psi", "lbf", "psi"};
-    static const char *const unit_si[6] = {"s", "m", "m/s", "Pa", "N", "Pa"};
-    char *line = malloc(LINE_MAX_CHARS + 1);
-    char *header = malloc(LINE_MAX_CHARS + 1);
-    double *a[6] = {NULL};
-    int n = 0, lineno = 1, rc = -1, idx[6] = {-1, -1, -1, -1, -1, -1};
+static const char *const unit_log[6] = {"s", "in", "in/s", "psi", "lbf", "psi"};
+static const char *const unit_si[6] = {"s", "m", "m/s", "Pa", "N", "Pa"};
+
+/* A log being read: the file, its columns found in the header, and the six columns' values so
+ * far (a[k] for what[k], n rows of cap). */
+struct csv_read {
+    FILE *f;
+    const char *name;
+    char *line, *header;
+    const char *want[6]; /* the columns' names asked for */
+    int idx[6];          /* their fields in a row, or -1 for an optional one not there */
+    int nc;              /* the header's fields */
+    double sc[6];        /* the log's unit in SI */
+    const char *const *unit;
+    double *a[6];
+    int n, lineno;
+    size_t cap;
+};
+
+/* The header: every wanted column found once (velocity and p_ref optional), with a position or
+ * a velocity. 0, or -1 with the message in err. */
+static int read_header(struct csv_read *c, const struct id_columns *cols, char *err, size_t errlen)
+{
+    const char *name = c->name;
     size_t len;
-    if (!line || !header) {
-        snprintf(err, errlen, "%s: out of memory", name);
-        goto done;
-    }
-    int r = id_csv_read_line(f, header, LINE_MAX_CHARS + 1, &len);
+    int r = id_csv_read_line(c->f, c->header, LINE_MAX_CHARS + 1, &len);
     if (r == 0) {
         snprintf(err, errlen, "%s: empty file (expected a header row)", name);
-        goto done;
+        return -1;
     }
     if (r == -3) { /* a directory, an I/O error: not an empty log */
         snprintf(err, errlen, "%s: cannot read log: %s", name, strerror(errno ? errno : EIO));
-        goto done;
+        return -1;
     }
     if (r == -1) {
         snprintf(err, errlen, "%s:1: the header is longer than %d characters", name,
                  LINE_MAX_CHARS);
-        goto done;
+        return -1;
     }
     if (r == -2) {
         snprintf(err, errlen, "%s:1: a NUL byte in the header", name);
-        goto done;
+        return -1;
     }
     char *names[MAX_COLS];
-    int nc = id_csv_split(header, names, MAX_COLS);
+    int nc = id_csv_split(c->header, names, MAX_COLS);
     if (nc < 0) {
         snprintf(err, errlen, "%s:1: more than %d columns in the header", name, MAX_COLS);
-        goto done;
+        return -1;
     }
+    c->nc = nc;
     const char *want[6] = {cols->time,     cols->position, cols->velocity,
                            cols->pressure, cols->tension,  cols->p_ref};
+    int *idx = c->idx;
     for (int k = 0; k < 6; k++) {
+        c->want[k] = want[k];
         idx[k] = find_col(names, nc, want[k]);
         bool optional = k == 2 || k == 5;
         if (idx[k] == -2 && !optional) {
-            snprintf(err, errlen, "%s: no %s column '%s' in the header", name, what[k], want[k]);
-            goto done;
+            snprintf(err, errlen, "%s: no %s column '%s' in the header", name, col_what[k],
+                     want[k]);
+            return -1;
         }
         if (idx[k] == -2)
             idx[k] = -1;
@@ -215,112 +229,158 @@ int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols,
                 snprintf(err, errlen,
                          "%s:1: the %s column '%s' is in the header twice (columns "
                          "%d and %d)",
-                         name, what[k], want[k], idx[k] + 1, j + 1);
-                goto done;
+                         name, col_what[k], want[k], idx[k] + 1, j + 1);
+                return -1;
             }
         }
     }
     if (idx[1] < 0 && idx[2] < 0) {
         snprintf(err, errlen, "%s: needs a position or a velocity column", name);
-        goto done;
+        return -1;
     }
-    double sc[6] = {1.0, INCH, INCH, PSI, LBF, PSI};
-    if (cols->si)
-        for (int k = 0; k < 6; k++)
-            sc[k] = 1.0;
-    const char *const *unit = cols->si ? unit_si : unit_log;
-    size_t cap = 4096;
-    for (int k = 0; k < 6; k++) {
-        a[k] = malloc(cap * sizeof(double));
-        if (!a[k]) {
-            snprintf(err, errlen, "%s: out of memory", name);
-            goto done;
+    return 0;
+}
+
+/* One row of nf fields fl into the columns as row c->n, the columns grown when full. 0, or -1
+ * with the message in err. */
+static int read_row(struct csv_read *c, char **fl, int nf, char *err, size_t errlen)
+{
+    const char *name = c->name;
+    const int *idx = c->idx;
+    int n = c->n, lineno = c->lineno, nc = c->nc;
+    double **a = c->a;
+    if (nf != nc) {
+        /* A row cut short, or one with more fields than the header: its columns cannot be
+         * told apart with certainty. */
+        int k = 0;
+        while (k < 6 && !(nf >= 0 && idx[k] >= nf))
+            k++;
+        if (k < 6)
+            snprintf(err, errlen, "%s:%d: %d fields, the %s column is number %d", name, lineno, nf,
+                     col_what[k], idx[k] + 1);
+        else if (nf < 0)
+            snprintf(err, errlen, "%s:%d: more than %d fields, the header has %d", name, lineno,
+                     MAX_COLS, nc);
+        else
+            snprintf(err, errlen, "%s:%d: %d fields, the header has %d", name, lineno, nf, nc);
+        return -1;
+    }
+    if ((size_t)n == c->cap) {
+        c->cap *= 2;
+        for (int k = 0; k < 6; k++) {
+            double *g = realloc(a[k], c->cap * sizeof(double));
+            if (!g) {
+                snprintf(err, errlen, "%s: out of memory at line %d", name, lineno);
+                return -1;
+            }
+            a[k] = g;
         }
     }
+    for (int k = 0; k < 6; k++) {
+        if (idx[k] < 0) {
+            a[k][n] = 0.0;
+            continue;
+        }
+        char why[200];
+        if (parse_cell(fl[idx[k]], k, c->sc[k], c->unit[k], &a[k][n], why, sizeof why) != 0) {
+            snprintf(err, errlen, "%s:%d: %s column '%s' (number %d): %s", name, lineno,
+                     col_what[k], c->want[k], idx[k] + 1, why);
+            return -1;
+        }
+    }
+    if (n > 0 && !(a[0][n] > a[0][n - 1])) {
+        snprintf(err, errlen, "%s:%d: time %g does not increase", name, lineno, a[0][n]);
+        return -1;
+    }
+    c->n++;
+    return 0;
+}
+
+/* The rows after the header, to the end of the file. 0, or -1 with the message in err. */
+static int read_rows(struct csv_read *c, char *err, size_t errlen)
+{
+    const char *name = c->name;
+    size_t len;
     for (;;) {
-        r = id_csv_read_line(f, line, LINE_MAX_CHARS + 1, &len);
+        int r = id_csv_read_line(c->f, c->line, LINE_MAX_CHARS + 1, &len);
         if (r == 0)
             break;
-        lineno++;
+        c->lineno++;
         if (r == -3) {
-            snprintf(err, errlen, "%s:%d: cannot read log: %s", name, lineno,
+            snprintf(err, errlen, "%s:%d: cannot read log: %s", name, c->lineno,
                      strerror(errno ? errno : EIO));
-            goto done;
+            return -1;
         }
         if (r == -1) {
-            snprintf(err, errlen, "%s:%d: the line is longer than %d characters", name, lineno,
+            snprintf(err, errlen, "%s:%d: the line is longer than %d characters", name, c->lineno,
                      LINE_MAX_CHARS);
-            goto done;
+            return -1;
         }
         if (r == -2) {
-            snprintf(err, errlen, "%s:%d: a NUL byte in the line", name, lineno);
-            goto done;
+            snprintf(err, errlen, "%s:%d: a NUL byte in the line", name, c->lineno);
+            return -1;
         }
         if (len == 0)
             continue; /* a blank line (the file's last, often) */
         char *fl[MAX_COLS];
-        int nf = id_csv_split(line, fl, MAX_COLS);
-        if (nf != nc) {
-            /* A row cut short, or one with more fields than the header: its columns cannot be
-             * told apart with certainty. */
-            int k = 0;
-            while (k < 6 && !(nf >= 0 && idx[k] >= nf))
-                k++;
-            if (k < 6)
-                snprintf(err, errlen, "%s:%d: %d fields, the %s column is number %d", name, lineno,
-                         nf, what[k], idx[k] + 1);
-            else if (nf < 0)
-                snprintf(err, errlen, "%s:%d: more than %d fields, the header has %d", name, lineno,
-                         MAX_COLS, nc);
-            else
-                snprintf(err, errlen, "%s:%d: %d fields, the header has %d", name, lineno, nf, nc);
-            goto done;
-        }
-        if ((size_t)n == cap) {
-            cap *= 2;
-            for (int k = 0; k < 6; k++) {
-                double *g = realloc(a[k], cap * sizeof(double));
-                if (!g) {
-                    snprintf(err, errlen, "%s: out of memory at line %d", name, lineno);
-                    goto done;
-                }
-                a[k] = g;
-            }
-        }
-        for (int k = 0; k < 6; k++) {
-            if (idx[k] < 0) {
-                a[k][n] = 0.0;
-                continue;
-            }
-            char why[200];
-            if (parse_cell(fl[idx[k]], k, sc[k], unit[k], &a[k][n], why, sizeof why) != 0) {
-                snprintf(err, errlen, "%s:%d: %s column '%s' (number %d): %s", name, lineno,
-                         what[k], want[k], idx[k] + 1, why);
-                goto done;
-            }
-        }
-        if (n > 0 && !(a[0][n] > a[0][n - 1])) {
-            snprintf(err, errlen, "%s:%d: time %g does not increase", name, lineno, a[0][n]);
-            goto done;
-        }
-        n++;
+        int nf = id_csv_split(c->line, fl, MAX_COLS);
+        if (read_row(c, fl, nf, err, errlen) != 0)
+            return -1;
     }
-    if (n < 100) {
-        snprintf(err, errlen, "%s: %d rows; a log of motion needs more", name, n);
-        goto done;
+    return 0;
+}
+
+/* The header, the columns' first room, the rows, and enough of them. 0, or -1 with the message
+ * in err. */
+static int read_log(struct csv_read *c, const struct id_columns *cols, char *err, size_t errlen)
+{
+    const char *name = c->name;
+    if (!c->line || !c->header) {
+        snprintf(err, errlen, "%s: out of memory", name);
+        return -1;
     }
-    rc = 0;
-done:
-    free(line);
-    free(header);
-    log->n = n;
+    if (read_header(c, cols, err, errlen) != 0)
+        return -1;
+    const double sc[6] = {1.0, INCH, INCH, PSI, LBF, PSI};
+    for (int k = 0; k < 6; k++)
+        c->sc[k] = cols->si ? 1.0 : sc[k];
+    c->unit = cols->si ? unit_si : unit_log;
+    c->cap = 4096;
+    for (int k = 0; k < 6; k++) {
+        c->a[k] = malloc(c->cap * sizeof(double));
+        if (!c->a[k]) {
+            snprintf(err, errlen, "%s: out of memory", name);
+            return -1;
+        }
+    }
+    if (read_rows(c, err, errlen) != 0)
+        return -1;
+    if (c->n < 100) {
+        snprintf(err, errlen, "%s: %d rows; a log of motion needs more", name, c->n);
+        return -1;
+    }
+    return 0;
+}
+
+int id_load_csv_stream(FILE *f, const char *name, const struct id_columns *cols, struct id_log *log,
+                       char *err, size_t errlen)
+{
+    memset(log, 0, sizeof *log);
+    struct csv_read c = {.f = f, .name = name, .idx = {-1, -1, -1, -1, -1, -1}, .lineno = 1};
+    c.line = malloc(LINE_MAX_CHARS + 1);
+    c.header = malloc(LINE_MAX_CHARS + 1);
+    int rc = read_log(&c, cols, err, errlen);
+    free(c.line);
+    free(c.header);
+    double **a = c.a;
+    log->n = c.n;
     log->t = a[0];
     log->x = a[1];
     log->p = a[3];
     log->tn = a[4];
     log->pref = a[5];
-    log->has_pref = rc == 0 && idx[5] >= 0;
-    log->has_v = rc == 0 && idx[2] >= 0;
+    log->has_pref = rc == 0 && c.idx[5] >= 0;
+    log->has_v = rc == 0 && c.idx[2] >= 0;
     if (log->has_v)
         log->v = a[2];
     else
@@ -432,108 +492,84 @@ static void ev_add(struct events *e, double v)
     e->n++;
 }
 
-int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
-                struct id_result *r, char *err, size_t errlen)
+/* What the logs give the fit: the sliding samples and the breakaway events, each way. */
+struct friction_sums {
+    struct fit up, dn;
+    struct events eu, ed;
+};
+
+/* One log's sliding samples and starts of motion into the sums, p the controller's model. */
+static void friction_log(struct id_log *g, const struct ctl_model *p, struct friction_sums *fs)
 {
-    /* The controller's model: on a line, the log is all there is of the plant. */
-    const struct ctl_model *p = &cfg->ctl.model;
-    struct fit up = {0}, dn = {0};
-    struct events eu = {0}, ed = {0};
-    for (int L = 0; L < n_logs; L++) {
-        struct id_log *g = &logs[L];
-        int n = g->n;
-        if (!g->has_v) {
-            g->v = malloc((size_t)n * sizeof(double));
-            differentiate(g->t, g->x, n, g->v);
-        }
-        double *acc = malloc((size_t)n * sizeof(double));
-        double *force = malloc((size_t)n * sizeof(double));
-        double *smooth = malloc((size_t)n * sizeof(double));
-        differentiate(g->t, g->v, n, acc);
-        for (int i = 0; i < n; i++)
-            force[i] = g->p[i] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - p->n_spans * g->tn[i] -
-                       p->m_c_kg * acc[i];
-        /* Moving average of the force over SMOOTH_S, for the breakaway. */
-        double run = 0.0;
-        int lo = 0;
-        for (int i = 0; i < n; i++) {
-            run += force[i];
-            while (g->t[i] - g->t[lo] > SMOOTH_S) {
-                run -= force[lo];
-                lo++;
-            }
-            smooth[i] = run / (i - lo + 1);
-        }
-        /* Sliding samples, away from the transients after each start. */
-        double t_start = -1e9;
-        int prev_dir = 0;
-        double t_rest = -1e9; /* last time seen at rest */
-        for (int i = 0; i < n; i++) {
-            double v = g->v[i];
-            int dir = v > MOVING_V ? 1 : (v < -MOVING_V ? -1 : 0);
-            if (fabs(v) < REST_V)
-                t_rest = g->t[i];
-            if (dir != 0 && dir != prev_dir) {
-                t_start = g->t[i];
-                /* A start of motion: the breakaway is the extreme of the force from the last
-                 * rest until the motion is under way. */
-                double lo_t = t_rest - 0.3, hi_t = g->t[i] + 0.05;
-                double ext = dir > 0 ? -INFINITY : INFINITY;
-                for (int j = i; j >= 0 && g->t[j] >= lo_t; j--)
-                    ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
-                for (int j = i + 1; j < n && g->t[j] <= hi_t; j++)
-                    ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
-                if (isfinite(ext)) {
-                    if (dir > 0)
-                        ev_add(&eu, ext);
-                    else
-                        ev_add(&ed, -ext);
-                }
-            }
-            if (dir != 0)
-                prev_dir = dir;
-            if (dir == 0 || g->t[i] - t_start < SETTLE_S)
-                continue;
-            if (dir > 0)
-                fit_add(&up, v, force[i]);
-            else
-                fit_add(&dn, -v, -force[i]);
-        }
-        free(acc);
-        free(force);
-        free(smooth);
+    int n = g->n;
+    if (!g->has_v) {
+        g->v = malloc((size_t)n * sizeof(double));
+        differentiate(g->t, g->x, n, g->v);
     }
-    memset(r, 0, sizeof *r);
-    if (fit_solve(&up, &r->up.coulomb_n, &r->up.viscous_nspm, &r->up.coulomb_se,
-                  &r->up.viscous_se) != 0 ||
-        fit_solve(&dn, &r->down.coulomb_n, &r->down.viscous_nspm, &r->down.coulomb_se,
-                  &r->down.viscous_se) != 0) {
-        snprintf(err, errlen,
-                 "identify: not enough sliding both ways (%ld samples up, %ld down above %.1f "
-                 "in/s); log a roll change",
-                 up.n, dn.n, MOVING_V / INCH);
-        return -1;
+    double *acc = malloc((size_t)n * sizeof(double));
+    double *force = malloc((size_t)n * sizeof(double));
+    double *smooth = malloc((size_t)n * sizeof(double));
+    differentiate(g->t, g->v, n, acc);
+    for (int i = 0; i < n; i++)
+        force[i] = g->p[i] * p->a_cyl_m2 - p->m_c_kg * p->g_mps2 - p->n_spans * g->tn[i] -
+                   p->m_c_kg * acc[i];
+    /* Moving average of the force over SMOOTH_S, for the breakaway. */
+    double run = 0.0;
+    int lo = 0;
+    for (int i = 0; i < n; i++) {
+        run += force[i];
+        while (g->t[i] - g->t[lo] > SMOOTH_S) {
+            run -= force[lo];
+            lo++;
+        }
+        smooth[i] = run / (i - lo + 1);
     }
-    r->up.samples = up.n;
-    r->down.samples = dn.n;
-    struct events *ev[2] = {&eu, &ed};
-    struct id_dir *d[2] = {&r->up, &r->down};
-    for (int k = 0; k < 2; k++) {
-        d[k]->events = ev[k]->n;
-        if (ev[k]->n == 0) {
-            d[k]->static_n = d[k]->coulomb_n;
-            d[k]->static_se = NAN;
+    /* Sliding samples, away from the transients after each start. */
+    double t_start = -1e9;
+    int prev_dir = 0;
+    double t_rest = -1e9; /* last time seen at rest */
+    for (int i = 0; i < n; i++) {
+        double v = g->v[i];
+        int dir = v > MOVING_V ? 1 : (v < -MOVING_V ? -1 : 0);
+        if (fabs(v) < REST_V)
+            t_rest = g->t[i];
+        if (dir != 0 && dir != prev_dir) {
+            t_start = g->t[i];
+            /* A start of motion: the breakaway is the extreme of the force from the last
+             * rest until the motion is under way. */
+            double lo_t = t_rest - 0.3, hi_t = g->t[i] + 0.05;
+            double ext = dir > 0 ? -INFINITY : INFINITY;
+            for (int j = i; j >= 0 && g->t[j] >= lo_t; j--)
+                ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
+            for (int j = i + 1; j < n && g->t[j] <= hi_t; j++)
+                ext = dir > 0 ? fmax(ext, smooth[j]) : fmin(ext, smooth[j]);
+            if (isfinite(ext)) {
+                if (dir > 0)
+                    ev_add(&fs->eu, ext);
+                else
+                    ev_add(&fs->ed, -ext);
+            }
+        }
+        if (dir != 0)
+            prev_dir = dir;
+        if (dir == 0 || g->t[i] - t_start < SETTLE_S)
             continue;
-        }
-        double m = ev[k]->sum / ev[k]->n;
-        double var = ev[k]->n > 1 ? (ev[k]->sum2 - ev[k]->n * m * m) / (ev[k]->n - 1) : 0.0;
-        d[k]->static_n = m;
-        d[k]->static_se = ev[k]->n > 1 ? sqrt(fmax(var, 0.0) / ev[k]->n) : NAN;
-        if (ev[k]->n > 1 && !isfinite(var))
-            d[k]->static_se = var; /* fmax would hide a NaN */
+        if (dir > 0)
+            fit_add(&fs->up, v, force[i]);
+        else
+            fit_add(&fs->dn, -v, -force[i]);
     }
-    /* Every figure printed and written must be a number: a fit that overflowed once printed
-     * and wrote "coulomb_up = -nan lbf". (static_se is NaN by design below two starts.) */
+    free(acc);
+    free(force);
+    free(smooth);
+}
+
+/* Every figure printed and written must be a number: a fit whose sums overflowed is refused,
+ * not printed or written as -nan. (static_se is NaN by design below two starts.) 0, or -1 with
+ * the message in err. */
+static int friction_finite(const struct id_result *r, char *err, size_t errlen)
+{
+    const struct id_dir *d[2] = {&r->up, &r->down};
     const char *name[2] = {"up", "down"};
     for (int k = 0; k < 2; k++) {
         const struct id_dir *q = d[k];
@@ -553,6 +589,46 @@ int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
         }
     }
     return 0;
+}
+
+int id_friction(struct id_log *logs, int n_logs, const struct accum_config *cfg,
+                struct id_result *r, char *err, size_t errlen)
+{
+    /* The controller's model: on a line, the log is all there is of the plant. */
+    const struct ctl_model *p = &cfg->ctl.model;
+    struct friction_sums fs = {0};
+    for (int L = 0; L < n_logs; L++)
+        friction_log(&logs[L], p, &fs);
+    memset(r, 0, sizeof *r);
+    if (fit_solve(&fs.up, &r->up.coulomb_n, &r->up.viscous_nspm, &r->up.coulomb_se,
+                  &r->up.viscous_se) != 0 ||
+        fit_solve(&fs.dn, &r->down.coulomb_n, &r->down.viscous_nspm, &r->down.coulomb_se,
+                  &r->down.viscous_se) != 0) {
+        snprintf(err, errlen,
+                 "identify: not enough sliding both ways (%ld samples up, %ld down above %.1f "
+                 "in/s); log a roll change",
+                 fs.up.n, fs.dn.n, MOVING_V / INCH);
+        return -1;
+    }
+    r->up.samples = fs.up.n;
+    r->down.samples = fs.dn.n;
+    struct events *ev[2] = {&fs.eu, &fs.ed};
+    struct id_dir *d[2] = {&r->up, &r->down};
+    for (int k = 0; k < 2; k++) {
+        d[k]->events = ev[k]->n;
+        if (ev[k]->n == 0) {
+            d[k]->static_n = d[k]->coulomb_n;
+            d[k]->static_se = NAN;
+            continue;
+        }
+        double m = ev[k]->sum / ev[k]->n;
+        double var = ev[k]->n > 1 ? (ev[k]->sum2 - ev[k]->n * m * m) / (ev[k]->n - 1) : 0.0;
+        d[k]->static_n = m;
+        d[k]->static_se = ev[k]->n > 1 ? sqrt(fmax(var, 0.0) / ev[k]->n) : NAN;
+        if (ev[k]->n > 1 && !isfinite(var))
+            d[k]->static_se = var; /* fmax would hide a NaN */
+    }
+    return friction_finite(r, err, errlen);
 }
 
 void id_print(const struct id_result *r, FILE *out)
