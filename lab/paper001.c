@@ -104,12 +104,21 @@ static FILE *open_in(struct outfile *o, const char *dir, const char *name, char 
     return outfile_open(o, path, OUT_REPLACE, err, errlen);
 }
 
-int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
-                  size_t errlen)
+/* What the printed figures give the plots: the ripple at each gas volume, the amplification at
+ * each frequency ratio. */
+struct p001_sweeps {
+    const double *scale; /* the gas volume V_0 scaled by each */
+    int ns;
+    double rip[16], prip[16];
+    const double *lam; /* lambda = omega / omega_n */
+    int nl;
+    double zeta;
+    double amp[16], wn;
+};
+
+/* The polytropic index: the paper's samples, and n recovered from the rig's synthetic pairs. */
+static void print_index(const struct accum_config *cfg, FILE *out)
 {
-    char path[4096], gp[4096];
-    fprintf(out, "Seed 001 (Xu, Li, Chen), the gas spring on the rig preset\n");
-    /* The polytropic index. */
     static const double paper_n[5] = {1.192, 1.2924, 1.3387, 1.1727, 1.1765};
     double pm = 0.0;
     for (int i = 0; i < 5; i++)
@@ -126,8 +135,11 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
         fprintf(out, " (%.2f bar, %.4f L)", ix.p_pa[i + 1] * 1e-5, ix.v_m3[i + 1] * 1e3);
     fprintf(out, "\n    recovered: mean %.6f, each within %.1e\n", ix.n_mean,
             fabs(ix.n_each[0] - ix.n_true));
+}
 
-    /* Ripple at the paper's bench strokes. */
+/* Ripple at the paper's bench strokes. */
+static void print_ripple(const struct accum_config *cfg, FILE *out)
+{
     struct {
         double range_mm, period_s, paper_bar, paper_kgf;
     } rows[] = {{200, 12, 7.5, 40}, {100, 12, 5, 30}, {50, 12, 0, 0}};
@@ -153,31 +165,46 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     fprintf(out, "    The pressure ripple has the paper's size. Its rope tension (260 kgf) is 14x "
                  "below 45 bar x 0.0078 m2\n    and must be read through a lever the paper does "
                  "not give: compare shapes, not tension.\n");
+}
 
-    /* Ripple against gas volume. */
+/* Ripple against gas volume, and the hanging load's amplification, printed and kept in sw for
+ * the plots. */
+static void print_sweeps(const struct accum_config *cfg, struct p001_sweeps *sw, FILE *out)
+{
     static const double scale[] = {0.25, 0.5, 1, 2, 4, 8, 16};
-    const int ns = (int)(sizeof scale / sizeof scale[0]);
-    double rip[16], prip[16];
-    paper_001_volume_sweep(cfg, scale, ns, rip, prip);
+    sw->scale = scale;
+    sw->ns = (int)(sizeof scale / sizeof scale[0]);
+    const int ns = sw->ns;
+    paper_001_volume_sweep(cfg, scale, ns, sw->rip, sw->prip);
     fprintf(out, "  tension ripple against gas volume (200 mm bench range, 12 s):\n   ");
     for (int i = 0; i < ns; i++)
-        fprintf(out, " %.2f L: %.0f kgf;", cfg->heave.gas.v0_m3 * scale[i] * 1e3, rip[i] / KGF);
+        fprintf(out, " %.2f L: %.0f kgf;", cfg->heave.gas.v0_m3 * scale[i] * 1e3, sw->rip[i] / KGF);
     fprintf(out, "\n    smaller with more gas, never zero: ripple x V_0 stays near %.0f kgf*L\n",
-            rip[ns - 1] / KGF * cfg->heave.gas.v0_m3 * scale[ns - 1] * 1e3);
+            sw->rip[ns - 1] / KGF * cfg->heave.gas.v0_m3 * scale[ns - 1] * 1e3);
 
     /* Amplification. */
     static const double lam[] = {0.3, 0.5, 0.7, 0.85, 1.0, 1.15, 1.3, 1.414, 1.6, 2.0, 2.5, 3.0};
-    const int nl = (int)(sizeof lam / sizeof lam[0]);
+    sw->lam = lam;
+    sw->nl = (int)(sizeof lam / sizeof lam[0]);
+    const int nl = sw->nl;
     const double zeta = 0.1;
-    double amp[16], wn;
-    paper_001_amplification(cfg, zeta, lam, nl, amp, &wn);
-    fprintf(out, "  hanging load, base excitation, zeta = %.2f, omega_n = %.2f rad/s:\n", zeta, wn);
+    sw->zeta = zeta;
+    paper_001_amplification(cfg, zeta, lam, nl, sw->amp, &sw->wn);
+    fprintf(out, "  hanging load, base excitation, zeta = %.2f, omega_n = %.2f rad/s:\n", zeta,
+            sw->wn);
     fprintf(out, "    %8s %12s %12s\n", "lambda", "eq. (2)", "simulated");
     for (int i = 0; i < nl; i++)
-        fprintf(out, "    %8.3f %12.3f %12.3f\n", lam[i], gas_amplification(lam[i], zeta), amp[i]);
+        fprintf(out, "    %8.3f %12.3f %12.3f\n", lam[i], gas_amplification(lam[i], zeta),
+                sw->amp[i]);
     fprintf(out, "    amplified (> 1) below lambda = sqrt(2), isolated above it\n");
+}
 
-    /* Plots. */
+/* The plots' data in dir: a trace of the anchored rig, the volume sweep, the amplification.
+ * 0, or 1 with the message in err. */
+static int write_data(const struct accum_config *cfg, const struct p001_sweeps *sw, const char *dir,
+                      char *err, size_t errlen)
+{
+    char path[4096];
     struct outfile of;
     FILE *f = open_in(&of, dir, "heave_trace.dat", path, sizeof path, err, errlen);
     if (!f)
@@ -192,23 +219,33 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     f = open_in(&of, dir, "heave_volume.dat", path, sizeof path, err, errlen);
     if (!f)
         return 1;
-    for (int i = 0; i < ns; i++)
-        fprintf(f, "%.4f %.3f %.4f\n", cfg->heave.gas.v0_m3 * scale[i] * 1e3, rip[i] / KGF,
-                prip[i] * 1e-5);
+    for (int i = 0; i < sw->ns; i++)
+        fprintf(f, "%.4f %.3f %.4f\n", cfg->heave.gas.v0_m3 * sw->scale[i] * 1e3, sw->rip[i] / KGF,
+                sw->prip[i] * 1e-5);
     if (outfile_close(&of, err, errlen) != 0)
         return 1;
     f = open_in(&of, dir, "heave_amp.dat", path, sizeof path, err, errlen);
     if (!f)
         return 1;
-    for (int i = 0; i < nl; i++)
-        fprintf(f, "%.4f %.5f\n", lam[i], amp[i]);
+    for (int i = 0; i < sw->nl; i++)
+        fprintf(f, "%.4f %.5f\n", sw->lam[i], sw->amp[i]);
     if (outfile_close(&of, err, errlen) != 0)
         return 1;
+    return 0;
+}
+
+/* The gnuplot script beside the data, and its three plots. 0, or 1 with the message in err. */
+static int write_plots(const struct p001_sweeps *sw, const char *dir, FILE *out, char *err,
+                       size_t errlen)
+{
+    const double zeta = sw->zeta;
+    char gp[4096];
+    struct outfile of;
     /* The script is kept beside the plots to be run again, from wherever: its paths absolute. */
     static char gdir[8400];
     if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0)
         return 1;
-    f = open_in(&of, dir, "heave.gp", gp, sizeof gp, err, errlen);
+    FILE *f = open_in(&of, dir, "heave.gp", gp, sizeof gp, err, errlen);
     if (!f)
         return 1;
     fprintf(f,
@@ -256,4 +293,17 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     fprintf(out, "plots: %s/heave_pressure.png %s/heave_volume.png %s/heave_amplification.png\n",
             dir, dir, dir);
     return 0;
+}
+
+int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err,
+                  size_t errlen)
+{
+    fprintf(out, "Seed 001 (Xu, Li, Chen), the gas spring on the rig preset\n");
+    print_index(cfg, out);
+    print_ripple(cfg, out);
+    struct p001_sweeps sw;
+    print_sweeps(cfg, &sw, out);
+    if (write_data(cfg, &sw, dir, err, errlen) != 0)
+        return 1;
+    return write_plots(&sw, dir, out, err, errlen);
 }
