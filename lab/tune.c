@@ -281,15 +281,44 @@ static double cascade_pressure_step(const struct ctl_coef *cc, struct ctl_state 
     return out.spool_cmd;
 }
 
-int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
-                 const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen)
+static int clock_failed(char *err, size_t errlen)
 {
-    uint64_t period_ns = (uint64_t)llround(period_s * 1e9);
-    uint64_t next = h->clock.ops->now_ns(h->clock.be);
+    snprintf(err, errlen, "tune: the HAL clock failed");
+    return -1;
+}
+
+/* The tension relay's experiment: the HAL on its loop period, the latest sample, and the
+ * cascade's pressure loop the relay drives, around the pressure and the tension it started at. */
+struct tension_run {
+    struct hal *h;
+    double period_s;
+    uint64_t period_ns, next;
     struct snap s;
-    if (tick(h, &next, period_ns, &s) != 0)
-        goto clock;
-    double v_hat = (s.v_p - s.v_e) / cfg->ctl.model.n_spans;
+    struct ctl_coef cc;
+    struct ctl_state st;
+    double p_base, t0, x_t_start;
+};
+
+/* What the relay's cycles gave: the window with the largest amplitude (the smallest ultimate
+ * gain), and whether the stroke asked for was covered. */
+struct tension_cycles {
+    double best_amp, best_per;
+    int n_cyc;
+    bool done;
+};
+
+/* The carriage moving steadily and the load cell readable, then the cascade's pressure loop
+ * closed on the pressure there for 0.5 s, the tension averaged over it. 0, or -1 with the
+ * message in err. */
+static int tension_start(struct tension_run *t, const struct accum_config *cfg,
+                         struct tune_result *r, char *err, size_t errlen)
+{
+    struct hal *h = t->h;
+    t->period_ns = (uint64_t)llround(t->period_s * 1e9);
+    t->next = h->clock.ops->now_ns(h->clock.be);
+    if (tick(h, &t->next, t->period_ns, &t->s) != 0)
+        return clock_failed(err, errlen);
+    double v_hat = (t->s.v_p - t->s.v_e) / cfg->ctl.model.n_spans;
     if (fabs(v_hat) < 0.3 * INCH) {
         snprintf(err, errlen,
                  "tune: refused: the tension loop is tuned with the carriage moving steadily (now "
@@ -297,37 +326,45 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
                  v_hat / INCH);
         return -1;
     }
-    if (!s.t_ok) {
+    if (!t->s.t_ok) {
         snprintf(err, errlen, "tune: refused: the load cell must be readable");
         return -1;
     }
     /* The pressure loop the tension trim will drive: the cascade's, on the pressure gains just
-     * found (as written for pid.*). Closed instead on a bare PI, the relay measured a loop
-     * faster than the full strategy's, whose reference model alone costs 90 degrees at its own
-     * frequency: on the default preset the gains it gave made the roll change ring (476 lbf peak,
-     * 170 lbf RMS). */
-    struct ctl_coef cc = cfg->ctl;
-    cc.strategy = tune_cascade_strategy(cfg);
-    cc.pressure.kp = r->kp_ref;
-    cc.pressure.ki = r->ki_ref;
-    cc.pressure.kd = 0.0;
-    r->strategy_t = cc.strategy;
-    struct ctl_state st;
-    ctl_init(&st);
-    double p_base = s.p, t0 = 0.0, x_t_start = s.x;
-    int n0 = (int)(0.5 / period_s);
+     * found (as written for pid.*). A bare PI is a faster loop than the full strategy's, whose
+     * reference model alone costs 90 degrees at its own frequency: the relay would measure a
+     * loop the cascade does not have, and its gains would make the roll change ring. */
+    t->cc = cfg->ctl;
+    t->cc.strategy = tune_cascade_strategy(cfg);
+    t->cc.pressure.kp = r->kp_ref;
+    t->cc.pressure.ki = r->ki_ref;
+    t->cc.pressure.kd = 0.0;
+    r->strategy_t = t->cc.strategy;
+    ctl_init(&t->st);
+    t->p_base = t->s.p;
+    t->t0 = 0.0;
+    t->x_t_start = t->s.x;
+    int n0 = (int)(0.5 / t->period_s);
     for (int i = 0; i < n0; i++) {
-        h->valve.ops->write(h->valve.be, cascade_pressure_step(&cc, &st, &s, p_base));
-        if (tick(h, &next, period_ns, &s) != 0)
-            goto clock;
-        t0 += s.t / n0;
+        h->valve.ops->write(h->valve.be, cascade_pressure_step(&t->cc, &t->st, &t->s, t->p_base));
+        if (tick(h, &t->next, t->period_ns, &t->s) != 0)
+            return clock_failed(err, errlen);
+        t->t0 += t->s.t / n0;
     }
-    /* The relay runs while the carriage rises through the stroke asked for (o->x_top_m): the
-     * strip makes the carriage a lightly damped spring-mass whose frequency falls as the spans
-     * lengthen, and near the top it comes down to the loop's own crossing. Every window of
-     * MEASURE_CYCLES cycles gives an ultimate gain; the smallest counts (the least stable place
-     * on the stroke). Measured near the bottom alone, the gains rang at the top of the roll
-     * change. */
+    return 0;
+}
+
+/* The relay runs while the carriage rises through the stroke asked for (o->x_top_m): the strip
+ * makes the carriage a lightly damped spring-mass whose frequency falls as the spans lengthen,
+ * and near the top it comes down to the loop's own crossing. Every window of MEASURE_CYCLES
+ * cycles gives an ultimate gain; the smallest counts (the least stable place on the stroke):
+ * gains measured near the bottom alone would ring at the top of the roll change. 0, or -1 with
+ * the message in err. */
+static int tension_relay(struct tension_run *t, const struct tune_opts *o, struct tune_result *r,
+                         struct tension_cycles *c, char *err, size_t errlen)
+{
+    struct hal *h = t->h;
+    const double period_s = t->period_s, p_base = t->p_base, t0 = t->t0;
     enum { W = MEASURE_CYCLES };
     double amp_w[W], per_w[W];
     int n_cyc = 0, n_switch = 0;
@@ -337,21 +374,22 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
     long n_max = (long)(o->t_max_s / period_s);
     bool done = false;
     for (long i = 0; i < n_max && !done; i++) {
-        h->valve.ops->write(h->valve.be, cascade_pressure_step(&cc, &st, &s, sp));
-        if (tick(h, &next, period_ns, &s) != 0)
-            goto clock;
-        if (fabs(s.t - t0) > 300.0 * LBF || fabs(s.p - p_base) > o->max_dev_pa) {
+        h->valve.ops->write(h->valve.be, cascade_pressure_step(&t->cc, &t->st, &t->s, sp));
+        if (tick(h, &t->next, t->period_ns, &t->s) != 0)
+            return clock_failed(err, errlen);
+        const struct snap *s = &t->s;
+        if (fabs(s->t - t0) > 300.0 * LBF || fabs(s->p - p_base) > o->max_dev_pa) {
             snprintf(err, errlen,
                      "tune: aborted: tension %.0f lbf or pressure %.0f psi left its "
                      "band",
-                     s.t / LBF, s.p / PSI);
+                     s->t / LBF, s->p / PSI);
             return -1;
         }
-        if (s.t < ymin)
-            ymin = s.t;
-        if (s.t > ymax)
-            ymax = s.t;
-        double e = t0 - s.t;
+        if (s->t < ymin)
+            ymin = s->t;
+        if (s->t > ymax)
+            ymax = s->t;
+        double e = t0 - s->t;
         if (e > o->hyst_t_n && sp < p_base) {
             sp = p_base + o->relay_pa;
             double t_now = (double)i * period_s;
@@ -368,9 +406,9 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
                     if (amp > best_amp) {
                         best_amp = amp;
                         best_per = per;
-                        r->x_t_m = s.x;
+                        r->x_t_m = s->x;
                     }
-                    done = !(o->x_top_m > 0.0) || s.x >= o->x_top_m;
+                    done = !(o->x_top_m > 0.0) || s->x >= o->x_top_m;
                 }
             }
             n_switch++;
@@ -381,20 +419,33 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
             sp = p_base - o->relay_pa;
         }
     }
-    if (!done) {
+    *c = (struct tension_cycles){
+        .best_amp = best_amp, .best_per = best_per, .n_cyc = n_cyc, .done = done};
+    return 0;
+}
+
+int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
+                 const struct tune_opts *o, struct tune_result *r, char *err, size_t errlen)
+{
+    struct tension_run t = {.h = h, .period_s = period_s};
+    struct tension_cycles c;
+    if (tension_start(&t, cfg, r, err, errlen) != 0 ||
+        tension_relay(&t, o, r, &c, err, errlen) != 0)
+        return -1;
+    if (!c.done) {
         if (o->x_top_m > 0.0)
             snprintf(err, errlen,
                      "tune: no steady tension relay cycle up to x_c = %.1f in within %.0f s (%d "
                      "cycles; the carriage reached %.1f in)",
-                     o->x_top_m / INCH, o->t_max_s, n_cyc, s.x / INCH);
+                     o->x_top_m / INCH, o->t_max_s, c.n_cyc, t.s.x / INCH);
         else
             snprintf(err, errlen, "tune: no steady tension relay cycle within %.0f s", o->t_max_s);
         return -1;
     }
-    r->tu_t_s = best_per;
-    r->amp_t_n = best_amp;
-    r->x_t_start_m = x_t_start;
-    r->x_t_end_m = s.x;
+    r->tu_t_s = c.best_per;
+    r->amp_t_n = c.best_amp;
+    r->x_t_start_m = t.x_t_start;
+    r->x_t_end_m = t.s.x;
     if (r->amp_t_n <= o->hyst_t_n) {
         snprintf(err, errlen, "tune: the tension cycle is inside the hysteresis");
         return -1;
@@ -405,9 +456,6 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
     r->ki_t = r->kp_t / (2.2 * r->tu_t_s);
     r->tension_done = true;
     return 0;
-clock:
-    snprintf(err, errlen, "tune: the HAL clock failed");
-    return -1;
 }
 
 void tune_print(const struct tune_result *r, FILE *out)
