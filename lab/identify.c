@@ -163,7 +163,7 @@ static const char *const unit_log[6] = {"s", "in", "in/s", "psi", "lbf", "psi"};
 static const char *const unit_si[6] = {"s", "m", "m/s", "Pa", "N", "Pa"};
 
 /* A log being read: the file, its columns found in the header, and the six columns' values so
- * far (a[k] for what[k], n rows of cap). */
+ * far (a[k] for col_what[k], n rows of cap). */
 struct csv_read {
     FILE *f;
     const char *name;

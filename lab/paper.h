@@ -12,7 +12,7 @@ struct paper_line {
     double paper; /* the paper's figure */
     double ours;  /* recomputed from the preset */
     char unit[24];
-    bool checked; /* part of the 3 % test (false: shown for information) */
+    bool checked; /* held to the paper's figure within 3 % (false: shown for information) */
 };
 
 #define PAPER_MAX_LINES 32

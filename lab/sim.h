@@ -60,7 +60,9 @@ struct sim_summary {
 /* Runs the configured scenario. cfg must be finalized. Returns 0, 1 on a runtime failure
  * (message in err), 2 on a bad configuration. A SIGINT or SIGTERM (once sim_catch_signals is
  * in) ends the run at the next tick boundary, with everything written as at its end: the
- * return is 0 and sum->stop_signal names it. */
+ * return is 0 and sum->stop_signal names it. Each call makes its run's state and frees it, so
+ * runs may follow one another in one process; a stop, though, is the process's, and the runs
+ * after it stop at their first tick too. */
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen);
 

@@ -1,5 +1,5 @@
 /* tune.h - relay auto-tuning (Astrom-Hagglund) of the pressure loop and then the tension loop,
- * against whatever HAL backend is bound (the sim now, the real valve later).
+ * against whatever HAL backend is bound (the simulated plant, or a real valve).
  *
  * Pressure loop, carriage at rest: the spool switches between u0 +- d as the pressure crosses
  * its starting value (with a hysteresis above the transducer's noise). The limit cycle gives the
