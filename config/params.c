@@ -1949,9 +1949,8 @@ static int check_models(struct accum_config *c, char *err, size_t errlen)
  * that fails is the one reported. */
 int config_finalize(struct accum_config *c, char *err, size_t errlen)
 {
-    /* The simulated plant's binding and the sim's log take the loop's period and decimation. */
+    /* The simulated plant's binding steps on the loop's period. */
     c->hal.tick_s = c->loop_period_s;
-    c->sim.csv_decimation = c->log_decimation;
     if (finalize_plant(c, err, errlen) != 0 || finalize_can(c, err, errlen) != 0 ||
         check_reference_range(c, err, errlen) != 0 ||
         recorder_check(&c->rec, c->loop_period_s, err, errlen) != 0 ||

@@ -35,7 +35,6 @@ struct sim_settings {
     double step_n;            /* step: size of the step */
     double step_slowdown_mps; /* step: exit slower than process by this (carriage moving up) */
     double step_duration_s;   /* step: run length */
-    int csv_decimation;       /* write every n-th tick */
     int seed;                 /* sensor noise seed */
     int fault;                /* enum inj_kind: a fault injected on the sim's devices */
     double fault_at_s, fault_for_s;

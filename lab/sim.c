@@ -241,7 +241,7 @@ static void ctx_init(struct sim_ctx *x, const struct accum_config *cfg, const st
     memset(x, 0, sizeof *x);
     x->hs = hs;
     x->rig = rig;
-    x->decimation = cfg->sim.csv_decimation;
+    x->decimation = cfg->log_decimation;
     x->t_ref_n = cfg->ctl.t_ref_n;
     x->spool_max = cfg->spool_max;
     x->pq = cfg->ctl.pq;
@@ -250,7 +250,7 @@ static void ctx_init(struct sim_ctx *x, const struct accum_config *cfg, const st
     x->t_max = -INFINITY;
     x->p_min = INFINITY;
     x->p_max = -INFINITY;
-    x->dt = cfg->hal.tick_s;
+    x->dt = cfg->loop_period_s;
     x->pr = pr;
     x->n_spans = cfg->plant.n_spans;
     x->was_stuck = true;
@@ -296,7 +296,7 @@ static void fill_summary(struct sim_summary *sum, const struct sim_ctx *x,
     sum->max_tension_lbf = x->t_max / LBF;
     sum->max_pressure_psi = x->p_max / PSI;
     sum->min_pressure_psi = x->p_min / PSI;
-    sum->valve_saturated_s = (double)x->sat_ticks * cfg->hal.tick_s;
+    sum->valve_saturated_s = (double)x->sat_ticks * cfg->loop_period_s;
     sum->carriage_return_error_in = (ps->x_c_m - cfg->sim.x_start_m) / INCH;
     sum->carriage_max_rise_in = (x->x_max - cfg->sim.x_start_m) / INCH;
     sum->window_start_s = pr->t_motion_s;
@@ -482,7 +482,7 @@ static int sim_start_services(struct sim_app *a, char *err, size_t errlen)
     /* The flight recorder, where its files have somewhere to go or `record` someone to ask;
      * before the socket, whose `record` streams from it. */
     if (o->events_path || o->socket_path || cfg->rec.dir[0]) {
-        if (recorder_init(&a->recd, &cfg->rec, cfg->hal.tick_s, &a->sup, o->events_path, err,
+        if (recorder_init(&a->recd, &cfg->rec, cfg->loop_period_s, &a->sup, o->events_path, err,
                           errlen) != 0 ||
             (cfg->hal.realtime && recorder_start_thread(&a->recd, err, errlen) != 0)) {
             recorder_close(&a->recd);
@@ -600,14 +600,14 @@ static void sim_loop(struct sim_app *a, char *err, size_t errlen)
     }
 
     clock_gettime(CLOCK_MONOTONIC, &a->w0);
-    a->n_ticks = (uint64_t)llround(a->pr.t_end_s / cfg->hal.tick_s);
+    a->n_ticks = (uint64_t)llround(a->pr.t_end_s / cfg->loop_period_s);
     /* Over the buses the valve's bring-up comes first (about 20 ticks); a valve that does not
      * come up in this long never will. */
     const double bringup_s = 10.0;
-    const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->hal.tick_s);
+    const uint64_t bringup_ticks = (uint64_t)llround(bringup_s / cfg->loop_period_s);
     bool stepped = false;
     for (uint64_t k = 0;; k++) {
-        double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->hal.tick_s;
+        double t_plant = (double)(rig ? rig->plant_ticks : k) * cfg->loop_period_s;
         if (rig ? rig->plant_ticks >= a->n_ticks && rig->running : k > a->n_ticks)
             break;
         if (atomic_load_explicit(&stop_signal, memory_order_relaxed)) {
@@ -695,7 +695,7 @@ static int sim_finish(struct sim_app *a, struct sim_summary *sum, char *err, siz
     if (a->rl)
         sum->scenario = "replay";
     snprintf(sum->can, sizeof sum->can, "%s", a->on_can);
-    sum->scenario_seconds = (double)a->n_ticks * cfg->hal.tick_s;
+    sum->scenario_seconds = (double)a->n_ticks * cfg->loop_period_s;
     sum->sim_seconds = a->stopped ? a->t_stop : sum->scenario_seconds;
     sum->stop_signal = a->stopped;
     sum->wall_seconds =

@@ -537,7 +537,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
     struct hal h;
     hal_sim_bind(hs, &h);
     int rc = 0;
-    if (tune_pressure(&h, cfg->hal.tick_s, cfg, &o, r, err, errlen) != 0) {
+    if (tune_pressure(&h, cfg->loop_period_s, cfg, &o, r, err, errlen) != 0) {
         rc = 1;
     } else if (tension) {
         /* Hold the pressure with the new gains until the carriage rises steadily. */
@@ -546,7 +546,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
         struct pid_state ps;
         pid_reset(&ps);
         uint64_t next = h.clock.ops->now_ns(h.clock.be);
-        uint64_t period = (uint64_t)llround(cfg->hal.tick_s * 1e9);
+        uint64_t period = (uint64_t)llround(cfg->loop_period_s * 1e9);
         uint64_t until = (uint64_t)llround(t_hold_s * 1e9);
         struct hal_sample p, sp;
         h.valve.ops->read_actual(h.valve.be, &sp);
@@ -555,11 +555,11 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
             next += period;
             h.clock.ops->wait_until(h.clock.be, next);
             h.pressure.ops->read(h.pressure.be, &p);
-            u = pid_step(&pc, &ps, cfg->hal.tick_s, r->p0_pa, p.value, 0.0, true, u);
+            u = pid_step(&pc, &ps, cfg->loop_period_s, r->p0_pa, p.value, 0.0, true, u);
             h.valve.ops->write(h.valve.be, u);
         }
         o.t_max_s = t_end_s - t_relay_s;
-        if (tune_tension(&h, cfg->hal.tick_s, cfg, &o, r, err, errlen) != 0)
+        if (tune_tension(&h, cfg->loop_period_s, cfg, &o, r, err, errlen) != 0)
             rc = 1;
     }
     hal_sim_destroy(hs);

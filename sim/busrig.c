@@ -340,8 +340,8 @@ int busrig_open(struct busrig *r, const struct accum_config *cfg, int transport,
     }
     r->transport = transport;
     r->hs = hs;
-    r->tick_s = cfg->hal.tick_s;
-    r->tick_ns = (uint64_t)llround(cfg->hal.tick_s * 1e9);
+    r->tick_s = cfg->loop_period_s;
+    r->tick_ns = (uint64_t)llround(cfg->loop_period_s * 1e9);
     hal_sim_bind(hs, &r->plant);
     r->mbcfg = cfg->mb;
     int n_on = 0;

@@ -419,7 +419,7 @@ static int open_outputs(struct devsim *d)
 static int wait_for_valve(struct devsim *d, long *k)
 {
     can_valve_dev_sense(&d->valve, &d->h.valve);
-    can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.hal.tick_s);
+    can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.loop_period_s);
     if (d->valve.v.state == D408_ACTIVE) {
         d->held = false;
         hal_sim_repace(d->hs);
@@ -463,7 +463,7 @@ static int plant_tick(struct devsim *d)
         if (step_plant(&d->h, &d->valve, d->tick_ns) != 0)
             return 1;
     } else if (d->o.can_if) {
-        can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.hal.tick_s);
+        can_valve_dev_tick(&d->valve, hal_mono_ns(), d->cfg.loop_period_s);
         report_state(&d->valve, &d->last_state, d->t_open_ns);
         if (step_plant(&d->h, &d->valve, d->tick_ns) != 0)
             return 1;
@@ -550,8 +550,8 @@ static void can_sensors(struct devsim *d, double t)
 /* The run: tick by tick until --seconds or a signal. */
 static void run(struct devsim *d)
 {
-    long ticks = (long)(d->o.seconds / d->cfg.hal.tick_s);
-    d->tick_ns = (uint64_t)(d->cfg.hal.tick_s * 1e9 + 0.5);
+    long ticks = (long)(d->o.seconds / d->cfg.loop_period_s);
+    d->tick_ns = (uint64_t)(d->cfg.loop_period_s * 1e9 + 0.5);
     d->held = d->o.can_if != NULL;
     d->t_open_ns = hal_mono_ns();
     d->last_state = -1;
@@ -561,7 +561,7 @@ static void run(struct devsim *d)
         if (plant_tick(d))
             break;
         measure(d, k);
-        double t = k * d->cfg.hal.tick_s;
+        double t = k * d->cfg.loop_period_s;
         if (d->o.fault != MBF_NONE)
             modbus_fault(d, t);
         /* The bank every tick: the registers hold what the sensors read now (each sensor's own

@@ -491,7 +491,7 @@ static int soak_config(struct soak *s)
         fprintf(stderr, "accum_soak: %s\n", s->err);
         return 2;
     }
-    s->dt = cfg->hal.tick_s;
+    s->dt = cfg->loop_period_s;
     s->tick_ns = (uint64_t)llround(s->dt * 1e9);
     s->slot_s = o->rc_every_min * 60.0;
     const double period_s = o->period_min * 60.0;
