@@ -156,10 +156,9 @@ static int cmd_sim(int argc, char **argv)
     if (rc)
         return rc;
     char err[512];
-    rc = sim_check_outputs(&cfg, &c.out, err, sizeof err);
-    if (rc) {
+    if (sim_check_outputs(&cfg, &c.out, err, sizeof err) != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
-        return rc;
+        return 2;
     }
     /* The plot's paths go into a gnuplot script between single quotes. */
     const char *quoted = c.out.plot_path && strchr(c.out.plot_path, '\'') ? c.out.plot_path
@@ -205,10 +204,9 @@ static int cmd_sim(int argc, char **argv)
     cli_reload_from(&c.common);
     c.out.reload = cli_reload;
     struct sim_summary sum;
-    rc = sim_run(&cfg, &c.out, &sum, err, sizeof err);
-    if (rc != 0) {
+    if (sim_run(&cfg, &c.out, &sum, err, sizeof err) != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
-        return rc;
+        return sum.refused ? 2 : 1;
     }
     if (!c.quiet)
         sim_summary_print(&sum, stdout);
@@ -257,10 +255,9 @@ static int cmd_paper(int argc, char **argv)
     if (rc)
         return rc;
     char err[512];
-    rc = paper_run(&cfg, dir, stdout, err, sizeof err);
-    if (rc != 0) {
+    if (paper_run(&cfg, dir, stdout, err, sizeof err) != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
-        return rc;
+        return 1;
     }
     return 0;
 }
@@ -500,9 +497,11 @@ static int cmd_tune(int argc, char **argv)
         return rc;
     struct tune_result r;
     char err[512];
-    rc = tune_sim(&cfg, tension, &r, err, sizeof err);
-    if (rc != 0)
+    rc = 0;
+    if (tune_sim(&cfg, tension, &r, err, sizeof err) != 0) {
         fprintf(stderr, "accumctl: %s\n", err);
+        rc = r.refused ? 2 : 1;
+    }
     if (r.ku > 0.0)
         tune_print(&r, stdout);
     if (rc == 0 && write) {

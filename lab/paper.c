@@ -136,7 +136,7 @@ int paper_table1(const struct accum_config *cfg, struct table1_result *out, char
 int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *err, size_t errlen)
 {
     if (mkdir_p(dir, err, errlen) != 0)
-        return 1;
+        return -1;
     struct paper_line l[PAPER_MAX_LINES];
     int n = paper_static_000(cfg, l, PAPER_MAX_LINES);
     fprintf(out, "Seed 000 (Pagilla et al. 2001), static figures from the preset\n");
@@ -171,22 +171,22 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
     struct outfile of;
     FILE *f = outfile_open(&of, path, OUT_REPLACE, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     fprintf(f, "# boost_psi paper_dT_lbf sim_dT_lbf\n");
     for (int i = 0; i < TABLE1_ROWS; i++)
         fprintf(f, "%g %g %.3f\n", table1_boost_psi[i], table1_dt_lbf[i], t.sim_dt_lbf[i]);
     if (outfile_close(&of, err, errlen) != 0)
-        return 1;
+        return -1;
     snprintf(gp, sizeof gp, "%s/table1.gp", dir);
     snprintf(png, sizeof png, "%s/table1.png", dir);
     /* The script is kept beside the plot to be run again, from wherever: its paths absolute. */
     static char gdir[8400], gpath[8400];
     if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
         gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
-        return 1;
+        return -1;
     f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     fprintf(f,
             "set terminal pngcairo size 900,600 font 'Sans,11'\nset output '%s/table1.png'\n"
             "set title 'Table I: load-cell change during upward motion vs pressure boost'\n"
@@ -197,7 +197,7 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             gdir, gpath);
     const char *pngs[] = {png};
     if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
-        return 1;
+        return -1;
     fprintf(out, "plots: %s/table1.png\n\n", dir);
     rc = paper_spans_plot(cfg, dir, out, err, errlen);
     if (rc != 0)
@@ -216,7 +216,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     struct roll_change_params rc = cfg->rc;
     struct profile pr;
     if (profile_roll_change(&rc, p.n_spans, &pr, err, (unsigned)errlen) != 0)
-        return 1;
+        return -1;
     struct ctl_coef c = cfg->ctl;
     struct ctl_state cs;
     ctl_init(&cs);
@@ -229,11 +229,11 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     struct outfile of, ofp;
     FILE *f = outfile_open(&of, path, OUT_REPLACE, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     FILE *fp = outfile_open(&ofp, prof, OUT_REPLACE, err, errlen);
     if (!fp) {
         outfile_abort(&of);
-        return 1;
+        return -1;
     }
     double t_rest = rc.t_start_s - 0.5, t_acc = rc.t_start_s + 0.5 * rc.ab_s,
            t_steady = rc.t_start_s + rc.ab_s + 0.5 * rc.bc_s;
@@ -271,20 +271,20 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
                 snap[2][j] / LBF);
     if (outfile_close(&of, err, errlen) != 0) {
         outfile_abort(&ofp);
-        return 1;
+        return -1;
     }
     if (outfile_close(&ofp, err, errlen) != 0)
-        return 1;
+        return -1;
     snprintf(gp, sizeof gp, "%s/spans.gp", dir);
     snprintf(png, sizeof png, "%s/spans.png", dir);
     static char gdir[8400], gprof[8400], gpath[8400];
     if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
         gp_path(prof, gprof, sizeof gprof, err, errlen) != 0 ||
         gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
-        return 1;
+        return -1;
     f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     fprintf(f,
             "set terminal pngcairo size 1000,800 font 'Sans,11'\nset output '%s/spans.png'\n"
             "set grid\nset multiplot layout 2,1 title '34-span model (J %.3g kg m2, B %.3g N m s "
@@ -302,7 +302,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
             gdir, p.roll_inertia_kgm2, p.bearing_nms, gprof, gpath);
     const char *pngs[] = {png};
     if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
-        return 1;
+        return -1;
     fprintf(out,
             "Seed 000, the span model: exit - entry span tension %.1f lbf at rest (bearing "
             "friction), %.1f lbf while the exit decelerates (idler inertia), %.1f lbf in "

@@ -30,8 +30,8 @@ struct table1_result {
     double zero_sim_psi, zero_paper_psi;
 };
 
-/* Runs the paper's practice through a roll change at each boost of Table I. Returns 0, or the
- * sim's non-zero status with a message. */
+/* Runs the paper's practice through a roll change at each boost of Table I. Returns 0, or -1
+ * with a message. */
 int paper_table1(const struct accum_config *cfg, struct table1_result *out, char *err,
                  size_t errlen);
 

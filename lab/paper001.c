@@ -201,7 +201,7 @@ static void print_sweeps(const struct accum_config *cfg, struct p001_sweeps *sw,
 }
 
 /* The plots' data in dir: a trace of the anchored rig, the volume sweep, the amplification.
- * 0, or 1 with the message in err. */
+ * 0, or -1 with the message in err. */
 static int write_data(const struct accum_config *cfg, const struct p001_sweeps *sw, const char *dir,
                       char *err, size_t errlen)
 {
@@ -209,33 +209,33 @@ static int write_data(const struct accum_config *cfg, const struct p001_sweeps *
     struct outfile of;
     FILE *f = open_in(&of, dir, "heave_trace.dat", path, sizeof path, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     struct heave_params hp = cfg->heave;
     hp.load = HEAVE_ANCHORED;
     struct trace_ctx tc = {f, (long)(0.02 / hp.dt_s), 0};
     struct heave_result r;
     heave_run(&hp, 3, 1, &r, trace_sample, &tc);
     if (outfile_close(&of, err, errlen) != 0)
-        return 1;
+        return -1;
     f = open_in(&of, dir, "heave_volume.dat", path, sizeof path, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     for (int i = 0; i < sw->ns; i++)
         fprintf(f, "%.4f %.3f %.4f\n", cfg->heave.gas.v0_m3 * sw->scale[i] * 1e3, sw->rip[i] / KGF,
                 sw->prip[i] * 1e-5);
     if (outfile_close(&of, err, errlen) != 0)
-        return 1;
+        return -1;
     f = open_in(&of, dir, "heave_amp.dat", path, sizeof path, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     for (int i = 0; i < sw->nl; i++)
         fprintf(f, "%.4f %.5f\n", sw->lam[i], sw->amp[i]);
     if (outfile_close(&of, err, errlen) != 0)
-        return 1;
+        return -1;
     return 0;
 }
 
-/* The gnuplot script beside the data, and its three plots. 0, or 1 with the message in err. */
+/* The gnuplot script beside the data, and its three plots. 0, or -1 with the message in err. */
 static int write_plots(const struct p001_sweeps *sw, const char *dir, FILE *out, char *err,
                        size_t errlen)
 {
@@ -245,10 +245,10 @@ static int write_plots(const struct p001_sweeps *sw, const char *dir, FILE *out,
     /* The script is kept beside the plots to be run again, from wherever: its paths absolute. */
     static char gdir[8400];
     if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0)
-        return 1;
+        return -1;
     FILE *f = open_in(&of, dir, "heave.gp", gp, sizeof gp, err, errlen);
     if (!f)
-        return 1;
+        return -1;
     fprintf(f,
             "set terminal pngcairo size 1000,700 font 'Sans,11'\nset grid\n"
             "set output '%s/heave_pressure.png'\n"
@@ -283,14 +283,14 @@ static int write_plots(const struct p001_sweeps *sw, const char *dir, FILE *out,
             "with points pt 7 ps 1.5 title 'simulated rig', 1 with lines dt 3 notitle\n",
             gdir, gdir, gdir, gdir, gdir, gdir, zeta, zeta, zeta, gdir);
     if (outfile_close(&of, err, errlen) != 0)
-        return 1;
+        return -1;
     char png[3][4200];
     const char *pngs[3] = {png[0], png[1], png[2]};
     snprintf(png[0], sizeof png[0], "%s/heave_pressure.png", dir);
     snprintf(png[1], sizeof png[1], "%s/heave_volume.png", dir);
     snprintf(png[2], sizeof png[2], "%s/heave_amplification.png", dir);
     if (gnuplot_run(gp, pngs, 3, false, err, errlen) != 0)
-        return 1;
+        return -1;
     fprintf(out, "plots: %s/heave_pressure.png %s/heave_volume.png %s/heave_amplification.png\n",
             dir, dir, dir);
     return 0;
@@ -305,6 +305,6 @@ int paper_001_run(const struct accum_config *cfg, const char *dir, FILE *out, ch
     struct p001_sweeps sw;
     print_sweeps(cfg, &sw, out);
     if (write_data(cfg, &sw, dir, err, errlen) != 0)
-        return 1;
+        return -1;
     return write_plots(&sw, dir, out, err, errlen);
 }

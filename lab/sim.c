@@ -62,16 +62,16 @@ int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *
         snprintf(err, errlen,
                  "--hmi needs --socket PATH: the HMI's tags are the command socket's status, "
                  "and their writes go through its command handler");
-        return 2;
+        return -1;
     }
     if (!o->socket_path)
         return 0;
     if (ctlsock_path_fits("--socket", o->socket_path, err, errlen) != 0)
-        return 2;
+        return -1;
     if (cfg->sim.scenario == SCN_STEP) {
         snprintf(err, errlen,
                  "--socket: not with the step scenario (it steps the set-point itself)");
-        return 2;
+        return -1;
     }
     return 0;
 }
@@ -726,7 +726,7 @@ static int sim_finish(struct sim_app *a, struct sim_summary *sum, char *err, siz
  * table. */
 static int sim_run_on(struct sim_app *a, struct sim_summary *sum, char *err, size_t errlen)
 {
-    int rc = sim_check_outputs(a->cfg, a->o, err, errlen);
+    int rc = sim_check_outputs(a->cfg, a->o, err, errlen) ? 2 : 0;
     if (rc == 0)
         rc = sim_make_plant(a, err, errlen);
     if (rc == 0)
@@ -770,17 +770,23 @@ static int sim_replay(struct sim_app *a, struct sim_summary *sum, char *err, siz
 int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct sim_summary *sum,
             char *err, size_t errlen)
 {
+    sum->refused = false;
     struct sim_app *a = calloc(1, sizeof *a);
     if (!a) {
         snprintf(err, errlen, "sim: out of memory");
-        return 1;
+        return -1;
     }
     a->cfg = cfg;
     a->o = o;
     a->ev.fd = -1;
+    /* Inside, each stage says how it failed as the command line would (1 the run, 2 what it
+     * was given); outside, -1 and which of the two. */
     int rc = o->replay_path ? sim_replay(a, sum, err, errlen) : sim_run_on(a, sum, err, errlen);
     free(a);
-    return rc;
+    if (rc == 0)
+        return 0;
+    sum->refused = rc == 2;
+    return -1;
 }
 
 void sim_summary_print(const struct sim_summary *s, FILE *out)

@@ -26,6 +26,7 @@ struct sim_outputs {
 };
 
 struct sim_summary {
+    bool refused; /* after sim_run's -1: what it was given was refused, not the run failed */
     const char *scenario;
     const char *strategy;
     char polled[200];        /* the signals read as over Modbus (modbus.<signal>.enabled), or "" */
@@ -57,8 +58,9 @@ struct sim_summary {
     double pre_mean_meas_lbf, pre_mean_true_lbf;
 };
 
-/* Runs the configured scenario. cfg must be finalized. Returns 0, 1 on a runtime failure
- * (message in err), 2 on a bad configuration. A SIGINT or SIGTERM (once sim_catch_signals is
+/* Runs the configured scenario. cfg must be finalized. Returns 0, or -1 with the message in err
+ * and sum->refused: true when what it was given was refused (a bad configuration, an input
+ * that cannot be read), false when the run failed. A SIGINT or SIGTERM (once sim_catch_signals is
  * in) ends the run at the next tick boundary, with everything written as at its end: the
  * return is 0 and sum->stop_signal names it. Each call makes its run's state and frees it, so
  * runs may follow one another in one process; a stop, though, is the process's, and the runs
@@ -67,7 +69,7 @@ int sim_run(const struct accum_config *cfg, const struct sim_outputs *o, struct 
             char *err, size_t errlen);
 
 /* The usage checks of the outputs, before anything is made: --hmi without --socket, a socket
- * path longer than a socket's address holds, --socket with the step scenario. 0, or 2 with the
+ * path longer than a socket's address holds, --socket with the step scenario. 0, or -1 with the
  * message in err. sim_run makes them too. */
 int sim_check_outputs(const struct accum_config *cfg, const struct sim_outputs *o, char *err,
                       size_t errlen);

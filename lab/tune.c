@@ -503,6 +503,13 @@ int tune_write_config(const struct tune_result *r, const char *path, char *err, 
     return outfile_close(&out, err, errlen);
 }
 
+/* tune_sim's failure to set up from its configuration. */
+static int refused(struct tune_result *r)
+{
+    r->refused = true;
+    return -1;
+}
+
 int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r, char *err,
              size_t errlen)
 {
@@ -514,7 +521,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
     struct tune_opts o;
     tune_opts_default(&o);
     if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, &pr, err, (unsigned)errlen) != 0)
-        return 2;
+        return refused(r);
     o.x_top_m = cfg->sim.x_start_m + profile_max_rise(&pr, cfg->plant.n_spans);
     if (o.x_top_m > cfg->plant.travel_m - INCH)
         o.x_top_m = cfg->plant.travel_m - INCH;
@@ -527,18 +534,18 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
         t_end_s = 120.0;
     if (profile_slow_exit(cfg->rc.v_process_mps, cfg->sim.step_slowdown_mps, 4.0, 2.0, t_end_s, &pr,
                           err, (unsigned)errlen) != 0)
-        return 2;
+        return refused(r);
     double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
                 cfg->plant.a_cyl_m2;
     struct hal_sim *hs =
         hal_sim_create(&cfg->plant, &pr, &cfg->hal, cfg->sim.x_start_m, p0, err, errlen);
     if (!hs)
-        return 2;
+        return refused(r);
     struct hal h;
     hal_sim_bind(hs, &h);
     int rc = 0;
     if (tune_pressure(&h, cfg->loop_period_s, cfg, &o, r, err, errlen) != 0) {
-        rc = 1;
+        rc = -1;
     } else if (tension) {
         /* Hold the pressure with the new gains until the carriage rises steadily. */
         struct pid_coef pc = {
@@ -560,7 +567,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
         }
         o.t_max_s = t_end_s - t_relay_s;
         if (tune_tension(&h, cfg->loop_period_s, cfg, &o, r, err, errlen) != 0)
-            rc = 1;
+            rc = -1;
     }
     hal_sim_destroy(hs);
     return rc;

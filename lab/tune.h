@@ -40,6 +40,7 @@ struct tune_opts {
 void tune_opts_default(struct tune_opts *o);
 
 struct tune_result {
+    bool refused; /* after tune_sim's -1: the sim could not be set up from its configuration */
     /* pressure loop, at the operating point where it was measured */
     double p0_pa, x_c_m, u0;
     double ku, tu_s, amp_pa; /* ultimate gain (spool per Pa), period, cycle amplitude */
@@ -78,9 +79,9 @@ int tune_tension(struct hal *h, double period_s, const struct accum_config *cfg,
 
 /* accumctl tune on the simulated plant of cfg: the pressure relay with the carriage at rest at
  * sim.x_start, then (tension) the pressure held while the exit slows by sim.step_slowdown and the
- * tension relay while the carriage rises to the top of the roll change's rise. Returns 0; 1 if
- * a relay failed or refused (r->ku > 0 if the pressure loop's result is there); 2 if the sim
- * could not be set up; err says why. */
+ * tension relay while the carriage rises to the top of the roll change's rise. Returns 0, or -1
+ * with err saying why: a relay failed or refused (r->ku > 0 if the pressure loop's result is
+ * there), or (r->refused) the sim could not be set up from cfg. */
 int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r, char *err,
              size_t errlen);
 
