@@ -1,27 +1,10 @@
 /* cia404.c - see cia404.h. */
 #include "cia404.h"
+#include "co_util.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
-
-static void put32(uint8_t *p, uint32_t v)
-{
-    for (int i = 0; i < 4; i++)
-        p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static uint32_t get32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
-}
-
-static void frame(struct co_frame *f, uint32_t id, uint8_t len)
-{
-    memset(f, 0, sizeof *f);
-    f->id = id;
-    f->len = len;
-}
 
 uint32_t c404_map_entry(uint16_t index, uint8_t sub, uint8_t bits)
 {
@@ -235,17 +218,6 @@ static double decode_pv(const struct c404_master *m, uint32_t raw)
         pv = (double)co_get_real32(b);
     }
     return pv * m->cfg.scale + m->cfg.offset;
-}
-
-/* The frames a step sends: up to max, the rest dropped. */
-struct txq {
-    struct co_frame *tx;
-    int n, max;
-};
-
-static struct co_frame *emit(struct txq *q)
-{
-    return q->n < q->max ? &q->tx[q->n++] : NULL;
 }
 
 /* What this step's frames brought: the SDO answer's verdict and object, and the TPDO1 to take

@@ -1,5 +1,6 @@
 /* cia408.c - see cia408.h. */
 #include "cia408.h"
+#include "co_util.h"
 #include "units.h"
 
 #include <math.h>
@@ -41,29 +42,6 @@ uint16_t d408_status_bits(int s)
 {
     static const uint16_t bits[] = {0x8, 0x9, 0xB, 0xF, 0x1, 0x3, 0x7, 0x0};
     return s >= 0 && s <= D408_UNKNOWN ? bits[s] : 0;
-}
-
-static void put16(uint8_t *p, uint16_t v)
-{
-    p[0] = (uint8_t)(v & 0xff);
-    p[1] = (uint8_t)(v >> 8);
-}
-
-static uint16_t get16(const uint8_t *p)
-{
-    return (uint16_t)(p[0] | (p[1] << 8));
-}
-
-static uint32_t get32(const uint8_t *p)
-{
-    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
-}
-
-static void frame(struct co_frame *f, uint32_t id, uint8_t len)
-{
-    memset(f, 0, sizeof *f);
-    f->id = id;
-    f->len = len;
 }
 
 void co_nmt(struct co_frame *f, uint8_t cs, uint8_t node)
@@ -389,17 +367,6 @@ static void rpdo(const struct c408_master *m, struct co_frame *f, uint16_t cw, d
                     d408_pressure_to_raw(m->p_setpoint_pa, m->cfg.p_range_pa));
     else
         co_rpdo1(f, m->cfg.node, cw, d408_spool_to_raw(spool));
-}
-
-/* The frames a step sends: up to max, the rest dropped. */
-struct txq {
-    struct co_frame *tx;
-    int n, max;
-};
-
-static struct co_frame *emit(struct txq *q)
-{
-    return q->n < q->max ? &q->tx[q->n++] : NULL;
 }
 
 /* What this step's frames said of the SDO request in flight: confirmed or aborted, and the
