@@ -283,6 +283,13 @@ int outfile_close(struct outfile *o, char *err, size_t errlen)
     return e ? -1 : 0;
 }
 
+FILE *outfile_create(struct outfile *o, const char *path, char *err, size_t errlen)
+{
+    if (mkdir_parent(path, err, errlen) != 0)
+        return NULL;
+    return outfile_open(o, path, OUT_REPLACE, err, errlen);
+}
+
 void outfile_abort(struct outfile *o)
 {
     if (o->f)

@@ -43,6 +43,10 @@ FILE *outfile_open(struct outfile *o, const char *path, enum out_mode mode, char
 /* Flushes, fsyncs, closes and (OUT_REPLACE) renames into place. Returns 0, or -1 with errno set
  * and ERR "PATH: write failed: <reason of the first failure>"; the temporary is removed. */
 int outfile_close(struct outfile *o, char *err, size_t errlen);
+/* outfile_open(OUT_REPLACE) after PATH's folder is made (mkdir_parent): a file written where
+ * the user asked, into a folder not there yet. NULL with ERR. */
+FILE *outfile_create(struct outfile *o, const char *path, char *err, size_t errlen);
+
 /* Closes without keeping: the temporary is removed, PATH is left as it was. */
 void outfile_abort(struct outfile *o);
 

@@ -652,10 +652,8 @@ void id_print(const struct id_result *r, FILE *out)
 
 int id_write_config(const struct id_result *r, const char *path, char *err, size_t errlen)
 {
-    if (mkdir_parent(path, err, errlen) != 0)
-        return -1;
     struct outfile out;
-    FILE *f = outfile_open(&out, path, OUT_REPLACE, err, errlen);
+    FILE *f = outfile_create(&out, path, err, errlen);
     if (!f)
         return -1;
     double ru = r->up.static_n / r->up.coulomb_n, rd = r->down.static_n / r->down.coulomb_n;

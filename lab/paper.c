@@ -166,7 +166,7 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             t.slope_paper, t.slope_sim, 100.0 * (t.slope_sim - t.slope_paper) / t.slope_paper,
             t.zero_paper_psi, t.zero_sim_psi);
 
-    char path[4096], gp[4200], png[4200];
+    char path[4096];
     snprintf(path, sizeof path, "%s/table1.dat", dir);
     struct outfile of;
     FILE *f = outfile_open(&of, path, OUT_REPLACE, err, errlen);
@@ -177,15 +177,11 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
         fprintf(f, "%g %g %.3f\n", table1_boost_psi[i], table1_dt_lbf[i], t.sim_dt_lbf[i]);
     if (outfile_close(&of, err, errlen) != 0)
         return -1;
-    snprintf(gp, sizeof gp, "%s/table1.gp", dir);
-    snprintf(png, sizeof png, "%s/table1.png", dir);
-    /* The script is kept beside the plot to be run again, from wherever: its paths absolute. */
-    static char gdir[8400], gpath[8400];
-    if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
-        gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
-        return -1;
-    f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
-    if (!f)
+    static char gpath[8400];
+    static struct plot_files pf;
+    const char *gdir = pf.gdir;
+    if (gp_path(path, gpath, sizeof gpath, err, errlen) != 0 ||
+        !(f = plot_script(&pf, dir, "table1", err, errlen)))
         return -1;
     fprintf(f,
             "set terminal pngcairo size 900,600 font 'Sans,11'\nset output '%s/table1.png'\n"
@@ -195,8 +191,9 @@ int paper_run(const struct accum_config *cfg, const char *dir, FILE *out, char *
             "plot '%s' using 1:2 with linespoints pt 7 ps 1.5 lw 2 title 'paper (ALCOA line)', "
             "'' using 1:3 with linespoints pt 5 ps 1.2 lw 2 title 'simulated (preset)'\n",
             gdir, gpath);
-    const char *pngs[] = {png};
-    if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
+    const char *pngs[] = {pf.png};
+    if (outfile_close(&pf.of, err, errlen) != 0 ||
+        gnuplot_run(pf.gp, pngs, 1, false, err, errlen) != 0)
         return -1;
     fprintf(out, "plots: %s/table1.png\n\n", dir);
     rc = paper_spans_plot(cfg, dir, out, err, errlen);
@@ -223,7 +220,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     struct plant_state s;
     double p0 = (p.m_c_kg * p.g_mps2 + p.n_spans * c.t_ref_n) / p.a_cyl_m2;
     plant_init_equilibrium(&p, &s, cfg->sim.x_start_m, p0, pr.v_p_mps);
-    char path[4096], prof[4096], gp[4096], png[4200];
+    char path[4096], prof[4096];
     snprintf(path, sizeof path, "%s/spans_time.dat", dir);
     snprintf(prof, sizeof prof, "%s/spans_profile.dat", dir);
     struct outfile of, ofp;
@@ -275,15 +272,12 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     }
     if (outfile_close(&ofp, err, errlen) != 0)
         return -1;
-    snprintf(gp, sizeof gp, "%s/spans.gp", dir);
-    snprintf(png, sizeof png, "%s/spans.png", dir);
-    static char gdir[8400], gprof[8400], gpath[8400];
-    if (gp_path(dir, gdir, sizeof gdir, err, errlen) != 0 ||
-        gp_path(prof, gprof, sizeof gprof, err, errlen) != 0 ||
-        gp_path(path, gpath, sizeof gpath, err, errlen) != 0)
-        return -1;
-    f = outfile_open(&of, gp, OUT_REPLACE, err, errlen);
-    if (!f)
+    static char gprof[8400], gpath[8400];
+    static struct plot_files pf;
+    const char *gdir = pf.gdir;
+    if (gp_path(prof, gprof, sizeof gprof, err, errlen) != 0 ||
+        gp_path(path, gpath, sizeof gpath, err, errlen) != 0 ||
+        !(f = plot_script(&pf, dir, "spans", err, errlen)))
         return -1;
     fprintf(f,
             "set terminal pngcairo size 1000,800 font 'Sans,11'\nset output '%s/spans.png'\n"
@@ -300,8 +294,9 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
             "dt 2 title 'average'\n"
             "unset multiplot\n",
             gdir, p.roll_inertia_kgm2, p.bearing_nms, gprof, gpath);
-    const char *pngs[] = {png};
-    if (outfile_close(&of, err, errlen) != 0 || gnuplot_run(gp, pngs, 1, false, err, errlen) != 0)
+    const char *pngs[] = {pf.png};
+    if (outfile_close(&pf.of, err, errlen) != 0 ||
+        gnuplot_run(pf.gp, pngs, 1, false, err, errlen) != 0)
         return -1;
     fprintf(out,
             "Seed 000, the span model: exit - entry span tension %.1f lbf at rest (bearing "

@@ -121,3 +121,13 @@ int gp_path(const char *path, char *out, size_t len, char *err, size_t errlen)
     out[k] = '\0';
     return 0;
 }
+
+FILE *plot_script(struct plot_files *pf, const char *dir, const char *name, char *err,
+                  size_t errlen)
+{
+    snprintf(pf->gp, sizeof pf->gp, "%s/%s.gp", dir, name);
+    snprintf(pf->png, sizeof pf->png, "%s/%s.png", dir, name);
+    if (gp_path(dir, pf->gdir, sizeof pf->gdir, err, errlen) != 0)
+        return NULL;
+    return outfile_open(&pf->of, pf->gp, OUT_REPLACE, err, errlen);
+}

@@ -5,6 +5,9 @@
 
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdio.h>
+
+#include "fsutil.h"
 
 /* Runs gnuplot on SCRIPT (no shell between: the path is one argument), its standard error to
  * /dev/null if QUIET, then checks each of the N_PNG images it was to draw: gnuplot exits 0 when
@@ -19,5 +22,17 @@ int gnuplot_run(const char *script, const char *const *png, int n_png, bool quie
  * it again from any directory; each ' doubled, as gnuplot's single-quoted strings take it.
  * Returns 0, or -1 with ERR naming PATH. */
 int gp_path(const char *path, char *out, size_t len, char *err, size_t errlen);
+
+/* A plot's files: its gnuplot script DIR/NAME.gp, open (its temporary beside it), the image
+ * DIR/NAME.png it draws, and DIR as the script quotes it (gp_path), so that the script kept
+ * beside its plot draws it again from anywhere. */
+struct plot_files {
+    struct outfile of;
+    char gp[4200], png[4200], gdir[8400];
+};
+
+/* Opens PF's script for DIR and NAME. Returns the script's file, or NULL with ERR. */
+FILE *plot_script(struct plot_files *pf, const char *dir, const char *name, char *err,
+                  size_t errlen);
 
 #endif

@@ -488,10 +488,8 @@ void tune_print(const struct tune_result *r, FILE *out)
 
 int tune_write_config(const struct tune_result *r, const char *path, char *err, size_t errlen)
 {
-    if (mkdir_parent(path, err, errlen) != 0)
-        return -1;
     struct outfile out;
-    FILE *f = outfile_open(&out, path, OUT_REPLACE, err, errlen);
+    FILE *f = outfile_create(&out, path, err, errlen);
     if (!f)
         return -1;
     fprintf(f,

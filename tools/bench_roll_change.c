@@ -107,17 +107,10 @@ bad:
 
 static void plot(const char *dir, const char *name, const char *what)
 {
-    char gp[4096], png[4200], err[8400];
-    snprintf(gp, sizeof gp, "%s/%s.gp", dir, name);
-    snprintf(png, sizeof png, "%s/%s.png", dir, name);
-    /* The script is kept beside the plot to be run again, from wherever: its paths absolute. */
-    static char gdir[8400];
-    if (gp_path(dir, gdir, sizeof gdir, err, sizeof err) != 0) {
-        fprintf(stderr, "bench_roll_change: %s\n", err);
-        return;
-    }
-    struct outfile of;
-    FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
+    char err[8400];
+    struct plot_files pf;
+    const char *gdir = pf.gdir;
+    FILE *f = plot_script(&pf, dir, name, err, sizeof err);
     if (!f) {
         fprintf(stderr, "bench_roll_change: %s\n", err);
         return;
@@ -132,9 +125,9 @@ static void plot(const char *dir, const char *name, const char *what)
             "rgb '#1f77b4' title 'full'\n",
             gdir, name, name, what, gdir, name, gdir, name);
     /* A plot that fails is said, and the suite's figures stand: the plots are its extras. */
-    const char *pngs[] = {png};
-    if (outfile_close(&of, err, sizeof err) != 0 ||
-        gnuplot_run(gp, pngs, 1, true, err, sizeof err) != 0)
+    const char *pngs[] = {pf.png};
+    if (outfile_close(&pf.of, err, sizeof err) != 0 ||
+        gnuplot_run(pf.gp, pngs, 1, true, err, sizeof err) != 0)
         fprintf(stderr, "bench_roll_change: %s\n", err);
 }
 
@@ -467,16 +460,10 @@ static int run_jobs(const struct job *jobs, int n, struct rres *res)
 
 static void plot_robust(const char *dir, const struct condition *c)
 {
-    char gp[4096], png[4200], err[8400];
-    snprintf(gp, sizeof gp, "%s/%s.gp", dir, c->name);
-    snprintf(png, sizeof png, "%s/%s.png", dir, c->name);
-    static char gdir[8400];
-    if (gp_path(dir, gdir, sizeof gdir, err, sizeof err) != 0) {
-        fprintf(stderr, "bench_roll_change: %s\n", err);
-        return;
-    }
-    struct outfile of;
-    FILE *f = outfile_open(&of, gp, OUT_REPLACE, err, sizeof err);
+    char err[8400];
+    struct plot_files pf;
+    const char *gdir = pf.gdir;
+    FILE *f = plot_script(&pf, dir, c->name, err, sizeof err);
     if (!f) {
         fprintf(stderr, "bench_roll_change: %s\n", err);
         return;
@@ -492,9 +479,9 @@ static void plot_robust(const char *dir, const struct condition *c)
             "'#1f77b4' title 'full'\n",
             gdir, c->name, c->name, c->what, ROBUST_RC, gdir, c->name, gdir, c->name, gdir,
             c->name);
-    const char *pngs[] = {png};
-    if (outfile_close(&of, err, sizeof err) != 0 ||
-        gnuplot_run(gp, pngs, 1, true, err, sizeof err) != 0)
+    const char *pngs[] = {pf.png};
+    if (outfile_close(&pf.of, err, sizeof err) != 0 ||
+        gnuplot_run(pf.gp, pngs, 1, true, err, sizeof err) != 0)
         fprintf(stderr, "bench_roll_change: %s\n", err);
 }
 
