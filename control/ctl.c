@@ -137,7 +137,7 @@ void ctl_init(struct ctl_state *s)
     s->primed = false;
 }
 
-int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen)
+int ctl_coef_check(const struct ctl_coef *c, char *err, size_t errlen)
 {
     if (c->strategy < 0 || c->strategy >= CTL_STRATEGY_COUNT) {
         snprintf(err, errlen, "control: strategy %d unknown (0..%d)", c->strategy,

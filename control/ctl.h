@@ -37,6 +37,7 @@
 #ifndef CTL_H
 #define CTL_H
 
+#include <stddef.h>
 #include <stdbool.h>
 
 #include "pid.h"
@@ -312,7 +313,7 @@ struct ctl_state {
 };
 
 /* 0 if usable, else -1 with a message naming the coefficient and its limit. */
-int ctl_coef_check(const struct ctl_coef *c, char *err, unsigned errlen);
+int ctl_coef_check(const struct ctl_coef *c, char *err, size_t errlen);
 void ctl_init(struct ctl_state *s);
 /* Live tuning, between two steps: from coefficients old to new without a step in the outputs.
  * The proportional change is taken up by the integrators at the last errors, the derivative

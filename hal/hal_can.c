@@ -47,7 +47,7 @@ static int apply_filters(struct hal_can *c)
 }
 
 int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
-                 char *err, unsigned errlen)
+                 char *err, size_t errlen)
 {
     memset(c, 0, sizeof *c);
     c->fd = -1;

@@ -42,7 +42,7 @@ struct hal_can {
 /* Opens and filters the socket on ifname; the master starts its bring-up on the first
  * write(). Returns 0, or -1 with a message (no CAN in this kernel, no such interface). */
 int hal_can_open(struct hal_can *c, const char *ifname, const struct c408_master_cfg *cfg,
-                 char *err, unsigned errlen);
+                 char *err, size_t errlen);
 void hal_can_close(struct hal_can *c);
 
 /* The same backend on a socket already open that carries struct can_frame datagrams (a test's

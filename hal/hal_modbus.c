@@ -107,7 +107,7 @@ static bool same_bus(const struct mb_bus_cfg *a, const struct mb_bus_cfg *b)
 }
 
 /* The buses and their signals from the configuration (signals with the same bus share it). */
-static int build(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err, unsigned errlen)
+static int build(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err, size_t errlen)
 {
     memset(m, 0, sizeof *m);
     for (int i = 0; i < MBS_COUNT; i++) {
@@ -140,7 +140,7 @@ static int build(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *e
 }
 
 static int start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, bool lockstep, char *err,
-                 unsigned errlen)
+                 size_t errlen)
 {
     if (build(m, cfg, err, errlen) != 0)
         return -1;
@@ -157,13 +157,13 @@ static int start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, bool lo
 }
 
 int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
-                     unsigned errlen)
+                     size_t errlen)
 {
     return start(m, cfg, false, err, errlen);
 }
 
 int hal_modbus_start_lockstep(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
-                              unsigned errlen)
+                              size_t errlen)
 {
     return start(m, cfg, true, err, errlen);
 }

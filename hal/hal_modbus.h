@@ -5,6 +5,7 @@
 #ifndef HAL_MODBUS_H
 #define HAL_MODBUS_H
 
+#include <stddef.h>
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -69,14 +70,14 @@ struct hal_modbus {
 
 /* Builds the buses and starts their threads. Returns 0, or -1 with a message. */
 int hal_modbus_start(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
-                     unsigned errlen);
+                     size_t errlen);
 void hal_modbus_stop(struct hal_modbus *m);
 
 /* The same backend in lock-step, for a rig on a synthetic clock: the buses connected now, no
  * I/O threads; hal_modbus_poll() makes the polls due at now_ns (see mb_bus_poll_due) and
  * returns the number of failed requests. Blocking: never in a real-time loop. */
 int hal_modbus_start_lockstep(struct hal_modbus *m, const struct hal_modbus_cfg *cfg, char *err,
-                              unsigned errlen);
+                              size_t errlen);
 int hal_modbus_poll(struct hal_modbus *m, uint64_t now_ns);
 /* Every signal's poll schedule starts again at now_ns. */
 void hal_modbus_schedule_from(struct hal_modbus *m, uint64_t now_ns);

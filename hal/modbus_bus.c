@@ -121,7 +121,7 @@ void mb_signal_init(struct mb_signal *s, const char *name, const struct regmap *
     atomic_init(&s->status, HAL_NO_DATA);
 }
 
-int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, unsigned errlen)
+int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, size_t errlen)
 {
     if (b->n_sig >= MB_MAX_SIGNALS) {
         snprintf(err, errlen, "modbus: more than %d signals on one bus", MB_MAX_SIGNALS);
@@ -490,7 +490,7 @@ static void *bus_thread(void *arg)
     return NULL;
 }
 
-static int make_context(struct mb_bus *b, char *err, unsigned errlen)
+static int make_context(struct mb_bus *b, char *err, size_t errlen)
 {
     modbus_t *ctx;
     if (b->cfg.type == MB_TCP) {
@@ -513,7 +513,7 @@ static int make_context(struct mb_bus *b, char *err, unsigned errlen)
     return 0;
 }
 
-int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen)
+int mb_bus_start(struct mb_bus *b, char *err, size_t errlen)
 {
     if (make_context(b, err, errlen) != 0)
         return -1;
@@ -544,7 +544,7 @@ static const char *bus_name(const struct mb_bus *b, char *buf, size_t len)
     return buf;
 }
 
-int mb_bus_start_lockstep(struct mb_bus *b, char *err, unsigned errlen)
+int mb_bus_start_lockstep(struct mb_bus *b, char *err, size_t errlen)
 {
     if (make_context(b, err, errlen) != 0)
         return -1;

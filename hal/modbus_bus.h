@@ -121,11 +121,11 @@ struct mb_bus {
 void mb_bus_init(struct mb_bus *b, const struct mb_bus_cfg *cfg);
 void mb_signal_init(struct mb_signal *s, const char *name, const struct regmap *map, int unit_id,
                     double rate_hz, double heartbeat_timeout_s);
-int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, unsigned errlen);
+int mb_bus_add(struct mb_bus *b, struct mb_signal *s, char *err, size_t errlen);
 
 /* Creates the context and starts the thread (connecting is the thread's job, so a device that is
  * not there yet does not stop the start). Returns 0, or -1 with a message. */
-int mb_bus_start(struct mb_bus *b, char *err, unsigned errlen);
+int mb_bus_start(struct mb_bus *b, char *err, size_t errlen);
 void mb_bus_stop(struct mb_bus *b);
 
 /* Lock-step, for a rig on a synthetic clock: the bus without its thread. The caller connects it
@@ -133,7 +133,7 @@ void mb_bus_stop(struct mb_bus *b);
  * runs exchange the same requests at the same synthetic times and publish the same samples.
  * The requests block: never in a real-time loop, only where the clock is synthetic.
  * Returns 0, or -1 with a message (the context, the connection). */
-int mb_bus_start_lockstep(struct mb_bus *b, char *err, unsigned errlen);
+int mb_bus_start_lockstep(struct mb_bus *b, char *err, size_t errlen);
 /* Polls every signal due at now_ns (each on its own grid, 1/rate apart), in the order they were
  * added, and publishes what it read stamped now_ns. Returns the number of failed requests
  * (counted as the thread counts them; a dropped connection is reconnected on the next call). */

@@ -155,7 +155,7 @@ void regmap_encode(const struct regmap *m, double si, uint16_t *words)
     }
 }
 
-int regmap_check(const struct regmap *m, char *err, unsigned errlen)
+int regmap_check(const struct regmap *m, char *err, size_t errlen)
 {
     if (m->kind != REG_HOLDING && m->kind != REG_INPUT) {
         snprintf(err, errlen, "register map: register type %d unknown (holding or input)", m->kind);

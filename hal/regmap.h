@@ -13,6 +13,7 @@
 #ifndef REGMAP_H
 #define REGMAP_H
 
+#include <stddef.h>
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -53,6 +54,6 @@ void regmap_encode(const struct regmap *m, double si, uint16_t *words);
 
 /* Checks a map: address range, type, order, finite non-zero scale and unit, and a plausible
  * range, if it has one, of finite bounds in order. Returns 0, or -1 with a message. */
-int regmap_check(const struct regmap *m, char *err, unsigned errlen);
+int regmap_check(const struct regmap *m, char *err, size_t errlen);
 
 #endif

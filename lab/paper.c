@@ -212,7 +212,7 @@ int paper_spans_plot(const struct accum_config *cfg, const char *dir, FILE *out,
     p.model = PLANT_SPANS;
     struct roll_change_params rc = cfg->rc;
     struct profile pr;
-    if (profile_roll_change(&rc, p.n_spans, &pr, err, (unsigned)errlen) != 0)
+    if (profile_roll_change(&rc, p.n_spans, &pr, err, errlen) != 0)
         return -1;
     struct ctl_coef c = cfg->ctl;
     struct ctl_state cs;

@@ -207,7 +207,7 @@ static int build_profile(const struct accum_config *cfg, struct profile *pr, cha
     const struct sim_settings *s = &cfg->sim;
     switch (s->scenario) {
     case SCN_ROLL_CHANGE:
-        if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, pr, err, (unsigned)errlen) != 0)
+        if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, pr, err, errlen) != 0)
             return -1;
         break;
     case SCN_HOLD:
@@ -215,7 +215,7 @@ static int build_profile(const struct accum_config *cfg, struct profile *pr, cha
         break;
     case SCN_STEP:
         if (profile_slow_exit(cfg->rc.v_process_mps, s->step_slowdown_mps, 1.0, 2.0,
-                              s->step_duration_s, pr, err, (unsigned)errlen) != 0)
+                              s->step_duration_s, pr, err, errlen) != 0)
             return -1;
         break;
     default:

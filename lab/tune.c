@@ -518,7 +518,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
     struct profile pr;
     struct tune_opts o;
     tune_opts_default(&o);
-    if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, &pr, err, (unsigned)errlen) != 0)
+    if (profile_roll_change(&cfg->rc, cfg->plant.n_spans, &pr, err, errlen) != 0)
         return refused(r);
     o.x_top_m = cfg->sim.x_start_m + profile_max_rise(&pr, cfg->plant.n_spans);
     if (o.x_top_m > cfg->plant.travel_m - INCH)
@@ -531,7 +531,7 @@ int tune_sim(const struct accum_config *cfg, bool tension, struct tune_result *r
     if (t_end_s < 120.0)
         t_end_s = 120.0;
     if (profile_slow_exit(cfg->rc.v_process_mps, cfg->sim.step_slowdown_mps, 4.0, 2.0, t_end_s, &pr,
-                          err, (unsigned)errlen) != 0)
+                          err, errlen) != 0)
         return refused(r);
     double p0 = (cfg->plant.m_c_kg * cfg->plant.g_mps2 + cfg->plant.n_spans * cfg->ctl.t_ref_n) /
                 cfg->plant.a_cyl_m2;

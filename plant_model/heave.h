@@ -15,6 +15,7 @@
 #ifndef HEAVE_H
 #define HEAVE_H
 
+#include <stddef.h>
 #include <stdbool.h>
 
 #include "gas.h"
@@ -63,7 +64,7 @@ struct heave_state {
     double q_cmd;          /* active: the valve command */
 };
 
-int heave_params_check(const struct heave_params *p, char *err, unsigned errlen);
+int heave_params_check(const struct heave_params *p, char *err, size_t errlen);
 void heave_init(const struct heave_params *p, struct heave_state *s);
 void heave_step(const struct heave_params *p, struct heave_state *s);
 

@@ -15,7 +15,7 @@
         }                                                                                          \
     } while (0)
 
-int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
+int plant_params_check(const struct plant_params *p, char *err, size_t errlen)
 {
     CHECK(p->model == PLANT_AVERAGE || p->model == PLANT_SPANS, "plant: model %d unknown",
           p->model);
@@ -74,7 +74,7 @@ int plant_params_check(const struct plant_params *p, char *err, unsigned errlen)
     return 0;
 }
 
-int heave_params_check(const struct heave_params *p, char *err, unsigned errlen)
+int heave_params_check(const struct heave_params *p, char *err, size_t errlen)
 {
     CHECK(p->a_m2 > 0.0 && p->m_rod_kg > 0.0 && p->c_nspm >= 0.0 && p->rope_k_npm > 0.0,
           "heave: area, rod mass and rope stiffness must be > 0, damping >= 0");

@@ -25,6 +25,7 @@
 #ifndef PLANT_H
 #define PLANT_H
 
+#include <stddef.h>
 #include <stdbool.h>
 
 #include "gas.h"
@@ -116,7 +117,7 @@ struct plant_input {
 };
 
 /* Checks every parameter; returns 0, or -1 and writes a message naming the value and limit. */
-int plant_params_check(const struct plant_params *p, char *err, unsigned errlen);
+int plant_params_check(const struct plant_params *p, char *err, size_t errlen);
 
 /* The carriage at rest at x_c with cylinder pressure p_c, the strip in equilibrium with it (in
  * SPANS with the bearing-friction gradient along the spans), the line running at v_line_mps,

@@ -6,7 +6,7 @@
 
 #define PQV_INCREMENTS 16384.0
 
-int pqv_params_check(const struct pqv_params *p, char *err, unsigned errlen)
+int pqv_params_check(const struct pqv_params *p, char *err, size_t errlen)
 {
     if (!(p->rate_hz >= 100.0 && p->rate_hz <= 100000.0)) {
         snprintf(err, errlen, "p/Q valve: loop rate %g Hz must be 100 .. 100000 Hz", p->rate_hz);

@@ -12,6 +12,7 @@
 #ifndef PQ_VALVE_H
 #define PQ_VALVE_H
 
+#include <stddef.h>
 #include <stdbool.h>
 
 struct pqv_params {
@@ -37,7 +38,7 @@ struct pqv_state {
 };
 
 /* 0, or -1 with a message naming the value and its limit. */
-int pqv_params_check(const struct pqv_params *p, char *err, unsigned errlen);
+int pqv_params_check(const struct pqv_params *p, char *err, size_t errlen);
 /* The loop taking over a spool at spool_now with the pressure at p_pa: the integrator preloaded
  * with the spool (bumpless, as the valve's integrator preload is for). */
 void pqv_start(struct pqv_state *s, double p_pa, double spool_now);

@@ -11,7 +11,7 @@ static void add(struct profile *p, double t, double v)
 }
 
 int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct profile *out,
-                        char *err, unsigned errlen)
+                        char *err, size_t errlen)
 {
     const double vp = rc->v_process_mps;
     if (!(vp > 0.0)) {
@@ -89,7 +89,7 @@ void profile_hold(double v_process_mps, double duration_s, struct profile *out)
 }
 
 int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, double ramp_s,
-                      double duration_s, struct profile *out, char *err, unsigned errlen)
+                      double duration_s, struct profile *out, char *err, size_t errlen)
 {
     if (!(ramp_s > 0.0) || !(t_start_s + ramp_s < duration_s)) {
         snprintf(err, errlen, "profile: ramp %g s from %g s must end before %g s", ramp_s,

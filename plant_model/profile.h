@@ -4,6 +4,8 @@
 #ifndef PROFILE_H
 #define PROFILE_H
 
+#include <stddef.h>
+
 #define PROFILE_MAX_POINTS       64
 #define PROFILE_MAX_ROLL_CHANGES 6
 
@@ -47,7 +49,7 @@ struct profile {
 
 /* Builds the roll change. Returns 0, or -1 with a message naming the offending value. */
 int profile_roll_change(const struct roll_change_params *rc, int n_spans, struct profile *out,
-                        char *err, unsigned errlen);
+                        char *err, size_t errlen);
 
 /* Constant speed for duration_s. */
 void profile_hold(double v_process_mps, double duration_s, struct profile *out);
@@ -55,7 +57,7 @@ void profile_hold(double v_process_mps, double duration_s, struct profile *out);
 /* Exit slows by dv_mps over ramp_s starting at t_start_s and stays there (steady upward carriage
  * motion) until duration_s. */
 int profile_slow_exit(double v_process_mps, double dv_mps, double t_start_s, double ramp_s,
-                      double duration_s, struct profile *out, char *err, unsigned errlen);
+                      double duration_s, struct profile *out, char *err, size_t errlen);
 
 /* Exit speed reference at time t (held before the first and after the last breakpoint). */
 double profile_exit_ref(const struct profile *pr, double t_s);

@@ -60,7 +60,7 @@ struct hal_sim {
 };
 
 static int channel_init(struct channel *c, const struct sensor_model *m, double tick_s,
-                        uint64_t seed, const char *name, char *err, unsigned errlen)
+                        uint64_t seed, const char *name, char *err, size_t errlen)
 {
     c->m = *m;
     if (!(m->rate_hz > 0.0) || !(m->latency_s >= 0.0) || !(m->noise_sd >= 0.0) ||
@@ -193,7 +193,7 @@ static struct hal_sample polled(const struct hal_sim *s, int i, struct hal_sampl
 
 struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
                                const struct hal_sim_config *cfg, double x_c0_m, double p_c0_pa,
-                               char *err, unsigned errlen)
+                               char *err, size_t errlen)
 {
     if (plant_params_check(pp, err, errlen) != 0)
         return NULL;

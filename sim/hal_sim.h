@@ -6,6 +6,7 @@
 #ifndef HAL_SIM_H
 #define HAL_SIM_H
 
+#include <stddef.h>
 #include <stdbool.h>
 #include <stdint.h>
 
@@ -78,7 +79,7 @@ struct hal_sim;
  * p_c0_pa with the line at the profile's speed. */
 struct hal_sim *hal_sim_create(const struct plant_params *pp, const struct profile *prof,
                                const struct hal_sim_config *cfg, double x_c0_m, double p_c0_pa,
-                               char *err, unsigned errlen);
+                               char *err, size_t errlen);
 void hal_sim_destroy(struct hal_sim *s);
 
 /* Binds the HAL's devices to this simulation. */

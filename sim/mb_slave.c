@@ -133,7 +133,7 @@ static void *rtu_thread(void *arg)
     return NULL;
 }
 
-int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen)
+int mb_slave_start(struct mb_slave *s, char *err, size_t errlen)
 {
     pthread_mutex_init(&s->lock, NULL);
     atomic_init(&s->fault, MBF_NONE);

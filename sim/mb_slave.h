@@ -5,6 +5,7 @@
 #ifndef MB_SLAVE_H
 #define MB_SLAVE_H
 
+#include <stddef.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdbool.h>
@@ -43,7 +44,7 @@ struct mb_slave {
 /* Starts the slave; the bank has MB_SLAVE_REGS holding and input registers. Returns 0, or -1
  * with a message. A TCP slave listens before this returns (so clients can connect at once);
  * with port 0 it listens on a free port the kernel chooses and sets port to it. */
-int mb_slave_start(struct mb_slave *s, char *err, unsigned errlen);
+int mb_slave_start(struct mb_slave *s, char *err, size_t errlen);
 void mb_slave_stop(struct mb_slave *s);
 
 /* Writes registers of the bank (holding and input alike). */

@@ -34,6 +34,7 @@
 #ifndef CTLSOCK_H
 #define CTLSOCK_H
 
+#include <stddef.h>
 #include <pthread.h>
 #include <sys/types.h>
 #include <stdatomic.h>
