@@ -7,3 +7,6 @@ target_link_libraries(accumcfg PUBLIC accumrec accumcore control hal plantcheck 
 # configures; it links the supervisor's and the recorder's, whose checks it calls, and none of
 # the simulated plant's binding (hal_sim.h's settings struct only).
 target_include_directories(accumcfg PUBLIC ${PROJECT_SOURCE_DIR}/sim)
+# The table's rows are declared beside the modules they configure (control/params.def,
+# hal/can_params.def, ...), and included by their paths from the top.
+target_include_directories(accumcfg PRIVATE ${PROJECT_SOURCE_DIR})
