@@ -27,7 +27,7 @@ add_library(accumcli STATIC cli.c)
 target_include_directories(accumcli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(accumcli PUBLIC accumcfg accumbase)
 add_library(accumsvc STATIC services/ctlsock.c services/hmi.c services/watch.c
-            services/paramio.c)
+            services/paramio.c services/sockclient.c)
 target_include_directories(accumsvc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/services)
 target_link_libraries(accumsvc PUBLIC accumcli accumrec accumevents accumcore accumcfg accumbase m)
 add_library(accumd STATIC live.c)
