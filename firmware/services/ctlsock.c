@@ -4,6 +4,7 @@
 #include "units.h"
 #include "rt.h"
 #include "paramio.h"
+#include "sockclient.h"
 
 #include <ctype.h>
 #include <dirent.h>
@@ -1053,99 +1054,35 @@ void ctlsock_close(struct ctlsock *cs)
     cs->work = NULL;
 }
 
+static int print_line(void *user, const char *line)
+{
+    (void)user;
+    puts(line);
+    return 0;
+}
+
 int ctlsock_client(const char *path, const char *line, double timeout_s)
 {
-    char err[512];
-    if (ctlsock_path_fits("--socket", path, err, sizeof err) != 0) {
-        fprintf(stderr, "accumctl: %s\n", err);
-        return 2;
-    }
-    struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
     /* One deadline for the connection, the line and the whole answer: a server that accepts
      * and never answers, or never accepts (its backlog full), or answers a byte a minute, must
      * not hang the operator's shell. */
-    const uint64_t end = mono_ns() + (uint64_t)(timeout_s * 1e9);
-    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
-    if (fd < 0) {
-        fprintf(stderr, "accumctl: --socket %s: %s\n", path, strerror(errno));
-        return 2;
+    const struct sockclient_req q = {.path = path,
+                                     .line = line,
+                                     .deadline_s = timeout_s,
+                                     .hint = "--timeout S waits longer",
+                                     .sink = print_line};
+    static struct sockclient_reply r;
+    int rc = sockclient_request(&q, &r);
+    if (r.end == SOCKCLIENT_OK || r.end == SOCKCLIENT_REFUSED) {
+        puts(r.last);
+        return rc;
     }
-    /* A Unix socket's connect does not wait when non-blocking: EAGAIN while the server's
-     * backlog is full, asked again until the deadline. */
-    while (connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
-        int e = errno;
-        if (e == EINTR)
-            continue;
-        if (e == EAGAIN && mono_ns() < end) {
-            sleep_ms(10);
-            continue;
-        }
-        if (e == EAGAIN)
-            fprintf(stderr,
-                    "accumctl: --socket %s: the server took no connection within %g s (busy or "
-                    "hung; --timeout S waits longer)\n",
-                    path, timeout_s);
-        else
-            fprintf(stderr, "accumctl: --socket %s: %s (is accumctl run going?)\n", path,
-                    strerror(e));
-        close(fd);
-        return e == EAGAIN ? 1 : 2;
-    }
-    char msg[CTLSOCK_LINE_MAX + 2];
-    int len = snprintf(msg, sizeof msg, "%s\n", line);
-    size_t off = 0;
-    char buf[16384];
-    size_t n = 0;
-    bool eof = false;
-    for (;;) {
-        bool sending = off < (size_t)len;
-        uint64_t now = mono_ns();
-        if (now >= end)
-            break;
-        int left_ms = (int)((end - now) / 1000000ULL) + 1;
-        struct pollfd p = {fd, sending ? POLLOUT : POLLIN, 0};
-        int r = poll(&p, 1, left_ms);
-        if (r < 0 && errno == EINTR)
-            continue;
-        if (r <= 0)
-            continue; /* the deadline, checked above */
-        if (sending) {
-            ssize_t w = send(fd, msg + off, (size_t)len - off, MSG_NOSIGNAL);
-            if (w < 0 && (errno == EINTR || errno == EAGAIN))
-                continue;
-            if (w < 0) {
-                fprintf(stderr, "accumctl: --socket %s: %s\n", path, strerror(errno));
-                close(fd);
-                return 2;
-            }
-            off += (size_t)w;
-            continue;
-        }
-        ssize_t got = recv(fd, buf + n, sizeof buf - 1 - n, 0);
-        if (got < 0 && (errno == EINTR || errno == EAGAIN))
-            continue;
-        if (got <= 0 || (n += (size_t)got) == sizeof buf - 1) {
-            eof = true;
-            break;
-        }
-    }
-    close(fd);
-    buf[n] = '\0';
-    fputs(buf, stdout);
-    if (!eof) {
-        if (n > 0 && buf[n - 1] != '\n')
-            putchar('\n');
-        fprintf(stderr, "accumctl: --socket %s: %s within %g s (--timeout S waits longer)\n", path,
-                n ? "the answer did not end" : "no answer", timeout_s);
-        return 1;
-    }
-    /* The last line says. */
-    char *last = buf;
-    for (char *p = buf; *p; p++)
-        if (*p == '\n' && p[1])
-            last = p + 1;
-    return strncmp(last, "ok", 2) == 0 ? 0 : 1;
+    if (*r.rest)
+        puts(r.rest); /* the answer so far, its line ended */
+    fprintf(stderr, "accumctl: %s%s\n", r.err,
+            r.end == SOCKCLIENT_NO_SERVER ? " (is accumctl run going?)" : "");
+    /* 2: no server to ask; 1: one that did not answer in time, or in whole */
+    return r.end == SOCKCLIENT_FAILED || r.end == SOCKCLIENT_NO_SERVER ? 2 : 1;
 }
 
 void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int))

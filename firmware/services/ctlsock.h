@@ -169,9 +169,9 @@ void ctlsock_status(struct ctlsock *cs, struct ctl_status *out);
  * lock-free atomics only. */
 void ctlsock_catch_signals(void (*on_stop)(int), void (*on_hup)(int));
 
-/* Client: sends one command to the socket at path, prints the reply; 0 ok, 1 error (an error
- * reply, or no whole answer within timeout_s: the message names the socket and the time), 2 no
- * server. */
+/* Client (sockclient.h's): sends one command to the socket at path, prints the reply; 0 ok, 1
+ * error (an error reply, or no whole answer within timeout_s: the message names the socket and
+ * the time), 2 no server. */
 int ctlsock_client(const char *path, const char *line, double timeout_s);
 
 #endif
