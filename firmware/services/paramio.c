@@ -1,6 +1,7 @@
 /* paramio.c - see paramio.h. */
 #include "paramio.h"
 #include "ctlsock.h"
+#include "sockclient.h"
 
 #include <assert.h>
 #include <ctype.h>
@@ -8,10 +9,6 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/socket.h>
-#include <sys/time.h>
-#include <sys/un.h>
-#include <unistd.h>
 
 /* The reader's longest line, its newline apart (inih's INI_MAX_LINE, 200, holds the newline). */
 #define INI_LINE_MAX 199
@@ -297,109 +294,86 @@ void params_dump_reply(const struct accum_config *cfg, unsigned long gen, const 
     snprintf(out + used, len - used, "ok dump %zu %zu %lu\n", next, params_ini_count(), gen);
 }
 
-/* One command to the socket at path, its whole reply into buf. Returns 0, or 2 with the
- * message. */
-static int ask(const char *path, const char *line, char *buf, size_t len, char *err, size_t errlen)
+/* The chunks' text, as the lines come: the whole configuration's. */
+struct dump_text {
+    char buf[1 << 17];
+    size_t used;
+};
+
+static int dump_line(void *user, const char *line)
 {
-    struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    if (strlen(path) >= sizeof sa.sun_path) {
-        snprintf(err, errlen, "--socket %s: longer than %zu characters", path,
-                 sizeof sa.sun_path - 1);
-        return 2;
-    }
-    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
-    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    /* A server that takes no connection or never answers must not hold the client for ever:
-     * the socket's deadlines bound the connect, each send and each read. */
-    struct timeval tv = {.tv_sec = (time_t)CTLSOCK_CLIENT_TIMEOUT_S};
-    if (fd >= 0 && (setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv) != 0 ||
-                    setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv) != 0)) {
-        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
-        close(fd);
-        return 2;
-    }
-    if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
-        snprintf(err, errlen, "--socket %s: %s (is accumctl run going?)", path, strerror(errno));
-        if (fd >= 0)
-            close(fd);
-        return 2;
-    }
+    struct dump_text *t = user;
     size_t n = strlen(line);
-    if (send(fd, line, n, MSG_NOSIGNAL) != (ssize_t)n || send(fd, "\n", 1, MSG_NOSIGNAL) != 1) {
-        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
-        close(fd);
-        return 2;
+    if (t->used + n + 1 >= sizeof t->buf)
+        return -1;
+    memcpy(t->buf + t->used, line, n);
+    t->buf[t->used + n] = '\n';
+    t->used += n + 1;
+    return 0;
+}
+
+/* "dump FROM" once: its chunk into t, its "ok dump NEXT COUNT GEN" read into next and gen.
+ * Returns 0, or the client's 1 or 2 with the message. */
+static int dump_chunk(const char *path, size_t from, struct dump_text *t, size_t *next,
+                      unsigned long *gen, char *err, size_t errlen)
+{
+    char cmd[32];
+    snprintf(cmd, sizeof cmd, "dump %zu", from);
+    /* A server that takes no connection or never answers must not hold the client for ever. */
+    const struct sockclient_req q = {.path = path,
+                                     .line = cmd,
+                                     .deadline_s = CTLSOCK_CLIENT_TIMEOUT_S,
+                                     .sink = dump_line,
+                                     .user = t};
+    static struct sockclient_reply r;
+    int rc = sockclient_request(&q, &r);
+    size_t count;
+    char junk;
+    if (r.end == SOCKCLIENT_SINK) {
+        snprintf(err, errlen, "--socket %s: dump: more than %zu bytes", path, sizeof t->buf - 1);
+        return 1;
     }
-    n = 0;
-    for (;;) {
-        ssize_t r = read(fd, buf + n, len - 1 - n);
-        if (r < 0 && errno == EINTR)
-            continue;
-        if (r < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-            snprintf(err, errlen, "--socket %s: no answer within %.0f s", path,
-                     CTLSOCK_CLIENT_TIMEOUT_S);
-            close(fd);
-            return 1;
-        }
-        if (r <= 0)
-            break;
-        n += (size_t)r;
-        if (n == len - 1)
-            break;
+    if (rc == 2) {
+        snprintf(err, errlen, "%s%s", r.err,
+                 r.end == SOCKCLIENT_NO_SERVER ? " (is accumctl run going?)" : "");
+        /* 1: a server that did not answer in time, or in whole */
+        return r.end == SOCKCLIENT_SLOW || r.end == SOCKCLIENT_ENDED ? 1 : 2;
     }
-    close(fd);
-    buf[n] = '\0';
+    if (rc != 0 || sscanf(r.last, "ok dump %zu %zu %lu%c", next, &count, gen, &junk) != 3 ||
+        count != params_ini_count() || *next <= from || *next > count) {
+        snprintf(err, errlen, "--socket %s: dump: %s", path, r.last);
+        return 1;
+    }
     return 0;
 }
 
 int params_dump_client(const char *path, FILE *out, char *err, size_t errlen)
 {
-    static char reply[16384];
-    static char text[1 << 17];
+    static struct dump_text text;
     /* A set or a reload between two chunks would join two configurations: start again, a few
      * times (an operator's sets are seconds apart; each dump is a few milliseconds). */
     for (int attempt = 0; attempt < 5; attempt++) {
-        size_t from = 0, used = 0;
+        size_t from = 0;
         unsigned long gen0 = 0;
         bool again = false;
+        text.used = 0;
         while (from < params_ini_count()) {
-            char cmd[32];
-            snprintf(cmd, sizeof cmd, "dump %zu", from);
-            int rc = ask(path, cmd, reply, sizeof reply, err, errlen);
+            size_t next;
+            unsigned long gen;
+            int rc = dump_chunk(path, from, &text, &next, &gen, err, errlen);
             if (rc)
                 return rc;
-            char *last = reply;
-            for (char *p = reply; *p; p++)
-                if (*p == '\n' && p[1])
-                    last = p + 1;
-            size_t next, count;
-            unsigned long gen;
-            char nl;
-            if (sscanf(last, "ok dump %zu %zu %lu%c", &next, &count, &gen, &nl) != 4 ||
-                nl != '\n' || count != params_ini_count() || next <= from || next > count) {
-                snprintf(err, errlen, "--socket %s: dump: %.*s", path, (int)strcspn(last, "\n"),
-                         last);
-                return 1;
-            }
             if (from == 0)
                 gen0 = gen;
             else if (gen != gen0) {
                 again = true;
                 break;
             }
-            size_t n = (size_t)(last - reply);
-            if (used + n >= sizeof text) {
-                snprintf(err, errlen, "--socket %s: dump: more than %zu bytes", path,
-                         sizeof text - 1);
-                return 1;
-            }
-            memcpy(text + used, reply, n);
-            used += n;
             from = next;
         }
         if (again)
             continue;
-        fwrite(text, 1, used, out);
+        fwrite(text.buf, 1, text.used, out);
         return 0;
     }
     snprintf(err, errlen,
