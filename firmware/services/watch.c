@@ -1,7 +1,6 @@
 /* watch.c - see watch.h. */
 #include "watch.h"
 
-#include <errno.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdbool.h>
@@ -9,9 +8,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/ioctl.h>
-#include <sys/socket.h>
-#include <sys/time.h>
-#include <sys/un.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -19,123 +15,26 @@
 #include "cli.h"
 #include "fsutil.h"
 #include "params.h"
+#include "sockclient.h"
 
 /* ---- the socket ---- */
 
-/* Connected to the command socket at path, with a 5 s limit on each read and write (a hung
- * controller is a lost one); -1 with err. */
-static int sock_open(const char *path, char *err, size_t errlen)
-{
-    struct sockaddr_un sa = {.sun_family = AF_UNIX};
-    if (strlen(path) >= sizeof sa.sun_path) {
-        snprintf(err, errlen, "--socket %s: longer than %zu characters", path,
-                 sizeof sa.sun_path - 1);
-        return -1;
-    }
-    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", path);
-    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    if (fd < 0 || connect(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
-        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
-        if (fd >= 0)
-            close(fd);
-        return -1;
-    }
-    struct timeval tv = {5, 0};
-    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
-    return fd;
-}
-
-/* The reply's lines, one at a time. */
-struct lines {
-    int fd;
-    char buf[65536];
-    size_t n, off;
-    bool eof;
-};
-
-/* The next line (its newline dropped) in *out: 1; 0 at the end; -1 on a read error or a line
- * longer than the buffer (errno set). */
-static int next_line(struct lines *l, char **out)
-{
-    for (;;) {
-        char *s = l->buf + l->off;
-        char *nl = memchr(s, '\n', l->n - l->off);
-        if (nl) {
-            *nl = '\0';
-            *out = s;
-            l->off = (size_t)(nl - l->buf) + 1;
-            return 1;
-        }
-        if (l->eof)
-            return 0;
-        memmove(l->buf, s, l->n - l->off);
-        l->n -= l->off;
-        l->off = 0;
-        if (l->n == sizeof l->buf) {
-            errno = EMSGSIZE;
-            return -1;
-        }
-        ssize_t r = read(l->fd, l->buf + l->n, sizeof l->buf - l->n);
-        if (r < 0 && errno == EINTR)
-            continue;
-        if (r < 0)
-            return -1;
-        if (r == 0)
-            l->eof = true;
-        l->n += (size_t)r;
-    }
-}
-
-/* One command; each line of the reply but the last to sink (if not NULL), the last, "ok ..."
- * or "error: ...", into last. Returns 0 for ok, 1 for the server's error (in err), 2 when the
- * socket is not there or was lost (err says why). */
 int watch_request(const char *path, const char *cmd, int (*sink)(void *, const char *), void *user,
                   char *last, size_t lastlen, char *err, size_t errlen)
 {
-    int fd = sock_open(path, err, errlen);
-    if (fd < 0)
-        return 2;
-    size_t len = strlen(cmd);
-    char line[600];
-    snprintf(line, sizeof line, "%s\n", cmd);
-    if (send(fd, line, len + 1, MSG_NOSIGNAL) != (ssize_t)(len + 1)) {
-        snprintf(err, errlen, "--socket %s: %s", path, strerror(errno));
-        close(fd);
-        return 2;
+    /* A hung controller is a lost one; a stream of rows may take minutes, but never stops
+     * for long. */
+    const struct sockclient_req q = {
+        .path = path, .line = cmd, .idle_s = WATCH_IO_TIMEOUT_S, .sink = sink, .user = user};
+    static struct sockclient_reply r;
+    int rc = sockclient_request(&q, &r);
+    if (r.last) {
+        snprintf(last, lastlen, "%s", r.last);
+        if (r.end == SOCKCLIENT_REFUSED)
+            snprintf(err, errlen, "%s", r.last + (r.last[6] == ' ' ? 7 : 6));
+    } else {
+        snprintf(err, errlen, "%s", r.err);
     }
-    static struct lines l;
-    l.fd = fd;
-    l.n = l.off = 0;
-    l.eof = false;
-    char *s;
-    int rc, got;
-    for (;;) {
-        got = next_line(&l, &s);
-        if (got <= 0) {
-            snprintf(err, errlen, "--socket %s: the reply ended before its last line%s%s", path,
-                     got < 0 ? ": " : "", got < 0 ? strerror(errno) : "");
-            rc = 2;
-            break;
-        }
-        if (!strncmp(s, "ok", 2) && (s[2] == '\0' || s[2] == ' ')) {
-            snprintf(last, lastlen, "%s", s);
-            rc = 0;
-            break;
-        }
-        if (!strncmp(s, "error:", 6)) {
-            snprintf(last, lastlen, "%s", s);
-            snprintf(err, errlen, "%s", s + (s[6] == ' ' ? 7 : 6));
-            rc = 1;
-            break;
-        }
-        if (sink && sink(user, s) != 0) {
-            snprintf(err, errlen, "%s", "the output failed");
-            rc = 1;
-            break;
-        }
-    }
-    close(fd);
     return rc;
 }
 
