@@ -102,6 +102,24 @@ static int ran_out(const struct sockclient_req *q, struct sockclient_reply *r, u
                 q->hint ? q->hint : "", q->hint ? ")" : "");
 }
 
+/* Waits until fd is ready for events (POLLOUT, POLLIN), within the limits: 1 (or a poll that
+ * failed: the call after it says why), 0 to ask again (a signal), -1 with r ended. any: whether
+ * any of the answer came. */
+static int await(const struct sockclient_req *q, struct sockclient_reply *r, int fd, short events,
+                 uint64_t end, bool any)
+{
+    uint64_t now = hal_mono_ns();
+    struct pollfd p = {fd, events, 0};
+    int k = now < end ? poll(&p, 1, wait_ms(q, end, now)) : 0;
+    if (k < 0 && errno == EINTR)
+        return 0;
+    if (k == 0) {
+        ran_out(q, r, end, any);
+        return -1;
+    }
+    return 1;
+}
+
 /* Sends the line and its newline. 0, or r's return value. */
 static int send_line(const struct sockclient_req *q, struct sockclient_reply *r, int fd,
                      uint64_t end)
@@ -115,15 +133,11 @@ static int send_line(const struct sockclient_req *q, struct sockclient_reply *r,
     msg[len++] = '\n';
     size_t off = 0;
     while (off < len) {
-        uint64_t now = hal_mono_ns();
-        if (now >= end)
-            return ran_out(q, r, end, false);
-        struct pollfd p = {fd, POLLOUT, 0};
-        int k = poll(&p, 1, wait_ms(q, end, now));
-        if (k < 0 && errno == EINTR)
-            continue;
+        int k = await(q, r, fd, POLLOUT, end, false);
+        if (k < 0)
+            return 2;
         if (k == 0)
-            return ran_out(q, r, end, false);
+            continue;
         ssize_t w = send(fd, msg + off, len - off, MSG_NOSIGNAL);
         if (w < 0 && (errno == EINTR || errno == EAGAIN))
             continue;
@@ -180,15 +194,11 @@ static int read_reply(const struct sockclient_req *q, struct sockclient_reply *r
             return ended(q, r, 0);
         if (r->n == sizeof r->buf - 1)
             return ended(q, r, EMSGSIZE);
-        uint64_t now = hal_mono_ns();
-        if (now >= end)
-            return ran_out(q, r, end, any);
-        struct pollfd p = {fd, POLLIN, 0};
-        int k = poll(&p, 1, wait_ms(q, end, now));
-        if (k < 0 && errno == EINTR)
-            continue;
+        int k = await(q, r, fd, POLLIN, end, any);
+        if (k < 0)
+            return 2;
         if (k == 0)
-            return ran_out(q, r, end, any);
+            continue;
         ssize_t got = recv(fd, r->buf + r->n, sizeof r->buf - 1 - r->n, 0);
         if (got < 0 && (errno == EINTR || errno == EAGAIN))
             continue;

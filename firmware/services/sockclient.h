@@ -9,7 +9,8 @@
  *               answer, one write from the server)
  *   idle_s      each wait's: the connection, then each read (a stream of rows, megabytes long,
  *               that may take minutes but never stops for long)
- * Messages start "--socket PATH: ". */
+ * Without either the client waits as long as the server takes. The messages start
+ * "--socket PATH: " (but SINK's, "the output failed"). */
 #ifndef SOCKCLIENT_H
 #define SOCKCLIENT_H
 
@@ -43,7 +44,7 @@ struct sockclient_req {
 struct sockclient_reply {
     enum sockclient_end end;
     const char *last; /* OK and REFUSED: the last line, without its newline */
-    const char *rest; /* the others: the unterminated text the reply stopped in ("" if none) */
+    const char *rest; /* the others: the reply's text not handed on (a line it stopped in) */
     char err[640];    /* the others: what happened */
     /* the client's own: the reply as it is read */
     char buf[65536];
