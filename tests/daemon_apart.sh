@@ -30,5 +30,14 @@ spawn=$(nm -u "$a" | grep -wE "posix_spawnp?|system|popen" | tr '\n' ' ')
 out=$("$a" sim --set profile.count=1 --quiet 2>&1) && ok || bad "accumctl sim: $out"
 "$a" paper --help | grep -q "usage: accumctl paper" && ok || bad "accumctl paper --help"
 "$a" help tune | grep -q "usage: accumctl tune" && ok || bad "accumctl help tune"
+# Without accumlab beside it, a lab command says where it looked, exit 1.
+t=$(mktemp -d)
+cp "$a" "$t/accumctl"
+out=$("$t/accumctl" sim 2>&1)
+rc=$?
+[ "$rc" -eq 1 ] && grep -q "sim is the lab's command, run by $t/accumlab" <<<"$out" && ok ||
+    bad "accumctl sim without accumlab: exit $rc: $out"
+"$t/accumctl" params >/dev/null 2>&1 && ok || bad "accumctl params without accumlab"
+rm -rf "$t"
 echo "daemon_apart: $pass passed, $failn failed"
 [ "$failn" -eq 0 ]
