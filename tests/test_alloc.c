@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "hal_sim.h"
 #include "params.h"
@@ -205,5 +206,5 @@ int main(void)
         cmocka_unit_test(test_loop_tick_allocates_nothing),
         cmocka_unit_test(test_no_page_faults_after_start),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -11,16 +11,9 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "can_budget.h"
 #include "cia408.h"
-
-#define assert_near(a, b, tol)                                                                     \
-    do {                                                                                           \
-        double a_ = (a), b_ = (b);                                                                 \
-        if (!(fabs(a_ - b_) <= (tol)))                                                             \
-            fail_msg("%s = %.15g, expected %s = %.15g (within %g)", #a, a_, #b, b_,                \
-                     (double)(tol));                                                               \
-    } while (0)
 
 static void test_frame_bits(void **st)
 {
@@ -219,5 +212,5 @@ int main(void)
         cmocka_unit_test(test_pq_valve_and_sensors),
         cmocka_unit_test(test_bad_inputs),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

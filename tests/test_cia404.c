@@ -18,6 +18,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "can_sensor_dev.h"
 #include "cia404.h"
 #include "cia408.h"
@@ -782,5 +783,5 @@ int main(void)
         cmocka_unit_test(test_bus_valve_and_two_sensors),
         cmocka_unit_test(test_hal_backend_socketpair),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

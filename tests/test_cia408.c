@@ -16,6 +16,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "can_valve_dev.h"
 #include "cia408.h"
 #include "hal_can.h"
@@ -651,5 +652,5 @@ int main(void)
         cmocka_unit_test(test_pq_bring_up),
         cmocka_unit_test(test_pq_mapping_refused),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

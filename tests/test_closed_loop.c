@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "params.h"
 #include "sim.h"
 
@@ -308,5 +309,5 @@ int main(void)
         cmocka_unit_test(test_modbus_polls_modelled),
         cmocka_unit_test(test_bumpless_start),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

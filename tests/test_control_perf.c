@@ -11,6 +11,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "check.h"
 #include "params.h"
 #include "sim.h"
 
@@ -120,5 +121,5 @@ int main(void)
         cmocka_unit_test(test_adaptation_converges),
         cmocka_unit_test(test_scheduling_and_linearisation_help),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -11,6 +11,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "check.h"
 #include "params.h"
 #include "sim.h"
 
@@ -58,5 +59,5 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_step_halving_every_preset),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

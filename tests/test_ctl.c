@@ -9,6 +9,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "params.h"
 
@@ -541,5 +542,5 @@ int main(void)
         cmocka_unit_test(test_rest_park),
         cmocka_unit_test(test_ref_model_rate),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

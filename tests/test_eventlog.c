@@ -19,6 +19,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "ctlsock.h"
 #include "eventlog.h"
 #include "params.h"
@@ -293,5 +294,5 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_journal_fields), cmocka_unit_test(test_journal_wanted),
         cmocka_unit_test(test_peer_source),    cmocka_unit_test(test_file_lines),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -10,6 +10,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "paper.h"
 #include "params.h"
 #include "plant.h"
@@ -217,5 +218,5 @@ int main(void)
         cmocka_unit_test(test_lugre_breakaway_rises_with_rate),
         cmocka_unit_test(test_models_in_plant),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

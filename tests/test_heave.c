@@ -8,6 +8,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "paper.h"
 #include "plant.h"
 
@@ -139,5 +140,5 @@ int main(void)
         cmocka_unit_test(test_polytropic_index_recovered),
         cmocka_unit_test(test_gas_spring_on_cylinder_line),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

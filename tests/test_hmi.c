@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "hmi.h"
 
 static struct accum_config cfg;
@@ -327,5 +328,5 @@ int main(void)
         cmocka_unit_test(test_commands),
         cmocka_unit_test(test_format_names),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -9,6 +9,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "paper.h"
 #include "plant.h"
 
@@ -180,5 +181,5 @@ int main(void)
         cmocka_unit_test(test_pump_sag),
         cmocka_unit_test(test_throttled_accumulator),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "identify.h"
 #include "sim.h"
 
@@ -333,5 +334,5 @@ int main(void)
         cmocka_unit_test(test_nul_byte),
         cmocka_unit_test(test_fit_not_finite),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

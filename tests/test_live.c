@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctlsock.h"
 #include "hal_sim.h"
 #include "params.h"
@@ -442,5 +443,5 @@ int main(void)
         cmocka_unit_test(test_reload_all_together),
         cmocka_unit_test(test_reload_refused_whole),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -11,6 +11,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "hal_sim.h"
 #include "params.h"
@@ -224,5 +225,5 @@ int main(void)
         cmocka_unit_test(test_set_profile_absolute_times),
         cmocka_unit_test(test_friction_scale),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

@@ -35,6 +35,7 @@
 
 #include <modbus/modbus.h>
 
+#include "check.h"
 #include "hal.h"
 #include "hal_modbus.h"
 #include "mb_slave.h"
@@ -652,5 +653,5 @@ int main(void)
         cmocka_unit_test(test_rtu_over_socat),
         cmocka_unit_test(test_against_pymodbus),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

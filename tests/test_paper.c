@@ -8,6 +8,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "paper.h"
 
 static struct accum_config cfg;
@@ -63,5 +64,5 @@ int main(void)
         cmocka_unit_test(test_static_figures),
         cmocka_unit_test(test_table1),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

@@ -12,16 +12,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "params.h"
-
-/* a == b within tol, naming both on failure (cmocka 1.1 has no double assertion). */
-#define assert_near(a, b, tol)                                                                     \
-    do {                                                                                           \
-        double a_ = (a), b_ = (b);                                                                 \
-        if (!(fabs(a_ - b_) <= (tol)))                                                             \
-            fail_msg("%s = %.12g, expected %s = %.12g (within %g)", #a, a_, #b, b_,                \
-                     (double)(tol));                                                               \
-    } while (0)
 
 static void test_defaults_in_range(void **st)
 {
@@ -917,5 +909,5 @@ int main(void)
         cmocka_unit_test(test_can_budget_print),
         cmocka_unit_test(test_can_sensor_cfg),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

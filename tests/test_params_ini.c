@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "paramio.h"
 #include "params.h"
 
@@ -445,5 +446,5 @@ int main(void)
         cmocka_unit_test(test_dump_reply),
         cmocka_unit_test(test_diff),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

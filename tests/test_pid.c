@@ -7,6 +7,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "pid.h"
 
 static struct pid_coef base(void)
@@ -199,5 +200,5 @@ int main(void)
         cmocka_unit_test(test_tracks_setpoint),
         cmocka_unit_test(test_coef_check),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -10,6 +10,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "params.h"
 #include "plant.h"
@@ -425,5 +426,5 @@ int main(void)
         cmocka_unit_test(test_profile_returns),
         cmocka_unit_test(test_params_check),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

@@ -11,6 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "params.h"
 #include "pq_valve.h"
@@ -362,5 +363,5 @@ int main(void)
         cmocka_unit_test(test_setpoint_lead),         cmocka_unit_test(test_pipe_drop_not_learned),
         cmocka_unit_test(test_saturation_from_spool),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

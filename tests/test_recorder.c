@@ -21,6 +21,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "recorder.h"
 #include "supervisor.h"
 
@@ -313,5 +314,5 @@ int main(void)
         cmocka_unit_test(test_fault_file), cmocka_unit_test(test_serve),
         cmocka_unit_test(test_size_limit),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

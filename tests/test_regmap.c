@@ -10,6 +10,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal.h"
 #include "modbus_bus.h"
 #include "regmap.h"
@@ -188,5 +189,5 @@ int main(void)
         cmocka_unit_test(test_nan_is_bad),     cmocka_unit_test(test_scale_offset_unit),
         cmocka_unit_test(test_bad_maps),       cmocka_unit_test(test_decode_signal),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

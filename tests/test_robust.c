@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "params.h"
 #include "sim.h"
 
@@ -193,5 +194,5 @@ int main(void)
         cmocka_unit_test(test_probe_bump),
         cmocka_unit_test(test_saturation),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -12,6 +12,7 @@
 #include <stdbool.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "params.h"
 #include "runner.h"
@@ -323,5 +324,5 @@ int main(void)
         cmocka_unit_test(test_no_data_is_nan),
         cmocka_unit_test(test_delay_stage),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "params.h"
 #include "plant.h"
@@ -203,5 +204,5 @@ int main(void)
         cmocka_unit_test(test_tension_loss_along_spans),
         cmocka_unit_test(test_tension_differences_during_acceleration),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

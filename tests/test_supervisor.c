@@ -16,6 +16,7 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "can_valve_dev.h"
 #include "hal_can.h"
@@ -539,5 +540,5 @@ int main(void)
         cmocka_unit_test(test_can_bus_off),
         cmocka_unit_test(test_can_heartbeat_lost),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

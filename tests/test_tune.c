@@ -11,21 +11,13 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "pid.h"
 #include "sim.h"
 #include "tune.h"
 
 #define PSI 6894.757293168
-
-/* a within rel of b, naming both on failure. */
-#define assert_near_rel(a, b, rel)                                                                 \
-    do {                                                                                           \
-        double a_ = (a), b_ = (b);                                                                 \
-        if (!(fabs(a_ - b_) <= (rel)*fabs(b_)))                                                    \
-            fail_msg("%s = %.9g, expected %s = %.9g (within %g relative)", #a, a_, #b, b_,         \
-                     (double)(rel));                                                               \
-    } while (0)
 
 static struct accum_config cfg;
 static struct profile pr;
@@ -282,5 +274,5 @@ int main(void)
         cmocka_unit_test(test_coil_line_gains_are_tunes),
         cmocka_unit_test(test_late_transmitter_tuned_for_the_predicted_loop),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }
