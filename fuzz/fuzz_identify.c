@@ -11,10 +11,7 @@
 #include <string.h>
 
 #include "identify.h"
-
-#define PSI  6894.757293168
-#define LBF  4.4482216152605
-#define INCH 0.0254
+#include "units.h"
 
 static bool within(const double *a, int n, double lo, double hi)
 {

@@ -20,6 +20,7 @@
 #include "can_valve_dev.h"
 #include "cia408.h"
 #include "hal_can.h"
+#include "units.h"
 
 static void test_frames(void **st)
 {
@@ -515,7 +516,7 @@ static void test_pq_bring_up(void **st)
     (void)st;
     bus_init(&B);
     B.m.cfg.control_mode = D408_MODE_PQ;
-    B.m.cfg.p_range_pa = 5000 * 6894.757293168;
+    B.m.cfg.p_range_pa = 5000 * PSI;
     B.v.p_range_pa = B.m.cfg.p_range_pa;
     for (int k = 0; k < 300 && B.m.phase != C408_RUN && B.m.phase != C408_FAULT; k++)
         bus_tick(&B, true);
@@ -559,19 +560,19 @@ static void test_pq_bring_up(void **st)
 
     /* Running: 900 psi and a flow limit of 0.8 reach the valve's loop; 880 psi measured by its
      * transducer comes back. */
-    B.m.p_setpoint_pa = 900 * 6894.757293168;
+    B.m.p_setpoint_pa = 900 * PSI;
     B.m.setpoint = 0.8;
-    B.v.p_actual_pa = 880 * 6894.757293168;
+    B.v.p_actual_pa = 880 * PSI;
     for (int i = 0; i < 5; i++)
         bus_tick(&B, true);
     double p_set = 0.0, q = 0.0;
     assert_int_equal(c408_valve_pq(&B.v, &p_set, &q), 1);
     double lsb = B.m.cfg.p_range_pa / 16384.0;
-    assert_true(fabs(p_set - 900 * 6894.757293168) <= lsb);
+    assert_true(fabs(p_set - 900 * PSI) <= lsb);
     assert_true(fabs(q - 0.8) <= 1.0 / 16384.0);
     assert_true(c408_valve_target(&B.v) == 0.0); /* the spool is the valve's own loop's */
-    assert_true(fabs(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa) -
-                     880 * 6894.757293168) <= lsb);
+    assert_true(fabs(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa) - 880 * PSI) <=
+                lsb);
     int pq_frames = 0;
     for (int i = 0; i < B.n_log; i++)
         if ((B.log[i].id == 0x205 || B.log[i].id == 0x185) && B.log[i].len == 6)

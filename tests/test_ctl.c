@@ -12,11 +12,7 @@
 #include "check.h"
 #include "ctl.h"
 #include "params.h"
-
-#define LBF   4.4482216152605
-#define PSI   6894.757293168
-#define FTMIN 0.00508
-#define INCH  0.0254
+#include "units.h"
 
 static struct accum_config cfg;
 

@@ -24,9 +24,7 @@
 #include "eventlog.h"
 #include "params.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
+#include "units.h"
 
 static void value_is(int fault, double si, const char *num, const char *unit)
 {

@@ -11,6 +11,7 @@
 #include "check.h"
 #include "paper.h"
 #include "plant.h"
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -114,8 +115,8 @@ static void test_gas_spring_on_cylinder_line(void **st)
         p.fr.coulomb_up_n = p.fr.coulomb_down_n = 0.0;
         p.fr.static_up_n = p.fr.static_down_n = 0.0;
         struct plant_state s;
-        double vl = 561 * 0.00508, v = 2.0 * 0.0254;
-        plant_init_equilibrium(&p, &s, 1.0, 780 * 6894.757, vl);
+        double vl = 561 * FTMIN, v = 2.0 * INCH;
+        plant_init_equilibrium(&p, &s, 1.0, 780 * PSI, vl);
         s.stuck = false;
         s.v_c_mps = v;
         double p0 = s.p_c_pa;
@@ -126,7 +127,7 @@ static void test_gas_spring_on_cylinder_line(void **st)
         drop[g] = p0 - s.p_c_pa;
     }
     printf("# pressure drop in 20 ms of 2 in/s rise: %.1f psi without gas, %.1f psi with\n",
-           drop[0] / 6894.757, drop[1] / 6894.757);
+           drop[0] / PSI, drop[1] / PSI);
     assert_true(drop[0] > 0.0 && drop[1] > 0.0);
     assert_true(drop[1] < 0.5 * drop[0]);
 }

@@ -12,9 +12,7 @@
 #include "check.h"
 #include "paper.h"
 #include "plant.h"
-
-#define PSI 6894.757293168
-#define IN3 (0.0254 * 0.0254 * 0.0254)
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -143,7 +141,7 @@ static void test_throttled_accumulator(void **st)
             p.gas.k_in = p.gas.k_out = 2e-7; /* m^3/s per sqrt(Pa): a throttle */
         p.fr.coulomb_up_n = p.fr.coulomb_down_n = p.fr.static_up_n = p.fr.static_down_n = 0.0;
         struct plant_state s;
-        double vl = 561 * 0.00508, v = 2.0 * 0.0254;
+        double vl = 561 * FTMIN, v = 2.0 * INCH;
         plant_init_equilibrium(&p, &s, 1.0, 780 * PSI, vl);
         s.stuck = false;
         s.v_c_mps = v;

@@ -16,9 +16,7 @@
 #include "check.h"
 #include "identify.h"
 #include "sim.h"
-
-#define LBF  4.4482216152605
-#define INCH 0.0254
+#include "units.h"
 
 static int make_log(const char *const *sets, const char *csv, struct accum_config *c)
 {
@@ -109,7 +107,7 @@ static void test_boost_sweep(void **st)
     assert_int_equal(id_boost_sweep(logs, 4, &bs, err, sizeof err), 0);
     /* Zero at the upward friction over the area: (10900 + 150 x 3.3) / 71.5 = 159.4 psi. */
     double want = (10900 + 150 * 3.3) / 71.5;
-    check("zero-dT boost (psi)", bs.zero_boost_pa / 6894.757293168, want);
+    check("zero-dT boost (psi)", bs.zero_boost_pa / PSI, want);
     for (int i = 0; i < 4; i++) {
         id_free(&logs[i]);
         remove(name[i]);
@@ -194,7 +192,7 @@ static void test_cells_whole(void **st)
     char err[512];
     assert_int_equal(load_mem(NULL, 0, NULL, false, &log, err, sizeof err), 0);
     assert_int_equal(log.n, 150);
-    assert_true(fabs(log.p[10] - 780.25 * 6894.757293168) < 1e-6);
+    assert_true(fabs(log.p[10] - 780.25 * PSI) < 1e-6);
     id_free(&log);
     /* Blanks around a number, a sign and an exponent are a number. */
     assert_int_equal(
@@ -312,7 +310,7 @@ static void test_fit_not_finite(void **st)
     assert_int_equal(id_load_csv("id_overflow.csv", &cols, &log, err, sizeof err), 0);
     remove("id_overflow.csv");
     assert_true(log.n > 20000);
-    log.p[19998] = 1e300 * 6894.757293168;
+    log.p[19998] = 1e300 * PSI;
     struct id_result r;
     int rc = id_friction(&log, 1, &c, &r, err, sizeof err);
     printf("# %s\n", rc ? err : "accepted");

@@ -20,9 +20,9 @@
 #include "params.h"
 #include "runner.h"
 #include "supervisor.h"
+#include "units.h"
 
 #define MAX_T 45000
-#define PSI   6894.757293168
 
 static double spool[MAX_T], e_p[MAX_T], e_t[MAX_T];
 static bool quiet_sensors; /* noise off, so that a step is the change's and not the noise's */
@@ -351,7 +351,6 @@ static int reload_while_ticking(const char *const *sets, char *report, size_t le
 static void test_reload_all_together(void **st)
 {
     (void)st;
-    const double lbf = 4.4482216152605;
     start();
     for (int i = 0; i < 100; i++)
         tick();
@@ -371,8 +370,8 @@ static void test_reload_all_together(void **st)
     assert_non_null(strstr(report, "reload: plant.leakage changed"));
     assert_non_null(strstr(report, "restart-only, at the next start"));
     assert_null(strstr(report, "error"));
-    assert_true(fabs(sup.cfg.load_cell.min - 5000 * lbf) < 1e-6);
-    assert_true(fabs(sup.cfg.load_cell.max - 8000 * lbf) < 1e-6);
+    assert_true(fabs(sup.cfg.load_cell.min - 5000 * LBF) < 1e-6);
+    assert_true(fabs(sup.cfg.load_cell.max - 8000 * LBF) < 1e-6);
     assert_true(cs.cfg->plant.c_m_m3ps_pa == leak);
     int sets_seen = 0;
     uint64_t t_first = 0;

@@ -16,9 +16,7 @@
 #include "hal_sim.h"
 #include "params.h"
 #include "pid.h"
-
-#define PSI   6894.757293168
-#define FTMIN (0.3048 / 60.0)
+#include "units.h"
 
 static struct accum_config cfg;
 

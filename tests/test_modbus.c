@@ -41,6 +41,7 @@
 #include "mb_slave.h"
 #include "modbus_bus.h"
 #include "params.h"
+#include "units.h"
 
 #define WAIT_CAP_MS 30000
 
@@ -417,8 +418,8 @@ static void test_hostile_replies(void **st)
         static struct mb_signal s;
         struct regmap m = map(2, DT_FLOAT32, ORD_ABCD, 1e5);
         m.range = true;
-        m.min_si = -100 * 6894.757293168;
-        m.max_si = 20000 * 6894.757293168;
+        m.min_si = -100 * PSI;
+        m.max_si = 20000 * PSI;
         mb_signal_init(&s, "pressure", &m, 1, 200.0, 0.5);
         assert_int_equal(mb_bus_add(&bus, &s, err, sizeof err), 0);
         assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
@@ -502,11 +503,11 @@ static void test_plausible_range(void **st)
     assert_int_equal(atomic_load(&s.st.err[MBE_OUT_OF_RANGE]), 1);
     assert_int_equal(atomic_load(&s.st.err[MBE_NOT_A_NUMBER]), 0);
     /* 20000 psi and -100 psi, as the device sends them in bar: in range. */
-    regmap_encode(&m, 20000 * 6894.757293168 * (1 - 1e-7), w);
+    regmap_encode(&m, 20000 * PSI * (1 - 1e-7), w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
-    regmap_encode(&m, -100 * 6894.757293168 * (1 - 1e-7), w);
+    regmap_encode(&m, -100 * PSI * (1 - 1e-7), w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
-    regmap_encode(&m, 20001 * 6894.757293168, w);
+    regmap_encode(&m, 20001 * PSI, w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_BAD);
     assert_int_equal(e, MBE_OUT_OF_RANGE);
 }

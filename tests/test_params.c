@@ -14,6 +14,7 @@
 
 #include "check.h"
 #include "params.h"
+#include "units.h"
 
 static void test_defaults_in_range(void **st)
 {
@@ -63,7 +64,7 @@ static void test_units_convert(void **st)
     assert_int_equal(param_set(&c, "p_ref", "53.8 bar", err, sizeof err), 0);
     assert_true(fabs(get(&c, "p_ref") - 5.38e6) < 1e-3);
     assert_int_equal(param_set(&c, "p_ref", "800", err, sizeof err), 0); /* bare: psi */
-    assert_true(fabs(get(&c, "p_ref") - 800 * 6894.757293168) < 1e-6);
+    assert_true(fabs(get(&c, "p_ref") - 800 * PSI) < 1e-6);
     assert_int_equal(param_set(&c, "profile.v_process", "561ft/min", err, sizeof err), 0);
     assert_true(fabs(get(&c, "profile.v_process") - 2.84988) < 1e-5);
     assert_int_equal(param_set(&c, "profile.v_process", "2.5m/s", err, sizeof err), 0);
@@ -275,10 +276,10 @@ static void test_ini(void **st)
     char *path = write_tmp("; a comment\np_ref = 800psi\nstrategy = pid\n\n[pid]\nkp = 0.002\n"
                            "[friction]\ncoulomb_up = 9000 lbf\n");
     assert_int_equal(config_load_ini(&c, path, err, sizeof err), 0);
-    assert_true(fabs(c.ctl.p_ref_pa - 800 * 6894.757293168) < 1e-6);
+    assert_true(fabs(c.ctl.p_ref_pa - 800 * PSI) < 1e-6);
     assert_int_equal(c.ctl.strategy, CTL_STRATEGY_PID);
-    assert_true(fabs(c.ctl.pressure.kp - 0.002 / 6894.757293168) < 1e-15);
-    assert_true(fabs(c.plant_fr.coulomb_up_n - 9000 * 4.4482216152605) < 1e-6);
+    assert_true(fabs(c.ctl.pressure.kp - 0.002 / PSI) < 1e-15);
+    assert_true(fabs(c.plant_fr.coulomb_up_n - 9000 * LBF) < 1e-6);
     unlink(path);
     /* A bad line: the file, the line and the parameter are named. */
     path = write_tmp("p_ref = 800\n[pid]\nkp = -3\n");
@@ -335,8 +336,8 @@ static void test_ini_continuation(void **st)
     char *path = write_tmp("  ; indented comment\n[sup]\n  safe_pressure = 700\n\n   \n"
                            "[pid]\n\tkp = 0.003 ; trailing\n  ; more\n");
     assert_int_equal(config_load_ini(&c, path, err, sizeof err), 0);
-    assert_near(c.sup.safe_pressure_pa, 700 * 6894.757293168, 1e-6);
-    assert_near(c.ctl.pressure.kp, 0.003 / 6894.757293168, 1e-15);
+    assert_near(c.sup.safe_pressure_pa, 700 * PSI, 1e-6);
+    assert_near(c.ctl.pressure.kp, 0.003 / PSI, 1e-15);
     unlink(path);
 }
 
@@ -348,7 +349,6 @@ static void test_reload_merge(void **st)
     (void)st;
     static struct accum_config run, fresh, out;
     char err[512];
-    const double lbf = 4.4482216152605;
     config_defaults(&run);
     assert_int_equal(config_finalize(&run, err, sizeof err), 0);
     fresh = run;
@@ -358,8 +358,8 @@ static void test_reload_merge(void **st)
     assert_int_equal(param_set(&fresh, "pid.kp", "0.00312345678", err, sizeof err), 0);
     assert_int_equal(config_finalize(&fresh, err, sizeof err), 0);
     assert_int_equal(config_reload_merge(&run, &fresh, &out, err, sizeof err), 3);
-    assert_near(out.sup.load_cell.min, 5000 * lbf, 1e-9);
-    assert_near(out.sup.load_cell.max, 8000 * lbf, 1e-9);
+    assert_near(out.sup.load_cell.min, 5000 * LBF, 1e-9);
+    assert_near(out.sup.load_cell.max, 8000 * LBF, 1e-9);
     assert_true(out.ctl.pressure.kp == fresh.ctl.pressure.kp); /* the value, not 6 digits */
     assert_true(out.plant.c_m_m3ps_pa == run.plant.c_m_m3ps_pa);
     const struct param_def *leak = param_find("plant.leakage");
@@ -410,10 +410,10 @@ static void test_finalize_cross_checks(void **st)
     /* Derived values follow the settings. */
     config_defaults(&c);
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    assert_true(fabs(c.plant.m_c_kg * c.plant.g_mps2 / 4.4482216152605 - 16134) < 1e-6);
+    assert_true(fabs(c.plant.m_c_kg * c.plant.g_mps2 / LBF - 16134) < 1e-6);
     assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.02) < 1e-12);
     /* Full spool passes at least twice the rated 118 in3/s per cylinder at 420 psi. */
-    double q = c.plant.k_q * sqrt(420 * 6894.757293168) / 1.6387064e-5;
+    double q = c.plant.k_q * sqrt(420 * PSI) / IN3;
     assert_true(q >= 2 * 118.0);
 }
 
@@ -532,9 +532,9 @@ static void test_model_apart_from_plant(void **st)
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     assert_int_equal(c.plant.n_spans, 30);
     assert_int_equal(c.ctl.model.n_spans, 34);
-    assert_near(c.ctl.model.m_c_kg * c.ctl.model.g_mps2, 16134 * 4.4482216152605, 1e-6);
-    assert_near(c.ctl.model.beta_pa, 150000 * 6894.757293168, 1e-3);
-    assert_near(c.ctl.model.p_s_pa, 1200 * 6894.757293168, 1e-6);
+    assert_near(c.ctl.model.m_c_kg * c.ctl.model.g_mps2, 16134 * LBF, 1e-6);
+    assert_near(c.ctl.model.beta_pa, 150000 * PSI, 1e-3);
+    assert_near(c.ctl.model.p_s_pa, 1200 * PSI, 1e-6);
     assert_true(c.plant.k_q > 1.19 * c.ctl.model.k_q);
     config_defaults(&c);
     assert_int_equal(param_set(&c, "model.n_spans", "30", err, sizeof err), 0);
@@ -542,7 +542,7 @@ static void test_model_apart_from_plant(void **st)
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
     assert_int_equal(c.plant.n_spans, 34);
     assert_int_equal(c.ctl.model.n_spans, 30);
-    assert_near(c.plant.beta_pa, 150000 * 6894.757293168, 1e-3);
+    assert_near(c.plant.beta_pa, 150000 * PSI, 1e-3);
     /* The defaults agree: the model is the preset's plant. */
     config_defaults(&c);
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
@@ -870,9 +870,9 @@ static void test_coil_line_preset(void **st)
     assert_near(m->valve_zeta, p->valve_zeta, 1e-12);
     assert_near(m->p_latency_s, c.hal.pressure.latency_s, 1e-12);
     /* Not ALCOA's line, and t_ref = (p_ref A - M g) / N. */
-    assert_true(p->n_spans < 34 && p->a_cyl_m2 < 0.5 * 71.5 * 0.0254 * 0.0254);
+    assert_true(p->n_spans < 34 && p->a_cyl_m2 < 0.5 * 71.5 * INCH * INCH);
     double t_eq = (c.ctl.p_ref_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2) / p->n_spans;
-    assert_near(c.ctl.t_ref_n, t_eq, 0.05 * 4.4482216152605);
+    assert_near(c.ctl.t_ref_n, t_eq, 0.05 * LBF);
     /* The friction estimates are identified ones: within 1 % of the plant's. */
     assert_near(c.ctl.fr.coulomb_up_n, p->fr.coulomb_up_n, 0.01 * p->fr.coulomb_up_n);
     assert_near(c.ctl.fr.coulomb_down_n, p->fr.coulomb_down_n, 0.01 * p->fr.coulomb_down_n);

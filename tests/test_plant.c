@@ -15,10 +15,7 @@
 #include "params.h"
 #include "plant.h"
 #include "profile.h"
-
-#define LBF  4.4482216152605
-#define PSI  6894.757293168
-#define INCH 0.0254
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -115,7 +112,7 @@ static void test_ae_terms_cancel(void **st)
     (void)st;
     const struct plant_params *p = &cfg.plant;
     struct plant_state s;
-    plant_init_equilibrium(p, &s, 60 * INCH, 780 * PSI, 561 * 0.00508);
+    plant_init_equilibrium(p, &s, 60 * INCH, 780 * PSI, 561 * FTMIN);
     s.v_e_mps = 0.0; /* exit stopped */
     s.stuck = false;
     s.v_c_mps = (s.v_p_mps - s.v_e_mps) / p->n_spans;
@@ -142,7 +139,7 @@ static void test_friction_opposes_motion(void **st)
     p0.fr.viscous_up_nspm = p0.fr.viscous_down_nspm = 0.0;
     for (int dir = -1; dir <= 1; dir += 2) {
         struct plant_state a, b;
-        plant_init_equilibrium(p, &a, 100 * INCH, 780 * PSI, 561 * 0.00508);
+        plant_init_equilibrium(p, &a, 100 * INCH, 780 * PSI, 561 * FTMIN);
         a.stuck = false;
         a.v_c_mps = dir * 2.0 * INCH;
         b = a;
@@ -175,7 +172,7 @@ static void test_breakaway(void **st)
     p.fr.static_down_n = 1.2 * p.fr.coulomb_down_n;
     struct plant_state s;
     struct plant_input in;
-    double vl = 561 * 0.00508;
+    double vl = 561 * FTMIN;
     /* Below breakaway up (but above Coulomb): the stuck carriage stays. */
     plant_init_equilibrium(&p, &s, 100 * INCH, 780 * PSI, vl);
     set_applied(&p, &s, 1.1 * p.fr.coulomb_up_n);
@@ -218,7 +215,7 @@ static void test_end_stops(void **st)
 {
     (void)st;
     const struct plant_params *p = &cfg.plant;
-    double vl = 561 * 0.00508;
+    double vl = 561 * FTMIN;
     struct plant_state s;
     /* Pinned on the bottom stop by a low pressure. */
     plant_init_equilibrium(p, &s, 0.0, 780 * PSI, vl);
@@ -252,9 +249,9 @@ static void test_slack_strip(void **st)
     const struct plant_params *p = &cfg.plant;
     struct plant_state s;
     /* Carriage pinned on the bottom stop, exit stopped, strip pouring in: the spans go slack. */
-    plant_init_equilibrium(p, &s, 0.0, 780 * PSI, 561 * 0.00508);
+    plant_init_equilibrium(p, &s, 0.0, 780 * PSI, 561 * FTMIN);
     set_applied(p, &s, -30000.0);
-    struct plant_input in = {s.x_v, 561 * 0.00508, 0.0};
+    struct plant_input in = {s.x_v, 561 * FTMIN, 0.0};
     for (int i = 0; i < 2000; i++) {
         plant_advance(p, &s, &in, 0.001);
         assert_true(s.t_c_n >= 0.0);
@@ -267,10 +264,10 @@ static void test_deterministic(void **st)
     (void)st;
     const struct plant_params *p = &cfg.plant;
     struct plant_state a, b;
-    plant_init_equilibrium(p, &a, 36 * INCH, 800 * PSI, 561 * 0.00508);
+    plant_init_equilibrium(p, &a, 36 * INCH, 800 * PSI, 561 * FTMIN);
     b = a;
     for (int i = 0; i < 3000; i++) {
-        struct plant_input in = {0.05 * sin(i * 0.01), 561 * 0.00508, 400 * 0.00508};
+        struct plant_input in = {0.05 * sin(i * 0.01), 561 * FTMIN, 400 * FTMIN};
         plant_advance(p, &a, &in, 0.001);
         plant_advance(p, &b, &in, 0.001);
     }
@@ -315,7 +312,7 @@ static void test_stick_inside_substep(void **st)
     p.fr.static_up_n = 1.2 * p.fr.coulomb_up_n; /* hard breakaway */
     p.fr.static_down_n = 1.2 * p.fr.coulomb_down_n;
     p.substep_s = 1e-3;
-    const double vl = 561 * 0.00508, h = 1e-3;
+    const double vl = 561 * FTMIN, h = 1e-3;
     assert_true(plant_substep(&p, 36 * INCH) == h); /* one substep per millisecond here */
     struct plant_state s0;
     plant_init_equilibrium(&p, &s0, 36 * INCH, 780 * PSI, vl);

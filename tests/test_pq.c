@@ -18,8 +18,7 @@
 #include "sim.h"
 #include "ctl.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -309,7 +308,7 @@ static void test_pipe_drop_not_learned(void **st)
         struct sim_outputs o = {0};
         if (sim_run(&cfg, &o, &sum, err, sizeof err) != 0)
             fail_msg("%s", err);
-        fc_err[k] = sum.fc_up_est_lbf - cfg.plant.fr.coulomb_up_n / 4.4482216152605;
+        fc_err[k] = sum.fc_up_est_lbf - cfg.plant.fr.coulomb_up_n / LBF;
         load[k] = sum.load_est_lbf;
     }
     print_message("up friction learned %+.1f lbf off the plant's, load %+.1f lbf (without the "

@@ -16,6 +16,7 @@
 #include "hal_sim.h"
 #include "params.h"
 #include "runner.h"
+#include "units.h"
 
 #define PERIOD_NS 1000000ULL /* sim.tick, 1 ms */
 #define MAX_TICKS 4000
@@ -226,8 +227,8 @@ static void test_no_data_is_nan(void **st)
     }
     assert_true(enabled[20]);
     assert_true(isfinite(t_meas[20]) && isfinite(p_meas[20]));
-    print_message("first enabled tick: tension trim %.4f psi\n", p_trim[20] / 6894.757293168);
-    assert_true(fabs(p_trim[20]) < 0.01 * 6894.757293168);
+    print_message("first enabled tick: tension trim %.4f psi\n", p_trim[20] / PSI);
+    assert_true(fabs(p_trim[20]) < 0.01 * PSI);
     hal_sim_destroy(hs);
 }
 

@@ -14,9 +14,7 @@
 #include "params.h"
 #include "plant.h"
 #include "profile.h"
-
-#define LBF  4.4482216152605
-#define INCH 0.0254
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -87,7 +85,7 @@ static void short_roll_change(struct profile *pr)
 {
     struct roll_change_params rc = cfg.rc;
     rc.bc_s = 10.0;
-    rc.overspeed_mps = 300 * 0.00508; /* a quicker return keeps the test short */
+    rc.overspeed_mps = 300 * FTMIN; /* a quicker return keeps the test short */
     char err[128];
     assert_int_equal(profile_roll_change(&rc, cfg.plant.n_spans, pr, err, sizeof err), 0);
 }

@@ -25,9 +25,7 @@
 #include "params.h"
 #include "runner.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
+#include "units.h"
 
 /* One run's trace, per tick. */
 #define MAX_T 80000

@@ -16,8 +16,7 @@
 #include "pid.h"
 #include "sim.h"
 #include "tune.h"
-
-#define PSI 6894.757293168
+#include "units.h"
 
 static struct accum_config cfg;
 static struct profile pr;
@@ -175,8 +174,8 @@ static void tune_and_run(const char *preset, struct tune_result *r, struct sim_s
     assert_true(r->tension_done);
     printf("# %s: tension relay over %.1f .. %.1f in, smallest Ku %.4g psi/lbf at %.1f in; kp "
            "%.4g psi/lbf, ki %.4g psi/(lbf*s)\n",
-           preset, r->x_t_start_m / 0.0254, r->x_t_end_m / 0.0254, r->ku_t * 4.4482216152605 / PSI,
-           r->x_t_m / 0.0254, r->kp_t * 4.4482216152605 / PSI, r->ki_t * 4.4482216152605 / PSI);
+           preset, r->x_t_start_m / INCH, r->x_t_end_m / INCH, r->ku_t * LBF / PSI, r->x_t_m / INCH,
+           r->kp_t * LBF / PSI, r->ki_t * LBF / PSI);
     c.ctl.pressure.kp = r->kp_ref;
     c.ctl.pressure.ki = r->ki_ref;
     c.ctl.tension.kp = r->kp_t;
