@@ -238,7 +238,7 @@ static void test_tpdo_on_sync_to_si(void **st)
         assert_false(B.m.bad);
         assert_true(B.m.sample_seq == seq);
         assert_true(B.m.sample_t_ns == t_sync);
-        assert_true(fabs(B.m.value - (double)(float)bar * 1e5) < 1e-6);
+        assert_near_lt(B.m.value, (double)(float)bar * 1e5, 1e-6);
     }
     /* each tick's sample is the previous tick's SYNC, exactly */
     B.d.pv = 12.5;
@@ -296,7 +296,7 @@ static void test_int32_pv_and_sync_counter(void **st)
         assert_int_equal(B.d.last_sync_counter, B.sp.last.counter);
     }
     assert_true(B.d.last_sync_counter >= 1 && B.d.last_sync_counter <= 4);
-    assert_true(fabs(B.m.value + 1234.567) < 1e-9);
+    assert_near_lt(B.m.value, -1234.567, 1e-9);
     assert_int_equal(B.m.raw, (uint32_t)(int32_t)-1234567);
     assert_int_equal(B.m.sample_counter, B.sp.last.counter == 1 ? 4 : B.sp.last.counter - 1);
 }
@@ -683,8 +683,8 @@ static void test_bus_valve_and_two_sensors(void **st)
     assert_int_equal(s4.status, HAL_OK);
     assert_true(s3.t_ns == s4.t_ns);
     assert_true(s3.t_ns == c.sync.last.t_ns - MS); /* the SYNC before the last */
-    assert_true(fabs(s3.value - (1000.0 + 398)) < 1e-3);
-    assert_true(fabs(s4.value - (double)(float)(40.0 + 0.01 * 398) * 1e5) < 1e-3);
+    assert_near_lt(s3.value, 1000.0 + 398, 1e-3);
+    assert_near_lt(s4.value, (double)(float)(40.0 + 0.01 * 398) * 1e5, 1e-3);
     /* a bus failure faults the sensors too */
     c.bus_fault = true;
     struct co_frame tx[32];

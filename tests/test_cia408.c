@@ -182,12 +182,12 @@ static void test_setpoint_reaches_spool(void **st)
     B.m.setpoint = 0.5;
     for (int k = 0; k < 60; k++)
         bus_tick(&B, true);
-    assert_true(fabs(B.v.actual - 0.5) < 0.01);
-    assert_true(fabs(d408_raw_to_spool(B.m.actual_raw) - 0.5) < 0.02);
+    assert_near_lt(B.v.actual, 0.5, 0.01);
+    assert_near_lt(d408_raw_to_spool(B.m.actual_raw), 0.5, 0.02);
     B.m.setpoint = -0.25;
     for (int k = 0; k < 60; k++)
         bus_tick(&B, true);
-    assert_true(fabs(B.v.actual + 0.25) < 0.01);
+    assert_near_lt(B.v.actual, -0.25, 0.01);
 }
 
 /* The amplifier limits a set-point to the stroke: an RPDO of 32767 (200 % in the profile's
@@ -250,7 +250,7 @@ static void test_sync_every_nth_step(void **st)
     assert_int_equal(syncs, 50);
     assert_int_equal(rpdos, 50);
     assert_int_equal(B.m.fault, C408_OK);
-    assert_true(fabs(B.v.actual - 0.5) < 0.01);
+    assert_near_lt(B.v.actual, 0.5, 0.01);
     /* the defaults: both on every step */
     assert_int_equal(c408_master_defaults(5).sync_every, 1);
 }
@@ -568,11 +568,10 @@ static void test_pq_bring_up(void **st)
     double p_set = 0.0, q = 0.0;
     assert_int_equal(c408_valve_pq(&B.v, &p_set, &q), 1);
     double lsb = B.m.cfg.p_range_pa / 16384.0;
-    assert_true(fabs(p_set - 900 * PSI) <= lsb);
-    assert_true(fabs(q - 0.8) <= 1.0 / 16384.0);
+    assert_near(p_set, 900 * PSI, lsb);
+    assert_near(q, 0.8, 1.0 / 16384.0);
     assert_true(c408_valve_target(&B.v) == 0.0); /* the spool is the valve's own loop's */
-    assert_true(fabs(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa) - 880 * PSI) <=
-                lsb);
+    assert_near(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa), 880 * PSI, lsb);
     int pq_frames = 0;
     for (int i = 0; i < B.n_log; i++)
         if ((B.log[i].id == 0x205 || B.log[i].id == 0x185) && B.log[i].len == 6)

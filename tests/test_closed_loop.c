@@ -43,9 +43,9 @@ static void test_roll_change_completes_and_returns(void **st)
     (void)st;
     assert_int_equal(run((const char *[]){"strategy=full", NULL}, NULL, "model.json", &model_sum),
                      0);
-    assert_true(model_sum.carriage_max_rise_in > 100.0);
-    assert_true(fabs(model_sum.carriage_return_error_in) < 1.0);
-    assert_true(model_sum.sim_seconds > 150.0);
+    assert_above(model_sum.carriage_max_rise_in, 100.0);
+    assert_near_lt(model_sum.carriage_return_error_in, 0, 1.0);
+    assert_above(model_sum.sim_seconds, 150.0);
     /* The JSON summary carries the keys docs/accumctl.md promises. */
     FILE *f = fopen("model.json", "r");
     assert_non_null(f);
@@ -72,11 +72,11 @@ static void test_model_beats_paper(void **st)
     (void)st;
     assert_int_equal(run((const char *[]){"strategy=paper", NULL}, NULL, "paper.json", &paper_sum),
                      0);
-    assert_true(fabs(paper_sum.carriage_return_error_in) < 1.0);
+    assert_near_lt(paper_sum.carriage_return_error_in, 0, 1.0);
     /* The paper's practice drops hundreds of lbf (Table I: 319 lbs with no boost). */
-    assert_true(paper_sum.peak_dev_lbf > 200.0);
-    assert_true(model_sum.peak_dev_lbf < paper_sum.peak_dev_lbf);
-    assert_true(model_sum.rms_dev_lbf < paper_sum.rms_dev_lbf);
+    assert_above(paper_sum.peak_dev_lbf, 200.0);
+    assert_below(model_sum.peak_dev_lbf, paper_sum.peak_dev_lbf);
+    assert_below(model_sum.rms_dev_lbf, paper_sum.rms_dev_lbf);
     printf("# peak_dev_lbf: model %.1f, paper %.1f\n", model_sum.peak_dev_lbf,
            paper_sum.peak_dev_lbf);
 }
@@ -125,9 +125,9 @@ static void test_hold_at_780psi(void **st)
     struct sim_summary s;
     assert_int_equal(
         run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL, NULL, &s), 0);
-    assert_true(fabs(s.min_tension_lbf - 1165.8) <= 0.5);
-    assert_true(fabs(s.max_tension_lbf - 1165.8) <= 0.5);
-    assert_true(fabs(s.carriage_return_error_in) < 0.01);
+    assert_near(s.min_tension_lbf, 1165.8, 0.5);
+    assert_near(s.max_tension_lbf, 1165.8, 0.5);
+    assert_near_lt(s.carriage_return_error_in, 0, 0.01);
 }
 
 /* The tension loop follows a set-point step while the carriage rises steadily. */
@@ -155,7 +155,7 @@ static void test_step_tracks(void **st)
     remove("step.csv");
     assert_true(n > 100);
     double mean = sum / n;
-    assert_true(fabs(mean - (1165.8 + 100.0)) < 5.0);
+    assert_near_lt(mean, 1165.8 + 100.0, 5.0);
 }
 
 static void test_slow_noisy_load_cell(void **st)
@@ -169,8 +169,8 @@ static void test_slow_noisy_load_cell(void **st)
                              "sensor.load_cell.noise=5", NULL},
             NULL, NULL, &s),
         0);
-    assert_true(fabs(s.carriage_return_error_in) < 1.0);
-    assert_true(s.peak_dev_lbf < paper_sum.peak_dev_lbf);
+    assert_near_lt(s.carriage_return_error_in, 0, 1.0);
+    assert_below(s.peak_dev_lbf, paper_sum.peak_dev_lbf);
 }
 
 /* A signal configured on Modbus reaches the sim's controller as the backend polls it: the
@@ -291,9 +291,10 @@ static void test_bumpless_start(void **st)
     print_message("start: tension %.2f .. %.2f lbf, pressure %.2f .. %.2f psi, spool %.4f .. "
                   "%.4f\n",
                   t_lo, t_hi, p_lo, p_hi, u_lo, u_hi);
-    assert_true(t_hi - t_lo < 0.5);
-    assert_true(p_lo > 779.0 && p_hi < 781.5);
-    assert_true(u_lo > 0.005); /* from the first tick: never the centre */
+    assert_below(t_hi - t_lo, 0.5);
+    assert_above(p_lo, 779.0);
+    assert_below(p_hi, 781.5);
+    assert_above(u_lo, 0.005); /* from the first tick: never the centre */
     remove(csv);
 }
 

@@ -41,9 +41,9 @@ static void test_full_below_two_percent(void **st)
     assert_int_equal(run(NULL, &s), 0);
     printf("# full, nominal: peak %.1f lbf (%.2f %%), RMS %.2f lbf (%.3f %%), steady %.2f lbf\n",
            s.peak_dev_lbf, s.peak_dev_pct, s.rms_dev_lbf, s.rms_dev_pct, s.steady_rms_lbf);
-    assert_true(s.peak_dev_pct < 2.0);
-    assert_true(s.rms_dev_pct < 0.3);
-    assert_true(s.steady_rms_lbf < 2.0); /* within the load cell's noise */
+    assert_below(s.peak_dev_pct, 2.0);
+    assert_below(s.rms_dev_pct, 0.3);
+    assert_below(s.steady_rms_lbf, 2.0); /* within the load cell's noise */
 }
 
 static void test_full_beats_pid_beats_paper(void **st)
@@ -55,9 +55,11 @@ static void test_full_beats_pid_beats_paper(void **st)
     assert_int_equal(run((const char *[]){"strategy=paper", NULL}, &pa), 0);
     printf("# peak: full %.1f, pid %.1f, paper %.1f lbf\n", f.peak_dev_lbf, p.peak_dev_lbf,
            pa.peak_dev_lbf);
-    assert_true(f.peak_dev_lbf < p.peak_dev_lbf && p.peak_dev_lbf < pa.peak_dev_lbf);
-    assert_true(f.rms_dev_lbf < p.rms_dev_lbf && p.rms_dev_lbf < pa.rms_dev_lbf);
-    assert_true(pa.peak_dev_lbf / f.peak_dev_lbf >= 15.0);
+    assert_below(f.peak_dev_lbf, p.peak_dev_lbf);
+    assert_below(p.peak_dev_lbf, pa.peak_dev_lbf);
+    assert_below(f.rms_dev_lbf, p.rms_dev_lbf);
+    assert_below(p.rms_dev_lbf, pa.rms_dev_lbf);
+    assert_at_least(pa.peak_dev_lbf / f.peak_dev_lbf, 15.0);
 }
 
 /* The plant's friction 30 % off, not told to the controller: the estimates move to it, and the
@@ -83,16 +85,16 @@ static void test_adaptation_converges(void **st)
         printf("# friction x%.1f: load + up %.0f (true %.0f, start 10900), load - down %.0f (true "
                "%.0f, start -800); peaks %.1f then %.1f lbf\n",
                scale[k], est_up, true_up, est_dn, -true_dn, s.rc_peak_lbf[0], s.rc_peak_lbf[1]);
-        assert_true(fabs(est_up - true_up) < 0.05 * true_up);
-        assert_true(fabs(est_dn + true_dn) < 0.10 * true_dn);
-        assert_true(s.rc_peak_lbf[1] < 26.0); /* 1.5 x the nominal ~17 lbf */
+        assert_near_lt(est_up, true_up, 0.05 * true_up);
+        assert_near_lt(est_dn, -true_dn, 0.10 * true_dn);
+        assert_below(s.rc_peak_lbf[1], 26.0); /* 1.5 x the nominal ~17 lbf */
     }
     /* Without adaptation the second roll change is no better. */
     struct sim_summary n;
     assert_int_equal(
         run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0", NULL}, &n),
         0);
-    assert_true(n.rc_peak_lbf[1] > 2.0 * 26.0);
+    assert_above(n.rc_peak_lbf[1], 2.0 * 26.0);
 }
 
 static void test_scheduling_and_linearisation_help(void **st)

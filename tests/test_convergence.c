@@ -49,8 +49,9 @@ static void test_step_halving_every_preset(void **st)
         printf("%-22s peak %8.3f lbf, at half the substep %8.3f lbf (change %.3f); sticks in "
                "motion %lu / %lu\n",
                name, a.peak_dev_lbf, b.peak_dev_lbf, d, a.sticks_in_motion, b.sticks_in_motion);
-        assert_true(a.peak_dev_lbf > 0.0 && isfinite(a.peak_dev_lbf));
-        assert_true(d < 0.5);
+        assert_above(a.peak_dev_lbf, 0.0);
+        assert_true(isfinite(a.peak_dev_lbf));
+        assert_below(d, 0.5);
     }
 }
 

@@ -52,10 +52,10 @@ static void test_feedforward(void **st)
     ctl_step(&c, &s, &in, &out);
     double expect =
         (c.model.m_c_kg * c.model.g_mps2 + c.model.n_spans * c.t_ref_n) / c.model.a_cyl_m2;
-    assert_true(fabs(out.p_ff_pa - expect) < 1e-6);
+    assert_near_lt(out.p_ff_pa, expect, 1e-6);
     /* At the default set-point, the feedforward is the paper's 780 psi. */
-    assert_true(fabs(out.p_ff_pa / PSI - 780.0) < 0.1);
-    assert_true(fabs(out.p_ref_pa - out.p_ff_pa) < 1e-6);
+    assert_near_lt(out.p_ff_pa / PSI, 780.0, 0.1);
+    assert_near_lt(out.p_ref_pa, out.p_ff_pa, 1e-6);
     assert_int_equal(out.mode, CTL_MODE_CASCADE);
 }
 
@@ -70,11 +70,11 @@ static void test_paper_boost(void **st)
     struct ctl_in in = steady_in(&c, 561 * FTMIN, 561 * FTMIN - 24 * FTMIN);
     ctl_step(&c, &s, &in, &out);
     assert_int_equal(out.mode, CTL_MODE_PRESSURE);
-    assert_true(fabs(out.p_ref_pa / PSI - 780.0) < 1e-9);
+    assert_near_lt(out.p_ref_pa / PSI, 780.0, 1e-9);
     in = steady_in(&c, 561 * FTMIN, 561 * FTMIN - 26 * FTMIN);
     ctl_step(&c, &s, &in, &out);
     assert_int_equal(out.mode, CTL_MODE_BOOST);
-    assert_true(fabs(out.p_ref_pa / PSI - 945.0) < 1e-9);
+    assert_near_lt(out.p_ref_pa / PSI, 945.0, 1e-9);
     /* Moving down: no boost. */
     in = steady_in(&c, 561 * FTMIN, 700 * FTMIN);
     ctl_step(&c, &s, &in, &out);
@@ -104,16 +104,16 @@ static void test_model_compensation_direction(void **st)
     ctl_init(&s);
     settle(&c, &s, vp, 0.0, &out);
     double v = vp / c.model.n_spans;
-    assert_true(fabs(out.v_hat_mps - v) < 1e-9);
+    assert_near_lt(out.v_hat_mps, v, 1e-9);
     double f_up = c.fr.coulomb_up_n * tanh(v / c.fr.v_smooth_mps) + c.fr.viscous_up_nspm * v;
-    assert_true(fabs(out.p_comp_pa - f_up / c.model.a_cyl_m2) < 1e-6);
-    assert_true(out.p_comp_pa / PSI > 150.0);
+    assert_near_lt(out.p_comp_pa, f_up / c.model.a_cyl_m2, 1e-6);
+    assert_above(out.p_comp_pa / PSI, 150.0);
     /* Exit faster: carriage descends; compensation is negative and smaller. */
     ctl_init(&s);
     settle(&c, &s, vp, vp + 150 * FTMIN, &out);
-    assert_true(out.v_hat_mps < 0.0);
-    assert_true(out.p_comp_pa < 0.0);
-    assert_true(-out.p_comp_pa / PSI < 20.0);
+    assert_below(out.v_hat_mps, 0.0);
+    assert_below(out.p_comp_pa, 0.0);
+    assert_below(-out.p_comp_pa / PSI, 20.0);
     /* Other strategies add none. */
     c.strategy = CTL_STRATEGY_PID;
     ctl_init(&s);
@@ -140,15 +140,13 @@ static void test_smooth_sign(void **st)
     assert_true(
         ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, 0.0, 0.0, 0, 0.0, NULL) == 0.0);
     /* 2000 steps across +-0.01 in/s: no single step carries more than 1% of the Coulomb force. */
-    assert_true(max_jump < 0.01 * c.fr.coulomb_up_n);
+    assert_below(max_jump, 0.01 * c.fr.coulomb_up_n);
     /* Far from zero it is the full direction-dependent Coulomb + viscous force. */
     double v = 3.3 * INCH;
-    assert_true(
-        fabs(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, v, v, 0, 0.0, NULL) -
-             (c.fr.coulomb_up_n + c.fr.viscous_up_nspm * v)) < 1.0);
-    assert_true(
-        fabs(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, -v, -v, 0, 0.0, NULL) +
-             (c.fr.coulomb_down_n + c.fr.viscous_down_nspm * v)) < 1.0);
+    assert_near_lt(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, v, v, 0, 0.0, NULL),
+                   c.fr.coulomb_up_n + c.fr.viscous_up_nspm * v, 1.0);
+    assert_near_lt(ctl_comp_force(&c, c.fr.coulomb_up_n, c.fr.coulomb_down_n, -v, -v, 0, 0.0, NULL),
+                   -(c.fr.coulomb_down_n + c.fr.viscous_down_nspm * v), 1.0);
 }
 
 static void test_acceleration_term(void **st)
@@ -170,8 +168,8 @@ static void test_acceleration_term(void **st)
         ctl_step(&c, &s, &in, &out);
     }
     double a = 1.0 / c.model.n_spans;
-    assert_true(fabs(out.a_hat_mps2 - a) < 1e-3 * a);
-    assert_true(fabs(out.p_comp_pa - c.model.m_c_kg * a / c.model.a_cyl_m2) < 1e-3 * out.p_comp_pa);
+    assert_near_lt(out.a_hat_mps2, a, 1e-3 * a);
+    assert_near_lt(out.p_comp_pa, c.model.m_c_kg * a / c.model.a_cyl_m2, 1e-3 * out.p_comp_pa);
 }
 
 /* The prediction from the exit drive's reference leads the measured speed. */
@@ -196,9 +194,9 @@ static void test_reference_preview(void **st)
         ctl_step(&c, &a, &in, &oa);
         ctl_step(&c_noref, &b, &in, &ob);
     }
-    assert_true(oa.v_hat_mps > 0.0);
-    assert_true(oa.p_comp_pa > 10 * PSI);
-    assert_true(fabs(ob.v_hat_mps) < 1e-12);
+    assert_above(oa.v_hat_mps, 0.0);
+    assert_above(oa.p_comp_pa, 10 * PSI);
+    assert_near_lt(ob.v_hat_mps, 0, 1e-12);
 }
 
 static void test_load_cell_lost(void **st)
@@ -215,7 +213,7 @@ static void test_load_cell_lost(void **st)
     for (int i = 0; i < 500; i++)
         ctl_step(&c, &s, &in, &out);
     double trim = out.p_trim_pa;
-    assert_true(trim > 0.0);
+    assert_above(trim, 0.0);
     in.t_ok = false;
     in.t_meas_n = 0.0; /* garbage from a dead load cell is ignored */
     for (int i = 0; i < 500; i++) {
@@ -224,7 +222,7 @@ static void test_load_cell_lost(void **st)
         assert_true(out.p_trim_pa == trim);
     }
     /* The compensation stays on. */
-    assert_true(out.p_comp_pa / PSI > 150.0);
+    assert_above(out.p_comp_pa / PSI, 150.0);
 }
 
 static void test_bumpless_cascade_enable(void **st)
@@ -248,8 +246,8 @@ static void test_bumpless_cascade_enable(void **st)
     in.enable = true;
     ctl_step(&c, &s, &in, &out);
     /* No step in the spool command, and the pressure reference starts at the pressure now. */
-    assert_true(fabs(out.spool_cmd - 0.123) < 0.002);
-    assert_true(fabs(out.p_ref_pa / PSI - 800.0) < 1.0);
+    assert_near_lt(out.spool_cmd, 0.123, 0.002);
+    assert_near_lt(out.p_ref_pa / PSI, 800.0, 1.0);
 }
 
 /* A controller that starts before all its inputs are there (a fieldbus delivers them one by
@@ -282,15 +280,14 @@ static void test_start_before_inputs(void **st)
     for (int k = 0; k < 5; k++)
         ctl_step(&c, &a, &partial, &oa);
     ctl_step(&c, &a, &in, &oa);
-    assert_true(fabs(oa.spool_cmd - 0.0096) < 0.005);
+    assert_near_lt(oa.spool_cmd, 0.0096, 0.005);
     for (int k = 0; k < 500; k++) {
         ctl_step(&c, &a, &in, &oa);
         ctl_step(&c, &b, &in, &ob);
     }
-    assert_true(fabs(oa.p_comp_pa) < 1.0 * PSI);
-    assert_true(fabs(oa.p_ref_pa - ob.p_ref_pa) <
-                0.1 * PSI); /* a starts bumpless from its p_meas */
-    assert_true(fabs(oa.p_trim_pa) < 1.0 * PSI);
+    assert_near_lt(oa.p_comp_pa, 0, 1.0 * PSI);
+    assert_near_lt(oa.p_ref_pa, ob.p_ref_pa, 0.1 * PSI); /* a starts bumpless from its p_meas */
+    assert_near_lt(oa.p_trim_pa, 0, 1.0 * PSI);
 }
 
 /* Taking over a valve whose spool is unknown (a CAN valve not yet enabled reports none): the
@@ -316,8 +313,8 @@ static void test_takeover_unknown_spool(void **st)
     const struct ctl_model *m = &c.model;
     double dp = m->p_s_pa - in.p_meas_pa;
     double hold = m->c_m * (in.p_meas_pa - m->p_r_pa) / (m->k_q * sqrt(dp));
-    assert_true(hold > 0.005);
-    assert_true(fabs(out.spool_cmd - hold) < 0.1 * hold);
+    assert_above(hold, 0.005);
+    assert_near_lt(out.spool_cmd, hold, 0.1 * hold);
     /* And with the pressure unknown as well, the output stays a number. */
     struct ctl_state s2;
     ctl_init(&s2);
@@ -408,8 +405,9 @@ static void test_predictor_stable_at_any_step(void **st)
         }
         print_message("step %g s, valve %g Hz, zeta %g: spool model %.4f, pressure now %.1f psi\n",
                       dts[k], fns[k], zetas[k], s.pred.x_s, out.p_fb_pa / PSI);
-        assert_true(fabs(s.pred.x_s) <= 1.0);
-        assert_true(isfinite(out.p_fb_pa) && fabs(out.p_fb_pa / PSI - 780) < 100.0);
+        assert_near(s.pred.x_s, 0, 1.0);
+        assert_true(isfinite(out.p_fb_pa));
+        assert_near_lt(out.p_fb_pa / PSI, 780, 100.0);
     }
 }
 
@@ -433,7 +431,7 @@ static void test_rest_park(void **st)
         struct ctl_out out;
         ctl_init(&s);
         settle(&c, &s, vp, 0.8 * vp, &out); /* rising */
-        assert_true(out.v_hat_mps > 0.0);
+        assert_above(out.v_hat_mps, 0.0);
         int n = (int)((c.park_settle_s + c.park_time_s + 1.0) / c.dt_s);
         for (int i = 0; i < n; i++) {
             struct ctl_in in = steady_in(&c, vp, vp);
@@ -445,9 +443,9 @@ static void test_rest_park(void **st)
     double centre = 0.5 * (c.fr.static_up_n - c.fr.static_down_n) / c.model.a_cyl_m2;
     print_message("rest after rising: %.1f psi without the park, %.1f with (band centre %.1f)\n",
                   p_rest[0] / PSI, p_rest[1] / PSI, centre / PSI);
-    assert_true(fabs(p_rest[0] - hold) < 1.0 * PSI);
-    assert_true(fabs(p_rest[1] - centre) < 1.0 * PSI);
-    assert_true(p_rest[0] - p_rest[1] > 50.0 * PSI);
+    assert_near_lt(p_rest[0], hold, 1.0 * PSI);
+    assert_near_lt(p_rest[1], centre, 1.0 * PSI);
+    assert_above(p_rest[0] - p_rest[1], 50.0 * PSI);
 
     /* A turn-round: the exit speeds up through the process speed over 2 s; with or without the
      * park the compensation is the same. */
@@ -468,8 +466,8 @@ static void test_rest_park(void **st)
         ctl_step(&c1, &s1, &in, &o1);
         diff = fmax(diff, fabs(o0.p_comp_pa - o1.p_comp_pa));
     }
-    assert_true(o1.v_hat_mps < 0.0);
-    assert_true(diff < 1e-9 * PSI);
+    assert_below(o1.v_hat_mps, 0.0);
+    assert_below(diff, 1e-9 * PSI);
 }
 
 /* The reference model held to the rate the valve can give: a 300 psi step of the reference
@@ -510,13 +508,13 @@ static void test_ref_model_rate(void **st)
             peak[lim] = fmax(peak[lim], s.dp_m);
         }
         if (lim)
-            assert_true(fabs(s.p_m - (p0 + 300 * PSI)) < 1.0 * PSI);
+            assert_near_lt(s.p_m, p0 + 300 * PSI, 1.0 * PSI);
     }
     print_message("model's peak rate %.0f psi/s unlimited, %.0f limited; the valve's %.0f\n",
                   peak[0] / PSI, peak[1] / PSI, rate_valve / PSI);
-    assert_true(peak[1] <= rate_valve);
-    assert_true(peak[1] > 0.7 * rate_valve);
-    assert_true(peak[0] > 1.5 * rate_valve);
+    assert_at_most(peak[1], rate_valve);
+    assert_above(peak[1], 0.7 * rate_valve);
+    assert_above(peak[0], 1.5 * rate_valve);
 }
 
 int main(void)

@@ -33,21 +33,21 @@ static void test_stribeck_curve(void **st)
     f.static_up_n = 1.2 * f.coulomb_up_n;
     f.static_down_n = 1.2 * f.coulomb_down_n;
     /* At rest it starts from the breakaway force, and falls to Coulomb + viscous. */
-    assert_true(fabs(plant_kinetic_friction(&f, 1, 0.0) - f.static_up_n) < 1e-6);
-    assert_true(fabs(plant_kinetic_friction(&f, -1, 0.0) + f.static_down_n) < 1e-6);
+    assert_near_lt(plant_kinetic_friction(&f, 1, 0.0), f.static_up_n, 1e-6);
+    assert_near_lt(plant_kinetic_friction(&f, -1, 0.0), -f.static_down_n, 1e-6);
     double v_far = 20 * f.stribeck_up_mps;
-    assert_true(fabs(plant_kinetic_friction(&f, 1, v_far) -
-                     (f.coulomb_up_n + f.viscous_up_nspm * v_far)) < 1e-3);
+    assert_near_lt(plant_kinetic_friction(&f, 1, v_far), f.coulomb_up_n + f.viscous_up_nspm * v_far,
+                   1e-3);
     /* Falling through the Stribeck region (the negative slope behind stick-slip). */
     double prev = plant_kinetic_friction(&f, 1, 0.0);
     for (int i = 1; i <= 10; i++) {
         double fr = plant_kinetic_friction(&f, 1, i * 0.1 * f.stribeck_up_mps);
-        assert_true(fr < prev);
+        assert_below(fr, prev);
         prev = fr;
     }
     /* Coulomb has no such region. */
     f.model = FRICTION_COULOMB;
-    assert_true(plant_kinetic_friction(&f, 1, 0.001) < plant_kinetic_friction(&f, 1, 0.01));
+    assert_below(plant_kinetic_friction(&f, 1, 0.001), plant_kinetic_friction(&f, 1, 0.01));
 }
 
 /* A block of the carriage's mass on LuGre friction, pushed by force(t). */
@@ -116,10 +116,10 @@ static void test_lugre_presliding(void **st)
     double expect_rest = expect_max - (gd / s0) * log(1.0 + 0.5 * fc / gd);
     printf("# pre-sliding: max %.4g m (theory %.4g), after release %.4g m (theory %.4g)\n", x_max,
            expect_max, b.x, expect_rest);
-    assert_true(fabs(x_max - expect_max) < 0.1 * expect_max);
-    assert_true(x_max < 1e-3); /* sub-millimetre: no gross sliding */
-    assert_true(fabs(b.x - expect_rest) < 0.15 * expect_rest); /* partly elastic */
-    assert_true(b.x < 0.9 * x_max);                            /* it does spring back some way */
+    assert_near_lt(x_max, expect_max, 0.1 * expect_max);
+    assert_below(x_max, 1e-3);                            /* sub-millimetre: no gross sliding */
+    assert_near_lt(b.x, expect_rest, 0.15 * expect_rest); /* partly elastic */
+    assert_below(b.x, 0.9 * x_max);                       /* it does spring back some way */
 }
 
 static void test_lugre_hysteresis(void **st)
@@ -151,11 +151,12 @@ static void test_lugre_hysteresis(void **st)
     }
     printf("# hysteresis: loop area %.4g J, x at zero force up %.4g m, down %.4g m\n", area, x_up,
            x_down);
-    assert_true(area > 0.0); /* energy dissipated per cycle */
+    assert_above(area, 0.0); /* energy dissipated per cycle */
     assert_false(isnan(x_up) || isnan(x_down));
     /* At zero force the displacement depends on where it came from. */
-    assert_true(x_down - x_up > 0.05 * amp / f.lugre_sigma0_npm);
-    assert_true(fabs(x_down) < 1e-3 && fabs(x_up) < 1e-3); /* still pre-sliding */
+    assert_above(x_down - x_up, 0.05 * amp / f.lugre_sigma0_npm);
+    assert_near_lt(x_down, 0, 1e-3);
+    assert_near_lt(x_up, 0, 1e-3); /* still pre-sliding */
 }
 
 /* The force at which the block starts to slide grossly, pushed at rate r (N/s). */
@@ -184,9 +185,10 @@ static void test_lugre_breakaway_rises_with_rate(void **st)
     printf("# breakaway at F_s/5 s: %.0f N, F_s/0.5 s: %.0f N, F_s/50 ms: %.0f N (F_s %.0f N)\n",
            slow, mid, fast, fs);
     assert_false(isnan(slow) || isnan(mid) || isnan(fast));
-    assert_true(slow < mid && mid < fast);
+    assert_below(slow, mid);
+    assert_below(mid, fast);
     /* A slow push breaks away near the static level, not below Coulomb. */
-    assert_true(slow > f.coulomb_up_n && slow < 1.15 * fs);
+    assert_within(slow, f.coulomb_up_n, 1.15 * fs);
 }
 
 static void test_models_in_plant(void **st)
@@ -204,8 +206,8 @@ static void test_models_in_plant(void **st)
         struct table1_result t;
         assert_int_equal(paper_table1(&c, &t, err, sizeof err), 0);
         printf("# %s: zero-boost dT %.1f lbf (paper -319)\n", models[i], t.sim_dt_lbf[0]);
-        assert_true(fabs(t.sim_dt_lbf[0] - table1_dt_lbf[0]) < 30.0);
-        assert_true(fabs(t.slope_sim - t.slope_paper) / t.slope_paper < 0.10);
+        assert_near_lt(t.sim_dt_lbf[0], table1_dt_lbf[0], 30.0);
+        assert_below(fabs(t.slope_sim - t.slope_paper) / t.slope_paper, 0.10);
     }
 }
 

@@ -31,13 +31,13 @@ static void test_pressure_against_displacement(void **st)
     paper_001_ripple(&cfg, 0.1, 12.0, &r); /* the paper's 200 mm bench range at 12 s */
     printf("# 200 mm, 12 s: pressure %.1f +- %.2f bar, corr(p, x) %.4f\n", r.p_mean_pa * 1e-5,
            r.p_ripple_pa * 1e-5, r.corr_p_x);
-    assert_true(r.corr_p_x < -0.99);
+    assert_below(r.corr_p_x, -0.99);
     /* The paper measured +-7.5 bar; ours within a factor 1.5 of it. */
-    assert_true(r.p_ripple_pa > 5e5 && r.p_ripple_pa < 11.25e5);
+    assert_within(r.p_ripple_pa, 5e5, 11.25e5);
     /* Half the stroke, about half the ripple (the paper: +-5 bar at 100 mm). */
     struct heave_result h;
     paper_001_ripple(&cfg, 0.05, 12.0, &h);
-    assert_true(h.p_ripple_pa < 0.6 * r.p_ripple_pa && h.p_ripple_pa > 0.4 * r.p_ripple_pa);
+    assert_within(h.p_ripple_pa, 0.4 * r.p_ripple_pa, 0.6 * r.p_ripple_pa);
 }
 
 /* 2. More gas, less ripple; never none: it falls only as 1/V. */
@@ -49,17 +49,17 @@ static void test_larger_volume_smaller_ripple_never_zero(void **st)
     paper_001_volume_sweep(&cfg, scale, 7, rip, NULL);
     for (int i = 0; i < 7; i++) {
         printf("# V_0 x %g: ripple %.1f N\n", scale[i], rip[i]);
-        assert_true(rip[i] > 0.0);
+        assert_above(rip[i], 0.0);
         if (i > 0)
-            assert_true(rip[i] < rip[i - 1]);
+            assert_below(rip[i], rip[i - 1]);
     }
     /* Past the nonlinear small-volume end, doubling the gas halves the ripple (+-15 %). */
     for (int i = 2; i < 6; i++) {
         double ratio = rip[i] / rip[i + 1] * scale[i] / scale[i + 1] * 2.0;
-        assert_true(fabs(ratio / 2.0 - 1.0) < 0.15);
+        assert_near_lt(ratio / 2.0, 1.0, 0.15);
     }
     /* At 64 x the volume the ripple is still a finite part of the 1 x ripple / 64. */
-    assert_true(rip[6] > 0.5 * rip[1] / 64.0);
+    assert_above(rip[6], 0.5 * rip[1] / 64.0);
 }
 
 /* 3. Below lambda = sqrt(2) the spring amplifies base motion; the simulated curve follows eq. (2).
@@ -75,14 +75,14 @@ static void test_amplification_below_sqrt2(void **st)
         double b = gas_amplification(lam[i], zeta);
         printf("# lambda %.2f: eq. (2) %.3f, simulated %.3f\n", lam[i], b, amp[i]);
         if (lam[i] < sqrt(2.0))
-            assert_true(amp[i] > 1.05);
+            assert_above(amp[i], 1.05);
         else
-            assert_true(amp[i] < 0.95);
-        assert_true(fabs(amp[i] - b) < 0.05 * b);
+            assert_below(amp[i], 0.95);
+        assert_near_lt(amp[i], b, 0.05 * b);
     }
     /* eq. (2) itself: exactly 1 at sqrt(2), whatever the damping. */
-    assert_true(fabs(gas_amplification(sqrt(2.0), 0.05) - 1.0) < 1e-12);
-    assert_true(fabs(gas_amplification(sqrt(2.0), 0.7) - 1.0) < 1e-12);
+    assert_near_lt(gas_amplification(sqrt(2.0), 0.05), 1.0, 1e-12);
+    assert_near_lt(gas_amplification(sqrt(2.0), 0.7), 1.0, 1e-12);
 }
 
 static void test_polytropic_index_recovered(void **st)
@@ -90,17 +90,17 @@ static void test_polytropic_index_recovered(void **st)
     (void)st;
     struct index_result ix;
     paper_001_index(&cfg, &ix);
-    assert_true(fabs(ix.n_mean - 1.35) < 1e-9);
+    assert_near_lt(ix.n_mean, 1.35, 1e-9);
     static struct accum_config c;
     c = cfg;
     c.heave.gas.n = 1.2;
     paper_001_index(&c, &ix);
-    assert_true(fabs(ix.n_mean - 1.2) < 1e-9);
+    assert_near_lt(ix.n_mean, 1.2, 1e-9);
     /* The pairs span a real compression, not one point. */
-    assert_true(ix.p_pa[IDX_PAIRS] > 1.05 * ix.p_pa[0]);
+    assert_above(ix.p_pa[IDX_PAIRS], 1.05 * ix.p_pa[0]);
     /* eq. (8) on a pair made by hand: p V^1.4 = const. */
     double v1 = 0.8, p1 = pow(1.0 / v1, 1.4);
-    assert_true(fabs(gas_index_from_pair(1.0, 1.0, p1, v1) - 1.4) < 1e-12);
+    assert_near_lt(gas_index_from_pair(1.0, 1.0, p1, v1), 1.4, 1e-12);
 }
 
 /* The gas spring on the accumulator's cylinder line: the same upward carriage motion with the
@@ -128,8 +128,9 @@ static void test_gas_spring_on_cylinder_line(void **st)
     }
     printf("# pressure drop in 20 ms of 2 in/s rise: %.1f psi without gas, %.1f psi with\n",
            drop[0] / PSI, drop[1] / PSI);
-    assert_true(drop[0] > 0.0 && drop[1] > 0.0);
-    assert_true(drop[1] < 0.5 * drop[0]);
+    assert_above(drop[0], 0.0);
+    assert_above(drop[1], 0.0);
+    assert_below(drop[1], 0.5 * drop[0]);
 }
 
 int main(void)

@@ -27,11 +27,11 @@ static int setup(void **st)
 static void test_friction_factor(void **st)
 {
     (void)st;
-    assert_true(fabs(pipe_friction_factor(1000.0) - 0.064) < 1e-12);
-    assert_true(fabs(pipe_friction_factor(1e4) - 0.316 * pow(1e4, -0.25)) < 1e-12);
+    assert_near_lt(pipe_friction_factor(1000.0), 0.064, 1e-12);
+    assert_near_lt(pipe_friction_factor(1e4), 0.316 * pow(1e4, -0.25), 1e-12);
     /* No jump at either end of the transition. */
-    assert_true(fabs(pipe_friction_factor(2000.0) - pipe_friction_factor(2000.0001)) < 1e-6);
-    assert_true(fabs(pipe_friction_factor(3999.9999) - pipe_friction_factor(4000.0)) < 1e-6);
+    assert_near_lt(pipe_friction_factor(2000.0), pipe_friction_factor(2000.0001), 1e-6);
+    assert_near_lt(pipe_friction_factor(3999.9999), pipe_friction_factor(4000.0), 1e-6);
 }
 
 static void test_pipe_drop_both_ways_and_turbulent(void **st)
@@ -40,19 +40,19 @@ static void test_pipe_drop_both_ways_and_turbulent(void **st)
     const struct pipe_params *pp = &cfg.plant.pipe;
     double q = 118 * IN3;
     double dp = pipe_drop_to_cylinder(pp, q);
-    assert_true(dp > 5 * PSI && dp < 15 * PSI);
+    assert_within(dp, 5 * PSI, 15 * PSI);
     assert_true(pipe_drop_to_cylinder(pp, -q) == -dp); /* the drop opposes the flow */
     /* Laminar (below rated flow): proportional to flow plus the small quadratic fittings term. */
     /* The fittings (K rho v^2 / 2) are about 40 % of the drop at rated flow. */
     double dph = pipe_drop_to_cylinder(pp, 0.5 * q);
-    assert_true(dp > 2.0 * dph && dp < 3.0 * dph);
+    assert_within(dp, 2.0 * dph, 3.0 * dph);
     /* Turbulent at 5x flow: Blasius grows as q^1.75, faster than laminar. */
     struct pipe_leg_result r;
     pipe_leg_drop(pp, &pp->common, 10 * q, &r);
-    assert_true(r.re > 4000.0);
+    assert_above(r.re, 4000.0);
     struct pipe_leg_result r1;
     pipe_leg_drop(pp, &pp->common, 2 * q, &r1);
-    assert_true(r.dp_pa > 5.0 * r1.dp_pa * pow(5.0, 0.5));
+    assert_above(r.dp_pa, 5.0 * r1.dp_pa * pow(5.0, 0.5));
 }
 
 /* The valve and pipe solved to convergence: the reference. */
@@ -89,9 +89,9 @@ static void test_closed_form_matches_iteration(void **st)
             struct pipe_leg_result lr;
             pipe_leg_drop(&a.pipe, &a.pipe.common, 2.0 * qr, &lr);
             if (lr.re <= 2000.0)
-                assert_true(fabs(qa - qr) <= 1e-9 * fabs(qr) + 1e-15);
-            assert_true(rel < 2e-4);
-            assert_true(fabs(pa - pb) < 0.05 * PSI);
+                assert_near(qa, qr, 1e-9 * fabs(qr) + 1e-15);
+            assert_below(rel, 2e-4);
+            assert_near_lt(pa, pb, 0.05 * PSI);
         }
     }
     printf("# four fixed-point passes vs converged: worst relative flow error %.2g\n", worst);
@@ -104,10 +104,11 @@ static void test_transducer_at_valve_port(void **st)
     struct plant_params p = cfg.plant;
     double port;
     double q = plant_valve_flow(&p, 0.5, 780 * PSI, &port);
-    assert_true(q > 0.0);
-    assert_true(fabs(port - 780 * PSI - pipe_drop_to_cylinder(&p.pipe, q)) < 1e-6);
+    assert_above(q, 0.0);
+    assert_near_lt(port - 780 * PSI, pipe_drop_to_cylinder(&p.pipe, q), 1e-6);
     q = plant_valve_flow(&p, -0.5, 780 * PSI, &port);
-    assert_true(q < 0.0 && port < 780 * PSI);
+    assert_below(q, 0.0);
+    assert_below(port, 780 * PSI);
     /* Without the pipe they are one. */
     p.pipe.enabled = false;
     plant_valve_flow(&p, 0.5, 780 * PSI, &port);
@@ -119,13 +120,13 @@ static void test_pump_sag(void **st)
     (void)st;
     struct pump_params pu = {.sag_pa_per_m3ps = 0.5 * PSI / IN3, .q_knee_m3ps = 236 * IN3};
     assert_true(pump_supply(&pu, 1200 * PSI, 100 * IN3) == 1200 * PSI);
-    assert_true(fabs(pump_supply(&pu, 1200 * PSI, 336 * IN3) - 1150 * PSI) < 1e-6);
+    assert_near_lt(pump_supply(&pu, 1200 * PSI, 336 * IN3), 1150 * PSI, 1e-6);
     /* At full spool the sagging supply passes less flow. */
     struct plant_params p = cfg.plant;
     double q0 = plant_valve_flow(&p, 1.0, 780 * PSI, NULL);
     p.pump = pu;
     double q1 = plant_valve_flow(&p, 1.0, 780 * PSI, NULL);
-    assert_true(q1 < q0);
+    assert_below(q1, q0);
 }
 
 /* Through a throttle the accumulator is slower to help than connected directly: the same carriage
@@ -154,7 +155,8 @@ static void test_throttled_accumulator(void **st)
     }
     printf("# 20 ms of rise: drop %.1f psi without gas, %.1f direct, %.1f throttled\n",
            drop[0] / PSI, drop[1] / PSI, drop[2] / PSI);
-    assert_true(drop[1] < drop[2] && drop[2] < drop[0]);
+    assert_below(drop[1], drop[2]);
+    assert_below(drop[2], drop[0]);
     /* The rig with its one-way throttle runs, and throttling changes its ripple. */
     struct heave_params hp = cfg.heave;
     struct heave_result direct, thr;
@@ -165,8 +167,9 @@ static void test_throttled_accumulator(void **st)
     char err[256];
     assert_int_equal(heave_params_check(&hp, err, sizeof err), 0);
     heave_run(&hp, 3, 1, &thr, NULL, NULL);
-    assert_true(isfinite(thr.t_ripple_n) && thr.t_ripple_n > 0.0);
-    assert_true(fabs(thr.t_ripple_n - direct.t_ripple_n) > 0.01 * direct.t_ripple_n);
+    assert_true(isfinite(thr.t_ripple_n));
+    assert_above(thr.t_ripple_n, 0.0);
+    assert_above(fabs(thr.t_ripple_n - direct.t_ripple_n), 0.01 * direct.t_ripple_n);
 }
 
 int main(void)

@@ -80,8 +80,8 @@ static void test_recovers_known_friction(void **st)
     config_defaults(&d);
     assert_int_equal(config_load_ini(&d, "id_known.ini", err, sizeof err), 0);
     assert_int_equal(config_finalize(&d, err, sizeof err), 0);
-    assert_true(fabs(d.ctl.fr.coulomb_up_n - r.up.coulomb_n) < 1.0);
-    assert_true(fabs(d.ctl.fr.static_down_n - r.down.static_n) < 0.01 * r.down.static_n);
+    assert_near_lt(d.ctl.fr.coulomb_up_n, r.up.coulomb_n, 1.0);
+    assert_near_lt(d.ctl.fr.static_down_n, r.down.static_n, 0.01 * r.down.static_n);
     id_free(&log);
     remove("id_known.csv");
     remove("id_known.ini");
@@ -192,7 +192,7 @@ static void test_cells_whole(void **st)
     char err[512];
     assert_int_equal(load_mem(NULL, 0, NULL, false, &log, err, sizeof err), 0);
     assert_int_equal(log.n, 150);
-    assert_true(fabs(log.p[10] - 780.25 * PSI) < 1e-6);
+    assert_near_lt(log.p[10], 780.25 * PSI, 1e-6);
     id_free(&log);
     /* Blanks around a number, a sign and an exponent are a number. */
     assert_int_equal(

@@ -175,9 +175,9 @@ static void bumpless_case(const char *line, const double *err)
     print_message("%s at tick %lu: spool %.6f unchanged, %.6f bumpless (step %.2e), %.6f raw "
                   "(step %.2e)\n",
                   line, k, c, a, fabs(a - c), b, fabs(b - c));
-    assert_true(fabs(a - c) < 1e-2);               /* the stated bound: 1 % of stroke */
-    assert_true(fabs(a - c) < 0.15 * fabs(b - c)); /* and 15 % of the raw swap's step */
-    assert_true(fabs(b - c) > 2e-3);               /* which is a real step */
+    assert_near_lt(a, c, 1e-2);               /* the stated bound: 1 % of stroke */
+    assert_near_lt(a, c, 0.15 * fabs(b - c)); /* and 15 % of the raw swap's step */
+    assert_above(fabs(b - c), 2e-3);          /* which is a real step */
 }
 
 static void test_pressure_gain_bumpless(void **st)
@@ -263,7 +263,7 @@ static void test_command_parsing(void **st)
     char reply[4096];
     ctlsock_command(&cs, "set pid.kp 0.0031 1/psi", reply, sizeof reply);
     assert_non_null(strstr(reply, "ok "));
-    assert_true(fabs(cs.coef_staged.pressure.kp - 0.0031 / PSI) < 1e-15);
+    assert_near_lt(cs.coef_staged.pressure.kp, 0.0031 / PSI, 1e-15);
     tick();
     ctlsock_command(&cs, "  set   tension.ki   1.6  ", reply, sizeof reply);
     assert_non_null(strstr(reply, "ok "));
@@ -293,7 +293,7 @@ static void test_command_parsing(void **st)
     assert_string_equal(reply, "error: usage: set NAME VALUE\n");
     ctlsock_command(&cs, "\t \r", reply, sizeof reply);
     assert_string_equal(reply, "error: empty command\n");
-    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.0031 / PSI) < 1e-15);
+    assert_near_lt(cs.coef[cs.active].pressure.kp, 0.0031 / PSI, 1e-15);
     stop();
 }
 
@@ -370,8 +370,8 @@ static void test_reload_all_together(void **st)
     assert_non_null(strstr(report, "reload: plant.leakage changed"));
     assert_non_null(strstr(report, "restart-only, at the next start"));
     assert_null(strstr(report, "error"));
-    assert_true(fabs(sup.cfg.load_cell.min - 5000 * LBF) < 1e-6);
-    assert_true(fabs(sup.cfg.load_cell.max - 8000 * LBF) < 1e-6);
+    assert_near_lt(sup.cfg.load_cell.min, 5000 * LBF, 1e-6);
+    assert_near_lt(sup.cfg.load_cell.max, 8000 * LBF, 1e-6);
     assert_true(cs.cfg->plant.c_m_m3ps_pa == leak);
     int sets_seen = 0;
     uint64_t t_first = 0;
@@ -426,7 +426,7 @@ static void test_reload_refused_whole(void **st)
     n = reload_while_ticking(fixed, report, sizeof report);
     assert_int_equal(n, 2);
     assert_non_null(strstr(report, "reload: 2 live parameters set (applied at tick "));
-    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.003 / PSI) < 1e-15);
+    assert_near_lt(cs.coef[cs.active].pressure.kp, 0.003 / PSI, 1e-15);
     assert_true(cs.coef[cs.active].ref_model_hz == 50.0);
     stop();
 }

@@ -62,7 +62,7 @@ static void test_pid_nan_measurement(void **st)
     pid_step(&c, &s, dt, 1.0, 0.95, 0.0, false, held);
     u = pid_step(&c, &s, dt, 1.0, 0.95, 0.0, true, 0.0);
     assert_true(isfinite(u));
-    assert_true(fabs(u - held) < 0.05);
+    assert_near_lt(u, held, 0.05);
     for (int i = 0; i < 1000; i++)
         u = pid_step(&c, &s, dt, 1.0, 0.95, 0.0, true, 0.0);
     assert_true(isfinite(u) && isfinite(s.integ) && isfinite(s.d_filt));
@@ -92,7 +92,8 @@ static void test_pid_nan_track(void **st)
         assert_true(pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, false, NAN) == held);
     assert_true(isfinite(s.integ) && isfinite(s.prev_out));
     u = pid_step(&c, &s, 0.001, 1.0, 0.9, 0.0, true, 0.0);
-    assert_true(isfinite(u) && fabs(u - held) < 0.01);
+    assert_true(isfinite(u));
+    assert_near_lt(u, held, 0.01);
 }
 
 /* The cascade (strategy full): the load cell NaN for 0.2 s (the supervisor takes t_ok away),
@@ -141,7 +142,7 @@ static void test_cascade_recovers_from_nan_load_cell(void **st)
         assert_true(isfinite(out.p_ref_pa) && isfinite(out.spool_cmd));
     }
     assert_true(isfinite(s.tension.integ) && isfinite(s.tension.d_filt));
-    assert_true(fabs(out.p_ref_pa - p_ref0) < 20.0 * PSI);
+    assert_near_lt(out.p_ref_pa, p_ref0, 20.0 * PSI);
 }
 
 static struct hal_sim *make_sim(struct profile *pr, struct hal *h)
@@ -176,16 +177,16 @@ static void test_set_profile_absolute_times(void **st)
     hal_sim_set_profile(hs, &pr2);
     struct hal_line_speeds sp;
     h.speeds.ops->read(h.speeds.be, &sp);
-    assert_true(fabs(sp.v_p_ref.value - rc.v_process_mps) < 1e-12);
-    assert_true(fabs(sp.v_e_ref.value - rc.v_process_mps) < 1e-12);
+    assert_near_lt(sp.v_p_ref.value, rc.v_process_mps, 1e-12);
+    assert_near_lt(sp.v_e_ref.value, rc.v_process_mps, 1e-12);
     /* 1.5 s into the stop ramp AB (5 s long): the exit reference 30 % down. */
     h.clock.ops->wait_until(h.clock.be, 4500000000ull);
     struct hal_sim_truth tr;
     hal_sim_truth(hs, &tr);
-    assert_true(fabs(tr.v_e_ref_mps - profile_exit_ref(&pr2, 4.5)) < 1e-9);
-    assert_true(fabs(tr.v_e_ref_mps - 0.7 * rc.v_process_mps) < 1e-9);
+    assert_near_lt(tr.v_e_ref_mps, profile_exit_ref(&pr2, 4.5), 1e-9);
+    assert_near_lt(tr.v_e_ref_mps, 0.7 * rc.v_process_mps, 1e-9);
     /* The process drive has followed its new reference (several drive lags later). */
-    assert_true(fabs(tr.v_p_mps - rc.v_process_mps) < 0.01 * FTMIN);
+    assert_near_lt(tr.v_p_mps, rc.v_process_mps, 0.01 * FTMIN);
     hal_sim_destroy(hs);
 }
 
@@ -198,17 +199,17 @@ static void test_friction_scale(void **st)
     const struct plant_friction f0 = hal_sim_params(hs)->fr;
     assert_int_equal(hal_sim_set_friction_scale(hs, 1.2), 0);
     const struct plant_friction *f = &hal_sim_params(hs)->fr;
-    assert_true(fabs(f->coulomb_up_n - 1.2 * f0.coulomb_up_n) < 1e-9);
-    assert_true(fabs(f->static_up_n - 1.2 * f0.static_up_n) < 1e-9);
-    assert_true(fabs(f->viscous_up_nspm - 1.2 * f0.viscous_up_nspm) < 1e-9);
-    assert_true(fabs(f->coulomb_down_n - 1.2 * f0.coulomb_down_n) < 1e-9);
-    assert_true(fabs(f->static_down_n - 1.2 * f0.static_down_n) < 1e-9);
-    assert_true(fabs(f->viscous_down_nspm - 1.2 * f0.viscous_down_nspm) < 1e-9);
+    assert_near_lt(f->coulomb_up_n, 1.2 * f0.coulomb_up_n, 1e-9);
+    assert_near_lt(f->static_up_n, 1.2 * f0.static_up_n, 1e-9);
+    assert_near_lt(f->viscous_up_nspm, 1.2 * f0.viscous_up_nspm, 1e-9);
+    assert_near_lt(f->coulomb_down_n, 1.2 * f0.coulomb_down_n, 1e-9);
+    assert_near_lt(f->static_down_n, 1.2 * f0.static_down_n, 1e-9);
+    assert_near_lt(f->viscous_down_nspm, 1.2 * f0.viscous_down_nspm, 1e-9);
     /* Refused out of range, nothing changed; and relative to the start, not compounding. */
     assert_int_equal(hal_sim_set_friction_scale(hs, 0.0), -1);
     assert_int_equal(hal_sim_set_friction_scale(hs, NAN), -1);
     assert_int_equal(hal_sim_set_friction_scale(hs, 11.0), -1);
-    assert_true(fabs(f->coulomb_up_n - 1.2 * f0.coulomb_up_n) < 1e-9);
+    assert_near_lt(f->coulomb_up_n, 1.2 * f0.coulomb_up_n, 1e-9);
     assert_int_equal(hal_sim_set_friction_scale(hs, 1.0), 0);
     assert_true(f->coulomb_up_n == f0.coulomb_up_n && f->static_down_n == f0.static_down_n);
     hal_sim_destroy(hs);

@@ -154,9 +154,9 @@ static void test_tcp_values_and_faults(void **st)
     assert_int_equal(wait_for(&sc, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&sp, &x);
-    assert_true(fabs(x.value - 53.78e5) < 1.0); /* float32: ~7 digits */
+    assert_near_lt(x.value, 53.78e5, 1.0); /* float32: ~7 digits */
     mb_signal_read(&sc, &x);
-    assert_true(fabs(x.value - 528.8 * 9.80665) < 1e-6);
+    assert_near_lt(x.value, 528.8 * 9.80665, 1e-6);
 
     /* The device flags its value bad. */
     uint16_t bad = 0x0004;
@@ -184,7 +184,7 @@ static void test_tcp_values_and_faults(void **st)
     clock_gettime(CLOCK_MONOTONIC, &b);
     double us = (double)(b.tv_sec - a.tv_sec) * 1e6 + (double)(b.tv_nsec - a.tv_nsec) * 1e-3;
     printf("# 10000 reads while the slave is silent: %.0f us in all\n", us);
-    assert_true(us < 1e6);
+    assert_below(us, 1e6);
     /* No value while it is silent (the I/O thread polls one request at a time, so none is in
      * flight once it has counted timeouts): the value only ages, and the loop judges it stale
      * past its max age. */
@@ -274,8 +274,8 @@ static void test_tcp_all_types_and_orders(void **st)
     double want_reads = bus.n_sig * 50.0 * t_s;
     printf("# %d signals at 50 Hz: %lu reads in %.3f s (%.0f at the rate, %.0f %%)\n", bus.n_sig,
            r1 - r0, t_s, want_reads, 100.0 * (double)(r1 - r0) / want_reads);
-    assert_true((double)(r1 - r0) <= want_reads + 2.0 * bus.n_sig);
-    assert_true((double)(r1 - r0) >= 0.3 * want_reads);
+    assert_at_most((double)(r1 - r0), want_reads + 2.0 * bus.n_sig);
+    assert_at_least((double)(r1 - r0), 0.3 * want_reads);
     for (int i = 0; i < bus.n_sig; i++) {
         assert_int_equal(wait_for(bus.sig[i], 0, HAL_OK), 0);
         struct hal_sample x;
@@ -443,7 +443,7 @@ static void test_hostile_replies(void **st)
             fail_msg("%s: published %s, want %s", cases[c].defect, hal_status_name(x.status),
                      hal_status_name(cases[c].status));
         if (cases[c].status == HAL_OK) {
-            assert_true(fabs(x.value - 53.78e5) < 1.0);
+            assert_near_lt(x.value, 53.78e5, 1.0);
         } else {
             assert_true(isnan(x.value));
             if (cases[c].status != HAL_NO_DATA)
@@ -573,7 +573,7 @@ static void test_rtu_over_socat(void **st)
     assert_int_equal(wait_for(&s, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&s, &x);
-    assert_true(fabs(x.value - 42.75) < 1e-6);
+    assert_near_lt(x.value, 42.75, 1e-6);
     /* A corrupt frame: counted as a CRC error, under that name (the frame is whole: its byte
      * count says 2 and 2 came), then recovered. */
     unsigned long e0 = atomic_load(&bus.st.err[MBE_CRC]);

@@ -54,8 +54,8 @@ static void test_table1(void **st)
             fail_msg("row %d (boost %g psi): %g vs %g lbf", i, table1_boost_psi[i], t.sim_dt_lbf[i],
                      table1_dt_lbf[i]);
     }
-    assert_true(fabs(t.slope_paper - 2.07) < 0.01);
-    assert_true(fabs(t.slope_sim - t.slope_paper) / t.slope_paper < 0.10);
+    assert_near_lt(t.slope_paper, 2.07, 0.01);
+    assert_below(fabs(t.slope_sim - t.slope_paper) / t.slope_paper, 0.10);
 }
 
 int main(void)

@@ -29,7 +29,7 @@ static void test_defaults_in_range(void **st)
                 fail_msg("%s: default %g outside %g..%g", p->name, p->def, p->min, p->max);
         }
         if (p->type == PT_REAL)
-            assert_true(unit_scale(p->q, p->unit) > 0.0);
+            assert_above(unit_scale(p->q, p->unit), 0.0);
         assert_non_null(p->help);
         assert_true(strlen(p->help) > 5);
         /* Each formatted value reads back to the same setting. */
@@ -58,27 +58,27 @@ static void test_units_convert(void **st)
     config_defaults(&c);
     char err[512];
     assert_int_equal(param_set(&c, "p_ref", "780psi", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "p_ref") - 5.37791e6) < 10.0);
+    assert_near_lt(get(&c, "p_ref"), 5.37791e6, 10.0);
     assert_int_equal(param_set(&c, "p_ref", "5.4MPa", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "p_ref") - 5.4e6) < 1e-3);
+    assert_near_lt(get(&c, "p_ref"), 5.4e6, 1e-3);
     assert_int_equal(param_set(&c, "p_ref", "53.8 bar", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "p_ref") - 5.38e6) < 1e-3);
+    assert_near_lt(get(&c, "p_ref"), 5.38e6, 1e-3);
     assert_int_equal(param_set(&c, "p_ref", "800", err, sizeof err), 0); /* bare: psi */
-    assert_true(fabs(get(&c, "p_ref") - 800 * PSI) < 1e-6);
+    assert_near_lt(get(&c, "p_ref"), 800 * PSI, 1e-6);
     assert_int_equal(param_set(&c, "profile.v_process", "561ft/min", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "profile.v_process") - 2.84988) < 1e-5);
+    assert_near_lt(get(&c, "profile.v_process"), 2.84988, 1e-5);
     assert_int_equal(param_set(&c, "profile.v_process", "2.5m/s", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "profile.v_process") - 2.5) < 1e-12);
+    assert_near_lt(get(&c, "profile.v_process"), 2.5, 1e-12);
     assert_int_equal(param_set(&c, "plant.carriage_weight", "16134lbf", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "plant.carriage_weight") - 71767.6) < 0.1);
+    assert_near_lt(get(&c, "plant.carriage_weight"), 71767.6, 0.1);
     assert_int_equal(param_set(&c, "t_ref", "5186 N", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "t_ref") - 5186.0) < 1e-9);
+    assert_near_lt(get(&c, "t_ref"), 5186.0, 1e-9);
     assert_int_equal(param_set(&c, "sim.x_start", "1m", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "sim.x_start") - 1.0) < 1e-12);
+    assert_near_lt(get(&c, "sim.x_start"), 1.0, 1e-12);
     assert_int_equal(param_set(&c, "pid.kp", "0.04 1/bar", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "pid.kp") - 0.04e-5) < 1e-15);
+    assert_near_lt(get(&c, "pid.kp"), 0.04e-5, 1e-15);
     assert_int_equal(param_set(&c, "profile.ab", "500ms", err, sizeof err), 0);
-    assert_true(fabs(get(&c, "profile.ab") - 0.5) < 1e-12);
+    assert_near_lt(get(&c, "profile.ab"), 0.5, 1e-12);
 }
 
 /* Each bad value is refused with a message holding every fragment, and changes nothing. */
@@ -276,10 +276,10 @@ static void test_ini(void **st)
     char *path = write_tmp("; a comment\np_ref = 800psi\nstrategy = pid\n\n[pid]\nkp = 0.002\n"
                            "[friction]\ncoulomb_up = 9000 lbf\n");
     assert_int_equal(config_load_ini(&c, path, err, sizeof err), 0);
-    assert_true(fabs(c.ctl.p_ref_pa - 800 * PSI) < 1e-6);
+    assert_near_lt(c.ctl.p_ref_pa, 800 * PSI, 1e-6);
     assert_int_equal(c.ctl.strategy, CTL_STRATEGY_PID);
-    assert_true(fabs(c.ctl.pressure.kp - 0.002 / PSI) < 1e-15);
-    assert_true(fabs(c.plant_fr.coulomb_up_n - 9000 * LBF) < 1e-6);
+    assert_near_lt(c.ctl.pressure.kp, 0.002 / PSI, 1e-15);
+    assert_near_lt(c.plant_fr.coulomb_up_n, 9000 * LBF, 1e-6);
     unlink(path);
     /* A bad line: the file, the line and the parameter are named. */
     path = write_tmp("p_ref = 800\n[pid]\nkp = -3\n");
@@ -410,11 +410,11 @@ static void test_finalize_cross_checks(void **st)
     /* Derived values follow the settings. */
     config_defaults(&c);
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    assert_true(fabs(c.plant.m_c_kg * c.plant.g_mps2 / LBF - 16134) < 1e-6);
-    assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.02) < 1e-12);
+    assert_near_lt(c.plant.m_c_kg * c.plant.g_mps2 / LBF, 16134, 1e-6);
+    assert_near_lt(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n, 1.02, 1e-12);
     /* Full spool passes at least twice the rated 118 in3/s per cylinder at 420 psi. */
     double q = c.plant.k_q * sqrt(420 * PSI) / IN3;
-    assert_true(q >= 2 * 118.0);
+    assert_at_least(q, 2 * 118.0);
 }
 
 static void test_presets(void **st)
@@ -425,7 +425,7 @@ static void test_presets(void **st)
     config_defaults(&c);
     assert_int_equal(config_apply_preset(&c, "alcoa-hard-breakaway", err, sizeof err), 0);
     assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    assert_true(fabs(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n - 1.2) < 1e-12);
+    assert_near_lt(c.plant.fr.static_up_n / c.plant.fr.coulomb_up_n, 1.2, 1e-12);
     assert_int_equal(config_apply_preset(&c, "nope", err, sizeof err), -1);
     assert_non_null(strstr(err, "nope"));
     /* The table's names, each one applicable, the default first. */
@@ -535,7 +535,7 @@ static void test_model_apart_from_plant(void **st)
     assert_near(c.ctl.model.m_c_kg * c.ctl.model.g_mps2, 16134 * LBF, 1e-6);
     assert_near(c.ctl.model.beta_pa, 150000 * PSI, 1e-3);
     assert_near(c.ctl.model.p_s_pa, 1200 * PSI, 1e-6);
-    assert_true(c.plant.k_q > 1.19 * c.ctl.model.k_q);
+    assert_above(c.plant.k_q, 1.19 * c.ctl.model.k_q);
     config_defaults(&c);
     assert_int_equal(param_set(&c, "model.n_spans", "30", err, sizeof err), 0);
     assert_int_equal(param_set(&c, "model.beta", "75000", err, sizeof err), 0);
@@ -870,7 +870,8 @@ static void test_coil_line_preset(void **st)
     assert_near(m->valve_zeta, p->valve_zeta, 1e-12);
     assert_near(m->p_latency_s, c.hal.pressure.latency_s, 1e-12);
     /* Not ALCOA's line, and t_ref = (p_ref A - M g) / N. */
-    assert_true(p->n_spans < 34 && p->a_cyl_m2 < 0.5 * 71.5 * INCH * INCH);
+    assert_true(p->n_spans < 34);
+    assert_below(p->a_cyl_m2, 0.5 * 71.5 * INCH * INCH);
     double t_eq = (c.ctl.p_ref_pa * p->a_cyl_m2 - p->m_c_kg * p->g_mps2) / p->n_spans;
     assert_near(c.ctl.t_ref_n, t_eq, 0.05 * LBF);
     /* The friction estimates are identified ones: within 1 % of the plant's. */

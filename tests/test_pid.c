@@ -56,11 +56,12 @@ static void test_rate_limit(void **st)
     double prev = 0.0;
     for (int i = 0; i < 100; i++) {
         double u = pid_step(&c, &s, 0.001, 0.8, 0.0, 0.0, true, 0.0);
-        assert_true(fabs(u - prev) <= 2.0 * 0.001 + 1e-12);
+        assert_near(u, prev, 2.0 * 0.001 + 1e-12);
         prev = u;
     }
     assert_true(s.saturated);
-    assert_true(prev > 0.19 && prev <= 0.2 + 1e-12);
+    assert_above(prev, 0.19);
+    assert_at_most(prev, 0.2 + 1e-12);
 }
 
 /* After a long saturation the output must come off the limit as soon as the error reverses:
@@ -90,7 +91,8 @@ static void test_anti_windup_back_calculation(void **st)
     struct pid_coef c = base();
     double t_rel;
     run_windup(&c, &t_rel);
-    assert_true(t_rel >= 0.0 && t_rel < 0.01);
+    assert_at_least(t_rel, 0.0);
+    assert_below(t_rel, 0.01);
     /* A pid with no tracking and no conditional integration would wind up; emulate it with a
      * huge tracking time to show the test can tell the difference. */
     c.t_track_s = 1e9;
@@ -105,7 +107,8 @@ static void test_anti_windup_conditional(void **st)
     c.t_track_s = 0.0; /* conditional integration */
     double t_rel;
     run_windup(&c, &t_rel);
-    assert_true(t_rel >= 0.0 && t_rel < 0.01);
+    assert_at_least(t_rel, 0.0);
+    assert_below(t_rel, 0.01);
 }
 
 static void test_bumpless_enable(void **st)
@@ -121,7 +124,7 @@ static void test_bumpless_enable(void **st)
     }
     /* Enabling makes no step: the first output is within one integration step of 0.37. */
     double u = pid_step(&c, &s, 0.001, 0.9, 0.2, 0.0, true, 0.0);
-    assert_true(fabs(u - 0.37) < c.ki * 0.7 * 0.001 + 1e-9);
+    assert_near_lt(u, 0.37, c.ki * 0.7 * 0.001 + 1e-9);
 }
 
 static void test_derivative_on_measurement(void **st)
@@ -146,7 +149,7 @@ static void test_derivative_on_measurement(void **st)
         m += 0.001;
         u = pid_step(&c, &s, 0.001, 1.0, m, 0.0, true, 0.0);
     }
-    assert_true(fabs(u - (-0.1)) < 1e-9);
+    assert_near_lt(u, -0.1, 1e-9);
     /* Filtered: the response to the same ramp builds up with the filter's time constant. */
     c.d_filter_s = 0.01;
     pid_reset(&s);
@@ -154,12 +157,12 @@ static void test_derivative_on_measurement(void **st)
     m = 0.0;
     m += 0.001;
     u = pid_step(&c, &s, 0.001, 0.0, m, 0.0, true, 0.0);
-    assert_true(u > -0.1 * 0.2 && u < 0.0);
+    assert_within(u, -0.1 * 0.2, 0.0);
     for (int i = 0; i < 200; i++) {
         m += 0.001;
         u = pid_step(&c, &s, 0.001, 0.0, m, 0.0, true, 0.0);
     }
-    assert_true(fabs(u + 0.1) < 1e-4);
+    assert_near_lt(u, -0.1, 1e-4);
 }
 
 static void test_tracks_setpoint(void **st)
@@ -173,7 +176,7 @@ static void test_tracks_setpoint(void **st)
         double u = pid_step(&c, &s, 0.001, 0.6, y, 0.0, true, 0.0);
         y = plant_step(y, u, 0.001);
     }
-    assert_true(fabs(y - 0.6) < 1e-4);
+    assert_near_lt(y, 0.6, 1e-4);
 }
 
 static void test_coef_check(void **st)

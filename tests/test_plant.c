@@ -100,9 +100,9 @@ static void test_equilibrium_780psi(void **st)
     double mean;
     closed_loop(&p, &c, &s, &pr, 20.0, NULL, &mean);
     double expect_lbf = (780.0 * 71.5 - 16134.0) / 34.0;
-    assert_true(fabs(expect_lbf - 1165.8) < 0.05);
-    assert_true(fabs(mean / LBF - 1165.8) <= 0.5);
-    assert_true(fabs(s.p_c_pa / PSI - 780.0) < 0.5);
+    assert_near_lt(expect_lbf, 1165.8, 0.05);
+    assert_near(mean / LBF, 1165.8, 0.5);
+    assert_near_lt(s.p_c_pa / PSI, 780.0, 0.5);
 }
 
 /* Eq. (14) keeps the A*E*v_c/L term that the printed (24) drops: when the carriage follows the
@@ -119,14 +119,14 @@ static void test_ae_terms_cancel(void **st)
     double len = plant_span_length(p, s.x_c_m);
     double rate = plant_tension_rate(p, &s);
     double expect = -s.t_c_n * s.v_c_mps / len;
-    assert_true(fabs(rate - expect) < 1e-6 * fabs(expect) + 1e-9);
+    assert_near_lt(rate, expect, 1e-6 * fabs(expect) + 1e-9);
     /* Stuck, the same speeds pull the strip slack at A E v^/L: some 10^5 lbf/s per in/s. */
     s.stuck = true;
     s.v_c_mps = 0.0;
     double rate_stuck = plant_tension_rate(p, &s);
     double v_hat = (s.v_p_mps - s.v_e_mps) / p->n_spans;
-    assert_true(fabs(rate_stuck + p->strip_ae_n / len * v_hat) < 1e-6 * fabs(rate_stuck));
-    assert_true(rate_stuck / LBF < -1e5 * (v_hat / INCH));
+    assert_near_lt(rate_stuck, -(p->strip_ae_n / len * v_hat), 1e-6 * fabs(rate_stuck));
+    assert_below(rate_stuck / LBF, -1e5 * (v_hat / INCH));
 }
 
 static void test_friction_opposes_motion(void **st)
@@ -147,14 +147,14 @@ static void test_friction_opposes_motion(void **st)
         plant_advance(p, &a, &in, 1e-4);
         plant_advance(&p0, &b, &in, 1e-4);
         /* Friction decelerates in both directions, and is reported with the sign of motion. */
-        assert_true(dir * a.v_c_mps < dir * b.v_c_mps);
-        assert_true(dir * a.friction_n > 0.0);
+        assert_below(dir * a.v_c_mps, dir * b.v_c_mps);
+        assert_above(dir * a.friction_n, 0.0);
         double fc = dir > 0 ? p->fr.coulomb_up_n : p->fr.coulomb_down_n;
         double fv = dir > 0 ? p->fr.viscous_up_nspm : p->fr.viscous_down_nspm;
-        assert_true(fabs(fabs(a.friction_n) - (fc + fv * 2.0 * INCH)) < 0.01 * fc + 50.0);
+        assert_near_lt(fabs(a.friction_n), fc + fv * 2.0 * INCH, 0.01 * fc + 50.0);
     }
     /* Up and down differ (the dry ram moving in, the lubricated ram moving out). */
-    assert_true(p->fr.coulomb_up_n > 5.0 * p->fr.coulomb_down_n);
+    assert_above(p->fr.coulomb_up_n, 5.0 * p->fr.coulomb_down_n);
 }
 
 /* Sets the pressure so that the applied force is f_n, spool balanced, tension unchanged. */
@@ -181,7 +181,7 @@ static void test_breakaway(void **st)
     plant_advance(&p, &s, &in, 0.05);
     assert_true(s.stuck);
     assert_true(s.x_c_m == x0);
-    assert_true(fabs(s.friction_n - 1.1 * p.fr.coulomb_up_n) < 0.01 * p.fr.coulomb_up_n);
+    assert_near_lt(s.friction_n, 1.1 * p.fr.coulomb_up_n, 0.01 * p.fr.coulomb_up_n);
     /* The same force on a carriage already moving up keeps it moving: kinetic < applied. (A
      * compliant strip here, so that the strip's spring does not stop it first.) */
     struct plant_params soft = p;
@@ -190,14 +190,14 @@ static void test_breakaway(void **st)
     s.v_c_mps = 0.5 * INCH;
     plant_advance(&soft, &s, &in, 0.001);
     assert_false(s.stuck);
-    assert_true(s.v_c_mps > 0.5 * INCH);
+    assert_above(s.v_c_mps, 0.5 * INCH);
     /* Above breakaway up: it goes. */
     plant_init_equilibrium(&p, &s, 100 * INCH, 780 * PSI, vl);
     set_applied(&p, &s, 1.25 * p.fr.coulomb_up_n);
     in = (struct plant_input){s.x_v, vl, vl};
     plant_advance(&p, &s, &in, 0.002);
     assert_false(s.stuck);
-    assert_true(s.x_c_m > 100 * INCH);
+    assert_above(s.x_c_m, 100 * INCH);
     /* Down: below and above its own (smaller) breakaway. */
     plant_init_equilibrium(&p, &s, 100 * INCH, 780 * PSI, vl);
     set_applied(&p, &s, -1.1 * p.fr.coulomb_down_n);
@@ -208,7 +208,7 @@ static void test_breakaway(void **st)
     in = (struct plant_input){s.x_v, vl, vl};
     plant_advance(&p, &s, &in, 0.002);
     assert_false(s.stuck);
-    assert_true(s.x_c_m < 100 * INCH);
+    assert_below(s.x_c_m, 100 * INCH);
 }
 
 static void test_end_stops(void **st)
@@ -233,7 +233,7 @@ static void test_end_stops(void **st)
     int arrived = -1;
     for (int i = 0; i < 1000; i++) {
         plant_advance(&soft, &s, &in, 0.001);
-        assert_true(s.x_c_m <= p->travel_m);
+        assert_at_most(s.x_c_m, p->travel_m);
         if (arrived < 0 && s.x_c_m == p->travel_m)
             arrived = i;
     }
@@ -254,7 +254,7 @@ static void test_slack_strip(void **st)
     struct plant_input in = {s.x_v, 561 * FTMIN, 0.0};
     for (int i = 0; i < 2000; i++) {
         plant_advance(p, &s, &in, 0.001);
-        assert_true(s.t_c_n >= 0.0);
+        assert_at_least(s.t_c_n, 0.0);
     }
     assert_true(s.t_c_n == 0.0);
 }
@@ -295,8 +295,8 @@ static void test_event_location_converges(void **st)
         closed_loop(&p, &c, &s, &pr, 3.0, &tmin[i], NULL);
     }
     /* The dip itself is hundreds of lbf; the step changes it by a fraction of one. */
-    assert_true(tmin[0] / LBF < 1000.0);
-    assert_true(fabs(tmin[0] - tmin[1]) / LBF < 0.5);
+    assert_below(tmin[0] / LBF, 1000.0);
+    assert_below(fabs(tmin[0] - tmin[1]) / LBF, 0.5);
 }
 
 /* A touch of rest inside one substep. The carriage slips up slowly and decelerates, while the
@@ -330,7 +330,7 @@ static void test_stick_inside_substep(void **st)
     set_applied(&p, &s0, p.fr.coulomb_up_n + p.fr.viscous_up_nspm * v0 + p.m_c_kg * a0);
     /* The force at the end is past Coulomb but short of breakaway, so once at rest it holds. */
     double f_end = p.fr.coulomb_up_n + p.m_c_kg * (a0 + jerk * h);
-    assert_true(f_end > p.fr.coulomb_up_n && f_end < p.fr.static_up_n);
+    assert_within(f_end, p.fr.coulomb_up_n, p.fr.static_up_n);
     struct plant_input in = {s0.x_v, vl, s0.v_e_mps};
 
     /* Reference: 10 us steps, the stick seen where it happens. */
@@ -344,7 +344,7 @@ static void test_stick_inside_substep(void **st)
             t_stick = (i + 1) * 1e-5;
     }
     /* Inside the step, clear of its ends. */
-    assert_true(t_stick > 0.1 * h && t_stick < 0.5 * h);
+    assert_within(t_stick, 0.1 * h, 0.5 * h);
     assert_true(r.stuck);
     assert_int_equal(r.events, 1);
 
@@ -355,12 +355,12 @@ static void test_stick_inside_substep(void **st)
     assert_true(s.stuck);
     assert_int_equal(s.events, 1);
     assert_true(s.v_c_mps == 0.0);
-    assert_true(s.x_c_m > s0.x_c_m);
-    assert_true(fabs(s.x_c_m - r.x_c_m) < 1e-3 * (r.x_c_m - s0.x_c_m));
-    assert_true(fabs(s.t_c_n - r.t_c_n) < 0.01 * LBF);
+    assert_above(s.x_c_m, s0.x_c_m);
+    assert_near_lt(s.x_c_m, r.x_c_m, 1e-3 * (r.x_c_m - s0.x_c_m));
+    assert_near_lt(s.t_c_n, r.t_c_n, 0.01 * LBF);
     double f = plant_applied_force(&p, &s);
-    assert_true(f > p.fr.coulomb_up_n && f < p.fr.static_up_n);
-    assert_true(fabs(s.friction_n - f) < 1e-6 * f); /* static friction carries it */
+    assert_within(f, p.fr.coulomb_up_n, p.fr.static_up_n);
+    assert_near_lt(s.friction_n, f, 1e-6 * f); /* static friction carries it */
 }
 
 static void test_profile_returns(void **st)
@@ -369,13 +369,13 @@ static void test_profile_returns(void **st)
     struct profile pr;
     char err[128];
     assert_int_equal(profile_roll_change(&cfg.rc, 34, &pr, err, sizeof err), 0);
-    assert_true(fabs(profile_travel(&pr, 34)) < 1e-9);
-    assert_true(profile_max_rise(&pr, 34) > 100 * INCH);
+    assert_near_lt(profile_travel(&pr, 34), 0, 1e-9);
+    assert_above(profile_max_rise(&pr, 34), 100 * INCH);
     /* The exit stops during BC and runs above the process speed during EF. */
     double tb = cfg.rc.t_start_s + cfg.rc.ab_s + 1.0;
     assert_true(profile_exit_ref(&pr, tb) == 0.0);
     double te = cfg.rc.t_start_s + cfg.rc.ab_s + cfg.rc.bc_s + cfg.rc.cd_s + cfg.rc.de_s + 1.0;
-    assert_true(fabs(profile_exit_ref(&pr, te) - (pr.v_p_mps + cfg.rc.overspeed_mps)) < 1e-12);
+    assert_near_lt(profile_exit_ref(&pr, te), pr.v_p_mps + cfg.rc.overspeed_mps, 1e-12);
     /* Too fast an overspeed cannot pay the strip back in DE + FG alone. */
     struct roll_change_params bad = cfg.rc;
     bad.overspeed_mps = 100.0;
@@ -398,12 +398,12 @@ static void test_params_check(void **st)
     p.substep_s = 0.01;
     assert_int_equal(plant_params_check(&p, err, sizeof err), 0);
     double w_strip = sqrt(p.n_spans * p.strip_ae_n / (p.span_len_min_m * p.m_c_kg));
-    assert_true(plant_substep(&p, 0.0) <= 1.0 / w_strip + 1e-12);
-    assert_true(plant_substep(&p, 0.0) < plant_substep(&p, 3.0)); /* longer spans, softer */
+    assert_at_most(plant_substep(&p, 0.0), 1.0 / w_strip + 1e-12);
+    assert_below(plant_substep(&p, 0.0), plant_substep(&p, 3.0)); /* longer spans, softer */
     p.model = PLANT_SPANS;
     double w_roll =
         2 * p.roll_radius_m * sqrt(p.strip_ae_n / (p.span_len_min_m * p.roll_inertia_kgm2));
-    assert_true(plant_substep(&p, 0.0) <= 1.0 / w_roll + 1e-12);
+    assert_at_most(plant_substep(&p, 0.0), 1.0 / w_roll + 1e-12);
     p.substep_s = 1e-5;
     assert_true(plant_substep(&p, 0.0) == 1e-5);
 }

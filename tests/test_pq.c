@@ -78,8 +78,8 @@ static void test_transducer_and_limit(void **st)
     const struct pqv_params *p = &cfg.hal.pq;
     double lsb = p->range_pa / 16384.0;
     double r = pqv_transducer(p, 780.3 * PSI);
-    assert_true(fabs(r - 780.3 * PSI) <= 0.5 * lsb);
-    assert_true(fabs(remainder(r, lsb)) < 1e-6 * lsb);
+    assert_near(r, 780.3 * PSI, 0.5 * lsb);
+    assert_near_lt(remainder(r, lsb), 0, 1e-6 * lsb);
     assert_true(pqv_transducer(p, -50 * PSI) == 0.0);
     assert_true(pqv_transducer(p, 2.0 * p->range_pa) == p->range_pa);
 
@@ -88,11 +88,11 @@ static void test_transducer_and_limit(void **st)
     double dt = 1.0 / p->rate_hz, u = 0.0;
     for (int i = 0; i < 4000; i++) /* a set-point it cannot reach: the pressure held at 780 psi */
         u = pqv_step(p, &s, 1100 * PSI, 0.3, 780 * PSI, dt);
-    assert_true(fabs(u - 0.3) < 1e-12);
-    assert_true(s.integ <= 0.3 + 1e-12);
+    assert_near_lt(u, 0.3, 1e-12);
+    assert_at_most(s.integ, 0.3 + 1e-12);
     /* Reached, it comes off the limit at once: no wound-up integrator holds it there. */
     u = pqv_step(p, &s, 780 * PSI, 0.3, 800 * PSI, dt);
-    assert_true(u < 0.3);
+    assert_below(u, 0.3);
     assert_true(pqv_step(p, &s, 1100 * PSI, 0.0, 780 * PSI, dt) == 0.0);
 }
 
@@ -129,9 +129,9 @@ static void test_setpoint_followed(void **st)
                   p_at / PSI, p_max / PSI, dev_after / PSI, ps.value / PSI,
                   hal_sim_plant(hs)->p_port_pa / PSI);
     assert_int_equal(ps.status, HAL_OK);
-    assert_true(fabs(ps.value - hal_sim_plant(hs)->p_port_pa) < 1.0 * PSI);
-    assert_true(dev_after < 3.0 * PSI); /* its transducer's 0.5 psi of noise through its loop */
-    assert_true(p_max < 890 * PSI);
+    assert_near_lt(ps.value, hal_sim_plant(hs)->p_port_pa, 1.0 * PSI);
+    assert_below(dev_after, 3.0 * PSI); /* its transducer's 0.5 psi of noise through its loop */
+    assert_below(p_max, 890 * PSI);
     /* Back to the spool: write() takes the valve out of pressure control. */
     assert_int_equal(h.valve.ops->write(h.valve.be, 0.0), 0);
     hal_sim_destroy(hs);
@@ -197,11 +197,11 @@ static void test_roll_change_pq(void **st)
     print_message("p/Q: %.1f lbf, with the 100 Hz 10 ms transmitter %.1f, with CANopen sensors "
                   "%.1f; spool mode %.1f\n",
                   peak[0], peak[1], peak[3], peak[2]);
-    assert_true(peak[0] <= 1.1 * peak[2]);
-    assert_true(peak[3] <= 1.1 * peak[2]);
+    assert_at_most(peak[0], 1.1 * peak[2]);
+    assert_at_most(peak[3], 1.1 * peak[2]);
     /* the loop closes on the valve's own transducer: the transmitter does not enter it */
     assert_true(peak[1] == peak[0]);
-    assert_true(peak[2] <= 16.0);
+    assert_at_most(peak[2], 16.0);
 }
 
 /* The controller's model of the pipe is refused where no law of linear plus quadratic drop
@@ -217,7 +217,8 @@ static void test_pipe_model_check(void **st)
     assert_non_null(strstr(err, "model.pipe.dp_half 6 psi must lie between a quarter and a half "
                                 "of model.pipe.dp 9.4 psi"));
     defaults();
-    assert_true(cfg.ctl.model.pipe_r_lin > 0.0 && cfg.ctl.model.pipe_r_quad > 0.0);
+    assert_above(cfg.ctl.model.pipe_r_lin, 0.0);
+    assert_above(cfg.ctl.model.pipe_r_quad, 0.0);
 }
 
 /* The controller and the simulated p/Q valve in lock-step, the carriage held by its static
@@ -279,8 +280,8 @@ static void test_setpoint_lead(void **st)
     print_message("100 psi step: the cylinder within %.1f psi of the model (%.1f without the "
                   "derivative's lead)\n",
                   with, without);
-    assert_true(with < 12.0);
-    assert_true(without > 1.8 * with);
+    assert_below(with, 12.0);
+    assert_above(without, 1.8 * with);
 }
 
 /* One roll change in p/Q: the steady rise needs the pipe's drop on top of the cylinder pressure,
@@ -314,8 +315,9 @@ static void test_pipe_drop_not_learned(void **st)
     print_message("up friction learned %+.1f lbf off the plant's, load %+.1f lbf (without the "
                   "drop: %+.1f, %+.1f)\n",
                   fc_err[0], load[0], fc_err[1], load[1]);
-    assert_true(fabs(fc_err[0]) < 50.0 && fabs(load[0]) < 50.0);
-    assert_true(fc_err[1] > 300.0);
+    assert_near_lt(fc_err[0], 0, 50.0);
+    assert_near_lt(load[0], 0, 50.0);
+    assert_above(fc_err[1], 300.0);
 }
 
 /* The valve reports its actual spool: at the flow limit the controller flags its pressure loop

@@ -89,7 +89,7 @@ static void test_round_trip_all(void **st)
                 double raw;
                 assert_int_equal(regmap_decode_raw(&m, w, &raw), 0);
                 if (dt == DT_FLOAT32)
-                    assert_true(fabs(raw - v) <= 1e-7 * fabs(v) + 1e-30);
+                    assert_near(raw, v, 1e-7 * fabs(v) + 1e-30);
                 else if (raw != v)
                     fail_msg("%s %s %g -> %g", regmap_dtype_name(dt), regmap_order_name(o), v, raw);
             }
@@ -155,7 +155,7 @@ static void test_scale_offset_unit(void **st)
     m.scale = 0.1;
     m.offset = -5.0;
     m.unit_si = 9.80665;
-    assert_true(fabs(regmap_to_si(&m, 12345.0) - 1229.5 * 9.80665) < 1e-9);
+    assert_near_lt(regmap_to_si(&m, 12345.0), 1229.5 * 9.80665, 1e-9);
     uint16_t w[2];
     regmap_encode(&m, 1229.5 * 9.80665, w);
     double raw;

@@ -56,16 +56,16 @@ static void test_late_pressure(void **st)
         &off);
     print_message("100 Hz, 10 ms: peak %.1f lbf predicted, %.1f lbf not\n", worst(&on, 1),
                   worst(&off, 1));
-    assert_true(worst(&on, 1) <= 35.0);
-    assert_true(worst(&off, 1) > 3.0 * worst(&on, 1));
+    assert_at_most(worst(&on, 1), 35.0);
+    assert_above(worst(&off, 1), 3.0 * worst(&on, 1));
     /* 50 Hz and 20 ms: within the default age limit, no sustained oscillation (the steady
      * motion's RMS stays at the noise's level). */
     struct sim_summary slow;
     run((const char *[]){"sensor.pressure.rate=50", "sensor.pressure.latency=0.02", NULL}, &slow);
     print_message("50 Hz, 20 ms: peak %.1f lbf, steady RMS %.2f lbf, faults '%s'\n",
                   worst(&slow, 1), slow.steady_rms_lbf, slow.faults);
-    assert_true(worst(&slow, 1) <= 60.0);
-    assert_true(slow.steady_rms_lbf <= 3.0);
+    assert_at_most(worst(&slow, 1), 60.0);
+    assert_at_most(slow.steady_rms_lbf, 3.0);
     assert_string_equal(slow.faults, "");
 }
 
@@ -109,14 +109,14 @@ static void test_wrong_model(void **st)
         print_message("%s: RC1 %.1f, RC3 %.1f lbf (%s: RC1 %.1f, RC3 %.1f)\n", cases[i].set,
                       s.rc_peak_lbf[0], s.rc_peak_lbf[2], off, np.rc_peak_lbf[0],
                       np.rc_peak_lbf[2]);
-        assert_true(s.rc_peak_lbf[0] <= cases[i].rc1);
-        assert_true(s.rc_peak_lbf[2] <= cases[i].rc3);
+        assert_at_most(s.rc_peak_lbf[0], cases[i].rc1);
+        assert_at_most(s.rc_peak_lbf[2], cases[i].rc3);
         if (cases[i].rc3_gain > 0.0)
-            assert_true(np.rc_peak_lbf[2] > s.rc_peak_lbf[2] + cases[i].rc3_gain);
+            assert_above(np.rc_peak_lbf[2], s.rc_peak_lbf[2] + cases[i].rc3_gain);
         if (cases[i].rc1_ratio > 0.0)
-            assert_true(np.rc_peak_lbf[0] > cases[i].rc1_ratio * s.rc_peak_lbf[0]);
+            assert_above(np.rc_peak_lbf[0], cases[i].rc1_ratio * s.rc_peak_lbf[0]);
         /* and without it no better on the third */
-        assert_true(np.rc_peak_lbf[2] >= s.rc_peak_lbf[2] - 1.0);
+        assert_at_least(np.rc_peak_lbf[2], s.rc_peak_lbf[2] - 1.0);
     }
 }
 
@@ -163,10 +163,11 @@ static void test_probe_bump(void **st)
     print_message("probe: tension %.1f .. %.1f lbf before A (set-point %.1f), %.1f at A; "
                   "pressure up to %.0f psi; RC1 %.1f lbf\n",
                   lo, hi, t_ref, at_a, p_hi, s.rc_peak_lbf[0]);
-    assert_true(p_hi > 900.0); /* it walked up to the breakaway (780 + 155 psi) */
-    assert_true(hi - t_ref <= 20.0 && t_ref - lo <= 20.0);
-    assert_true(fabs(at_a - t_ref) <= 5.0);
-    assert_true(s.rc_peak_lbf[0] <= 16.0);
+    assert_above(p_hi, 900.0); /* it walked up to the breakaway (780 + 155 psi) */
+    assert_at_most(hi - t_ref, 20.0);
+    assert_at_most(t_ref - lo, 20.0);
+    assert_near(at_a, t_ref, 5.0);
+    assert_at_most(s.rc_peak_lbf[0], 16.0);
 }
 
 /* The supply at 1000 psi: the valve saturates on the rise. The adaptation freezes while it does,
@@ -181,9 +182,9 @@ static void test_saturation(void **st)
     print_message("supply 1000 psi: full %.1f, without adaptation %.1f, pid %.1f lbf; valve "
                   "saturated %.1f s\n",
                   worst(&on, 1), worst(&off, 1), worst(&pid, 1), on.valve_saturated_s);
-    assert_true(on.valve_saturated_s > 1.0); /* the condition is what it says */
-    assert_true(worst(&on, 1) <= worst(&off, 1) + 1.0);
-    assert_true(worst(&on, 1) < 0.5 * worst(&pid, 1));
+    assert_above(on.valve_saturated_s, 1.0); /* the condition is what it says */
+    assert_at_most(worst(&on, 1), worst(&off, 1) + 1.0);
+    assert_below(worst(&on, 1), 0.5 * worst(&pid, 1));
 }
 
 int main(void)

@@ -228,7 +228,7 @@ static void test_no_data_is_nan(void **st)
     assert_true(enabled[20]);
     assert_true(isfinite(t_meas[20]) && isfinite(p_meas[20]));
     print_message("first enabled tick: tension trim %.4f psi\n", p_trim[20] / PSI);
-    assert_true(fabs(p_trim[20]) < 0.01 * PSI);
+    assert_near_lt(p_trim[20], 0, 0.01 * PSI);
     hal_sim_destroy(hs);
 }
 
@@ -301,8 +301,8 @@ static void test_delay_stage(void **st)
     for (int k = 0; k < 8; k++)
         assert_int_equal(runner_tick(&r), 0);
     for (int k = 2; k < 8; k++) {
-        assert_true(fabs(age_t[k] - 2e-3) < 1e-12);
-        assert_true(fabs(age_p[k] - 2e-3) < 1e-12);
+        assert_near_lt(age_t[k], 2e-3, 1e-12);
+        assert_near_lt(age_p[k], 2e-3, 1e-12);
     }
     hal_sim_destroy(b);
     hc.delay_ticks[HAL_SIM_POLL_PRESSURE] = HAL_SIM_DELAY_MAX + 1;

@@ -117,8 +117,8 @@ static void test_models_agree_without_inertia_and_bearing_friction(void **st)
            "steady motion\n",
            d_all / LBF, d_steady / LBF);
     /* How closely: within 2 lbf through the roll change, 0.1 lbf while the carriage rises. */
-    assert_true(d_all / LBF < 2.0);
-    assert_true(d_steady / LBF < 0.1);
+    assert_below(d_all / LBF, 2.0);
+    assert_below(d_steady / LBF, 0.1);
     /* And the agreement improves as J falls further: it is the inertia, not a model error. */
     struct trace c;
     sp.roll_inertia_kgm2 = cfg.plant.roll_inertia_kgm2 * 0.1;
@@ -127,7 +127,7 @@ static void test_models_agree_without_inertia_and_bearing_friction(void **st)
     for (int k = 0; k < a.n; k++)
         if (fabs(a.exit_span[k] - c.exit_span[k]) > d10)
             d10 = fabs(a.exit_span[k] - c.exit_span[k]);
-    assert_true(d10 > 3.0 * d_all);
+    assert_above(d10, 3.0 * d_all);
     trace_free(&a);
     trace_free(&b);
     trace_free(&c);
@@ -150,8 +150,8 @@ static void test_tension_loss_along_spans(void **st)
     double got = a.exit_span[a.n - 1] - a.first_span[a.n - 1];
     printf("# bearing friction: exit - first span %.2f lbf (B v / R^2 x (N-1) = %.2f lbf)\n",
            got / LBF, expect / LBF);
-    assert_true(got > 0.0);
-    assert_true(fabs(got - expect) < 0.1 * expect);
+    assert_above(got, 0.0);
+    assert_near_lt(got, expect, 0.1 * expect);
     trace_free(&a);
 }
 
@@ -190,8 +190,8 @@ static void test_tension_differences_during_acceleration(void **st)
     printf("# idler inertia: exit - first span during AB %.1f lbf (theory %.1f), steady BC %.2f "
            "lbf\n",
            ab / LBF, expect / LBF, bc / LBF);
-    assert_true(fabs(ab - expect) < 0.2 * fabs(expect));
-    assert_true(fabs(bc) < 0.1 * fabs(ab));
+    assert_near_lt(ab, expect, 0.2 * fabs(expect));
+    assert_near_lt(bc, 0, 0.1 * fabs(ab));
     trace_free(&a);
 }
 

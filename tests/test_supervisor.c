@@ -197,8 +197,8 @@ static void test_pressure_stale(void **st)
     assert_true(logged("STATE FAULT"));
     double p_last = tr.p_true_pa[t0];
     for (int i = k + 1; i < 1500; i++) {
-        assert_true(fabs(tr.spool_cmd[i] - tr.spool_cmd[k + 1]) < 1e-12); /* open loop, held */
-        assert_true(fabs(tr.p_true_pa[i] - p_last) < 20 * PSI);
+        assert_near_lt(tr.spool_cmd[i], tr.spool_cmd[k + 1], 1e-12); /* open loop, held */
+        assert_near_lt(tr.p_true_pa[i], p_last, 20 * PSI);
     }
     assert_int_equal(tr.state[1999], SUP_FAULT); /* latched */
 }
@@ -234,9 +234,9 @@ static void hold_while_moving(const char *what, double at_s)
     print_message("pressure stale %s at %.1f s: tension %.1f .. %.1f lbf over 3 s of hold, "
                   "pressure within %.1f psi\n",
                   what, at_s, t_min / LBF, t_max / LBF, dp_max / PSI);
-    assert_true(t_min > cfg.ctl.t_ref_n - 250 * LBF);
-    assert_true(t_max < cfg.ctl.t_ref_n + 250 * LBF);
-    assert_true(dp_max < 80 * PSI);
+    assert_above(t_min, cfg.ctl.t_ref_n - 250 * LBF);
+    assert_below(t_max, cfg.ctl.t_ref_n + 250 * LBF);
+    assert_below(dp_max, 80 * PSI);
 }
 
 static void test_pressure_stale_moving(void **st)
@@ -249,7 +249,8 @@ static void test_pressure_stale_moving(void **st)
     double b = pr.t_s[2], cc = pr.t_s[3], e = pr.t_s[5], f = pr.t_s[6];
     print_message("B %.1f s, C %.1f s, E %.1f s, F %.1f s\n", b, cc, e, f);
     double at_ef = fmin(e + 10.0, 0.5 * (e + f));
-    assert_true(at_ef + 3.5 < MAX_T * 1e-3 && at_ef + 3.0 < f);
+    assert_below(at_ef + 3.5, MAX_T * 1e-3);
+    assert_below(at_ef + 3.0, f);
     hold_while_moving("rising (BC)", 0.5 * (b + cc));
     hold_while_moving("descending (EF)", at_ef);
 }
@@ -277,7 +278,8 @@ static void test_pressure_stale_reversal(void **st)
     default_roll_change(&c, &pr);
     double t0 = pr.t_s[3] + 0.85, te = pr.t_s[5]; /* C + 0.85 s, E */
     int k0 = (int)(t0 * 1e3), ke = (int)((te + 2.0) * 1e3), k1 = (int)((te + 20.0) * 1e3);
-    assert_true(k1 <= MAX_T && te + 20.0 < pr.t_s[6]);
+    assert_true(k1 <= MAX_T);
+    assert_below(te + 20.0, pr.t_s[6]);
     double peak[2], settled[2];
     const double hz[2] = {0.0, c.sup.hold_trim_hz};
     for (int i = 0; i < 2; i++) {
@@ -291,9 +293,9 @@ static void test_pressure_stale_reversal(void **st)
     print_message("pressure stale from C + 0.85 s to E + 20 s: peak %.1f lbf, from E + 2 s "
                   "%.1f lbf (without the hold's tension loop: %.1f, %.1f)\n",
                   peak[1], settled[1], peak[0], settled[0]);
-    assert_true(peak[1] < 120.0);
-    assert_true(settled[1] < 15.0);
-    assert_true(settled[0] > 250.0);
+    assert_below(peak[1], 120.0);
+    assert_below(settled[1], 15.0);
+    assert_above(settled[0], 250.0);
 }
 
 /* Back to RUN in the middle of the motion: a 0.45 s dropout of the pressure transmitter while
@@ -310,7 +312,8 @@ static void test_back_to_run_in_motion(void **st)
     default_roll_change(&c, &pr);
     double t0 = pr.t_s[5] + 5.0; /* E + 5 s: descending steadily */
     int k0 = (int)(t0 * 1e3), ka = k0 + 6000, k1 = ka + 3000;
-    assert_true(k1 <= MAX_T && (k1 + 1000) * 1e-3 < pr.t_s[6]);
+    assert_true(k1 <= MAX_T);
+    assert_below((k1 + 1000) * 1e-3, pr.t_s[6]);
     run(INJ_PRESSURE_STALE, t0, t0 + 0.45, k1, ka, -1);
     int kr = first_state(SUP_RUN, ka, k1);
     assert_true(kr >= ka && kr <= ka + 1);
@@ -318,7 +321,7 @@ static void test_back_to_run_in_motion(void **st)
     print_message("back to RUN at %.2f s, descending: tension within %.1f lbf the second before, "
                   "%.1f lbf the 3 s after\n",
                   kr * 1e-3, before, after);
-    assert_true(after < 15.0);
+    assert_below(after, 15.0);
 }
 
 /* The valve's HAL reports a fault (the CAN HAL does on a lost heartbeat, an EMCY or bus-off):
@@ -350,9 +353,9 @@ static void test_overrun_ramps(void **st)
     double p_safe = cfg.sup.safe_pressure_pa, rate = cfg.sup.ramp_rate_pas;
     /* The reference moves at the ramp's rate... */
     double dref = (tr.p_ref_pa[t0 + 500] - tr.p_ref_pa[t0 + 100]) / 0.4;
-    assert_true(fabs(dref + rate) < 0.02 * rate);
+    assert_near_lt(dref, -rate, 0.02 * rate);
     /* ... and the pressure arrives at the safe pressure: about 180 psi at 100 psi/s. */
-    assert_true(fabs(tr.p_true_pa[4999] - p_safe) < 10 * PSI);
+    assert_near_lt(tr.p_true_pa[4999], p_safe, 10 * PSI);
     assert_int_equal(tr.state[4999], SUP_FAULT);
 }
 
@@ -386,8 +389,8 @@ static void test_shutdown_ramps_to_safe(void **st)
     double ramp_s = (tr.p_ref_pa[999] - cfg.sup.safe_pressure_pa) / cfg.sup.ramp_rate_pas;
     print_message("shutdown: safe after %d ticks (ramp %.2f s)\n", safe_tick - 1000, ramp_s);
     assert_true(safe_tick > 1000);
-    assert_true((safe_tick - 1000) * 1e-3 >= ramp_s - 0.01);
-    assert_true((safe_tick - 1000) * 1e-3 <= ramp_s + 1.0);
+    assert_at_least((safe_tick - 1000) * 1e-3, ramp_s - 0.01);
+    assert_at_most((safe_tick - 1000) * 1e-3, ramp_s + 1.0);
 }
 
 /* CAN bus-off through the CAN valve HAL itself: its socket is one end of a socketpair (this

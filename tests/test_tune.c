@@ -44,9 +44,9 @@ static void test_model_overshoot_function(void **st)
     double o65 = tune_model_overshoot(k, tau, (M_PI / 2 - 65 * M_PI / 180) / tau / k, 0.0);
     double o45 = tune_model_overshoot(k, tau, (M_PI / 2 - 45 * M_PI / 180) / tau / k, 0.0);
     printf("# model overshoot: %.2f %% at 65 deg, %.2f %% at 45 deg\n", o65, o45);
-    assert_true(o65 < o45);
-    assert_true(o65 > 0.1 && o65 < 5.0);
-    assert_true(o45 > 15.0 && o45 < 40.0);
+    assert_below(o65, o45);
+    assert_within(o65, 0.1, 5.0);
+    assert_within(o45, 15.0, 40.0);
 }
 
 static void test_pressure_step_has_promised_overshoot(void **st)
@@ -61,7 +61,7 @@ static void test_pressure_step_has_promised_overshoot(void **st)
     assert_int_equal(tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err), 0);
     printf("# relay: Ku %.4g 1/psi, Tu %.1f ms; kp %.4g, ki %.4g; promised overshoot %.1f %%\n",
            r.ku * PSI, r.tu_s * 1e3, r.kp * PSI, r.ki * PSI, r.overshoot_pct);
-    assert_true(r.tu_s > 0.01 && r.tu_s < 0.2);
+    assert_within(r.tu_s, 0.01, 0.2);
     /* The suggested PI on the valve, a 20 psi step of the set-point (the carriage stays held by
      * its friction: 20 psi is far inside the static band). */
     struct pid_coef pc = {.kp = r.kp, .ki = r.ki, .out_min = -1, .out_max = 1, .t_track_s = 0.05};
@@ -104,8 +104,8 @@ static void test_pressure_step_has_promised_overshoot(void **st)
     double overshoot = 100.0 * (peak - final) / rise;
     printf("# step: %.2f psi rise, measured overshoot %.1f %% (promised %.1f %%)\n", rise / PSI,
            overshoot, r.overshoot_pct);
-    assert_true(fabs(rise - step) < 0.05 * step); /* it settles where asked: stable, no offset */
-    assert_true(fabs(overshoot - r.overshoot_pct) < 5.0);
+    assert_near_lt(rise, step, 0.05 * step); /* it settles where asked: stable, no offset */
+    assert_near_lt(overshoot, r.overshoot_pct, 5.0);
     hal_sim_destroy(hs);
 }
 
@@ -155,8 +155,8 @@ static void test_tuned_gains_run_the_roll_change(void **st)
     assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
     printf("# roll change with the tuned pressure gains: peak %.1f lbf, RMS %.2f lbf\n",
            s.peak_dev_lbf, s.rms_dev_lbf);
-    assert_true(s.peak_dev_lbf < 60.0);
-    assert_true(s.rms_dev_lbf < 3.0);
+    assert_below(s.peak_dev_lbf, 60.0);
+    assert_below(s.rms_dev_lbf, 3.0);
 }
 
 /* Both loops tuned on the sim as accumctl tune does it, the gains written into the preset, and its
@@ -200,10 +200,10 @@ static void test_tuned_tension_gains_hold_the_roll_change(void **st)
     struct tune_result r;
     struct sim_summary full, paper;
     tune_and_run("alcoa", &r, &full, &paper);
-    assert_true(r.x_t_m > r.x_t_start_m); /* the least stable place is up the stroke */
-    assert_true(full.peak_dev_pct < 2.0);
-    assert_true(full.steady_rms_lbf < 2.0);
-    assert_true(full.peak_dev_lbf * 15.0 < paper.peak_dev_lbf);
+    assert_above(r.x_t_m, r.x_t_start_m); /* the least stable place is up the stroke */
+    assert_below(full.peak_dev_pct, 2.0);
+    assert_below(full.steady_rms_lbf, 2.0);
+    assert_below(full.peak_dev_lbf * 15.0, paper.peak_dev_lbf);
 }
 
 /* The second line's preset carries the gains tune gives it (re-run accumctl tune --preset
@@ -224,8 +224,8 @@ static void test_coil_line_gains_are_tunes(void **st)
     assert_near_rel(c.ctl.pressure.ki, r.ki_ref, 1e-3);
     assert_near_rel(c.ctl.tension.kp, r.kp_t, 1e-3);
     assert_near_rel(c.ctl.tension.ki, r.ki_t, 1e-3);
-    assert_true(full.peak_dev_pct <= 3.0);
-    assert_true(full.peak_dev_lbf * 10.0 <= paper.peak_dev_lbf);
+    assert_at_most(full.peak_dev_pct, 3.0);
+    assert_at_most(full.peak_dev_lbf * 10.0, paper.peak_dev_lbf);
     assert_int_equal(full.sticks_in_motion, 0);
 }
 
@@ -258,8 +258,8 @@ static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
     printf("# 100 Hz, 10 ms: pid.kp %.4g 1/psi (fresh-transmitter default %.4g); roll change peak "
            "%.1f lbf\n",
            r.kp_ref * PSI, kp0 * PSI, s.peak_dev_lbf);
-    assert_true(r.kp_ref > 0.7 * kp0);
-    assert_true(s.peak_dev_lbf <= 25.0);
+    assert_above(r.kp_ref, 0.7 * kp0);
+    assert_at_most(s.peak_dev_lbf, 25.0);
 }
 
 int main(void)
