@@ -116,19 +116,27 @@ static void bus_tick(struct bus *b, bool master_alive)
 
 static struct bus B;
 
+/* A fresh bus brought up: stepped until the master is in RUN (at most 300 steps), then 20 steps
+ * more. The step RUN was reached at, or -1. */
+static int bring_up(struct bus *b)
+{
+    bus_init(b);
+    int t_run = -1;
+    for (int k = 0; k < 300 && t_run < 0; k++) {
+        bus_tick(b, true);
+        if (b->m.phase == C408_RUN)
+            t_run = k;
+    }
+    for (int k = 0; k < 20; k++)
+        bus_tick(b, true);
+    return t_run;
+}
+
 static void test_bring_up_frame_by_frame(void **st)
 {
     (void)st;
-    bus_init(&B);
-    int t_run = -1;
-    for (int k = 0; k < 300 && t_run < 0; k++) {
-        bus_tick(&B, true);
-        if (B.m.phase == C408_RUN)
-            t_run = k;
-    }
+    int t_run = bring_up(&B);
     assert_true(t_run > 0 && t_run < 50);
-    for (int k = 0; k < 20; k++)
-        bus_tick(&B, true);
     assert_int_equal(B.v.state, D408_ACTIVE);
     assert_int_equal(B.v.nmt, HB_OPERATIONAL);
     assert_int_equal(B.m.fault, C408_OK);
@@ -179,6 +187,8 @@ static void test_bring_up_frame_by_frame(void **st)
 static void test_setpoint_reaches_spool(void **st)
 {
     (void)st;
+    int t_run = bring_up(&B); /* as the bring-up test leaves it */
+    assert_true(t_run > 0 && t_run < 50);
     B.m.setpoint = 0.5;
     for (int k = 0; k < 60; k++)
         bus_tick(&B, true);

@@ -7,6 +7,7 @@
 
 #include <cmocka.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,13 +37,29 @@ static int run(const char *const *sets, const char *csv, const char *json, struc
     return rc;
 }
 
-static struct sim_summary model_sum, paper_sum;
+/* The default roll change with the full strategy (its summary also in model.json) or with the
+ * paper's practice (paper.json), each run once, by whichever case needs it first: any case can
+ * run alone. */
+enum { MODEL, PAPER };
+static const struct sim_summary *roll_change(int which)
+{
+    static const char *const strategy[2] = {"strategy=full", "strategy=paper"};
+    static const char *const json[2] = {"model.json", "paper.json"};
+    static struct sim_summary sum[2];
+    static int rc[2];
+    static bool done[2];
+    if (!done[which]) {
+        rc[which] = run((const char *[]){strategy[which], NULL}, NULL, json[which], &sum[which]);
+        done[which] = true;
+    }
+    assert_int_equal(rc[which], 0);
+    return &sum[which];
+}
 
 static void test_roll_change_completes_and_returns(void **st)
 {
     (void)st;
-    assert_int_equal(run((const char *[]){"strategy=full", NULL}, NULL, "model.json", &model_sum),
-                     0);
+    struct sim_summary model_sum = *roll_change(MODEL);
     assert_above(model_sum.carriage_max_rise_in, 100.0);
     assert_near_lt(model_sum.carriage_return_error_in, 0, 1.0);
     assert_above(model_sum.sim_seconds, 150.0);
@@ -70,8 +87,7 @@ static void test_roll_change_completes_and_returns(void **st)
 static void test_model_beats_paper(void **st)
 {
     (void)st;
-    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, NULL, "paper.json", &paper_sum),
-                     0);
+    struct sim_summary model_sum = *roll_change(MODEL), paper_sum = *roll_change(PAPER);
     assert_near_lt(paper_sum.carriage_return_error_in, 0, 1.0);
     /* The paper's practice drops hundreds of lbf (Table I: 319 lbs with no boost). */
     assert_above(paper_sum.peak_dev_lbf, 200.0);
@@ -170,7 +186,7 @@ static void test_slow_noisy_load_cell(void **st)
             NULL, NULL, &s),
         0);
     assert_near_lt(s.carriage_return_error_in, 0, 1.0);
-    assert_below(s.peak_dev_lbf, paper_sum.peak_dev_lbf);
+    assert_below(s.peak_dev_lbf, roll_change(PAPER)->peak_dev_lbf);
 }
 
 /* A signal configured on Modbus reaches the sim's controller as the backend polls it: the
