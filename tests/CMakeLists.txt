@@ -1,7 +1,10 @@
-# cmocka unit and closed-loop tests, run by ctest.
+# cmocka unit and closed-loop tests, run by ctest. Each links the shared set-up of simulated runs
+# (sim_fixture.h); check.h, header only, has the comparisons and the case filter of their main.
+add_library(accum_sim_fixture STATIC sim_fixture.c)
+target_link_libraries(accum_sim_fixture PUBLIC accumfw PkgConfig::CMOCKA)
 function(accum_test name)
   add_executable(${name} ${name}.c ${ARGN})
-  target_link_libraries(${name} PRIVATE accumfw PkgConfig::CMOCKA)
+  target_link_libraries(${name} PRIVATE accum_sim_fixture accumfw PkgConfig::CMOCKA)
   add_test(NAME ${name} COMMAND ${name})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT "CMOCKA_MESSAGE_OUTPUT=stdout")
 endfunction()

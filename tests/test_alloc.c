@@ -18,6 +18,7 @@
 #include "recorder.h"
 #include "rt.h"
 #include "runner.h"
+#include "sim_fixture.h"
 
 static volatile unsigned long n_alloc;
 static volatile int counting;
@@ -73,9 +74,7 @@ static void test_wrap_counts(void **st)
 static void test_ctl_step_allocates_nothing(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     for (int strat = 0; strat < CTL_STRATEGY_COUNT; strat++) {
         struct ctl_coef c = cfg.ctl;
         c.strategy = strat;
@@ -126,16 +125,11 @@ static void recorder_start(void)
 static void test_loop_tick_allocates_nothing(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 5.378e6, err, sizeof err);
-    assert_non_null(hs);
+    fx_roll_change(&cfg, &pr);
     struct hal h;
-    hal_sim_bind(hs, &h);
+    struct hal_sim *hs = fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, 5.378e6, &h);
     struct runner r;
     struct runner_limits lim = {
         .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};
@@ -158,9 +152,8 @@ static void test_loop_tick_allocates_nothing(void **st)
 static void test_no_page_faults_after_start(void **st)
 {
     (void)st;
-    char err[256], msg[512];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    char msg[512];
+    fx_config(&cfg, NULL);
     struct rt_cfg rc = {.policy = 0, .cpu = -1, .lock_memory = true};
 #if defined(__SANITIZE_ADDRESS__)
     rc.lock_memory = false;
@@ -169,12 +162,9 @@ static void test_no_page_faults_after_start(void **st)
     assert_int_equal(rt_setup(&rc, msg, sizeof msg), 0);
     print_message("rt_setup: %s\n", msg);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 5.378e6, err, sizeof err);
-    assert_non_null(hs);
+    fx_roll_change(&cfg, &pr);
     struct hal h;
-    hal_sim_bind(hs, &h);
+    struct hal_sim *hs = fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, 5.378e6, &h);
     static struct runner r;
     struct runner_limits lim = {
         .max_age_load_cell_s = 0.1, .max_age_pressure_s = 0.02, .max_age_speed_s = 0.1};

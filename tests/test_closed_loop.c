@@ -15,26 +15,16 @@
 #include "check.h"
 #include "params.h"
 #include "sim.h"
+#include "sim_fixture.h"
 
-static int run(const char *const *sets, const char *csv, const char *json, struct sim_summary *sum)
+/* The sim on the defaults with the assignments sets, its CSV and JSON written where asked (NULL:
+ * not). */
+static void run(const char *const *sets, const char *csv, const char *json, struct sim_summary *sum)
 {
     static struct accum_config cfg;
-    char err[512];
-    config_defaults(&cfg);
-    for (int i = 0; sets && sets[i]; i++)
-        if (param_set_assignment(&cfg, sets[i], err, sizeof err) != 0) {
-            fprintf(stderr, "%s\n", err);
-            return -1;
-        }
-    if (config_finalize(&cfg, err, sizeof err) != 0) {
-        fprintf(stderr, "%s\n", err);
-        return -1;
-    }
+    fx_config(&cfg, sets);
     struct sim_outputs o = {.csv_path = csv, .json_path = json};
-    int rc = sim_run(&cfg, &o, sum, err, sizeof err);
-    if (rc != 0)
-        fprintf(stderr, "%s\n", err);
-    return rc;
+    fx_sim_run(&cfg, &o, sum);
 }
 
 /* The default roll change with the full strategy (its summary also in model.json) or with the
@@ -46,13 +36,11 @@ static const struct sim_summary *roll_change(int which)
     static const char *const strategy[2] = {"strategy=full", "strategy=paper"};
     static const char *const json[2] = {"model.json", "paper.json"};
     static struct sim_summary sum[2];
-    static int rc[2];
     static bool done[2];
     if (!done[which]) {
-        rc[which] = run((const char *[]){strategy[which], NULL}, NULL, json[which], &sum[which]);
+        run((const char *[]){strategy[which], NULL}, NULL, json[which], &sum[which]);
         done[which] = true;
     }
-    assert_int_equal(rc[which], 0);
     return &sum[which];
 }
 
@@ -121,14 +109,14 @@ static void test_bit_identical(void **st)
     (void)st;
     struct sim_summary s;
     const char *sets[] = {"sim.csv_decimation=1", NULL};
-    assert_int_equal(run(sets, "run_a.csv", NULL, &s), 0);
-    assert_int_equal(run(sets, "run_b.csv", NULL, &s), 0);
+    run(sets, "run_a.csv", NULL, &s);
+    run(sets, "run_b.csv", NULL, &s);
     long size = 0;
     assert_int_equal(files_equal("run_a.csv", "run_b.csv", &size), 1);
     assert_true(size > 1000000);
     /* A different noise seed changes the log: the comparison can fail. */
     const char *sets_c[] = {"sim.csv_decimation=1", "sim.seed=2", NULL};
-    assert_int_equal(run(sets_c, "run_c.csv", NULL, &s), 0);
+    run(sets_c, "run_c.csv", NULL, &s);
     assert_int_equal(files_equal("run_a.csv", "run_c.csv", &size), 0);
     remove("run_a.csv");
     remove("run_b.csv");
@@ -139,8 +127,7 @@ static void test_hold_at_780psi(void **st)
 {
     (void)st;
     struct sim_summary s;
-    assert_int_equal(
-        run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL, NULL, &s), 0);
+    run((const char *[]){"strategy=paper", "sim.scenario=hold", NULL}, NULL, NULL, &s);
     assert_near(s.min_tension_lbf, 1165.8, 0.5);
     assert_near(s.max_tension_lbf, 1165.8, 0.5);
     assert_near_lt(s.carriage_return_error_in, 0, 0.01);
@@ -151,9 +138,7 @@ static void test_step_tracks(void **st)
 {
     (void)st;
     struct sim_summary s;
-    assert_int_equal(run((const char *[]){"sim.scenario=step", "sim.csv_decimation=1", NULL},
-                         "step.csv", NULL, &s),
-                     0);
+    run((const char *[]){"sim.scenario=step", "sim.csv_decimation=1", NULL}, "step.csv", NULL, &s);
     FILE *f = fopen("step.csv", "r");
     assert_non_null(f);
     char line[512], last[512] = "";
@@ -180,11 +165,9 @@ static void test_slow_noisy_load_cell(void **st)
     struct sim_summary s;
     /* A 50 Hz load cell with 10 ms latency and more noise: the run still completes, returns,
      * and the model-based strategy still beats the paper's practice. */
-    assert_int_equal(
-        run((const char *[]){"sensor.load_cell.rate=50", "sensor.load_cell.latency=0.01",
-                             "sensor.load_cell.noise=5", NULL},
-            NULL, NULL, &s),
-        0);
+    run((const char *[]){"sensor.load_cell.rate=50", "sensor.load_cell.latency=0.01",
+                         "sensor.load_cell.noise=5", NULL},
+        NULL, NULL, &s);
     assert_near_lt(s.carriage_return_error_in, 0, 1.0);
     assert_below(s.peak_dev_lbf, roll_change(PAPER)->peak_dev_lbf);
 }
@@ -245,17 +228,15 @@ static void test_modbus_polls_modelled(void **st)
     (void)st;
     struct sim_summary s;
     const char *csv = "polls.csv";
-    assert_int_equal(run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=100",
-                                          "sim.csv_decimation=1", "sim.scenario=hold", NULL},
-                         csv, NULL, &s),
-                     0);
+    run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=100",
+                         "sim.csv_decimation=1", "sim.scenario=hold", NULL},
+        csv, NULL, &s);
     assert_non_null(strstr(s.polled, "pressure 100 Hz"));
     int rows = 0, changes = count_changes(csv, "p_meas_psi", &rows);
     assert_true(rows > 1000);
     assert_true(changes > rows / 20);      /* it does move (noise) */
     assert_true(changes <= rows / 10 + 1); /* but only at the polls */
-    assert_int_equal(
-        run((const char *[]){"sim.csv_decimation=1", "sim.scenario=hold", NULL}, csv, NULL, &s), 0);
+    run((const char *[]){"sim.csv_decimation=1", "sim.scenario=hold", NULL}, csv, NULL, &s);
     assert_string_equal(s.polled, "");
     changes = count_changes(csv, "p_meas_psi", &rows);
     assert_true(changes > rows / 2);
@@ -294,12 +275,10 @@ static void test_bumpless_start(void **st)
     (void)st;
     struct sim_summary s;
     const char *csv = "start.csv";
-    assert_int_equal(
-        run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=200",
-                             "pid.kp=0.0003", "pid.ki=0.003", "sim.scenario=hold",
-                             "sim.hold_time=3", "sim.csv_decimation=1", "comp.probe=off", NULL},
-            csv, NULL, &s),
-        0);
+    run((const char *[]){"modbus.pressure.enabled=on", "modbus.pressure.rate=200", "pid.kp=0.0003",
+                         "pid.ki=0.003", "sim.scenario=hold", "sim.hold_time=3",
+                         "sim.csv_decimation=1", "comp.probe=off", NULL},
+        csv, NULL, &s);
     double t_lo, t_hi, p_lo, p_hi, u_lo, u_hi;
     assert_true(col_range(csv, "t_true_lbf", &t_lo, &t_hi) > 2900);
     assert_true(col_range(csv, "p_c_psi", &p_lo, &p_hi) > 2900);

@@ -14,31 +14,21 @@
 #include "check.h"
 #include "params.h"
 #include "sim.h"
+#include "sim_fixture.h"
 
-static int run(const char *const *sets, struct sim_summary *s)
+/* The sim on the defaults with the assignments sets. */
+static void run(const char *const *sets, struct sim_summary *s)
 {
     static struct accum_config c;
-    char err[512];
-    config_defaults(&c);
-    for (int i = 0; sets && sets[i]; i++)
-        if (param_set_assignment(&c, sets[i], err, sizeof err) != 0)
-            goto bad;
-    if (config_finalize(&c, err, sizeof err) != 0)
-        goto bad;
-    struct sim_outputs o = {0};
-    if (sim_run(&c, &o, s, err, sizeof err) != 0)
-        goto bad;
-    return 0;
-bad:
-    fprintf(stderr, "%s\n", err);
-    return -1;
+    fx_config(&c, sets);
+    fx_sim_run(&c, NULL, s);
 }
 
 static void test_full_below_two_percent(void **st)
 {
     (void)st;
     struct sim_summary s;
-    assert_int_equal(run(NULL, &s), 0);
+    run(NULL, &s);
     printf("# full, nominal: peak %.1f lbf (%.2f %%), RMS %.2f lbf (%.3f %%), steady %.2f lbf\n",
            s.peak_dev_lbf, s.peak_dev_pct, s.rms_dev_lbf, s.rms_dev_pct, s.steady_rms_lbf);
     assert_below(s.peak_dev_pct, 2.0);
@@ -50,9 +40,9 @@ static void test_full_beats_pid_beats_paper(void **st)
 {
     (void)st;
     struct sim_summary f, p, pa;
-    assert_int_equal(run((const char *[]){"strategy=full", NULL}, &f), 0);
-    assert_int_equal(run((const char *[]){"strategy=pid", NULL}, &p), 0);
-    assert_int_equal(run((const char *[]){"strategy=paper", NULL}, &pa), 0);
+    run((const char *[]){"strategy=full", NULL}, &f);
+    run((const char *[]){"strategy=pid", NULL}, &p);
+    run((const char *[]){"strategy=paper", NULL}, &pa);
     printf("# peak: full %.1f, pid %.1f, paper %.1f lbf\n", f.peak_dev_lbf, p.peak_dev_lbf,
            pa.peak_dev_lbf);
     assert_below(f.peak_dev_lbf, p.peak_dev_lbf);
@@ -74,7 +64,7 @@ static void test_adaptation_converges(void **st)
         char s1[64];
         snprintf(s1, sizeof s1, "friction.scale=%g", scale[k]);
         struct sim_summary s;
-        assert_int_equal(run((const char *[]){s1, "profile.count=2", NULL}, &s), 0);
+        run((const char *[]){s1, "profile.count=2", NULL}, &s);
         /* What the plant has at the speeds the estimate learns at: Coulomb plus the viscous
          * part the estimate lacks (the controller keeps its own viscous term). */
         double v_up = 3.3, v_dn = 150.0 * 12.0 / 60.0 / 34.0; /* in/s */
@@ -91,9 +81,7 @@ static void test_adaptation_converges(void **st)
     }
     /* Without adaptation the second roll change is no better. */
     struct sim_summary n;
-    assert_int_equal(
-        run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0", NULL}, &n),
-        0);
+    run((const char *[]){"friction.scale=1.3", "profile.count=2", "comp.adapt=0", NULL}, &n);
     assert_above(n.rc_peak_lbf[1], 2.0 * 26.0);
 }
 
@@ -101,9 +89,9 @@ static void test_scheduling_and_linearisation_help(void **st)
 {
     (void)st;
     struct sim_summary all, no_sched, no_lin;
-    assert_int_equal(run(NULL, &all), 0);
-    assert_int_equal(run((const char *[]){"comp.sched=0", NULL}, &no_sched), 0);
-    assert_int_equal(run((const char *[]){"comp.lin=0", NULL}, &no_lin), 0);
+    run(NULL, &all);
+    run((const char *[]){"comp.sched=0", NULL}, &no_sched);
+    run((const char *[]){"comp.lin=0", NULL}, &no_lin);
     printf("# peak / RMS: all %.1f / %.2f, no scheduling %.1f / %.2f, no linearisation %.1f / "
            "%.2f lbf\n",
            all.peak_dev_lbf, all.rms_dev_lbf, no_sched.peak_dev_lbf, no_sched.rms_dev_lbf,

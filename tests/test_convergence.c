@@ -14,25 +14,17 @@
 #include "check.h"
 #include "params.h"
 #include "sim.h"
+#include "sim_fixture.h"
 
 /* The roll change on preset `name`, with the plant's substep scaled by substep_scale. */
-static int run(const char *name, double substep_scale, struct sim_summary *s)
+static void run(const char *name, double substep_scale, struct sim_summary *s)
 {
     static struct accum_config c;
-    char err[512];
-    config_defaults(&c);
-    if (config_apply_preset(&c, name, err, sizeof err) != 0 ||
-        param_set(&c, "strategy", "full", err, sizeof err) != 0 ||
-        config_finalize(&c, err, sizeof err) != 0)
-        goto bad;
+    fx_defaults(&c, name);
+    fx_set(&c, (const char *[]){"strategy=full", NULL});
+    fx_finalize(&c);
     c.plant.substep_s *= substep_scale;
-    struct sim_outputs o = {0};
-    if (sim_run(&c, &o, s, err, sizeof err) != 0)
-        goto bad;
-    return 0;
-bad:
-    fprintf(stderr, "%s: %s\n", name, err);
-    return -1;
+    fx_sim_run(&c, NULL, s);
 }
 
 static void test_step_halving_every_preset(void **st)
@@ -43,8 +35,8 @@ static void test_step_halving_every_preset(void **st)
     for (int i = 0; i < n; i++) {
         const char *name = config_preset_name(i);
         struct sim_summary a, b;
-        assert_int_equal(run(name, 1.0, &a), 0);
-        assert_int_equal(run(name, 0.5, &b), 0);
+        run(name, 1.0, &a);
+        run(name, 0.5, &b);
         double d = fabs(a.peak_dev_lbf - b.peak_dev_lbf);
         printf("%-22s peak %8.3f lbf, at half the substep %8.3f lbf (change %.3f); sticks in "
                "motion %lu / %lu\n",

@@ -16,25 +16,17 @@
 #include "check.h"
 #include "identify.h"
 #include "sim.h"
+#include "sim_fixture.h"
 #include "units.h"
 
-static int make_log(const char *const *sets, const char *csv, struct accum_config *c)
+/* The sim's log (csv) of a run on the defaults with the assignments sets, its configuration in c.
+ */
+static void make_log(const char *const *sets, const char *csv, struct accum_config *c)
 {
-    char err[512];
-    config_defaults(c);
-    for (int i = 0; sets[i]; i++)
-        if (param_set_assignment(c, sets[i], err, sizeof err) != 0)
-            goto bad;
-    if (config_finalize(c, err, sizeof err) != 0)
-        goto bad;
+    fx_config(c, sets);
     struct sim_outputs o = {.csv_path = csv};
     struct sim_summary s;
-    if (sim_run(c, &o, &s, err, sizeof err) != 0)
-        goto bad;
-    return 0;
-bad:
-    fprintf(stderr, "%s\n", err);
-    return -1;
+    fx_sim_run(c, &o, &s);
 }
 
 static void check(const char *what, double got, double want)
@@ -59,7 +51,7 @@ static void test_recovers_known_friction(void **st)
                           "sim.csv_decimation=1",
                           NULL};
     static struct accum_config c;
-    assert_int_equal(make_log(sets, "id_known.csv", &c), 0);
+    make_log(sets, "id_known.csv", &c);
     struct id_columns cols;
     id_columns_default(&cols);
     static struct id_log log;
@@ -77,9 +69,9 @@ static void test_recovers_known_friction(void **st)
     /* The written config reads back into the controller's estimates. */
     assert_int_equal(id_write_config(&r, "id_known.ini", err, sizeof err), 0);
     static struct accum_config d;
-    config_defaults(&d);
+    fx_defaults(&d, NULL);
     assert_int_equal(config_load_ini(&d, "id_known.ini", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&d, err, sizeof err), 0);
+    fx_finalize(&d);
     assert_near_lt(d.ctl.fr.coulomb_up_n, r.up.coulomb_n, 1.0);
     assert_near_lt(d.ctl.fr.static_down_n, r.down.static_n, 0.01 * r.down.static_n);
     id_free(&log);
@@ -100,7 +92,7 @@ static void test_boost_sweep(void **st)
     for (int i = 0; i < 4; i++) {
         snprintf(name[i], sizeof name[i], "bs%d.csv", i);
         const char *sets[] = {"strategy=paper", boosts[i], "profile.bc=12", NULL};
-        assert_int_equal(make_log(sets, name[i], &c), 0);
+        make_log(sets, name[i], &c);
         assert_int_equal(id_load_csv(name[i], &cols, &logs[i], err, sizeof err), 0);
     }
     struct boost_sweep bs;
@@ -302,7 +294,7 @@ static void test_fit_not_finite(void **st)
     (void)st;
     const char *sets[] = {"profile.count=2", "sim.csv_decimation=10", NULL};
     static struct accum_config c;
-    assert_int_equal(make_log(sets, "id_overflow.csv", &c), 0);
+    make_log(sets, "id_overflow.csv", &c);
     struct id_columns cols;
     id_columns_default(&cols);
     static struct id_log log;

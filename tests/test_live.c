@@ -19,6 +19,7 @@
 #include "hal_sim.h"
 #include "params.h"
 #include "runner.h"
+#include "sim_fixture.h"
 #include "supervisor.h"
 #include "units.h"
 
@@ -47,26 +48,20 @@ static void hook(void *user, const struct runner_record *rec)
 static void start(void)
 {
     char err[256];
-    config_defaults(&cfg);
+    fx_defaults(&cfg, NULL);
     if (quiet_sensors) {
         cfg.hal.pressure.noise_sd = 0.0;
         cfg.hal.load_cell.noise_sd = 0.0;
         cfg.hal.pressure.resolution = 0.0;
         cfg.hal.load_cell.resolution = 0.0;
     }
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_finalize(&cfg);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, &h);
+    fx_roll_change(&cfg, &pr);
+    hs = fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), &h);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     assert_int_equal(ctlsock_init(&cs, &cfg, &sup, NULL, err, sizeof err), 0);
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, NULL);
     runner_set_supervisor(&r, &sup);
 }

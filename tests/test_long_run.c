@@ -16,6 +16,7 @@
 #include "hal_sim.h"
 #include "params.h"
 #include "pid.h"
+#include "sim_fixture.h"
 #include "units.h"
 
 static struct accum_config cfg;
@@ -148,14 +149,7 @@ static void test_cascade_recovers_from_nan_load_cell(void **st)
 static struct hal_sim *make_sim(struct profile *pr, struct hal *h)
 {
     profile_hold(cfg.rc.v_process_mps, 1e6, pr);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    char err[256];
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, h);
-    return hs;
+    return fx_hal_sim(&cfg, pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), h);
 }
 
 /* A roll change handed over at 2 s with its point A at 3 s (absolute): the exit reference is the

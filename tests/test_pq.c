@@ -16,39 +16,26 @@
 #include "params.h"
 #include "pq_valve.h"
 #include "sim.h"
+#include "sim_fixture.h"
 #include "ctl.h"
 #include "supervisor.h"
 #include "units.h"
 
 static struct accum_config cfg;
 
-static void defaults(void)
-{
-    char err[256];
-    config_defaults(&cfg);
-    if (config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
-}
-
 /* The plant of cfg held at 780 psi on a steady line, bound to h. */
 static struct hal_sim *plant_at_rest(struct hal *h)
 {
-    char err[256];
     struct profile pr;
     profile_hold(cfg.rc.v_process_mps, 5.0, &pr);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 780 * PSI, err, sizeof err);
-    if (!hs)
-        fail_msg("%s", err);
-    hal_sim_bind(hs, h);
-    return hs;
+    return fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, 780 * PSI, h);
 }
 
 /* Bad settings are refused with the value and the limit named; good ones pass. */
 static void test_params_check(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     char err[256];
     struct pqv_params p = cfg.hal.pq;
     assert_int_equal(pqv_params_check(&p, err, sizeof err), 0);
@@ -74,7 +61,7 @@ static void test_params_check(void **st)
 static void test_transducer_and_limit(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     const struct pqv_params *p = &cfg.hal.pq;
     double lsb = p->range_pa / 16384.0;
     double r = pqv_transducer(p, 780.3 * PSI);
@@ -103,7 +90,7 @@ static void test_transducer_and_limit(void **st)
 static void test_setpoint_followed(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct hal h;
     struct hal_sim *hs = plant_at_rest(&h);
     uint64_t tick = (uint64_t)llround(cfg.hal.tick_s * 1e9);
@@ -143,7 +130,7 @@ static void test_setpoint_followed(void **st)
 static void test_supervisor_pq(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct supervisor s;
     sup_init(&s, &cfg.sup, &cfg.ctl.model);
     struct ctl_in in = {0};
@@ -178,19 +165,12 @@ static void test_roll_change_pq(void **st)
         {"valve.control_mode=pq", "can.load_cell.node=10", "can.pressure.node=11", NULL}};
     double peak[4];
     for (int k = 0; k < 4; k++) {
-        char err[512];
-        config_defaults(&cfg);
-        if (param_set_assignment(&cfg, "profile.count=3", err, sizeof err) != 0)
-            fail_msg("%s", err);
-        for (int i = 0; cases[k][i]; i++)
-            if (param_set_assignment(&cfg, cases[k][i], err, sizeof err) != 0)
-                fail_msg("%s", err);
-        if (config_finalize(&cfg, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_defaults(&cfg, NULL);
+        fx_set(&cfg, (const char *[]){"profile.count=3", NULL});
+        fx_set(&cfg, cases[k]);
+        fx_finalize(&cfg);
         struct sim_summary sum;
-        struct sim_outputs o = {0};
-        if (sim_run(&cfg, &o, &sum, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_sim_run(&cfg, NULL, &sum);
         peak[k] = sum.peak_dev_lbf;
         assert_string_equal(sum.faults, "");
     }
@@ -210,13 +190,12 @@ static void test_pipe_model_check(void **st)
 {
     (void)st;
     char err[256];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "model.pipe.dp_half=6psi", err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_defaults(&cfg, NULL);
+    fx_set(&cfg, (const char *[]){"model.pipe.dp_half=6psi", NULL});
     assert_int_equal(config_finalize(&cfg, err, sizeof err), -1);
     assert_non_null(strstr(err, "model.pipe.dp_half 6 psi must lie between a quarter and a half "
                                 "of model.pipe.dp 9.4 psi"));
-    defaults();
+    fx_config(&cfg, NULL);
     assert_above(cfg.ctl.model.pipe_r_lin, 0.0);
     assert_above(cfg.ctl.model.pipe_r_quad, 0.0);
 }
@@ -274,7 +253,7 @@ static double pq_follow_error(double model_kd_s_per_pa)
 static void test_setpoint_lead(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     double with = pq_follow_error(cfg.ctl.model.pq_kd_s_per_pa);
     double without = pq_follow_error(0.0);
     print_message("100 psi step: the cylinder within %.1f psi of the model (%.1f without the "
@@ -296,19 +275,13 @@ static void test_pipe_drop_not_learned(void **st)
         {"valve.control_mode=pq", "profile.count=1", "model.pipe.dp=0", NULL}};
     double fc_err[2], load[2];
     for (int k = 0; k < 2; k++) {
-        char err[512];
-        config_defaults(&cfg);
-        for (int i = 0; sets[k][i]; i++)
-            if (param_set_assignment(&cfg, sets[k][i], err, sizeof err) != 0)
-                fail_msg("%s", err);
-        if (k == 1 && param_set_assignment(&cfg, "model.pipe.dp_half=0", err, sizeof err) != 0)
-            fail_msg("%s", err);
-        if (config_finalize(&cfg, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_defaults(&cfg, NULL);
+        fx_set(&cfg, sets[k]);
+        if (k == 1)
+            fx_set(&cfg, (const char *[]){"model.pipe.dp_half=0", NULL});
+        fx_finalize(&cfg);
         struct sim_summary sum;
-        struct sim_outputs o = {0};
-        if (sim_run(&cfg, &o, &sum, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_sim_run(&cfg, NULL, &sum);
         fc_err[k] = sum.fc_up_est_lbf - cfg.plant.fr.coulomb_up_n / LBF;
         load[k] = sum.load_est_lbf;
     }
@@ -325,7 +298,7 @@ static void test_pipe_drop_not_learned(void **st)
 static void test_saturation_from_spool(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct ctl_coef c = cfg.ctl;
     c.pq = true;
     struct ctl_state s;

@@ -15,23 +15,17 @@
 #include "check.h"
 #include "params.h"
 #include "sim.h"
+#include "sim_fixture.h"
 
-/* Three roll changes with the sets applied over the defaults; 0 or fails. */
+/* Three roll changes with the sets applied over the defaults. */
 static void run(const char *const *sets, struct sim_summary *sum)
 {
     static struct accum_config cfg;
-    char err[512];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "profile.count=3", err, sizeof err) != 0)
-        fail_msg("%s", err);
-    for (int i = 0; sets[i]; i++)
-        if (param_set_assignment(&cfg, sets[i], err, sizeof err) != 0)
-            fail_msg("%s", err);
-    if (config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
-    struct sim_outputs o = {0};
-    if (sim_run(&cfg, &o, sum, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_defaults(&cfg, NULL);
+    fx_set(&cfg, (const char *[]){"profile.count=3", NULL});
+    fx_set(&cfg, sets);
+    fx_finalize(&cfg);
+    fx_sim_run(&cfg, NULL, sum);
     assert_int_equal(sum->n_rc, 3);
 }
 
@@ -126,16 +120,11 @@ static void test_probe_bump(void **st)
 {
     (void)st;
     static struct accum_config cfg;
-    char err[512];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "sim.csv_decimation=1", err, sizeof err) != 0 ||
-        config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_config(&cfg, (const char *[]){"sim.csv_decimation=1", NULL});
     const char *csv = "probe.csv";
     struct sim_outputs o = {.csv_path = csv};
     struct sim_summary s;
-    if (sim_run(&cfg, &o, &s, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_sim_run(&cfg, &o, &s);
     FILE *f = fopen(csv, "r");
     assert_non_null(f);
     char line[1024];

@@ -16,6 +16,7 @@
 #include "hal_sim.h"
 #include "params.h"
 #include "runner.h"
+#include "sim_fixture.h"
 #include "units.h"
 
 #define PERIOD_NS 1000000ULL /* sim.tick, 1 ms */
@@ -68,17 +69,11 @@ static void hook(void *user, const struct runner_record *rec)
  * the caller destroys the sim. */
 static struct hal_sim *make_sim(struct hal *h)
 {
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     struct profile pr;
     profile_hold(cfg.rc.v_process_mps, 100.0, &pr);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
     struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, h);
+        fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), h);
     h->clock = (struct hal_clock){&fc_ops, &clk};
     clk.now = 5 * PERIOD_NS;
     clk.k = 0;
@@ -250,23 +245,18 @@ static void test_delay_stage(void **st)
 {
     (void)st;
     char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     struct profile pr;
     profile_hold(cfg.rc.v_process_mps, 100.0, &pr);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
+    double p0 = fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n);
     struct hal_sim_config hc = cfg.hal;
     hc.delay_ticks[HAL_SIM_POLL_LOAD_CELL] = 2;
     hc.delay_ticks[HAL_SIM_POLL_PRESSURE] = 2;
-    struct hal_sim *a =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
+    struct hal ha, hb;
+    struct hal_sim *a = fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, p0, &ha);
     struct hal_sim *b =
         hal_sim_create(&cfg.plant, &pr, &hc, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(a);
     assert_non_null(b);
-    struct hal ha, hb;
-    hal_sim_bind(a, &ha);
     hal_sim_bind(b, &hb);
     struct hal_sample ta[40], pa[40];
     int changes = 0;

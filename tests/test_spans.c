@@ -14,6 +14,7 @@
 #include "params.h"
 #include "plant.h"
 #include "profile.h"
+#include "sim_fixture.h"
 #include "units.h"
 
 static struct accum_config cfg;
@@ -47,8 +48,7 @@ static void run(const struct plant_params *p, const struct profile *pr, struct t
     struct ctl_state cs;
     ctl_init(&cs);
     struct plant_state s;
-    double p0 = (p->m_c_kg * p->g_mps2 + p->n_spans * c.t_ref_n) / p->a_cyl_m2;
-    plant_init_equilibrium(p, &s, cfg.sim.x_start_m, p0, pr->v_p_mps);
+    plant_init_equilibrium(p, &s, cfg.sim.x_start_m, fx_p_balance(p, c.t_ref_n), pr->v_p_mps);
     double dt = c.dt_s;
     int n = (int)llround(pr->t_end_s / dt);
     tr->n = n;

@@ -24,6 +24,7 @@
 #include "inject.h"
 #include "params.h"
 #include "runner.h"
+#include "sim_fixture.h"
 #include "supervisor.h"
 #include "units.h"
 
@@ -66,30 +67,29 @@ static struct supervisor sup;
 static int shutdown_tick = -1, safe_tick = -1;
 static double hold_trim_hz = -1; /* >= 0: sup.hold_trim_hz for the next run */
 
+/* The sim HAL on cfg's roll change, in balance at its start, bound to h. */
+static struct hal_sim *sim_at_roll_change(struct hal *h)
+{
+    struct profile pr;
+    fx_roll_change(&cfg, &pr);
+    return fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), h);
+}
+
 /* Runs `ticks` of the roll change (A at 2 s) with the injection `kind` (inject.h), calling ack at
  * ack_tick (or never: -1) and raising the overrun fault at overrun_tick (or never). */
 static void run(int kind, double from_s, double to_s, int ticks, int ack_tick, int overrun_tick)
 {
-    char err[256];
-    config_defaults(&cfg);
+    fx_defaults(&cfg, NULL);
     if (hold_trim_hz >= 0)
         cfg.sup.hold_trim_hz = hold_trim_hz;
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_finalize(&cfg);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     static struct inj j;
     inj_bind(&j, &h, kind, from_s, to_s);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     struct runner r;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     n_events = 0;
     runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
     runner_set_supervisor(&r, &sup);
@@ -206,10 +206,8 @@ static void test_pressure_stale(void **st)
 /* The default configuration and its roll change (for the breakpoints' times). */
 static void default_roll_change(struct accum_config *c, struct profile *pr)
 {
-    char err[256];
-    config_defaults(c);
-    assert_int_equal(config_finalize(c, err, sizeof err), 0);
-    assert_int_equal(profile_roll_change(&c->rc, c->plant.n_spans, pr, err, sizeof err), 0);
+    fx_config(c, NULL);
+    fx_roll_change(c, pr);
 }
 
 /* The pressure transmitter lost while the carriage moves: the hold feeds the motion's flow as well
@@ -401,17 +399,9 @@ static void test_shutdown_ramps_to_safe(void **st)
 static void test_can_bus_off(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_config(&cfg, NULL);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     int sv[2];
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;
@@ -420,9 +410,7 @@ static void test_can_bus_off(void **st)
     hal_can_bind(&can, &h);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     struct runner r;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     n_events = 0;
     runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
     runner_set_supervisor(&r, &sup);
@@ -461,17 +449,9 @@ static void test_can_bus_off(void **st)
 static void test_can_heartbeat_lost(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_config(&cfg, NULL);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     int sv[2];
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;

@@ -15,6 +15,7 @@
 #include "hal_sim.h"
 #include "pid.h"
 #include "sim.h"
+#include "sim_fixture.h"
 #include "tune.h"
 #include "units.h"
 
@@ -24,16 +25,11 @@ static struct profile pr;
 static struct hal_sim *make(double x_start_m, double p0_pa, struct hal *h)
 {
     char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     assert_int_equal(profile_slow_exit(cfg.rc.v_process_mps, cfg.sim.step_slowdown_mps, 4.0, 2.0,
                                        60.0, &pr, err, sizeof err),
                      0);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, x_start_m, p0_pa, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, h);
-    return hs;
+    return fx_hal_sim(&cfg, &pr, x_start_m, p0_pa, h);
 }
 
 static void test_model_overshoot_function(void **st)
@@ -146,13 +142,12 @@ static void test_tuned_gains_run_the_roll_change(void **st)
     assert_int_equal(tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err), 0);
     hal_sim_destroy(hs);
     static struct accum_config c;
-    config_defaults(&c);
+    fx_defaults(&c, NULL);
     c.ctl.pressure.kp = r.kp_ref;
     c.ctl.pressure.ki = r.ki_ref;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
+    fx_finalize(&c);
     struct sim_summary s;
-    assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, &s);
     printf("# roll change with the tuned pressure gains: peak %.1f lbf, RMS %.2f lbf\n",
            s.peak_dev_lbf, s.rms_dev_lbf);
     assert_below(s.peak_dev_lbf, 60.0);
@@ -166,9 +161,8 @@ static void tune_and_run(const char *preset, struct tune_result *r, struct sim_s
 {
     static struct accum_config c;
     char err[512];
-    config_defaults(&c);
-    assert_int_equal(config_apply_preset(&c, preset, err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_defaults(&c, preset);
+    fx_finalize(&c);
     if (tune_sim(&c, true, r, err, sizeof err) != 0)
         fail_msg("%s: %s", preset, err);
     assert_true(r->tension_done);
@@ -181,11 +175,10 @@ static void tune_and_run(const char *preset, struct tune_result *r, struct sim_s
     c.ctl.tension.kp = r->kp_t;
     c.ctl.tension.ki = r->ki_t;
     c.rc.count = 3;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
-    assert_int_equal(sim_run(&c, &out, full, err, sizeof err), 0);
+    fx_finalize(&c);
+    fx_sim_run(&c, NULL, full);
     c.ctl.strategy = CTL_STRATEGY_PAPER;
-    assert_int_equal(sim_run(&c, &out, paper, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, paper);
     printf("# %s: full peak %.1f lbf (%.2f %%), steady RMS %.2f lbf; paper peak %.1f lbf\n", preset,
            full->peak_dev_lbf, full->peak_dev_pct, full->steady_rms_lbf, paper->peak_dev_lbf);
 }
@@ -213,10 +206,8 @@ static void test_coil_line_gains_are_tunes(void **st)
 {
     (void)st;
     static struct accum_config c;
-    char err[512];
-    config_defaults(&c);
-    assert_int_equal(config_apply_preset(&c, "coil-line-16", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_defaults(&c, "coil-line-16");
+    fx_finalize(&c);
     struct tune_result r;
     struct sim_summary full, paper;
     tune_and_run("coil-line-16", &r, &full, &paper);
@@ -238,10 +229,8 @@ static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
     (void)st;
     static struct accum_config c;
     char err[512];
-    config_defaults(&c);
-    assert_int_equal(param_set_assignment(&c, "sensor.pressure.rate=100", err, sizeof err), 0);
-    assert_int_equal(param_set_assignment(&c, "sensor.pressure.latency=0.01", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_config(&c,
+              (const char *[]){"sensor.pressure.rate=100", "sensor.pressure.latency=0.01", NULL});
     struct tune_result r;
     if (tune_sim(&c, true, &r, err, sizeof err) != 0)
         fail_msg("%s", err);
@@ -251,10 +240,9 @@ static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
     c.ctl.tension.kp = r.kp_t;
     c.ctl.tension.ki = r.ki_t;
     c.rc.count = 3;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
+    fx_finalize(&c);
     struct sim_summary s;
-    assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, &s);
     printf("# 100 Hz, 10 ms: pid.kp %.4g 1/psi (fresh-transmitter default %.4g); roll change peak "
            "%.1f lbf\n",
            r.kp_ref * PSI, kp0 * PSI, s.peak_dev_lbf);
