@@ -9,6 +9,7 @@
 #include <cmocka.h>
 #include <math.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "hold.h"
 #include "params.h"
@@ -62,13 +63,13 @@ static void test_valve_law_inverted(void **st)
     for (unsigned i = 0; i < sizeof q / sizeof q[0]; i++) {
         double u = ctl_valve_spool(m, q[i], p, m->k_q, 0.0, 1.0);
         double back = m->k_q * u * sqrt(ctl_valve_drop(m, p, q[i] >= 0.0));
-        assert_true(u * q[i] > 0.0);
-        assert_true(fabs(back - q[i]) <= 1e-12 * fabs(q[i]));
+        assert_above(u * q[i], 0.0);
+        assert_near(back, q[i], 1e-12 * fabs(q[i]));
     }
     /* As a fraction of the flow at dp_ref: 1 at a drop of dp_ref, g times it with a gain g. */
     double dp_ref = cfg.ctl.dp_ref_pa;
-    assert_true(fabs(ctl_valve_gain(m, m->p_s_pa - dp_ref, true, 1.0, 0.0, dp_ref) - 1.0) < 1e-12);
-    assert_true(fabs(ctl_valve_gain(m, m->p_s_pa - dp_ref, true, 1.5, 0.0, dp_ref) - 1.5) < 1e-12);
+    assert_near_lt(ctl_valve_gain(m, m->p_s_pa - dp_ref, true, 1.0, 0.0, dp_ref), 1.0, 1e-12);
+    assert_near_lt(ctl_valve_gain(m, m->p_s_pa - dp_ref, true, 1.5, 0.0, dp_ref), 1.5, 1e-12);
     /* The floor: at the supply's pressure the drop up counts as the floor's. */
     double floor = 20 * PSI;
     assert_true(ctl_valve_gain(m, m->p_s_pa, true, m->k_q, floor, 1.0) == m->k_q * sqrt(floor));
@@ -87,7 +88,7 @@ static void test_hold_at_rest_feeds_the_leakage(void **st)
     hold_step(&c, &s, &in, &out);
     double leak = m->c_m * (in.p_pa - m->p_r_pa);
     double expect = leak / (m->k_q * sqrt(m->p_s_pa - in.p_pa));
-    assert_true(fabs(out.spool_cmd - expect) <= 1e-12 * fabs(expect));
+    assert_near(out.spool_cmd, expect, 1e-12 * fabs(expect));
     assert_true(out.v_c_mps == 0.0 && out.rate_pas == 0.0 && s.int_ns == 0.0);
     assert_true(s.u_last == out.spool_cmd);
     /* At rest the strip does not see the pressure: a tension error trims nothing. */
@@ -112,9 +113,11 @@ static void test_hold_follows_motion(void **st)
     hold_step(&c, &s, &in, &up);
     in.v_p_ref_mps = 1.0 - 0.5;
     hold_step(&c, &s, &in, &down);
-    assert_true(up.v_c_mps > 0.0 && down.v_c_mps < 0.0);
-    assert_true(up.spool_cmd > rest.spool_cmd && down.spool_cmd < rest.spool_cmd);
-    assert_true(down.spool_cmd < 0.0); /* a descending carriage's oil goes out to the return */
+    assert_above(up.v_c_mps, 0.0);
+    assert_below(down.v_c_mps, 0.0);
+    assert_above(up.spool_cmd, rest.spool_cmd);
+    assert_below(down.spool_cmd, rest.spool_cmd);
+    assert_below(down.spool_cmd, 0.0); /* a descending carriage's oil goes out to the return */
     /* Without fresh references, the leakage alone. */
     in.v_ref_ok = false;
     struct hold_out stale;
@@ -124,7 +127,8 @@ static void test_hold_follows_motion(void **st)
     in.dp_base_pas = 50 * PSI;
     struct hold_out rising;
     hold_step(&c, &s, &in, &rising);
-    assert_true(rising.rate_pas == in.dp_base_pas && rising.spool_cmd > rest.spool_cmd);
+    assert_true(rising.rate_pas == in.dp_base_pas);
+    assert_above(rising.spool_cmd, rest.spool_cmd);
 }
 
 static void test_hold_failsafe(void **st)
@@ -156,11 +160,13 @@ static void test_hold_trims_tension_moving(void **st)
     hold_step(&c, &s0, &in, &base);
     in.t_meas_n = c.t_ref_n - 50 * LBF; /* slack: more pressure */
     hold_step(&c, &s, &in, &out);
-    assert_true(out.rate_pas > 0.0 && s.int_ns > 0.0 && out.spool_cmd > base.spool_cmd);
+    assert_above(out.rate_pas, 0.0);
+    assert_above(s.int_ns, 0.0);
+    assert_above(out.spool_cmd, base.spool_cmd);
     /* PI to the rate: r = (2 w e + w^2 integral(e)) N/A. */
     double w = 2.0 * M_PI * c.trim_hz, e = 50 * LBF;
     double r = (2.0 * w * e + w * w * e * c.dt_s) / (c.model.a_cyl_m2 / c.model.n_spans);
-    assert_true(fabs(out.rate_pas - r) <= 1e-9 * r);
+    assert_near(out.rate_pas, r, 1e-9 * r);
     /* Against a spool stop, no further integration the same way. */
     s.u_last = 1.0;
     double i0 = s.int_ns;
@@ -183,5 +189,5 @@ int main(void)
         cmocka_unit_test(test_hold_failsafe),
         cmocka_unit_test(test_hold_trims_tension_moving),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }
