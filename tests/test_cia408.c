@@ -16,9 +16,11 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "can_valve_dev.h"
 #include "cia408.h"
 #include "hal_can.h"
+#include "units.h"
 
 static void test_frames(void **st)
 {
@@ -114,19 +116,27 @@ static void bus_tick(struct bus *b, bool master_alive)
 
 static struct bus B;
 
+/* A fresh bus brought up: stepped until the master is in RUN (at most 300 steps), then 20 steps
+ * more. The step RUN was reached at, or -1. */
+static int bring_up(struct bus *b)
+{
+    bus_init(b);
+    int t_run = -1;
+    for (int k = 0; k < 300 && t_run < 0; k++) {
+        bus_tick(b, true);
+        if (b->m.phase == C408_RUN)
+            t_run = k;
+    }
+    for (int k = 0; k < 20; k++)
+        bus_tick(b, true);
+    return t_run;
+}
+
 static void test_bring_up_frame_by_frame(void **st)
 {
     (void)st;
-    bus_init(&B);
-    int t_run = -1;
-    for (int k = 0; k < 300 && t_run < 0; k++) {
-        bus_tick(&B, true);
-        if (B.m.phase == C408_RUN)
-            t_run = k;
-    }
+    int t_run = bring_up(&B);
     assert_true(t_run > 0 && t_run < 50);
-    for (int k = 0; k < 20; k++)
-        bus_tick(&B, true);
     assert_int_equal(B.v.state, D408_ACTIVE);
     assert_int_equal(B.v.nmt, HB_OPERATIONAL);
     assert_int_equal(B.m.fault, C408_OK);
@@ -177,15 +187,17 @@ static void test_bring_up_frame_by_frame(void **st)
 static void test_setpoint_reaches_spool(void **st)
 {
     (void)st;
+    int t_run = bring_up(&B); /* as the bring-up test leaves it */
+    assert_true(t_run > 0 && t_run < 50);
     B.m.setpoint = 0.5;
     for (int k = 0; k < 60; k++)
         bus_tick(&B, true);
-    assert_true(fabs(B.v.actual - 0.5) < 0.01);
-    assert_true(fabs(d408_raw_to_spool(B.m.actual_raw) - 0.5) < 0.02);
+    assert_near_lt(B.v.actual, 0.5, 0.01);
+    assert_near_lt(d408_raw_to_spool(B.m.actual_raw), 0.5, 0.02);
     B.m.setpoint = -0.25;
     for (int k = 0; k < 60; k++)
         bus_tick(&B, true);
-    assert_true(fabs(B.v.actual + 0.25) < 0.01);
+    assert_near_lt(B.v.actual, -0.25, 0.01);
 }
 
 /* The amplifier limits a set-point to the stroke: an RPDO of 32767 (200 % in the profile's
@@ -248,7 +260,7 @@ static void test_sync_every_nth_step(void **st)
     assert_int_equal(syncs, 50);
     assert_int_equal(rpdos, 50);
     assert_int_equal(B.m.fault, C408_OK);
-    assert_true(fabs(B.v.actual - 0.5) < 0.01);
+    assert_near_lt(B.v.actual, 0.5, 0.01);
     /* the defaults: both on every step */
     assert_int_equal(c408_master_defaults(5).sync_every, 1);
 }
@@ -514,7 +526,7 @@ static void test_pq_bring_up(void **st)
     (void)st;
     bus_init(&B);
     B.m.cfg.control_mode = D408_MODE_PQ;
-    B.m.cfg.p_range_pa = 5000 * 6894.757293168;
+    B.m.cfg.p_range_pa = 5000 * PSI;
     B.v.p_range_pa = B.m.cfg.p_range_pa;
     for (int k = 0; k < 300 && B.m.phase != C408_RUN && B.m.phase != C408_FAULT; k++)
         bus_tick(&B, true);
@@ -558,19 +570,18 @@ static void test_pq_bring_up(void **st)
 
     /* Running: 900 psi and a flow limit of 0.8 reach the valve's loop; 880 psi measured by its
      * transducer comes back. */
-    B.m.p_setpoint_pa = 900 * 6894.757293168;
+    B.m.p_setpoint_pa = 900 * PSI;
     B.m.setpoint = 0.8;
-    B.v.p_actual_pa = 880 * 6894.757293168;
+    B.v.p_actual_pa = 880 * PSI;
     for (int i = 0; i < 5; i++)
         bus_tick(&B, true);
     double p_set = 0.0, q = 0.0;
     assert_int_equal(c408_valve_pq(&B.v, &p_set, &q), 1);
     double lsb = B.m.cfg.p_range_pa / 16384.0;
-    assert_true(fabs(p_set - 900 * 6894.757293168) <= lsb);
-    assert_true(fabs(q - 0.8) <= 1.0 / 16384.0);
+    assert_near(p_set, 900 * PSI, lsb);
+    assert_near(q, 0.8, 1.0 / 16384.0);
     assert_true(c408_valve_target(&B.v) == 0.0); /* the spool is the valve's own loop's */
-    assert_true(fabs(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa) -
-                     880 * 6894.757293168) <= lsb);
+    assert_near(d408_raw_to_pressure(B.m.p_actual_raw, B.m.cfg.p_range_pa), 880 * PSI, lsb);
     int pq_frames = 0;
     for (int i = 0; i < B.n_log; i++)
         if ((B.log[i].id == 0x205 || B.log[i].id == 0x185) && B.log[i].len == 6)
@@ -651,5 +662,5 @@ int main(void)
         cmocka_unit_test(test_pq_bring_up),
         cmocka_unit_test(test_pq_mapping_refused),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

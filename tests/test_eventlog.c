@@ -19,13 +19,12 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "check.h"
 #include "ctlsock.h"
 #include "eventlog.h"
 #include "params.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
+#include "units.h"
 
 static void value_is(int fault, double si, const char *num, const char *unit)
 {
@@ -293,5 +292,5 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_journal_fields), cmocka_unit_test(test_journal_wanted),
         cmocka_unit_test(test_peer_source),    cmocka_unit_test(test_file_lines),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -13,29 +13,20 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "identify.h"
 #include "sim.h"
+#include "sim_fixture.h"
+#include "units.h"
 
-#define LBF  4.4482216152605
-#define INCH 0.0254
-
-static int make_log(const char *const *sets, const char *csv, struct accum_config *c)
+/* The sim's log (csv) of a run on the defaults with the assignments sets, its configuration in c.
+ */
+static void make_log(const char *const *sets, const char *csv, struct accum_config *c)
 {
-    char err[512];
-    config_defaults(c);
-    for (int i = 0; sets[i]; i++)
-        if (param_set_assignment(c, sets[i], err, sizeof err) != 0)
-            goto bad;
-    if (config_finalize(c, err, sizeof err) != 0)
-        goto bad;
+    fx_config(c, sets);
     struct sim_outputs o = {.csv_path = csv};
     struct sim_summary s;
-    if (sim_run(c, &o, &s, err, sizeof err) != 0)
-        goto bad;
-    return 0;
-bad:
-    fprintf(stderr, "%s\n", err);
-    return -1;
+    fx_sim_run(c, &o, &s);
 }
 
 static void check(const char *what, double got, double want)
@@ -60,7 +51,7 @@ static void test_recovers_known_friction(void **st)
                           "sim.csv_decimation=1",
                           NULL};
     static struct accum_config c;
-    assert_int_equal(make_log(sets, "id_known.csv", &c), 0);
+    make_log(sets, "id_known.csv", &c);
     struct id_columns cols;
     id_columns_default(&cols);
     static struct id_log log;
@@ -78,11 +69,11 @@ static void test_recovers_known_friction(void **st)
     /* The written config reads back into the controller's estimates. */
     assert_int_equal(id_write_config(&r, "id_known.ini", err, sizeof err), 0);
     static struct accum_config d;
-    config_defaults(&d);
+    fx_defaults(&d, NULL);
     assert_int_equal(config_load_ini(&d, "id_known.ini", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&d, err, sizeof err), 0);
-    assert_true(fabs(d.ctl.fr.coulomb_up_n - r.up.coulomb_n) < 1.0);
-    assert_true(fabs(d.ctl.fr.static_down_n - r.down.static_n) < 0.01 * r.down.static_n);
+    fx_finalize(&d);
+    assert_near_lt(d.ctl.fr.coulomb_up_n, r.up.coulomb_n, 1.0);
+    assert_near_lt(d.ctl.fr.static_down_n, r.down.static_n, 0.01 * r.down.static_n);
     id_free(&log);
     remove("id_known.csv");
     remove("id_known.ini");
@@ -101,14 +92,14 @@ static void test_boost_sweep(void **st)
     for (int i = 0; i < 4; i++) {
         snprintf(name[i], sizeof name[i], "bs%d.csv", i);
         const char *sets[] = {"strategy=paper", boosts[i], "profile.bc=12", NULL};
-        assert_int_equal(make_log(sets, name[i], &c), 0);
+        make_log(sets, name[i], &c);
         assert_int_equal(id_load_csv(name[i], &cols, &logs[i], err, sizeof err), 0);
     }
     struct boost_sweep bs;
     assert_int_equal(id_boost_sweep(logs, 4, &bs, err, sizeof err), 0);
     /* Zero at the upward friction over the area: (10900 + 150 x 3.3) / 71.5 = 159.4 psi. */
     double want = (10900 + 150 * 3.3) / 71.5;
-    check("zero-dT boost (psi)", bs.zero_boost_pa / 6894.757293168, want);
+    check("zero-dT boost (psi)", bs.zero_boost_pa / PSI, want);
     for (int i = 0; i < 4; i++) {
         id_free(&logs[i]);
         remove(name[i]);
@@ -193,7 +184,7 @@ static void test_cells_whole(void **st)
     char err[512];
     assert_int_equal(load_mem(NULL, 0, NULL, false, &log, err, sizeof err), 0);
     assert_int_equal(log.n, 150);
-    assert_true(fabs(log.p[10] - 780.25 * 6894.757293168) < 1e-6);
+    assert_near_lt(log.p[10], 780.25 * PSI, 1e-6);
     id_free(&log);
     /* Blanks around a number, a sign and an exponent are a number. */
     assert_int_equal(
@@ -303,7 +294,7 @@ static void test_fit_not_finite(void **st)
     (void)st;
     const char *sets[] = {"profile.count=2", "sim.csv_decimation=10", NULL};
     static struct accum_config c;
-    assert_int_equal(make_log(sets, "id_overflow.csv", &c), 0);
+    make_log(sets, "id_overflow.csv", &c);
     struct id_columns cols;
     id_columns_default(&cols);
     static struct id_log log;
@@ -311,7 +302,7 @@ static void test_fit_not_finite(void **st)
     assert_int_equal(id_load_csv("id_overflow.csv", &cols, &log, err, sizeof err), 0);
     remove("id_overflow.csv");
     assert_true(log.n > 20000);
-    log.p[19998] = 1e300 * 6894.757293168;
+    log.p[19998] = 1e300 * PSI;
     struct id_result r;
     int rc = id_friction(&log, 1, &c, &r, err, sizeof err);
     printf("# %s\n", rc ? err : "accepted");
@@ -333,5 +324,5 @@ int main(void)
         cmocka_unit_test(test_nul_byte),
         cmocka_unit_test(test_fit_not_finite),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -14,14 +14,16 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "ctlsock.h"
 #include "hal_sim.h"
 #include "params.h"
 #include "runner.h"
+#include "sim_fixture.h"
 #include "supervisor.h"
+#include "units.h"
 
 #define MAX_T 45000
-#define PSI   6894.757293168
 
 static double spool[MAX_T], e_p[MAX_T], e_t[MAX_T];
 static bool quiet_sensors; /* noise off, so that a step is the change's and not the noise's */
@@ -46,26 +48,20 @@ static void hook(void *user, const struct runner_record *rec)
 static void start(void)
 {
     char err[256];
-    config_defaults(&cfg);
+    fx_defaults(&cfg, NULL);
     if (quiet_sensors) {
         cfg.hal.pressure.noise_sd = 0.0;
         cfg.hal.load_cell.noise_sd = 0.0;
         cfg.hal.pressure.resolution = 0.0;
         cfg.hal.load_cell.resolution = 0.0;
     }
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_finalize(&cfg);
     struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, &h);
+    fx_roll_change(&cfg, &pr);
+    hs = fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), &h);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     assert_int_equal(ctlsock_init(&cs, &cfg, &sup, NULL, err, sizeof err), 0);
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     runner_init(&r, &h, ctlsock_coef(&cs), &lim, hook, NULL);
     runner_set_supervisor(&r, &sup);
 }
@@ -174,9 +170,9 @@ static void bumpless_case(const char *line, const double *err)
     print_message("%s at tick %lu: spool %.6f unchanged, %.6f bumpless (step %.2e), %.6f raw "
                   "(step %.2e)\n",
                   line, k, c, a, fabs(a - c), b, fabs(b - c));
-    assert_true(fabs(a - c) < 1e-2);               /* the stated bound: 1 % of stroke */
-    assert_true(fabs(a - c) < 0.15 * fabs(b - c)); /* and 15 % of the raw swap's step */
-    assert_true(fabs(b - c) > 2e-3);               /* which is a real step */
+    assert_near_lt(a, c, 1e-2);               /* the stated bound: 1 % of stroke */
+    assert_near_lt(a, c, 0.15 * fabs(b - c)); /* and 15 % of the raw swap's step */
+    assert_above(fabs(b - c), 2e-3);          /* which is a real step */
 }
 
 static void test_pressure_gain_bumpless(void **st)
@@ -262,7 +258,7 @@ static void test_command_parsing(void **st)
     char reply[4096];
     ctlsock_command(&cs, "set pid.kp 0.0031 1/psi", reply, sizeof reply);
     assert_non_null(strstr(reply, "ok "));
-    assert_true(fabs(cs.coef_staged.pressure.kp - 0.0031 / PSI) < 1e-15);
+    assert_near_lt(cs.coef_staged.pressure.kp, 0.0031 / PSI, 1e-15);
     tick();
     ctlsock_command(&cs, "  set   tension.ki   1.6  ", reply, sizeof reply);
     assert_non_null(strstr(reply, "ok "));
@@ -292,7 +288,7 @@ static void test_command_parsing(void **st)
     assert_string_equal(reply, "error: usage: set NAME VALUE\n");
     ctlsock_command(&cs, "\t \r", reply, sizeof reply);
     assert_string_equal(reply, "error: empty command\n");
-    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.0031 / PSI) < 1e-15);
+    assert_near_lt(cs.coef[cs.active].pressure.kp, 0.0031 / PSI, 1e-15);
     stop();
 }
 
@@ -350,7 +346,6 @@ static int reload_while_ticking(const char *const *sets, char *report, size_t le
 static void test_reload_all_together(void **st)
 {
     (void)st;
-    const double lbf = 4.4482216152605;
     start();
     for (int i = 0; i < 100; i++)
         tick();
@@ -370,8 +365,8 @@ static void test_reload_all_together(void **st)
     assert_non_null(strstr(report, "reload: plant.leakage changed"));
     assert_non_null(strstr(report, "restart-only, at the next start"));
     assert_null(strstr(report, "error"));
-    assert_true(fabs(sup.cfg.load_cell.min - 5000 * lbf) < 1e-6);
-    assert_true(fabs(sup.cfg.load_cell.max - 8000 * lbf) < 1e-6);
+    assert_near_lt(sup.cfg.load_cell.min, 5000 * LBF, 1e-6);
+    assert_near_lt(sup.cfg.load_cell.max, 8000 * LBF, 1e-6);
     assert_true(cs.cfg->plant.c_m_m3ps_pa == leak);
     int sets_seen = 0;
     uint64_t t_first = 0;
@@ -426,7 +421,7 @@ static void test_reload_refused_whole(void **st)
     n = reload_while_ticking(fixed, report, sizeof report);
     assert_int_equal(n, 2);
     assert_non_null(strstr(report, "reload: 2 live parameters set (applied at tick "));
-    assert_true(fabs(cs.coef[cs.active].pressure.kp - 0.003 / PSI) < 1e-15);
+    assert_near_lt(cs.coef[cs.active].pressure.kp, 0.003 / PSI, 1e-15);
     assert_true(cs.coef[cs.active].ref_model_hz == 50.0);
     stop();
 }
@@ -442,5 +437,5 @@ int main(void)
         cmocka_unit_test(test_reload_all_together),
         cmocka_unit_test(test_reload_refused_whole),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

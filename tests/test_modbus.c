@@ -35,11 +35,13 @@
 
 #include <modbus/modbus.h>
 
+#include "check.h"
 #include "hal.h"
 #include "hal_modbus.h"
 #include "mb_slave.h"
 #include "modbus_bus.h"
 #include "params.h"
+#include "units.h"
 
 #define WAIT_CAP_MS 30000
 
@@ -152,9 +154,9 @@ static void test_tcp_values_and_faults(void **st)
     assert_int_equal(wait_for(&sc, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&sp, &x);
-    assert_true(fabs(x.value - 53.78e5) < 1.0); /* float32: ~7 digits */
+    assert_near_lt(x.value, 53.78e5, 1.0); /* float32: ~7 digits */
     mb_signal_read(&sc, &x);
-    assert_true(fabs(x.value - 528.8 * 9.80665) < 1e-6);
+    assert_near_lt(x.value, 528.8 * 9.80665, 1e-6);
 
     /* The device flags its value bad. */
     uint16_t bad = 0x0004;
@@ -182,7 +184,7 @@ static void test_tcp_values_and_faults(void **st)
     clock_gettime(CLOCK_MONOTONIC, &b);
     double us = (double)(b.tv_sec - a.tv_sec) * 1e6 + (double)(b.tv_nsec - a.tv_nsec) * 1e-3;
     printf("# 10000 reads while the slave is silent: %.0f us in all\n", us);
-    assert_true(us < 1e6);
+    assert_below(us, 1e6);
     /* No value while it is silent (the I/O thread polls one request at a time, so none is in
      * flight once it has counted timeouts): the value only ages, and the loop judges it stale
      * past its max age. */
@@ -272,8 +274,8 @@ static void test_tcp_all_types_and_orders(void **st)
     double want_reads = bus.n_sig * 50.0 * t_s;
     printf("# %d signals at 50 Hz: %lu reads in %.3f s (%.0f at the rate, %.0f %%)\n", bus.n_sig,
            r1 - r0, t_s, want_reads, 100.0 * (double)(r1 - r0) / want_reads);
-    assert_true((double)(r1 - r0) <= want_reads + 2.0 * bus.n_sig);
-    assert_true((double)(r1 - r0) >= 0.3 * want_reads);
+    assert_at_most((double)(r1 - r0), want_reads + 2.0 * bus.n_sig);
+    assert_at_least((double)(r1 - r0), 0.3 * want_reads);
     for (int i = 0; i < bus.n_sig; i++) {
         assert_int_equal(wait_for(bus.sig[i], 0, HAL_OK), 0);
         struct hal_sample x;
@@ -416,8 +418,8 @@ static void test_hostile_replies(void **st)
         static struct mb_signal s;
         struct regmap m = map(2, DT_FLOAT32, ORD_ABCD, 1e5);
         m.range = true;
-        m.min_si = -100 * 6894.757293168;
-        m.max_si = 20000 * 6894.757293168;
+        m.min_si = -100 * PSI;
+        m.max_si = 20000 * PSI;
         mb_signal_init(&s, "pressure", &m, 1, 200.0, 0.5);
         assert_int_equal(mb_bus_add(&bus, &s, err, sizeof err), 0);
         assert_int_equal(mb_bus_start(&bus, err, sizeof err), 0);
@@ -441,7 +443,7 @@ static void test_hostile_replies(void **st)
             fail_msg("%s: published %s, want %s", cases[c].defect, hal_status_name(x.status),
                      hal_status_name(cases[c].status));
         if (cases[c].status == HAL_OK) {
-            assert_true(fabs(x.value - 53.78e5) < 1.0);
+            assert_near_lt(x.value, 53.78e5, 1.0);
         } else {
             assert_true(isnan(x.value));
             if (cases[c].status != HAL_NO_DATA)
@@ -501,11 +503,11 @@ static void test_plausible_range(void **st)
     assert_int_equal(atomic_load(&s.st.err[MBE_OUT_OF_RANGE]), 1);
     assert_int_equal(atomic_load(&s.st.err[MBE_NOT_A_NUMBER]), 0);
     /* 20000 psi and -100 psi, as the device sends them in bar: in range. */
-    regmap_encode(&m, 20000 * 6894.757293168 * (1 - 1e-7), w);
+    regmap_encode(&m, 20000 * PSI * (1 - 1e-7), w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
-    regmap_encode(&m, -100 * 6894.757293168 * (1 - 1e-7), w);
+    regmap_encode(&m, -100 * PSI * (1 - 1e-7), w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_OK);
-    regmap_encode(&m, 20001 * 6894.757293168, w);
+    regmap_encode(&m, 20001 * PSI, w);
     assert_int_equal(mb_signal_decode(&s, w, 0, 0, 0, &v, &e), HAL_BAD);
     assert_int_equal(e, MBE_OUT_OF_RANGE);
 }
@@ -571,7 +573,7 @@ static void test_rtu_over_socat(void **st)
     assert_int_equal(wait_for(&s, 0, HAL_OK), 0);
     struct hal_sample x;
     mb_signal_read(&s, &x);
-    assert_true(fabs(x.value - 42.75) < 1e-6);
+    assert_near_lt(x.value, 42.75, 1e-6);
     /* A corrupt frame: counted as a CRC error, under that name (the frame is whole: its byte
      * count says 2 and 2 came), then recovered. */
     unsigned long e0 = atomic_load(&bus.st.err[MBE_CRC]);
@@ -652,5 +654,5 @@ int main(void)
         cmocka_unit_test(test_rtu_over_socat),
         cmocka_unit_test(test_against_pymodbus),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -11,44 +11,31 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "params.h"
 #include "pq_valve.h"
 #include "sim.h"
+#include "sim_fixture.h"
 #include "ctl.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
+#include "units.h"
 
 static struct accum_config cfg;
-
-static void defaults(void)
-{
-    char err[256];
-    config_defaults(&cfg);
-    if (config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
-}
 
 /* The plant of cfg held at 780 psi on a steady line, bound to h. */
 static struct hal_sim *plant_at_rest(struct hal *h)
 {
-    char err[256];
     struct profile pr;
     profile_hold(cfg.rc.v_process_mps, 5.0, &pr);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, 780 * PSI, err, sizeof err);
-    if (!hs)
-        fail_msg("%s", err);
-    hal_sim_bind(hs, h);
-    return hs;
+    return fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, 780 * PSI, h);
 }
 
 /* Bad settings are refused with the value and the limit named; good ones pass. */
 static void test_params_check(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     char err[256];
     struct pqv_params p = cfg.hal.pq;
     assert_int_equal(pqv_params_check(&p, err, sizeof err), 0);
@@ -74,12 +61,12 @@ static void test_params_check(void **st)
 static void test_transducer_and_limit(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     const struct pqv_params *p = &cfg.hal.pq;
     double lsb = p->range_pa / 16384.0;
     double r = pqv_transducer(p, 780.3 * PSI);
-    assert_true(fabs(r - 780.3 * PSI) <= 0.5 * lsb);
-    assert_true(fabs(remainder(r, lsb)) < 1e-6 * lsb);
+    assert_near(r, 780.3 * PSI, 0.5 * lsb);
+    assert_near_lt(remainder(r, lsb), 0, 1e-6 * lsb);
     assert_true(pqv_transducer(p, -50 * PSI) == 0.0);
     assert_true(pqv_transducer(p, 2.0 * p->range_pa) == p->range_pa);
 
@@ -88,11 +75,11 @@ static void test_transducer_and_limit(void **st)
     double dt = 1.0 / p->rate_hz, u = 0.0;
     for (int i = 0; i < 4000; i++) /* a set-point it cannot reach: the pressure held at 780 psi */
         u = pqv_step(p, &s, 1100 * PSI, 0.3, 780 * PSI, dt);
-    assert_true(fabs(u - 0.3) < 1e-12);
-    assert_true(s.integ <= 0.3 + 1e-12);
+    assert_near_lt(u, 0.3, 1e-12);
+    assert_at_most(s.integ, 0.3 + 1e-12);
     /* Reached, it comes off the limit at once: no wound-up integrator holds it there. */
     u = pqv_step(p, &s, 780 * PSI, 0.3, 800 * PSI, dt);
-    assert_true(u < 0.3);
+    assert_below(u, 0.3);
     assert_true(pqv_step(p, &s, 1100 * PSI, 0.0, 780 * PSI, dt) == 0.0);
 }
 
@@ -103,7 +90,7 @@ static void test_transducer_and_limit(void **st)
 static void test_setpoint_followed(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct hal h;
     struct hal_sim *hs = plant_at_rest(&h);
     uint64_t tick = (uint64_t)llround(cfg.hal.tick_s * 1e9);
@@ -129,9 +116,9 @@ static void test_setpoint_followed(void **st)
                   p_at / PSI, p_max / PSI, dev_after / PSI, ps.value / PSI,
                   hal_sim_plant(hs)->p_port_pa / PSI);
     assert_int_equal(ps.status, HAL_OK);
-    assert_true(fabs(ps.value - hal_sim_plant(hs)->p_port_pa) < 1.0 * PSI);
-    assert_true(dev_after < 3.0 * PSI); /* its transducer's 0.5 psi of noise through its loop */
-    assert_true(p_max < 890 * PSI);
+    assert_near_lt(ps.value, hal_sim_plant(hs)->p_port_pa, 1.0 * PSI);
+    assert_below(dev_after, 3.0 * PSI); /* its transducer's 0.5 psi of noise through its loop */
+    assert_below(p_max, 890 * PSI);
     /* Back to the spool: write() takes the valve out of pressure control. */
     assert_int_equal(h.valve.ops->write(h.valve.be, 0.0), 0);
     hal_sim_destroy(hs);
@@ -143,7 +130,7 @@ static void test_setpoint_followed(void **st)
 static void test_supervisor_pq(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct supervisor s;
     sup_init(&s, &cfg.sup, &cfg.ctl.model);
     struct ctl_in in = {0};
@@ -178,30 +165,23 @@ static void test_roll_change_pq(void **st)
         {"valve.control_mode=pq", "can.load_cell.node=10", "can.pressure.node=11", NULL}};
     double peak[4];
     for (int k = 0; k < 4; k++) {
-        char err[512];
-        config_defaults(&cfg);
-        if (param_set_assignment(&cfg, "profile.count=3", err, sizeof err) != 0)
-            fail_msg("%s", err);
-        for (int i = 0; cases[k][i]; i++)
-            if (param_set_assignment(&cfg, cases[k][i], err, sizeof err) != 0)
-                fail_msg("%s", err);
-        if (config_finalize(&cfg, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_defaults(&cfg, NULL);
+        fx_set(&cfg, (const char *[]){"profile.count=3", NULL});
+        fx_set(&cfg, cases[k]);
+        fx_finalize(&cfg);
         struct sim_summary sum;
-        struct sim_outputs o = {0};
-        if (sim_run(&cfg, &o, &sum, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_sim_run(&cfg, NULL, &sum);
         peak[k] = sum.peak_dev_lbf;
         assert_string_equal(sum.faults, "");
     }
     print_message("p/Q: %.1f lbf, with the 100 Hz 10 ms transmitter %.1f, with CANopen sensors "
                   "%.1f; spool mode %.1f\n",
                   peak[0], peak[1], peak[3], peak[2]);
-    assert_true(peak[0] <= 1.1 * peak[2]);
-    assert_true(peak[3] <= 1.1 * peak[2]);
+    assert_at_most(peak[0], 1.1 * peak[2]);
+    assert_at_most(peak[3], 1.1 * peak[2]);
     /* the loop closes on the valve's own transducer: the transmitter does not enter it */
     assert_true(peak[1] == peak[0]);
-    assert_true(peak[2] <= 16.0);
+    assert_at_most(peak[2], 16.0);
 }
 
 /* The controller's model of the pipe is refused where no law of linear plus quadratic drop
@@ -210,14 +190,14 @@ static void test_pipe_model_check(void **st)
 {
     (void)st;
     char err[256];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "model.pipe.dp_half=6psi", err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_defaults(&cfg, NULL);
+    fx_set(&cfg, (const char *[]){"model.pipe.dp_half=6psi", NULL});
     assert_int_equal(config_finalize(&cfg, err, sizeof err), -1);
     assert_non_null(strstr(err, "model.pipe.dp_half 6 psi must lie between a quarter and a half "
                                 "of model.pipe.dp 9.4 psi"));
-    defaults();
-    assert_true(cfg.ctl.model.pipe_r_lin > 0.0 && cfg.ctl.model.pipe_r_quad > 0.0);
+    fx_config(&cfg, NULL);
+    assert_above(cfg.ctl.model.pipe_r_lin, 0.0);
+    assert_above(cfg.ctl.model.pipe_r_quad, 0.0);
 }
 
 /* The controller and the simulated p/Q valve in lock-step, the carriage held by its static
@@ -273,14 +253,14 @@ static double pq_follow_error(double model_kd_s_per_pa)
 static void test_setpoint_lead(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     double with = pq_follow_error(cfg.ctl.model.pq_kd_s_per_pa);
     double without = pq_follow_error(0.0);
     print_message("100 psi step: the cylinder within %.1f psi of the model (%.1f without the "
                   "derivative's lead)\n",
                   with, without);
-    assert_true(with < 12.0);
-    assert_true(without > 1.8 * with);
+    assert_below(with, 12.0);
+    assert_above(without, 1.8 * with);
 }
 
 /* One roll change in p/Q: the steady rise needs the pipe's drop on top of the cylinder pressure,
@@ -295,27 +275,22 @@ static void test_pipe_drop_not_learned(void **st)
         {"valve.control_mode=pq", "profile.count=1", "model.pipe.dp=0", NULL}};
     double fc_err[2], load[2];
     for (int k = 0; k < 2; k++) {
-        char err[512];
-        config_defaults(&cfg);
-        for (int i = 0; sets[k][i]; i++)
-            if (param_set_assignment(&cfg, sets[k][i], err, sizeof err) != 0)
-                fail_msg("%s", err);
-        if (k == 1 && param_set_assignment(&cfg, "model.pipe.dp_half=0", err, sizeof err) != 0)
-            fail_msg("%s", err);
-        if (config_finalize(&cfg, err, sizeof err) != 0)
-            fail_msg("%s", err);
+        fx_defaults(&cfg, NULL);
+        fx_set(&cfg, sets[k]);
+        if (k == 1)
+            fx_set(&cfg, (const char *[]){"model.pipe.dp_half=0", NULL});
+        fx_finalize(&cfg);
         struct sim_summary sum;
-        struct sim_outputs o = {0};
-        if (sim_run(&cfg, &o, &sum, err, sizeof err) != 0)
-            fail_msg("%s", err);
-        fc_err[k] = sum.fc_up_est_lbf - cfg.plant.fr.coulomb_up_n / 4.4482216152605;
+        fx_sim_run(&cfg, NULL, &sum);
+        fc_err[k] = sum.fc_up_est_lbf - cfg.plant.fr.coulomb_up_n / LBF;
         load[k] = sum.load_est_lbf;
     }
     print_message("up friction learned %+.1f lbf off the plant's, load %+.1f lbf (without the "
                   "drop: %+.1f, %+.1f)\n",
                   fc_err[0], load[0], fc_err[1], load[1]);
-    assert_true(fabs(fc_err[0]) < 50.0 && fabs(load[0]) < 50.0);
-    assert_true(fc_err[1] > 300.0);
+    assert_near_lt(fc_err[0], 0, 50.0);
+    assert_near_lt(load[0], 0, 50.0);
+    assert_above(fc_err[1], 300.0);
 }
 
 /* The valve reports its actual spool: at the flow limit the controller flags its pressure loop
@@ -323,7 +298,7 @@ static void test_pipe_drop_not_learned(void **st)
 static void test_saturation_from_spool(void **st)
 {
     (void)st;
-    defaults();
+    fx_config(&cfg, NULL);
     struct ctl_coef c = cfg.ctl;
     c.pq = true;
     struct ctl_state s;
@@ -362,5 +337,5 @@ int main(void)
         cmocka_unit_test(test_setpoint_lead),         cmocka_unit_test(test_pipe_drop_not_learned),
         cmocka_unit_test(test_saturation_from_spool),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -12,25 +12,20 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "check.h"
 #include "params.h"
 #include "sim.h"
+#include "sim_fixture.h"
 
-/* Three roll changes with the sets applied over the defaults; 0 or fails. */
+/* Three roll changes with the sets applied over the defaults. */
 static void run(const char *const *sets, struct sim_summary *sum)
 {
     static struct accum_config cfg;
-    char err[512];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "profile.count=3", err, sizeof err) != 0)
-        fail_msg("%s", err);
-    for (int i = 0; sets[i]; i++)
-        if (param_set_assignment(&cfg, sets[i], err, sizeof err) != 0)
-            fail_msg("%s", err);
-    if (config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
-    struct sim_outputs o = {0};
-    if (sim_run(&cfg, &o, sum, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_defaults(&cfg, NULL);
+    fx_set(&cfg, (const char *[]){"profile.count=3", NULL});
+    fx_set(&cfg, sets);
+    fx_finalize(&cfg);
+    fx_sim_run(&cfg, NULL, sum);
     assert_int_equal(sum->n_rc, 3);
 }
 
@@ -55,16 +50,16 @@ static void test_late_pressure(void **st)
         &off);
     print_message("100 Hz, 10 ms: peak %.1f lbf predicted, %.1f lbf not\n", worst(&on, 1),
                   worst(&off, 1));
-    assert_true(worst(&on, 1) <= 35.0);
-    assert_true(worst(&off, 1) > 3.0 * worst(&on, 1));
+    assert_at_most(worst(&on, 1), 35.0);
+    assert_above(worst(&off, 1), 3.0 * worst(&on, 1));
     /* 50 Hz and 20 ms: within the default age limit, no sustained oscillation (the steady
      * motion's RMS stays at the noise's level). */
     struct sim_summary slow;
     run((const char *[]){"sensor.pressure.rate=50", "sensor.pressure.latency=0.02", NULL}, &slow);
     print_message("50 Hz, 20 ms: peak %.1f lbf, steady RMS %.2f lbf, faults '%s'\n",
                   worst(&slow, 1), slow.steady_rms_lbf, slow.faults);
-    assert_true(worst(&slow, 1) <= 60.0);
-    assert_true(slow.steady_rms_lbf <= 3.0);
+    assert_at_most(worst(&slow, 1), 60.0);
+    assert_at_most(slow.steady_rms_lbf, 3.0);
     assert_string_equal(slow.faults, "");
 }
 
@@ -108,14 +103,14 @@ static void test_wrong_model(void **st)
         print_message("%s: RC1 %.1f, RC3 %.1f lbf (%s: RC1 %.1f, RC3 %.1f)\n", cases[i].set,
                       s.rc_peak_lbf[0], s.rc_peak_lbf[2], off, np.rc_peak_lbf[0],
                       np.rc_peak_lbf[2]);
-        assert_true(s.rc_peak_lbf[0] <= cases[i].rc1);
-        assert_true(s.rc_peak_lbf[2] <= cases[i].rc3);
+        assert_at_most(s.rc_peak_lbf[0], cases[i].rc1);
+        assert_at_most(s.rc_peak_lbf[2], cases[i].rc3);
         if (cases[i].rc3_gain > 0.0)
-            assert_true(np.rc_peak_lbf[2] > s.rc_peak_lbf[2] + cases[i].rc3_gain);
+            assert_above(np.rc_peak_lbf[2], s.rc_peak_lbf[2] + cases[i].rc3_gain);
         if (cases[i].rc1_ratio > 0.0)
-            assert_true(np.rc_peak_lbf[0] > cases[i].rc1_ratio * s.rc_peak_lbf[0]);
+            assert_above(np.rc_peak_lbf[0], cases[i].rc1_ratio * s.rc_peak_lbf[0]);
         /* and without it no better on the third */
-        assert_true(np.rc_peak_lbf[2] >= s.rc_peak_lbf[2] - 1.0);
+        assert_at_least(np.rc_peak_lbf[2], s.rc_peak_lbf[2] - 1.0);
     }
 }
 
@@ -125,16 +120,11 @@ static void test_probe_bump(void **st)
 {
     (void)st;
     static struct accum_config cfg;
-    char err[512];
-    config_defaults(&cfg);
-    if (param_set_assignment(&cfg, "sim.csv_decimation=1", err, sizeof err) != 0 ||
-        config_finalize(&cfg, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_config(&cfg, (const char *[]){"sim.csv_decimation=1", NULL});
     const char *csv = "probe.csv";
     struct sim_outputs o = {.csv_path = csv};
     struct sim_summary s;
-    if (sim_run(&cfg, &o, &s, err, sizeof err) != 0)
-        fail_msg("%s", err);
+    fx_sim_run(&cfg, &o, &s);
     FILE *f = fopen(csv, "r");
     assert_non_null(f);
     char line[1024];
@@ -162,10 +152,11 @@ static void test_probe_bump(void **st)
     print_message("probe: tension %.1f .. %.1f lbf before A (set-point %.1f), %.1f at A; "
                   "pressure up to %.0f psi; RC1 %.1f lbf\n",
                   lo, hi, t_ref, at_a, p_hi, s.rc_peak_lbf[0]);
-    assert_true(p_hi > 900.0); /* it walked up to the breakaway (780 + 155 psi) */
-    assert_true(hi - t_ref <= 20.0 && t_ref - lo <= 20.0);
-    assert_true(fabs(at_a - t_ref) <= 5.0);
-    assert_true(s.rc_peak_lbf[0] <= 16.0);
+    assert_above(p_hi, 900.0); /* it walked up to the breakaway (780 + 155 psi) */
+    assert_at_most(hi - t_ref, 20.0);
+    assert_at_most(t_ref - lo, 20.0);
+    assert_near(at_a, t_ref, 5.0);
+    assert_at_most(s.rc_peak_lbf[0], 16.0);
 }
 
 /* The supply at 1000 psi: the valve saturates on the rise. The adaptation freezes while it does,
@@ -180,9 +171,9 @@ static void test_saturation(void **st)
     print_message("supply 1000 psi: full %.1f, without adaptation %.1f, pid %.1f lbf; valve "
                   "saturated %.1f s\n",
                   worst(&on, 1), worst(&off, 1), worst(&pid, 1), on.valve_saturated_s);
-    assert_true(on.valve_saturated_s > 1.0); /* the condition is what it says */
-    assert_true(worst(&on, 1) <= worst(&off, 1) + 1.0);
-    assert_true(worst(&on, 1) < 0.5 * worst(&pid, 1));
+    assert_above(on.valve_saturated_s, 1.0); /* the condition is what it says */
+    assert_at_most(worst(&on, 1), worst(&off, 1) + 1.0);
+    assert_below(worst(&on, 1), 0.5 * worst(&pid, 1));
 }
 
 int main(void)
@@ -193,5 +184,5 @@ int main(void)
         cmocka_unit_test(test_probe_bump),
         cmocka_unit_test(test_saturation),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

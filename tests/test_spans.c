@@ -9,13 +9,13 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "check.h"
 #include "ctl.h"
 #include "params.h"
 #include "plant.h"
 #include "profile.h"
-
-#define LBF  4.4482216152605
-#define INCH 0.0254
+#include "sim_fixture.h"
+#include "units.h"
 
 static struct accum_config cfg;
 
@@ -48,8 +48,7 @@ static void run(const struct plant_params *p, const struct profile *pr, struct t
     struct ctl_state cs;
     ctl_init(&cs);
     struct plant_state s;
-    double p0 = (p->m_c_kg * p->g_mps2 + p->n_spans * c.t_ref_n) / p->a_cyl_m2;
-    plant_init_equilibrium(p, &s, cfg.sim.x_start_m, p0, pr->v_p_mps);
+    plant_init_equilibrium(p, &s, cfg.sim.x_start_m, fx_p_balance(p, c.t_ref_n), pr->v_p_mps);
     double dt = c.dt_s;
     int n = (int)llround(pr->t_end_s / dt);
     tr->n = n;
@@ -86,7 +85,7 @@ static void short_roll_change(struct profile *pr)
 {
     struct roll_change_params rc = cfg.rc;
     rc.bc_s = 10.0;
-    rc.overspeed_mps = 300 * 0.00508; /* a quicker return keeps the test short */
+    rc.overspeed_mps = 300 * FTMIN; /* a quicker return keeps the test short */
     char err[128];
     assert_int_equal(profile_roll_change(&rc, cfg.plant.n_spans, pr, err, sizeof err), 0);
 }
@@ -118,8 +117,8 @@ static void test_models_agree_without_inertia_and_bearing_friction(void **st)
            "steady motion\n",
            d_all / LBF, d_steady / LBF);
     /* How closely: within 2 lbf through the roll change, 0.1 lbf while the carriage rises. */
-    assert_true(d_all / LBF < 2.0);
-    assert_true(d_steady / LBF < 0.1);
+    assert_below(d_all / LBF, 2.0);
+    assert_below(d_steady / LBF, 0.1);
     /* And the agreement improves as J falls further: it is the inertia, not a model error. */
     struct trace c;
     sp.roll_inertia_kgm2 = cfg.plant.roll_inertia_kgm2 * 0.1;
@@ -128,7 +127,7 @@ static void test_models_agree_without_inertia_and_bearing_friction(void **st)
     for (int k = 0; k < a.n; k++)
         if (fabs(a.exit_span[k] - c.exit_span[k]) > d10)
             d10 = fabs(a.exit_span[k] - c.exit_span[k]);
-    assert_true(d10 > 3.0 * d_all);
+    assert_above(d10, 3.0 * d_all);
     trace_free(&a);
     trace_free(&b);
     trace_free(&c);
@@ -151,8 +150,8 @@ static void test_tension_loss_along_spans(void **st)
     double got = a.exit_span[a.n - 1] - a.first_span[a.n - 1];
     printf("# bearing friction: exit - first span %.2f lbf (B v / R^2 x (N-1) = %.2f lbf)\n",
            got / LBF, expect / LBF);
-    assert_true(got > 0.0);
-    assert_true(fabs(got - expect) < 0.1 * expect);
+    assert_above(got, 0.0);
+    assert_near_lt(got, expect, 0.1 * expect);
     trace_free(&a);
 }
 
@@ -191,8 +190,8 @@ static void test_tension_differences_during_acceleration(void **st)
     printf("# idler inertia: exit - first span during AB %.1f lbf (theory %.1f), steady BC %.2f "
            "lbf\n",
            ab / LBF, expect / LBF, bc / LBF);
-    assert_true(fabs(ab - expect) < 0.2 * fabs(expect));
-    assert_true(fabs(bc) < 0.1 * fabs(ab));
+    assert_near_lt(ab, expect, 0.2 * fabs(expect));
+    assert_near_lt(bc, 0, 0.1 * fabs(ab));
     trace_free(&a);
 }
 
@@ -203,5 +202,5 @@ int main(void)
         cmocka_unit_test(test_tension_loss_along_spans),
         cmocka_unit_test(test_tension_differences_during_acceleration),
     };
-    return cmocka_run_group_tests(tests, setup, NULL);
+    return accum_run_tests(tests, setup, NULL);
 }

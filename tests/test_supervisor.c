@@ -16,6 +16,7 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "can_valve_dev.h"
 #include "hal_can.h"
@@ -23,10 +24,9 @@
 #include "inject.h"
 #include "params.h"
 #include "runner.h"
+#include "sim_fixture.h"
 #include "supervisor.h"
-
-#define PSI 6894.757293168
-#define LBF 4.4482216152605
+#include "units.h"
 
 /* One run's trace, per tick. */
 #define MAX_T 80000
@@ -67,30 +67,29 @@ static struct supervisor sup;
 static int shutdown_tick = -1, safe_tick = -1;
 static double hold_trim_hz = -1; /* >= 0: sup.hold_trim_hz for the next run */
 
+/* The sim HAL on cfg's roll change, in balance at its start, bound to h. */
+static struct hal_sim *sim_at_roll_change(struct hal *h)
+{
+    struct profile pr;
+    fx_roll_change(&cfg, &pr);
+    return fx_hal_sim(&cfg, &pr, cfg.sim.x_start_m, fx_p_balance(&cfg.plant, cfg.ctl.t_ref_n), h);
+}
+
 /* Runs `ticks` of the roll change (A at 2 s) with the injection `kind` (inject.h), calling ack at
  * ack_tick (or never: -1) and raising the overrun fault at overrun_tick (or never). */
 static void run(int kind, double from_s, double to_s, int ticks, int ack_tick, int overrun_tick)
 {
-    char err[256];
-    config_defaults(&cfg);
+    fx_defaults(&cfg, NULL);
     if (hold_trim_hz >= 0)
         cfg.sup.hold_trim_hz = hold_trim_hz;
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_finalize(&cfg);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     static struct inj j;
     inj_bind(&j, &h, kind, from_s, to_s);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     struct runner r;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     n_events = 0;
     runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
     runner_set_supervisor(&r, &sup);
@@ -198,8 +197,8 @@ static void test_pressure_stale(void **st)
     assert_true(logged("STATE FAULT"));
     double p_last = tr.p_true_pa[t0];
     for (int i = k + 1; i < 1500; i++) {
-        assert_true(fabs(tr.spool_cmd[i] - tr.spool_cmd[k + 1]) < 1e-12); /* open loop, held */
-        assert_true(fabs(tr.p_true_pa[i] - p_last) < 20 * PSI);
+        assert_near_lt(tr.spool_cmd[i], tr.spool_cmd[k + 1], 1e-12); /* open loop, held */
+        assert_near_lt(tr.p_true_pa[i], p_last, 20 * PSI);
     }
     assert_int_equal(tr.state[1999], SUP_FAULT); /* latched */
 }
@@ -207,10 +206,8 @@ static void test_pressure_stale(void **st)
 /* The default configuration and its roll change (for the breakpoints' times). */
 static void default_roll_change(struct accum_config *c, struct profile *pr)
 {
-    char err[256];
-    config_defaults(c);
-    assert_int_equal(config_finalize(c, err, sizeof err), 0);
-    assert_int_equal(profile_roll_change(&c->rc, c->plant.n_spans, pr, err, sizeof err), 0);
+    fx_config(c, NULL);
+    fx_roll_change(c, pr);
 }
 
 /* The pressure transmitter lost while the carriage moves: the hold feeds the motion's flow as well
@@ -235,9 +232,9 @@ static void hold_while_moving(const char *what, double at_s)
     print_message("pressure stale %s at %.1f s: tension %.1f .. %.1f lbf over 3 s of hold, "
                   "pressure within %.1f psi\n",
                   what, at_s, t_min / LBF, t_max / LBF, dp_max / PSI);
-    assert_true(t_min > cfg.ctl.t_ref_n - 250 * LBF);
-    assert_true(t_max < cfg.ctl.t_ref_n + 250 * LBF);
-    assert_true(dp_max < 80 * PSI);
+    assert_above(t_min, cfg.ctl.t_ref_n - 250 * LBF);
+    assert_below(t_max, cfg.ctl.t_ref_n + 250 * LBF);
+    assert_below(dp_max, 80 * PSI);
 }
 
 static void test_pressure_stale_moving(void **st)
@@ -250,7 +247,8 @@ static void test_pressure_stale_moving(void **st)
     double b = pr.t_s[2], cc = pr.t_s[3], e = pr.t_s[5], f = pr.t_s[6];
     print_message("B %.1f s, C %.1f s, E %.1f s, F %.1f s\n", b, cc, e, f);
     double at_ef = fmin(e + 10.0, 0.5 * (e + f));
-    assert_true(at_ef + 3.5 < MAX_T * 1e-3 && at_ef + 3.0 < f);
+    assert_below(at_ef + 3.5, MAX_T * 1e-3);
+    assert_below(at_ef + 3.0, f);
     hold_while_moving("rising (BC)", 0.5 * (b + cc));
     hold_while_moving("descending (EF)", at_ef);
 }
@@ -278,7 +276,8 @@ static void test_pressure_stale_reversal(void **st)
     default_roll_change(&c, &pr);
     double t0 = pr.t_s[3] + 0.85, te = pr.t_s[5]; /* C + 0.85 s, E */
     int k0 = (int)(t0 * 1e3), ke = (int)((te + 2.0) * 1e3), k1 = (int)((te + 20.0) * 1e3);
-    assert_true(k1 <= MAX_T && te + 20.0 < pr.t_s[6]);
+    assert_true(k1 <= MAX_T);
+    assert_below(te + 20.0, pr.t_s[6]);
     double peak[2], settled[2];
     const double hz[2] = {0.0, c.sup.hold_trim_hz};
     for (int i = 0; i < 2; i++) {
@@ -292,9 +291,9 @@ static void test_pressure_stale_reversal(void **st)
     print_message("pressure stale from C + 0.85 s to E + 20 s: peak %.1f lbf, from E + 2 s "
                   "%.1f lbf (without the hold's tension loop: %.1f, %.1f)\n",
                   peak[1], settled[1], peak[0], settled[0]);
-    assert_true(peak[1] < 120.0);
-    assert_true(settled[1] < 15.0);
-    assert_true(settled[0] > 250.0);
+    assert_below(peak[1], 120.0);
+    assert_below(settled[1], 15.0);
+    assert_above(settled[0], 250.0);
 }
 
 /* Back to RUN in the middle of the motion: a 0.45 s dropout of the pressure transmitter while
@@ -311,7 +310,8 @@ static void test_back_to_run_in_motion(void **st)
     default_roll_change(&c, &pr);
     double t0 = pr.t_s[5] + 5.0; /* E + 5 s: descending steadily */
     int k0 = (int)(t0 * 1e3), ka = k0 + 6000, k1 = ka + 3000;
-    assert_true(k1 <= MAX_T && (k1 + 1000) * 1e-3 < pr.t_s[6]);
+    assert_true(k1 <= MAX_T);
+    assert_below((k1 + 1000) * 1e-3, pr.t_s[6]);
     run(INJ_PRESSURE_STALE, t0, t0 + 0.45, k1, ka, -1);
     int kr = first_state(SUP_RUN, ka, k1);
     assert_true(kr >= ka && kr <= ka + 1);
@@ -319,7 +319,7 @@ static void test_back_to_run_in_motion(void **st)
     print_message("back to RUN at %.2f s, descending: tension within %.1f lbf the second before, "
                   "%.1f lbf the 3 s after\n",
                   kr * 1e-3, before, after);
-    assert_true(after < 15.0);
+    assert_below(after, 15.0);
 }
 
 /* The valve's HAL reports a fault (the CAN HAL does on a lost heartbeat, an EMCY or bus-off):
@@ -351,9 +351,9 @@ static void test_overrun_ramps(void **st)
     double p_safe = cfg.sup.safe_pressure_pa, rate = cfg.sup.ramp_rate_pas;
     /* The reference moves at the ramp's rate... */
     double dref = (tr.p_ref_pa[t0 + 500] - tr.p_ref_pa[t0 + 100]) / 0.4;
-    assert_true(fabs(dref + rate) < 0.02 * rate);
+    assert_near_lt(dref, -rate, 0.02 * rate);
     /* ... and the pressure arrives at the safe pressure: about 180 psi at 100 psi/s. */
-    assert_true(fabs(tr.p_true_pa[4999] - p_safe) < 10 * PSI);
+    assert_near_lt(tr.p_true_pa[4999], p_safe, 10 * PSI);
     assert_int_equal(tr.state[4999], SUP_FAULT);
 }
 
@@ -387,8 +387,8 @@ static void test_shutdown_ramps_to_safe(void **st)
     double ramp_s = (tr.p_ref_pa[999] - cfg.sup.safe_pressure_pa) / cfg.sup.ramp_rate_pas;
     print_message("shutdown: safe after %d ticks (ramp %.2f s)\n", safe_tick - 1000, ramp_s);
     assert_true(safe_tick > 1000);
-    assert_true((safe_tick - 1000) * 1e-3 >= ramp_s - 0.01);
-    assert_true((safe_tick - 1000) * 1e-3 <= ramp_s + 1.0);
+    assert_at_least((safe_tick - 1000) * 1e-3, ramp_s - 0.01);
+    assert_at_most((safe_tick - 1000) * 1e-3, ramp_s + 1.0);
 }
 
 /* CAN bus-off through the CAN valve HAL itself: its socket is one end of a socketpair (this
@@ -399,17 +399,9 @@ static void test_shutdown_ramps_to_safe(void **st)
 static void test_can_bus_off(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_config(&cfg, NULL);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     int sv[2];
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;
@@ -418,9 +410,7 @@ static void test_can_bus_off(void **st)
     hal_can_bind(&can, &h);
     sup_init(&sup, &cfg.sup, &cfg.ctl.model);
     struct runner r;
-    struct runner_limits lim = {.max_age_load_cell_s = cfg.max_age_load_cell_s,
-                                .max_age_pressure_s = cfg.max_age_pressure_s,
-                                .max_age_speed_s = cfg.max_age_speed_s};
+    struct runner_limits lim = fx_limits(&cfg);
     n_events = 0;
     runner_init(&r, &h, &cfg.ctl, &lim, hook, &sup);
     runner_set_supervisor(&r, &sup);
@@ -459,17 +449,9 @@ static void test_can_bus_off(void **st)
 static void test_can_heartbeat_lost(void **st)
 {
     (void)st;
-    char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
-    struct profile pr;
-    assert_int_equal(profile_roll_change(&cfg.rc, cfg.plant.n_spans, &pr, err, sizeof err), 0);
-    double p0 = (cfg.plant.m_c_kg * cfg.plant.g_mps2 + cfg.plant.n_spans * cfg.ctl.t_ref_n) /
-                cfg.plant.a_cyl_m2;
-    hs = hal_sim_create(&cfg.plant, &pr, &cfg.hal, cfg.sim.x_start_m, p0, err, sizeof err);
-    assert_non_null(hs);
+    fx_config(&cfg, NULL);
     static struct hal h;
-    hal_sim_bind(hs, &h);
+    hs = sim_at_roll_change(&h);
     int sv[2];
     assert_int_equal(socketpair(AF_UNIX, SOCK_SEQPACKET, 0, sv), 0);
     static struct hal_can can;
@@ -539,5 +521,5 @@ int main(void)
         cmocka_unit_test(test_can_bus_off),
         cmocka_unit_test(test_can_heartbeat_lost),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }

@@ -11,21 +11,13 @@
 #include <math.h>
 #include <string.h>
 
+#include "check.h"
 #include "hal_sim.h"
 #include "pid.h"
 #include "sim.h"
+#include "sim_fixture.h"
 #include "tune.h"
-
-#define PSI 6894.757293168
-
-/* a within rel of b, naming both on failure. */
-#define assert_near_rel(a, b, rel)                                                                 \
-    do {                                                                                           \
-        double a_ = (a), b_ = (b);                                                                 \
-        if (!(fabs(a_ - b_) <= (rel)*fabs(b_)))                                                    \
-            fail_msg("%s = %.9g, expected %s = %.9g (within %g relative)", #a, a_, #b, b_,         \
-                     (double)(rel));                                                               \
-    } while (0)
+#include "units.h"
 
 static struct accum_config cfg;
 static struct profile pr;
@@ -33,16 +25,11 @@ static struct profile pr;
 static struct hal_sim *make(double x_start_m, double p0_pa, struct hal *h)
 {
     char err[256];
-    config_defaults(&cfg);
-    assert_int_equal(config_finalize(&cfg, err, sizeof err), 0);
+    fx_config(&cfg, NULL);
     assert_int_equal(profile_slow_exit(cfg.rc.v_process_mps, cfg.sim.step_slowdown_mps, 4.0, 2.0,
                                        60.0, &pr, err, sizeof err),
                      0);
-    struct hal_sim *hs =
-        hal_sim_create(&cfg.plant, &pr, &cfg.hal, x_start_m, p0_pa, err, sizeof err);
-    assert_non_null(hs);
-    hal_sim_bind(hs, h);
-    return hs;
+    return fx_hal_sim(&cfg, &pr, x_start_m, p0_pa, h);
 }
 
 static void test_model_overshoot_function(void **st)
@@ -53,9 +40,9 @@ static void test_model_overshoot_function(void **st)
     double o65 = tune_model_overshoot(k, tau, (M_PI / 2 - 65 * M_PI / 180) / tau / k, 0.0);
     double o45 = tune_model_overshoot(k, tau, (M_PI / 2 - 45 * M_PI / 180) / tau / k, 0.0);
     printf("# model overshoot: %.2f %% at 65 deg, %.2f %% at 45 deg\n", o65, o45);
-    assert_true(o65 < o45);
-    assert_true(o65 > 0.1 && o65 < 5.0);
-    assert_true(o45 > 15.0 && o45 < 40.0);
+    assert_below(o65, o45);
+    assert_within(o65, 0.1, 5.0);
+    assert_within(o45, 15.0, 40.0);
 }
 
 static void test_pressure_step_has_promised_overshoot(void **st)
@@ -70,7 +57,7 @@ static void test_pressure_step_has_promised_overshoot(void **st)
     assert_int_equal(tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err), 0);
     printf("# relay: Ku %.4g 1/psi, Tu %.1f ms; kp %.4g, ki %.4g; promised overshoot %.1f %%\n",
            r.ku * PSI, r.tu_s * 1e3, r.kp * PSI, r.ki * PSI, r.overshoot_pct);
-    assert_true(r.tu_s > 0.01 && r.tu_s < 0.2);
+    assert_within(r.tu_s, 0.01, 0.2);
     /* The suggested PI on the valve, a 20 psi step of the set-point (the carriage stays held by
      * its friction: 20 psi is far inside the static band). */
     struct pid_coef pc = {.kp = r.kp, .ki = r.ki, .out_min = -1, .out_max = 1, .t_track_s = 0.05};
@@ -113,8 +100,8 @@ static void test_pressure_step_has_promised_overshoot(void **st)
     double overshoot = 100.0 * (peak - final) / rise;
     printf("# step: %.2f psi rise, measured overshoot %.1f %% (promised %.1f %%)\n", rise / PSI,
            overshoot, r.overshoot_pct);
-    assert_true(fabs(rise - step) < 0.05 * step); /* it settles where asked: stable, no offset */
-    assert_true(fabs(overshoot - r.overshoot_pct) < 5.0);
+    assert_near_lt(rise, step, 0.05 * step); /* it settles where asked: stable, no offset */
+    assert_near_lt(overshoot, r.overshoot_pct, 5.0);
     hal_sim_destroy(hs);
 }
 
@@ -155,17 +142,16 @@ static void test_tuned_gains_run_the_roll_change(void **st)
     assert_int_equal(tune_pressure(&h, cfg.hal.tick_s, &cfg, &o, &r, err, sizeof err), 0);
     hal_sim_destroy(hs);
     static struct accum_config c;
-    config_defaults(&c);
+    fx_defaults(&c, NULL);
     c.ctl.pressure.kp = r.kp_ref;
     c.ctl.pressure.ki = r.ki_ref;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
+    fx_finalize(&c);
     struct sim_summary s;
-    assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, &s);
     printf("# roll change with the tuned pressure gains: peak %.1f lbf, RMS %.2f lbf\n",
            s.peak_dev_lbf, s.rms_dev_lbf);
-    assert_true(s.peak_dev_lbf < 60.0);
-    assert_true(s.rms_dev_lbf < 3.0);
+    assert_below(s.peak_dev_lbf, 60.0);
+    assert_below(s.rms_dev_lbf, 3.0);
 }
 
 /* Both loops tuned on the sim as accumctl tune does it, the gains written into the preset, and its
@@ -175,26 +161,24 @@ static void tune_and_run(const char *preset, struct tune_result *r, struct sim_s
 {
     static struct accum_config c;
     char err[512];
-    config_defaults(&c);
-    assert_int_equal(config_apply_preset(&c, preset, err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_defaults(&c, preset);
+    fx_finalize(&c);
     if (tune_sim(&c, true, r, err, sizeof err) != 0)
         fail_msg("%s: %s", preset, err);
     assert_true(r->tension_done);
     printf("# %s: tension relay over %.1f .. %.1f in, smallest Ku %.4g psi/lbf at %.1f in; kp "
            "%.4g psi/lbf, ki %.4g psi/(lbf*s)\n",
-           preset, r->x_t_start_m / 0.0254, r->x_t_end_m / 0.0254, r->ku_t * 4.4482216152605 / PSI,
-           r->x_t_m / 0.0254, r->kp_t * 4.4482216152605 / PSI, r->ki_t * 4.4482216152605 / PSI);
+           preset, r->x_t_start_m / INCH, r->x_t_end_m / INCH, r->ku_t * LBF / PSI, r->x_t_m / INCH,
+           r->kp_t * LBF / PSI, r->ki_t * LBF / PSI);
     c.ctl.pressure.kp = r->kp_ref;
     c.ctl.pressure.ki = r->ki_ref;
     c.ctl.tension.kp = r->kp_t;
     c.ctl.tension.ki = r->ki_t;
     c.rc.count = 3;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
-    assert_int_equal(sim_run(&c, &out, full, err, sizeof err), 0);
+    fx_finalize(&c);
+    fx_sim_run(&c, NULL, full);
     c.ctl.strategy = CTL_STRATEGY_PAPER;
-    assert_int_equal(sim_run(&c, &out, paper, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, paper);
     printf("# %s: full peak %.1f lbf (%.2f %%), steady RMS %.2f lbf; paper peak %.1f lbf\n", preset,
            full->peak_dev_lbf, full->peak_dev_pct, full->steady_rms_lbf, paper->peak_dev_lbf);
 }
@@ -209,10 +193,10 @@ static void test_tuned_tension_gains_hold_the_roll_change(void **st)
     struct tune_result r;
     struct sim_summary full, paper;
     tune_and_run("alcoa", &r, &full, &paper);
-    assert_true(r.x_t_m > r.x_t_start_m); /* the least stable place is up the stroke */
-    assert_true(full.peak_dev_pct < 2.0);
-    assert_true(full.steady_rms_lbf < 2.0);
-    assert_true(full.peak_dev_lbf * 15.0 < paper.peak_dev_lbf);
+    assert_above(r.x_t_m, r.x_t_start_m); /* the least stable place is up the stroke */
+    assert_below(full.peak_dev_pct, 2.0);
+    assert_below(full.steady_rms_lbf, 2.0);
+    assert_below(full.peak_dev_lbf * 15.0, paper.peak_dev_lbf);
 }
 
 /* The second line's preset carries the gains tune gives it (re-run accumctl tune --preset
@@ -222,10 +206,8 @@ static void test_coil_line_gains_are_tunes(void **st)
 {
     (void)st;
     static struct accum_config c;
-    char err[512];
-    config_defaults(&c);
-    assert_int_equal(config_apply_preset(&c, "coil-line-16", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_defaults(&c, "coil-line-16");
+    fx_finalize(&c);
     struct tune_result r;
     struct sim_summary full, paper;
     tune_and_run("coil-line-16", &r, &full, &paper);
@@ -233,8 +215,8 @@ static void test_coil_line_gains_are_tunes(void **st)
     assert_near_rel(c.ctl.pressure.ki, r.ki_ref, 1e-3);
     assert_near_rel(c.ctl.tension.kp, r.kp_t, 1e-3);
     assert_near_rel(c.ctl.tension.ki, r.ki_t, 1e-3);
-    assert_true(full.peak_dev_pct <= 3.0);
-    assert_true(full.peak_dev_lbf * 10.0 <= paper.peak_dev_lbf);
+    assert_at_most(full.peak_dev_pct, 3.0);
+    assert_at_most(full.peak_dev_lbf * 10.0, paper.peak_dev_lbf);
     assert_int_equal(full.sticks_in_motion, 0);
 }
 
@@ -247,10 +229,8 @@ static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
     (void)st;
     static struct accum_config c;
     char err[512];
-    config_defaults(&c);
-    assert_int_equal(param_set_assignment(&c, "sensor.pressure.rate=100", err, sizeof err), 0);
-    assert_int_equal(param_set_assignment(&c, "sensor.pressure.latency=0.01", err, sizeof err), 0);
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
+    fx_config(&c,
+              (const char *[]){"sensor.pressure.rate=100", "sensor.pressure.latency=0.01", NULL});
     struct tune_result r;
     if (tune_sim(&c, true, &r, err, sizeof err) != 0)
         fail_msg("%s", err);
@@ -260,15 +240,14 @@ static void test_late_transmitter_tuned_for_the_predicted_loop(void **st)
     c.ctl.tension.kp = r.kp_t;
     c.ctl.tension.ki = r.ki_t;
     c.rc.count = 3;
-    assert_int_equal(config_finalize(&c, err, sizeof err), 0);
-    struct sim_outputs out = {0};
+    fx_finalize(&c);
     struct sim_summary s;
-    assert_int_equal(sim_run(&c, &out, &s, err, sizeof err), 0);
+    fx_sim_run(&c, NULL, &s);
     printf("# 100 Hz, 10 ms: pid.kp %.4g 1/psi (fresh-transmitter default %.4g); roll change peak "
            "%.1f lbf\n",
            r.kp_ref * PSI, kp0 * PSI, s.peak_dev_lbf);
-    assert_true(r.kp_ref > 0.7 * kp0);
-    assert_true(s.peak_dev_lbf <= 25.0);
+    assert_above(r.kp_ref, 0.7 * kp0);
+    assert_at_most(s.peak_dev_lbf, 25.0);
 }
 
 int main(void)
@@ -282,5 +261,5 @@ int main(void)
         cmocka_unit_test(test_coil_line_gains_are_tunes),
         cmocka_unit_test(test_late_transmitter_tuned_for_the_predicted_loop),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return accum_run_tests(tests, NULL, NULL);
 }
