@@ -142,7 +142,7 @@ static int trend_script(const struct trend *t)
         fprintf(g, "set terminal dumb size %d,%d\n", cols, lines);
     fprintf(g,
             "set datafile separator ','\n"
-            "set grid\nset autoscale xfix\n"
+            "set grid\nset autoscale xfix\nset key below\n"
             "set multiplot layout 2,1 title 'accumctl trend: %s'\n"
             "set ylabel 'tension (lbf)'\n"
             "plot '%s' using 1:10 with lines lw 2 title 'tension, measured'\n"
