@@ -229,62 +229,76 @@ static void socket_usage(const char *cmd, FILE *out)
 }
 
 /* The operator's commands, over the command socket of a running controller. */
-/* The options every command on the socket takes: --socket PATH and --help at argv[*i].
- * Returns 1 when it was --socket (*i past its value), 3 when it was --help (printed), 0 when
- * it is neither, 2 after printing what is wrong. */
-static int socket_option(int argc, char **argv, int *i, const char **path)
+/* A socket command's arguments: --socket PATH and --help for every one, the rest to WORD
+ * (argv[*i]: 1 taken, *i moved past any value; 2 after printing what is wrong). Returns -1 to
+ * go on, or the exit status (0 after the help). */
+static int socket_args(int argc, char **argv, const char **path,
+                       int (*word)(void *ctx, int argc, char **argv, int *i), void *ctx)
 {
-    if (!strcmp(argv[*i], "--help") || !strcmp(argv[*i], "-h")) {
-        socket_usage(argv[1], stdout);
-        return 3;
+    for (int i = 2; i < argc; i++) {
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            socket_usage(argv[1], stdout);
+            return 0;
+        }
+        if (!strcmp(argv[i], "--socket")) {
+            if (cli_need_arg(argc, argv, i))
+                return 2;
+            *path = argv[++i];
+            continue;
+        }
+        int took = word(ctx, argc, argv, &i);
+        if (took != 1)
+            return took;
     }
-    if (strcmp(argv[*i], "--socket") != 0)
-        return 0;
-    if (cli_need_arg(argc, argv, *i))
+    return -1;
+}
+
+/* status, get, set, ack, mode, log: the command line the server takes, and --timeout. */
+struct socket_cmd {
+    double timeout_s;
+    char line[512];
+    int words;
+};
+
+static int socket_word(void *ctx, int argc, char **argv, int *i)
+{
+    struct socket_cmd *c = ctx;
+    if (!strcmp(argv[*i], "--timeout")) {
+        if (cli_need_arg(argc, argv, *i))
+            return 2;
+        if (cli_parse_secs(argv[++*i], 0.0, false, 3600.0, &c->timeout_s) != 0) {
+            fprintf(stderr, "accumctl: --timeout %s: must be a number of seconds in 0 .. 3600\n",
+                    argv[*i]);
+            return 2;
+        }
+        return 1;
+    }
+    size_t n = strlen(c->line);
+    /* the server takes a line of at most 510 characters and its newline */
+    if (n + 1 + strlen(argv[*i]) > sizeof c->line - 2) {
+        fprintf(stderr, "accumctl: %s: the command is longer than %zu characters\n", argv[1],
+                sizeof c->line - 2);
         return 2;
-    *path = argv[++*i];
+    }
+    if (strpbrk(argv[*i], "\r\n")) {
+        fprintf(stderr, "accumctl: %s: a line break in '%s' (one command is one line)\n", argv[1],
+                argv[*i]);
+        return 2;
+    }
+    snprintf(c->line + n, sizeof c->line - n, " %s", argv[*i]);
+    c->words++;
     return 1;
 }
 
 static int cmd_socket(int argc, char **argv)
 {
     const char *path = watch_default_socket();
-    double timeout_s = CTLSOCK_CLIENT_TIMEOUT_S;
-    char line[512];
-    snprintf(line, sizeof line, "%s", argv[1]);
-    int words = 0;
-    for (int i = 2; i < argc; i++) {
-        int took = socket_option(argc, argv, &i, &path);
-        if (took == 1)
-            continue;
-        if (took)
-            return took == 3 ? 0 : took;
-        if (!strcmp(argv[i], "--timeout")) {
-            if (cli_need_arg(argc, argv, i))
-                return 2;
-            if (cli_parse_secs(argv[++i], 0.0, false, 3600.0, &timeout_s) != 0) {
-                fprintf(stderr,
-                        "accumctl: --timeout %s: must be a number of seconds in 0 .. 3600\n",
-                        argv[i]);
-                return 2;
-            }
-            continue;
-        }
-        size_t n = strlen(line);
-        /* the server takes a line of at most 510 characters and its newline */
-        if (n + 1 + strlen(argv[i]) > sizeof line - 2) {
-            fprintf(stderr, "accumctl: %s: the command is longer than %zu characters\n", argv[1],
-                    sizeof line - 2);
-            return 2;
-        }
-        if (strpbrk(argv[i], "\r\n")) {
-            fprintf(stderr, "accumctl: %s: a line break in '%s' (one command is one line)\n",
-                    argv[1], argv[i]);
-            return 2;
-        }
-        snprintf(line + n, sizeof line - n, " %s", argv[i]);
-        words++;
-    }
+    struct socket_cmd c = {.timeout_s = CTLSOCK_CLIENT_TIMEOUT_S};
+    snprintf(c.line, sizeof c.line, "%s", argv[1]);
+    int rc = socket_args(argc, argv, &path, socket_word, &c);
+    if (rc >= 0)
+        return rc;
+    int words = c.words;
     const char *cmd = argv[1];
     int need = !strcmp(cmd, "get") || !strcmp(cmd, "mode") ? 1 : !strcmp(cmd, "set") ? 2 : 0;
     /* set's value may be written with a space before its unit: set p_ref 5.4 MPa */
@@ -300,7 +314,7 @@ static int cmd_socket(int argc, char **argv)
                     most, most == 1 ? "" : "s", words);
         return 2;
     }
-    return ctlsock_client(path, line, timeout_s);
+    return ctlsock_client(path, c.line, c.timeout_s);
 }
 
 static void run_usage(FILE *out)
@@ -658,22 +672,30 @@ static int cmd_diff(int argc, char **argv)
 }
 
 /* recipe list | recipe load NAME, over the command socket. */
+struct recipe_words {
+    const char *w[3];
+    int n;
+};
+
+static int recipe_word(void *ctx, int argc, char **argv, int *i)
+{
+    (void)argc;
+    struct recipe_words *r = ctx;
+    if (r->n < 3)
+        r->w[r->n] = argv[*i];
+    r->n++;
+    return 1;
+}
+
 static int cmd_recipe(int argc, char **argv)
 {
-    const char *path = watch_default_socket(), *words[3];
-    int nw = 0;
-    for (int i = 2; i < argc; i++) {
-        int took = socket_option(argc, argv, &i, &path);
-        if (took == 1)
-            continue;
-        if (took)
-            return took == 3 ? 0 : took;
-        if (nw < 3) {
-            words[nw++] = argv[i];
-        } else {
-            nw++;
-        }
-    }
+    const char *path = watch_default_socket();
+    struct recipe_words r = {{NULL}, 0};
+    int rc = socket_args(argc, argv, &path, recipe_word, &r);
+    if (rc >= 0)
+        return rc;
+    const char *const *words = r.w;
+    int nw = r.n;
     bool list = nw == 1 && !strcmp(words[0], "list");
     bool load = nw == 2 && !strcmp(words[0], "load");
     if (!list && !load) {
@@ -693,20 +715,22 @@ static int cmd_recipe(int argc, char **argv)
     return ctlsock_client(path, line, CTLSOCK_CLIENT_TIMEOUT_S);
 }
 
+static int dump_word(void *ctx, int argc, char **argv, int *i)
+{
+    (void)ctx;
+    (void)argc;
+    fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n", argv[*i]);
+    return 2;
+}
+
 static int cmd_dump(int argc, char **argv)
 {
     const char *path = watch_default_socket();
-    for (int i = 2; i < argc; i++) {
-        int took = socket_option(argc, argv, &i, &path);
-        if (took == 1)
-            continue;
-        if (took)
-            return took == 3 ? 0 : took;
-        fprintf(stderr, "accumctl: dump: unexpected '%s' (see accumctl dump --help)\n", argv[i]);
-        return 2;
-    }
+    int rc = socket_args(argc, argv, &path, dump_word, NULL);
+    if (rc >= 0)
+        return rc;
     char err[512];
-    int rc = params_dump_client(path, stdout, err, sizeof err);
+    rc = params_dump_client(path, stdout, err, sizeof err);
     if (rc)
         fprintf(stderr, "accumctl: %s\n", err);
     return rc;
