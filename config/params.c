@@ -149,7 +149,6 @@ static int mb_host_check(const char *v, char *err, size_t errlen)
     return -1;
 }
 
-
 const char *scenario_name(int s)
 {
     return (s >= 0 && s < SCN_COUNT) ? scenario_names[s] : "?";
