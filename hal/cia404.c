@@ -244,9 +244,18 @@ static void master_frame(struct c404_master *m, uint64_t now, const struct co_fr
         m->hb_rx_ns = now;
         m->hb_state = hb;
         /* Running, it beats OPERATIONAL; a boot-up means it reset (its PDO set-up is
-         * gone), pre-operational or stopped that it sends no PDO. */
-        if (m->phase == C404_RUN && hb != HB_OPERATIONAL)
-            go_fault(m, C404_NOT_OPERATIONAL);
+         * gone), pre-operational or stopped that it sends no PDO. The first beats after our
+         * start may still be the pre-operational ones it sent before the start reached it
+         * (one in flight, or queued behind a slow bus): those are taken until its first
+         * OPERATIONAL beat, for at most the heartbeat timeout. */
+        if (m->phase == C404_RUN) {
+            bool early = !m->beat_running && hb == HB_PREOP &&
+                         (double)(now - m->run_t_ns) * 1e-6 <= m->cfg.hb_timeout_ms;
+            if (hb == HB_OPERATIONAL)
+                m->beat_running = true;
+            else if (!early)
+                go_fault(m, C404_NOT_OPERATIONAL);
+        }
     } else if (co_emcy_of(f, node, &code, &reg) == 0) {
         m->emcy_count++;
         if (code != 0x0000) {
@@ -325,6 +334,7 @@ static void master_sdo(struct c404_master *m, uint64_t now, const struct co_sync
             co_nmt(f, NMT_START, m->cfg.node);
         m->phase = C404_RUN;
         m->run_t_ns = now;
+        m->beat_running = false;
         /* The start counts as a beat: a sensor that never beats faults after the
          * timeout, one that does is watched from its first beat. */
         m->hb_rx_ns = now;

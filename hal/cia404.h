@@ -148,6 +148,7 @@ struct c404_master {
     uint8_t tpdo_len; /* the TPDO's data length the mapping gives */
     uint64_t hb_rx_ns, run_t_ns;
     uint8_t hb_state;
+    bool beat_running;     /* an OPERATIONAL beat seen since our NMT start */
     uint64_t run_sync_seq; /* the last SYNC sent before NMT start */
     /* the sample: the last TPDO's value and the SYNC it answers */
     bool have;

@@ -412,7 +412,11 @@ static void test_heartbeat_lost(void **st)
         sbus_tick(&B);
     assert_int_equal(B.m.phase, C404_FAULT);
 
+    /* Once it has beaten OPERATIONAL, a pre-operational beat is a fault. */
     run_to_run(&B, &cfg);
+    for (int j = 0; j < 200; j++)
+        sbus_tick(&B);
+    assert_true(B.m.beat_running);
     struct co_frame f;
     co_heartbeat(&f, NODE, HB_PREOP);
     struct co_frame out[8];
@@ -420,6 +424,40 @@ static void test_heartbeat_lost(void **st)
     assert_int_equal(B.m.fault, C404_NOT_OPERATIONAL);
     status_reason(&B.m, why, sizeof why);
     assert_string_equal(why, "node 3: sensor left OPERATIONAL: heartbeat state 0x7F");
+}
+
+/* Just after our NMT start, the pre-operational beat the sensor sent before the start reached
+ * it is no fault, until its first OPERATIONAL beat or the heartbeat timeout; a boot-up then
+ * is one (it reset). */
+static void test_heartbeat_after_start(void **st)
+{
+    (void)st;
+    struct c404_master_cfg cfg = cfg_test();
+    struct co_frame f, out[8];
+    run_to_run(&B, &cfg);
+    assert_false(B.m.beat_running);
+    co_heartbeat(&f, NODE, HB_PREOP);
+    c404_master_step(&B.m, B.m.run_t_ns + MS, &B.sp.last, &f, 1, out, 8);
+    assert_int_equal(B.m.phase, C404_RUN);
+    co_heartbeat(&f, NODE, HB_OPERATIONAL);
+    c404_master_step(&B.m, B.m.run_t_ns + 2 * MS, &B.sp.last, &f, 1, out, 8);
+    assert_true(B.m.beat_running);
+    co_heartbeat(&f, NODE, HB_PREOP);
+    c404_master_step(&B.m, B.m.run_t_ns + 3 * MS, &B.sp.last, &f, 1, out, 8);
+    assert_int_equal(B.m.fault, C404_NOT_OPERATIONAL);
+
+    run_to_run(&B, &cfg);
+    co_heartbeat(&f, NODE, HB_BOOT);
+    c404_master_step(&B.m, B.m.run_t_ns + MS, &B.sp.last, &f, 1, out, 8);
+    assert_int_equal(B.m.fault, C404_NOT_OPERATIONAL);
+
+    /* pre-operational beats for longer than the heartbeat timeout (150 ms here) */
+    run_to_run(&B, &cfg);
+    co_heartbeat(&f, NODE, HB_PREOP);
+    c404_master_step(&B.m, B.m.run_t_ns + 100 * MS, &B.sp.last, &f, 1, out, 8);
+    assert_int_equal(B.m.phase, C404_RUN);
+    c404_master_step(&B.m, B.m.run_t_ns + 151 * MS, &B.sp.last, &f, 1, out, 8);
+    assert_int_equal(B.m.fault, C404_NOT_OPERATIONAL);
 }
 
 /* A device that was told to beat and never does: the start counts as its first beat. */
@@ -776,6 +814,7 @@ int main(void)
         cmocka_unit_test(test_stale_on_sync_count),
         cmocka_unit_test(test_never_answers),
         cmocka_unit_test(test_heartbeat_lost),
+        cmocka_unit_test(test_heartbeat_after_start),
         cmocka_unit_test(test_heartbeat_never),
         cmocka_unit_test(test_sdo_abort_and_timeout),
         cmocka_unit_test(test_cfg_refused),
