@@ -276,7 +276,10 @@ sdo_seq() {
 }
 # tpdo_sync FILE NODEHEX NAME: NAME's TPDO1 (0x180 + node) 5 bytes, each answering a SYNC after
 # the node's NMT start: never more TPDOs than SYNCs since then (but for frames the capture
-# dropped), and most SYNCs answered.
+# dropped, and one in flight), and most SYNCs answered. One in flight: the kernel hands the
+# master's SYNC to each socket in turn from the master's CPU, and the sensor, woken on the
+# other CPU, can have its answer handed to the capture before the SYNC itself is; so a TPDO
+# may be seen one frame ahead of the SYNC it answers, never two.
 tpdo_sync() {
     awk -v n="$2" -v name="$3" '
         /DROPCOUNT/ { for (i = 1; i < NF; i++) if ($i == "dropped") drops += $(i + 1); next }
@@ -286,8 +289,9 @@ tpdo_sync() {
         a[1] == "080" { syncs++ }
         a[1] == "18" n { tp++; if (length(a[2]) != 10) bad++; if (tp - syncs > early) early = tp - syncs }
         END {
-            ok = started && tp > 0 && !bad && early <= drops && tp >= syncs / 2
-            printf "PQDUMP %s: %s TPDO1 %d on %d SYNCs since its NMT start (%d not 5 bytes, %d without a SYNC, %d frames dropped by the capture)\n",
+            ok = started && tp > 0 && !bad && early <= drops + 1 && tp <= syncs + drops &&
+                 tp >= syncs / 2
+            printf "PQDUMP %s: %s TPDO1 %d on %d SYNCs since its NMT start (%d not 5 bytes, %d seen ahead of its SYNC at most, %d frames dropped by the capture)\n",
                    ok ? "ok" : "bad", name, tp, syncs, bad, early, drops
             exit !ok
         }' "$1" || dq=1
