@@ -23,6 +23,12 @@ chmod 0755 "$w"
 cp "$a" "$w/bin/accumctl"
 cp "$(dirname "$a")/accumlab" "$w/bin/accumlab" # accumctl sim runs it from its own folder
 chmod 0755 "$w/bin" "$w/bin/accumctl" "$w/bin/accumlab"
+# The daemon's user must reach its programs and its socket's directory: under a folder only
+# root may enter (a clone in mktemp -d's 0700 folder) it cannot, and the test cannot tell it.
+setpriv --reuid=65534 --regid=65534 --clear-groups -- test -x "$w/bin/accumlab" || {
+    echo "unit_socket_group: SKIP: uid 65534 cannot reach $w (a folder above it is closed to it)"
+    exit 77
+}
 chown 65534:65534 "$w/run0755" "$w/run0750" "$w/cwd"
 chmod 0755 "$w/run0755"
 chmod 0750 "$w/run0750"
